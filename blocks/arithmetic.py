@@ -1,0 +1,122 @@
+"""Memoryless arithmetic: Gain, Sum, Product, Saturation."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from blocks.base import Block, Port
+from blocks.parameters import Parameter, ParameterError
+
+__all__ = ["Gain", "Product", "Saturation", "Sum"]
+
+_ELEMENTWISE = frozenset({"continuous", "discrete"})
+
+
+class Gain(Block):
+    """Gain.
+
+    y = k u        (k scalar: elementwise, any width; k vector: elementwise, width len(k);
+                    k matrix m x n: u has n elements, y has m)
+    """
+
+    parameters = (Parameter("k", 1.0, "array", description="gain: scalar, vector or matrix"),)
+    sample_times = _ELEMENTWISE
+
+    def setup(self) -> None:
+        self._k = self.params.k
+
+    def input_ports(self) -> tuple[Port, ...]:
+        k = self._k
+        return (Port("u", k.shape[1] if k.ndim == 2 else (k.size if k.ndim == 1 else self.width)),)
+
+    def output_ports(self) -> tuple[Port, ...]:
+        k = self._k
+        return (Port("y", k.shape[0] if k.ndim == 2 else (k.size if k.ndim == 1 else self.width)),)
+
+    def outputs(self, t, x, u):
+        return (self._k @ u[0] if self._k.ndim == 2 else self._k * u[0],)
+
+
+class Sum(Block):
+    """Sum of the inputs u1, u2, ... with signs.
+
+    y = s1 u1 + s2 u2 + ...   (signs "+-" gives y = u1 - u2)
+    """
+
+    parameters = (
+        Parameter("signs", "++", "string", description="one '+' or '-' per input, e.g. '+-'"),
+    )
+    sample_times = _ELEMENTWISE
+
+    def setup(self) -> None:
+        signs = self.params.signs
+        if not signs or set(signs) - {"+", "-"}:
+            raise ParameterError("signs", f"expected a string of '+' and '-', got {signs!r}")
+        self._signs = tuple(1.0 if s == "+" else -1.0 for s in signs)
+
+    def input_ports(self) -> tuple[Port, ...]:
+        return tuple(Port(f"u{i + 1}", None) for i in range(len(self._signs)))
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return (Port("y", None),)
+
+    def outputs(self, t, x, u):
+        y = self._signs[0] * u[0]
+        for sign, term in zip(self._signs[1:], u[1:]):
+            y = y + sign * term
+        return (y,)
+
+
+class Product(Block):
+    """Elementwise product (and quotient) of the inputs u1, u2, ...
+
+    y = u1 * u2 ...   (ops "*/" gives y = u1 / u2)
+    """
+
+    parameters = (
+        Parameter("ops", "**", "string", description="one '*' or '/' per input, e.g. '*/'"),
+    )
+    sample_times = _ELEMENTWISE
+
+    def setup(self) -> None:
+        ops = self.params.ops
+        if not ops or set(ops) - {"*", "/"}:
+            raise ParameterError("ops", f"expected a string of '*' and '/', got {ops!r}")
+
+    def input_ports(self) -> tuple[Port, ...]:
+        return tuple(Port(f"u{i + 1}", None) for i in range(len(self.params.ops)))
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return (Port("y", None),)
+
+    def outputs(self, t, x, u):
+        y = np.ones_like(u[0])
+        for op, term in zip(self.params.ops, u):
+            y = y * term if op == "*" else y / term
+        return (y,)
+
+
+class Saturation(Block):
+    """Saturation.
+
+    y = min(max(u, lower), upper)
+    """
+
+    parameters = (
+        Parameter("lower", -1.0, description="lower limit"),
+        Parameter("upper", 1.0, description="upper limit"),
+    )
+    sample_times = _ELEMENTWISE
+
+    def setup(self) -> None:
+        if self.params.lower > self.params.upper:
+            raise ParameterError("lower", "must not exceed upper")
+
+    def input_ports(self) -> tuple[Port, ...]:
+        return (Port("u", None),)
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return (Port("y", None),)
+
+    def outputs(self, t, x, u):
+        return (np.clip(u[0], self.params.lower, self.params.upper),)

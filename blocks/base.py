@@ -1,0 +1,230 @@
+"""The contract between a model and the master: ports, parameters, states and sample time.
+
+A block is a small class. It declares
+
+* its parameters (class attribute ``parameters``, checked and converted on construction),
+* its input and output ports (``input_ports()``, ``output_ports()``; sizes may depend on
+  parameters, or be ``None`` = inherited from the connected signal, see ``width``),
+* its states (``states()``), with start values that may come from parameters,
+* which outputs depend directly on which inputs (``feedthrough()``),
+* the sample times it can run with (``sample_times``) and the default one,
+
+and gives its equations as pure functions of (t, x, u) and its parameters:
+``outputs(t, x, u)``, ``derivatives(t, x, u)`` (continuous states) and ``update(t, x, u)``
+(discrete states). ``u`` is a tuple of 1-D arrays in the order of ``input_ports()``; ``outputs``
+returns a sequence of arrays in the order of ``output_ports()``. Nothing in a block knows about
+files, the master's bookkeeping or the CLI.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from blocks.parameters import Parameter, ParameterError
+
+__all__ = [
+    "Block",
+    "ModelError",
+    "Params",
+    "Port",
+    "SampleTime",
+    "SampleTimeError",
+    "State",
+]
+
+
+class SampleTimeError(ValueError):
+    """A sample time that is malformed or that the block cannot run with."""
+
+
+class ModelError(RuntimeError):
+    """Raised by a block whose equations cannot be evaluated (e.g. a kinematic singularity).
+
+    The master stops the run, keeps what was computed and reports the block, time and message.
+    """
+
+
+@dataclass(frozen=True)
+class Port:
+    """An input or output port.
+
+    ``size`` is the number of scalar signals (>= 1), or ``None`` for a size inherited from the
+    connected signal (the block's ``width``). ``unit`` uses Modelica/FMI unit syntax (``N.m``,
+    ``rad/s``, ``1``); ``None`` means the port takes any unit. ``default`` (inputs only) is the
+    value used when the input is left unconnected; without one an unconnected input is an error.
+    """
+
+    name: str
+    size: int | None = 1
+    unit: str | None = None
+    description: str = ""
+    default: float | tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class State:
+    """A block of ``size`` states with their start value (already resolved from parameters)."""
+
+    name: str
+    size: int
+    start: tuple[float, ...]
+    unit: str | None = None
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class SampleTime:
+    """When a block is evaluated.
+
+    ``continuous``: at every solver stage; its states join the master's single ODE.
+    ``discrete``: at hits t = k * period (period a multiple of the communication step); outputs
+    are held between hits.
+    ``constant``: outputs computed once before the run.
+    """
+
+    kind: str
+    period: float | None = None
+
+    KINDS: ClassVar[tuple[str, ...]] = ("continuous", "discrete", "constant")
+
+    def __post_init__(self) -> None:
+        if self.kind not in self.KINDS:
+            raise SampleTimeError(f"sample time kind must be one of {', '.join(self.KINDS)}")
+        if self.kind == "discrete":
+            if self.period is None or not np.isfinite(self.period) or self.period <= 0:
+                raise SampleTimeError("a discrete sample time needs a period > 0 in seconds")
+        elif self.period is not None:
+            raise SampleTimeError(f"a {self.kind} sample time has no period")
+
+    @classmethod
+    def parse(cls, value: Any) -> SampleTime:
+        """From a diagram value: ``continuous``, ``constant`` or a period in seconds."""
+        if isinstance(value, SampleTime):
+            return value
+        if isinstance(value, str) and value in ("continuous", "constant"):
+            return cls(value)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return cls("discrete", float(value))
+        raise SampleTimeError(
+            f"sample_time must be 'continuous', 'constant' or a period in seconds, got {value!r}"
+        )
+
+    def __str__(self) -> str:
+        return f"discrete ({self.period:g} s)" if self.kind == "discrete" else self.kind
+
+
+CONTINUOUS = SampleTime("continuous")
+CONSTANT = SampleTime("constant")
+
+
+class Params(Mapping[str, Any]):
+    """A block's checked parameter values, read as attributes (``p.K_D``) or by key."""
+
+    def __init__(self, values: dict[str, Any]) -> None:
+        self._values = dict(values)
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self._values[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __getitem__(self, name: str) -> Any:
+        return self._values[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def __repr__(self) -> str:
+        return f"Params({self._values!r})"
+
+
+class Block:
+    """Base class of every block. Subclasses declare; the master and loader do the rest."""
+
+    parameters: ClassVar[tuple[Parameter, ...]] = ()
+    #: The sample-time kinds this block may run with (a diagram may pick one of these).
+    sample_times: ClassVar[frozenset[str]] = frozenset({"continuous"})
+
+    def __init__(self, name: str = "", sample_time: Any = None, **params: Any) -> None:
+        self.name = name or type(self).__name__
+        declared = {p.name: p for p in self.parameters}
+        unknown = sorted(set(params) - set(declared))
+        if unknown:
+            raise ParameterError(unknown[0], f"{type(self).__name__} has no such parameter")
+        values = {}
+        for p in self.parameters:
+            values[p.name] = p.coerce(params[p.name]) if p.name in params else p.default_value()
+        self.params = Params(values)
+        #: Size of the ports declared with ``size=None``; set by the loader from the connections.
+        self.width: int | None = None
+        self.setup()
+        self.sample_time = self._check_sample_time(
+            self.default_sample_time() if sample_time is None else SampleTime.parse(sample_time)
+        )
+
+    # -- declarations (override) -------------------------------------------------------------
+    def setup(self) -> None:
+        """Check parameters against each other and precompute; raise ParameterError."""
+
+    def input_ports(self) -> tuple[Port, ...]:
+        return ()
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return ()
+
+    def states(self) -> tuple[State, ...]:
+        return ()
+
+    def feedthrough(self) -> dict[str, tuple[str, ...]]:
+        """Output name -> the input names it depends on directly. Default: all on all."""
+        inputs = tuple(p.name for p in self.input_ports())
+        return {p.name: inputs for p in self.output_ports()}
+
+    def default_sample_time(self) -> SampleTime:
+        return CONTINUOUS if "continuous" in self.sample_times else CONSTANT
+
+    # -- equations (override) ----------------------------------------------------------------
+    def outputs(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> Sequence[Any]:
+        """Output values at time t (s), in the order of ``output_ports()``."""
+        raise NotImplementedError
+
+    def derivatives(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> np.ndarray:
+        """dx/dt of the continuous states."""
+        raise NotImplementedError(f"{type(self).__name__} has states but no derivatives()")
+
+    def update(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> np.ndarray:
+        """State at the next hit. Default, for a continuous block run sampled: forward Euler
+        over one period, as a digital implementation of the block would do."""
+        return x + self.sample_time.period * np.asarray(self.derivatives(t, x, u), dtype=float)
+
+    # -- derived -----------------------------------------------------------------------------
+    @property
+    def inherits_width(self) -> bool:
+        return any(p.size is None for p in (*self.input_ports(), *self.output_ports()))
+
+    def initial_state(self) -> np.ndarray:
+        starts = [np.asarray(s.start, dtype=float).reshape(s.size) for s in self.states()]
+        return np.concatenate(starts) if starts else np.zeros(0)
+
+    def state_names(self) -> list[str]:
+        names = []
+        for s in self.states():
+            names += [s.name] if s.size == 1 else [f"{s.name}[{i}]" for i in range(s.size)]
+        return names
+
+    def _check_sample_time(self, st: SampleTime) -> SampleTime:
+        if st.kind not in self.sample_times:
+            allowed = ", ".join(sorted(self.sample_times))
+            raise SampleTimeError(f"{type(self).__name__} cannot run {st.kind} (allowed: {allowed})")
+        return st
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r})"

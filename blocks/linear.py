@@ -1,0 +1,123 @@
+"""Continuous linear dynamics: Integrator, TransferFunction, StateSpace."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+from blocks.base import Block, Port, State
+from blocks.parameters import Parameter, ParameterError
+
+__all__ = ["Integrator", "StateSpace", "TransferFunction"]
+
+
+class Integrator(Block):
+    """Integrator.
+
+    dx/dt = u,  y = x,  x(0) = x0   (a scalar x0 applies to every element)
+    """
+
+    parameters = (Parameter("x0", 0.0, "vector", description="initial value"),)
+
+    def _size(self) -> int | None:
+        return self.params.x0.size if self.params.x0.size > 1 else self.width
+
+    def input_ports(self) -> tuple[Port, ...]:
+        return (Port("u", self._size()),)
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return (Port("y", self._size()),)
+
+    def states(self) -> tuple[State, ...]:
+        n = self._size() or 1
+        return (State("x", n, tuple(np.broadcast_to(self.params.x0, (n,)))),)
+
+    def feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return {"y": ()}
+
+    def outputs(self, t, x, u):
+        return (x,)
+
+    def derivatives(self, t, x, u):
+        return u[0]
+
+
+class StateSpace(Block):
+    """Linear state-space model.
+
+    dx/dt = A x + B u,  y = C x + D u,  x(0) = x0
+    """
+
+    parameters = (
+        Parameter("A", description="state matrix (n x n)", kind="matrix"),
+        Parameter("B", description="input matrix (n x m)", kind="matrix"),
+        Parameter("C", description="output matrix (p x n)", kind="matrix"),
+        Parameter("D", 0.0, "matrix", description="feedthrough matrix (p x m); a scalar fills it"),
+        Parameter("x0", 0.0, "vector", description="initial state (n); a scalar fills it"),
+    )
+
+    def setup(self) -> None:
+        p = self.params
+        A, B, C = p.A, p.B, p.C
+        n = A.shape[0]
+        if A.shape != (n, n):
+            raise ParameterError("A", f"must be square, got shape {A.shape}")
+        if B.shape[0] != n:
+            raise ParameterError("B", f"must have {n} rows like A, got shape {B.shape}")
+        if C.shape[1] != n:
+            raise ParameterError("C", f"must have {n} columns like A, got shape {C.shape}")
+        m, q = B.shape[1], C.shape[0]
+        if p.D.size != 1 and p.D.shape != (q, m):
+            raise ParameterError("D", f"must be {q} x {m} (or a scalar), got shape {p.D.shape}")
+        if p.x0.size not in (1, n):
+            raise ParameterError("x0", f"must have {n} elements (or be a scalar), got {p.x0.size}")
+        D = np.broadcast_to(p.D, (q, m))
+        self._set_matrices(A, B, C, D, np.broadcast_to(p.x0, (n,)))
+
+    def _set_matrices(self, A, B, C, D, x0) -> None:
+        self.A, self.B, self.C, self.D = A, B, C, D
+        self.x0 = x0
+        self._direct = bool(np.any(D != 0))
+
+    def input_ports(self) -> tuple[Port, ...]:
+        return (Port("u", self.B.shape[1]),)
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return (Port("y", self.C.shape[0]),)
+
+    def states(self) -> tuple[State, ...]:
+        return (State("x", self.A.shape[0], tuple(self.x0)),)
+
+    def feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return {"y": ("u",) if self._direct else ()}
+
+    def outputs(self, t, x, u):
+        return (self.C @ x + self.D @ u[0] if self._direct else self.C @ x,)
+
+    def derivatives(self, t, x, u):
+        return self.A @ x + self.B @ u[0]
+
+
+class TransferFunction(StateSpace):
+    """Continuous, proper single-input single-output transfer function.
+
+    Y(s)/U(s) = (num[0] s^k + ... + num[k]) / (den[0] s^n + ... + den[n]),  k <= n,
+    realised in controllable canonical form with zero initial state.
+    """
+
+    parameters = (
+        Parameter("num", description="numerator coefficients, highest power first", kind="vector"),
+        Parameter("den", description="denominator coefficients, highest power first", kind="vector"),
+    )
+
+    def setup(self) -> None:
+        num = np.trim_zeros(np.asarray(self.params.num), "f")
+        den = np.trim_zeros(np.asarray(self.params.den), "f")
+        if den.size < 2:
+            raise ParameterError("den", "needs degree >= 1 (use Gain for a static gain)")
+        if num.size > den.size:
+            raise ParameterError("num", "degree exceeds the denominator's: not proper")
+        if num.size == 0:
+            num = np.zeros(1)
+        A, B, C, D = signal.tf2ss(num, den)
+        self._set_matrices(A, B, C, D, np.zeros(A.shape[0]))

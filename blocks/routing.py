@@ -1,0 +1,63 @@
+"""Signal routing: Mux and Demux."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from blocks.base import Block, Port
+from blocks.parameters import Parameter, ParameterError
+
+__all__ = ["Demux", "Mux"]
+
+_ANY = frozenset({"continuous", "discrete"})
+
+
+def _check_sizes(sizes: np.ndarray) -> tuple[int, ...]:
+    if sizes.size == 0 or (sizes < 1).any() or not all(float(s).is_integer() for s in sizes):
+        raise ParameterError("sizes", "expected a list of whole numbers >= 1")
+    return tuple(int(s) for s in sizes)
+
+
+class Mux(Block):
+    """Concatenate u1, u2, ... into one vector.
+
+    y = [u1; u2; ...]
+    """
+
+    parameters = (Parameter("sizes", [1, 1], "vector", description="size of each input"),)
+    sample_times = _ANY
+
+    def setup(self) -> None:
+        self._sizes = _check_sizes(self.params.sizes)
+
+    def input_ports(self) -> tuple[Port, ...]:
+        return tuple(Port(f"u{i + 1}", n) for i, n in enumerate(self._sizes))
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return (Port("y", sum(self._sizes)),)
+
+    def outputs(self, t, x, u):
+        return (np.concatenate(u),)
+
+
+class Demux(Block):
+    """Split u into y1, y2, ... of the given sizes.
+
+    [y1; y2; ...] = u
+    """
+
+    parameters = (Parameter("sizes", [1, 1], "vector", description="size of each output"),)
+    sample_times = _ANY
+
+    def setup(self) -> None:
+        self._sizes = _check_sizes(self.params.sizes)
+        self._splits = np.cumsum(self._sizes)[:-1]
+
+    def input_ports(self) -> tuple[Port, ...]:
+        return (Port("u", sum(self._sizes)),)
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return tuple(Port(f"y{i + 1}", n) for i, n in enumerate(self._sizes))
+
+    def outputs(self, t, x, u):
+        return np.split(u[0], self._splits)

@@ -1,0 +1,202 @@
+"""The ``cosim`` command line: a thin layer over the Python API.
+
+Exit codes: 0 success; 1 a run that diverged or failed (results still written); 2 bad input
+(diagram, override, file); 130 interrupted (results still written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import sys
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+
+from cosim.errors import CosimError, DiagramError
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def _with_set(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        help="override a value: block.param=value, simulation.t_end=5, NAME=value (repeatable)",
+    )
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cosim", description="Fixed-step co-simulation of YAML block diagrams.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("run", help="simulate a diagram and write results")
+    p.add_argument("diagram", type=Path)
+    p.add_argument("--out", type=Path, help="output folder (default: results/<diagram name>)")
+    p.add_argument("--plot", action="store_true", help="also write plot.png of every recorded signal")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _with_set(p)
+
+    p = sub.add_parser("check", help="validate a diagram without running it")
+    p.add_argument("diagram", type=Path)
+    _with_set(p)
+
+    p = sub.add_parser("blocks", help="list the block library, or show one block")
+    p.add_argument("name", nargs="?")
+
+    sub.add_parser("schema", help="print the diagram JSON Schema")
+
+    p = sub.add_parser("plot", help="plot recorded signals of a results folder")
+    p.add_argument("results", type=Path, help="folder with results.csv (or the file)")
+    p.add_argument("signals", nargs="*", help="signals to plot (default: all)")
+    p.add_argument("-o", "--output", type=Path, help="image file (default: RESULTS/plot.png)")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _COMMANDS[args.command](args)
+    except CosimError as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(exc if isinstance(exc, DiagramError) else f"cosim: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return EXIT_OK
+
+
+def _run(args: argparse.Namespace) -> int:
+    from cosim.loader import load
+    from cosim.run import simulate_and_write
+
+    diagram = load(args.diagram, args.overrides)
+    out = args.out or Path("results") / diagram.name
+    result, figures = simulate_and_write(diagram, out, args.overrides, plot=args.plot,
+                                         progress=not args.no_progress)
+    t_stop = result.time[-1] if len(result.time) else 0.0
+    print(f"{result.status}: {len(result.time)} samples, t = 0 .. {t_stop:.6g} s, "
+          f"{result.wall_time:.2f} s wall; wrote {out / 'results.csv'}"
+          + (f" and {len(figures)} figure(s)" if figures else ""))
+    if result.status != "completed":
+        print(f"cosim: run {result.status}: {result.message}", file=sys.stderr)
+        if args.debug and result.error is not None:
+            traceback.print_exception(result.error)
+        return EXIT_INTERRUPTED if result.status == "interrupted" else EXIT_RUN_FAILED
+    return EXIT_OK
+
+
+def _check(args: argparse.Namespace) -> int:
+    from cosim.loader import load
+
+    d = load(args.diagram, args.overrides)
+    n_states = sum(b.initial_state().size for b in d.blocks.values())
+    print(f"ok: {args.diagram}: diagram '{d.name}', {len(d.blocks)} blocks, {len(d.connections)} connections, "
+          f"{n_states} states; order {' -> '.join(d.order)}")
+    return EXIT_OK
+
+
+def _blocks(args: argparse.Namespace) -> int:
+    from blocks.library import UnknownBlockType, available_blocks, resolve
+
+    if args.name is None:
+        for name, cls in available_blocks().items():
+            print(describe_block(name, cls, brief=True))
+        return EXIT_OK
+    try:
+        cls = resolve(args.name)
+    except UnknownBlockType as exc:
+        from cosim.loader import _closest
+
+        hint = _closest(args.name, exc.known) if exc.known else ""
+        raise CosimError(f"{exc}" + (f"; {hint}" if hint else "")) from None
+    print(describe_block(args.name, cls, brief=False))
+    return EXIT_OK
+
+
+def describe_block(name: str, cls: type, brief: bool) -> str:
+    """The text of ``cosim blocks [NAME]``: ports with sizes and units, parameters, states."""
+    lines = []
+    try:
+        block = cls(name=name)
+    except Exception:  # required parameters: port sizes depend on them
+        block = None
+    doc = inspect.getdoc(cls) or ""
+    summary = doc.splitlines()[0] if doc else ""
+    lines.append(f"{name}: {summary}")
+
+    def port_text(p) -> str:
+        size = "n" if p.size is None else str(p.size)
+        unit = f" [{p.unit}]" if p.unit else ""
+        return f"{p.name}({size}){unit}"
+
+    if block is not None:
+        ins = ", ".join(port_text(p) for p in block.input_ports()) or "-"
+        outs = ", ".join(port_text(p) for p in block.output_ports()) or "-"
+        lines.append(f"  inputs: {ins}    outputs: {outs}")
+    else:
+        lines.append("  ports: sizes depend on the parameters")
+    params = ", ".join(
+        f"{p.name}={'<required>' if p.required else _short(p.default)}" for p in cls.parameters
+    )
+    lines.append(f"  parameters: {params or '-'}")
+    if brief:
+        return "\n".join(lines)
+    lines.append(f"  sample times: {', '.join(sorted(cls.sample_times))}"
+                 + (f" (default {block.sample_time})" if block is not None else ""))
+    if block is not None:
+        for kind, ports in (("input", block.input_ports()), ("output", block.output_ports())):
+            for p in ports:
+                extra = f", default {p.default}" if p.default is not None else ""
+                lines.append(f"  {kind:6} {port_text(p):24} {p.description}{extra}")
+        for s in block.states():
+            lines.append(f"  state  {s.name}({s.size})" + (f" [{s.unit}]" if s.unit else "") + f"  {s.description}")
+        direct = {o: d for o, d in block.feedthrough().items() if d}
+        lines.append("  direct feedthrough: " + ("; ".join(f"{o} <- {', '.join(d)}" for o, d in direct.items())
+                                                 or "none"))
+    for p in cls.parameters:
+        unit = f" [{p.unit}]" if p.unit else ""
+        rng = f" ({p.range_text()})" if p.range_text() else ""
+        default = "required" if p.required else f"default {_short(p.default)}"
+        lines.append(f"  param  {p.name}: {p.kind}{unit}, {default}{rng}  {p.description}")
+    if doc:
+        lines += ["", *("  " + line for line in doc.splitlines())]
+    return "\n".join(lines)
+
+
+def _short(value) -> str:
+    text = json.dumps(value.tolist() if hasattr(value, "tolist") else value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _schema(args: argparse.Namespace) -> int:
+    from blocks.library import available_blocks
+    from cosim.schema import diagram_schema
+
+    print(json.dumps(diagram_schema(available_blocks()), indent=2))
+    return EXIT_OK
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from cosim.plotting import plot_signals
+    from cosim.result import read_results
+
+    folder = args.results if args.results.is_dir() else args.results.parent
+    if not (folder / "results.csv").exists():
+        raise CosimError(f"{args.results}: no results.csv here (write one with: cosim run DIAGRAM --out DIR)")
+    result = read_results(folder)
+    output = args.output or folder / "plot.png"
+    plot_signals(result, args.signals or list(result.signals), output)
+    print(f"wrote {output}")
+    return EXIT_OK
+
+
+_COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "plot": _plot}
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,102 @@
+"""A built diagram: blocks, connections, simulation settings. What the loader returns and the
+master runs; knows nothing about files beyond where it came from."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from blocks.base import Block, Port
+
+if TYPE_CHECKING:
+    from cosim.result import Result
+
+__all__ = ["Connection", "Diagram", "Endpoint", "Simulation"]
+
+_ENDPOINT = re.compile(r"^([A-Za-z_]\w*)\.([A-Za-z_]\w*)(?:\[(\d+)\])?$")
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """``block.port`` or, with ``index``, the element ``block.port[index]`` (0-based)."""
+
+    block: str
+    port: str
+    index: int | None = None
+
+    @classmethod
+    def parse(cls, text: str) -> Endpoint:
+        match = _ENDPOINT.match(text)
+        if not match:
+            raise ValueError(f"'{text}' is not 'block.port' or 'block.port[i]'")
+        block, port, index = match.groups()
+        return cls(block, port, None if index is None else int(index))
+
+    @property
+    def port_name(self) -> str:
+        return f"{self.block}.{self.port}"
+
+    def __str__(self) -> str:
+        return self.port_name + ("" if self.index is None else f"[{self.index}]")
+
+
+@dataclass(frozen=True)
+class Connection:
+    source: Endpoint
+    target: Endpoint
+
+
+@dataclass
+class Simulation:
+    """Master settings: end time and communication step in s, fixed-step solver name."""
+
+    t_end: float = 10.0
+    step: float = 1e-3
+    solver: str = "rk4"
+
+
+@dataclass
+class Diagram:
+    """A checked diagram, ready to simulate."""
+
+    name: str
+    blocks: dict[str, Block]
+    connections: list[Connection]
+    simulation: Simulation
+    order: list[str]
+    record: list[Endpoint]
+    description: str = ""
+    source: str = "<string>"
+    sha256: str = ""
+    parameters: dict[str, Any] = field(default_factory=dict)
+    figures: dict[str, Any] = field(default_factory=dict)
+    block_types: dict[str, str] = field(default_factory=dict)
+
+    def output_port(self, endpoint: Endpoint) -> Port:
+        return next(p for p in self.blocks[endpoint.block].output_ports() if p.name == endpoint.port)
+
+    def simulate(
+        self,
+        t_end: float | None = None,
+        step: float | None = None,
+        solver: str | None = None,
+        progress: bool = False,
+    ) -> Result:
+        """Run the fixed-step master from t = 0 to ``t_end`` (s) with communication step
+        ``step`` (s); defaults from the diagram's ``simulation:`` section."""
+        from cosim.master import Master
+
+        sim = Simulation(
+            t_end=self.simulation.t_end if t_end is None else t_end,
+            step=self.simulation.step if step is None else step,
+            solver=self.simulation.solver if solver is None else solver,
+        )
+        return Master(self, sim).run(progress=progress)
+
+    def block_parameters(self) -> dict[str, dict[str, Any]]:
+        """Every block's parameter values (after overrides), as plain JSON-able data."""
+        out = {}
+        for name, block in self.blocks.items():
+            out[name] = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in block.params.items()}
+        return out

@@ -1,0 +1,266 @@
+"""The fixed-step co-simulation master.
+
+Semantics (README "How the master steps"): communication points t_k = k h. At each t_k
+
+1. outputs are evaluated in feedthrough order: continuous blocks always, discrete blocks at
+   their hits (held otherwise), constant blocks once before the run;
+2. the signals are recorded;
+3. discrete blocks at a hit update their state from the inputs just computed;
+4. the states of all continuous blocks, stacked into one vector, are advanced together from t_k
+   to t_k + h by one step of the chosen Runge-Kutta method. At every stage the continuous blocks'
+   outputs are re-evaluated; discrete outputs stay held.
+
+Build time does all the planning (signal layout, views, order); the loop in ``run`` only calls
+block equations on pre-allocated arrays, so it can be swapped for a compiled one.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time as clock
+from dataclasses import dataclass
+
+import numpy as np
+
+from blocks.base import Block, ModelError
+from cosim.diagram import Diagram, Endpoint, Simulation
+from cosim.result import Result, SignalInfo
+from cosim.solvers import SOLVER_TABLEAUS
+
+__all__ = ["Master"]
+
+
+@dataclass
+class _Eval:
+    """One block's evaluation: its equations, state view, input views and output views."""
+
+    name: str
+    block: Block
+    x: np.ndarray
+    u: tuple[np.ndarray, ...]
+    y: tuple[np.ndarray, ...]
+    gathers: tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]
+    every: int  # evaluate at steps k with k % every == 0 (1: every step, 0: never after start)
+
+
+class _Stop(Exception):
+    def __init__(self, status: str, message: str) -> None:
+        self.status = status
+        self.message = message
+
+
+class Master:
+    """Plans a diagram once, then runs it with ``run()``."""
+
+    def __init__(self, diagram: Diagram, simulation: Simulation) -> None:
+        self.diagram = diagram
+        self.sim = simulation
+        self.tableau = SOLVER_TABLEAUS[simulation.solver]
+        self.h = float(simulation.step)
+        self.steps = int(round(simulation.t_end / self.h))
+        self._plan()
+
+    # -- planning --------------------------------------------------------------------------------
+    def _plan(self) -> None:
+        d = self.diagram
+        blocks = [(name, d.blocks[name]) for name in d.order]
+        layout: dict[tuple[str, str], tuple[int, int]] = {}
+        n = 0
+        for name, block in blocks:
+            for port in block.output_ports():
+                layout[(name, port.name)] = (n, port.size)
+                n += port.size
+        self.layout = layout
+        self.S = np.zeros(n)
+
+        sources: dict[tuple[str, str], list[int | None]] = {}
+        for name, block in blocks:
+            for port in block.input_ports():
+                sources[(name, port.name)] = [None] * port.size
+        for c in d.connections:
+            start, size = layout[(c.source.block, c.source.port)]
+            src = list(range(start, start + size)) if c.source.index is None else [start + c.source.index]
+            slots = sources[(c.target.block, c.target.port)]
+            positions = range(len(slots)) if c.target.index is None else [c.target.index]
+            for p, s in zip(positions, src):
+                slots[p] = s
+
+        self.X = np.zeros(sum(b.initial_state().size for _, b in blocks if b.sample_time.kind == "continuous"))
+        self.Xs = self.X.copy()
+        self.K = [np.zeros_like(self.X) for _ in self.tableau.b]
+        self.discrete_states: list[np.ndarray] = []
+        self.state_names: list[tuple[str, str]] = []
+        evals, derivs, updates = [], [], []
+        offset = 0
+        for name, block in blocks:
+            inputs, gathers = [], []
+            for port in block.input_ports():
+                slots = sources[(name, port.name)]
+                first = slots[0]
+                if first is not None and slots == list(range(first, first + port.size)):
+                    inputs.append(self.S[first:first + port.size])
+                    continue
+                buffer = np.broadcast_to(np.asarray(port.default if port.default is not None else 0.0,
+                                                    dtype=float), (port.size,)).copy()
+                pos = np.array([i for i, s in enumerate(slots) if s is not None], dtype=np.intp)
+                idx = np.array([s for s in slots if s is not None], dtype=np.intp)
+                if pos.size:
+                    gathers.append((buffer, pos, idx))
+                inputs.append(buffer)
+            outputs = tuple(self.S[a:a + s] for a, s in (layout[(name, p.name)] for p in block.output_ports()))
+            x0 = block.initial_state()
+            kind = block.sample_time.kind
+            if kind == "continuous":
+                x = self.Xs[offset:offset + x0.size]
+                self.X[offset:offset + x0.size] = x0
+                if x0.size:
+                    derivs.append((block, x, tuple(inputs), tuple(gathers),
+                                   [k[offset:offset + x0.size] for k in self.K]))
+                self.state_names += [(name, s) for s in block.state_names()]
+                offset += x0.size
+                every = 1
+            else:
+                x = x0.copy()
+                every = 0
+                if kind == "discrete":
+                    every = int(round(block.sample_time.period / self.h))
+                    updates.append((block, x, tuple(inputs), tuple(gathers), every))
+                    self.discrete_states.append(x)
+            evals.append(_Eval(name, block, x, tuple(inputs), outputs, tuple(gathers), every))
+        self.evals = evals
+        self.constant_evals = [e for e in evals if e.every == 0]
+        self.minor_evals = [e for e in evals if e.every == 1]
+        self.derivs = derivs
+        self.updates = updates
+
+        self.record_index = np.concatenate([
+            self._columns(e) for e in d.record
+        ]).astype(np.intp) if d.record else np.zeros(0, dtype=np.intp)
+        self.signal_infos: dict[str, SignalInfo] = {}
+        column = 0
+        for e in d.record:
+            port = d.output_port(e)
+            size = 1 if e.index is not None else port.size
+            key = str(e)
+            self.signal_infos[key] = SignalInfo(key, slice(column, column + size), port.unit, port.description)
+            column += size
+
+    def _columns(self, e: Endpoint) -> np.ndarray:
+        start, size = self.layout[(e.block, e.port)]
+        return np.arange(start, start + size) if e.index is None else np.array([start + e.index])
+
+    # -- running ---------------------------------------------------------------------------------
+    def run(self, progress: bool = False) -> Result:
+        """Simulate; always returns a Result, with status and message when it stopped early."""
+        S, X, Xs, K, h = self.S, self.X, self.Xs, self.K, self.h
+        a, b, c = self.tableau.a, self.tableau.b, self.tableau.c
+        rows = np.zeros((self.steps + 1, self.record_index.size))
+        ridx = self.record_index
+        evals, minor, derivs, updates = self.evals, self.minor_evals, self.derivs, self.updates
+        status, message, error = "completed", "", None
+        bar = _progress_bar(self.steps, progress)
+        chunk = max(1, self.steps // 200)
+        current = "?"
+        done = 0
+        started = clock.perf_counter()
+        k = 0
+        try:
+            Xs[:] = X
+            for e in self.constant_evals:
+                current = e.name
+                self._gather(e.gathers)
+                for view, value in zip(e.y, e.block.outputs(0.0, e.x, e.u)):
+                    view[:] = value
+            for k in range(self.steps + 1):
+                t = k * h
+                Xs[:] = X
+                for e in evals:
+                    if e.every == 1 or (e.every and k % e.every == 0):
+                        current = e.name
+                        for buffer, pos, idx in e.gathers:
+                            buffer[pos] = S[idx]
+                        for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
+                            view[:] = value
+                if not math.isfinite(S.sum() + X.sum()) and not self._finite():
+                    raise _Stop("diverged", self._where_not_finite(t))
+                np.take(S, ridx, out=rows[k])
+                done = k + 1
+                if k == self.steps:
+                    break
+                for block, x, u, gathers, every in updates:
+                    if k % every == 0:
+                        current = block.name
+                        self._gather(gathers)
+                        x[:] = block.update(t, x, u)
+                for i in range(len(b)):
+                    if i:
+                        Xs[:] = X
+                        for j, aij in enumerate(a[i]):
+                            if aij:
+                                Xs += (h * aij) * K[j]
+                        ti = t + c[i] * h
+                        for e in minor:
+                            current = e.name
+                            for buffer, pos, idx in e.gathers:
+                                buffer[pos] = S[idx]
+                            for view, value in zip(e.y, e.block.outputs(ti, e.x, e.u)):
+                                view[:] = value
+                    else:
+                        ti = t
+                    for block, x, u, gathers, dxs in derivs:
+                        current = block.name
+                        for buffer, pos, idx in gathers:
+                            buffer[pos] = S[idx]
+                        dxs[i][:] = block.derivatives(ti, x, u)
+                for bi, ki in zip(b, K):
+                    X += (h * bi) * ki
+                if bar is not None and k % chunk == 0:
+                    bar.update(done - bar.n)
+        except _Stop as stop:
+            status, message = stop.status, stop.message
+        except KeyboardInterrupt:
+            status, message = "interrupted", f"interrupted at t = {k * h:.6g} s"
+        except ModelError as exc:
+            status, message, error = "failed", f"block '{current}' at t = {k * h:.6g} s: {exc}", exc
+        except Exception as exc:
+            status = "failed"
+            message = f"block '{current}' raised {type(exc).__name__} at t = {k * h:.6g} s: {exc}"
+            error = exc
+        finally:
+            if bar is not None:
+                bar.update(done - bar.n)
+                bar.close()
+        wall = clock.perf_counter() - started
+        times = np.arange(done) * h
+        return Result(times, rows[:done], self.signal_infos, status=status, message=message,
+                      wall_time=wall, error=error)
+
+    def _gather(self, gathers) -> None:
+        for buffer, pos, idx in gathers:
+            buffer[pos] = self.S[idx]
+
+    def _finite(self) -> bool:
+        return bool(np.isfinite(self.S).all() and np.isfinite(self.X).all()
+                    and all(np.isfinite(x).all() for x in self.discrete_states))
+
+    def _where_not_finite(self, t: float) -> str:
+        for (block, port), (start, size) in self.layout.items():
+            bad = np.flatnonzero(~np.isfinite(self.S[start:start + size]))
+            if bad.size:
+                element = "" if size == 1 else f"[{bad[0]}]"
+                return f"signal {block}.{port}{element} is {self.S[start + bad[0]]} at t = {t:.6g} s"
+        bad = np.flatnonzero(~np.isfinite(self.X))
+        if bad.size:
+            block, state = self.state_names[bad[0]]
+            return f"state {block}.{state} is {self.X[bad[0]]} at t = {t:.6g} s"
+        return f"a discrete state is not finite at t = {t:.6g} s"
+
+
+def _progress_bar(total: int, wanted: bool):
+    """A tqdm bar on a terminal, shown only once the run has taken more than a second."""
+    if not wanted or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total + 1, delay=1.0, unit="step", file=sys.stderr, leave=False)

@@ -1,0 +1,97 @@
+"""Figures of recorded signals (matplotlib, no display needed)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim.errors import CosimError
+from cosim.result import Result
+
+__all__ = ["plot_signals", "write_figures"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _label(result: Result, name: str) -> str:
+    unit = result.unit(name)
+    return f"{name} [{unit}]" if unit else name
+
+
+def _check(result: Result, names: list[str]) -> None:
+    for name in names:
+        if name not in result:
+            raise CosimError(f"no recorded signal '{name}' (recorded: {', '.join(result.signals)})")
+
+
+def plot_signals(result: Result, signals: list[str], path: str | Path) -> Path:
+    """One panel per signal (a port's elements share a panel) against time."""
+    _check(result, signals)
+    plt = _pyplot()
+    n = len(signals)
+    fig, axes = plt.subplots(n, 1, figsize=(8, 2.2 * n + 0.6), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], signals):
+        values = result[name]
+        values = values.reshape(len(result.time), -1)
+        for i in range(values.shape[1]):
+            ax.plot(result.time, values[:, i], label=f"[{i}]" if values.shape[1] > 1 else None)
+        ax.set_ylabel(_label(result, name))
+        ax.grid(True, alpha=0.3)
+        if values.shape[1] > 1:
+            ax.legend(loc="best", fontsize="small")
+    axes[-1, 0].set_xlabel("time [s]")
+    if result.status != "completed":
+        fig.suptitle(f"{result.status}: {result.message}", fontsize="small", color="red")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def write_figures(result: Result, figures: dict[str, Any], out: str | Path) -> list[Path]:
+    """The figures a diagram declares under ``figures:`` (file name -> panels), into ``out``."""
+    plt = _pyplot()
+    written = []
+    for filename, spec in figures.items():
+        panels = spec["panels"]
+        for panel in panels:
+            _check(result, [*panel["y"], *([panel["x"]] if "x" in panel else [])])
+        columns = spec.get("columns", 1 if len(panels) < 3 else 2)
+        rows = math.ceil(len(panels) / columns)
+        fig, axes = plt.subplots(rows, columns, figsize=(6 * columns, 2.8 * rows + 0.6), squeeze=False)
+        for ax, panel in zip(axes.flat, panels):
+            x = result[panel["x"]] if "x" in panel else result.time
+            for i, name in enumerate(panel["y"]):
+                labels = panel.get("labels", [])
+                y = np.asarray(result[name]).reshape(len(result.time), -1)
+                for j in range(y.shape[1]):
+                    label = labels[i] if i < len(labels) else name + (f"[{j}]" if y.shape[1] > 1 else "")
+                    ax.plot(x, y[:, j], label=label)
+            ax.set_xlabel(panel.get("xlabel", _label(result, panel["x"]) if "x" in panel else "time [s]"))
+            ax.set_ylabel(panel.get("ylabel", _label(result, panel["y"][0])))
+            if "title" in panel:
+                ax.set_title(panel["title"], fontsize="medium")
+            if panel.get("equal_axes"):
+                ax.set_aspect("equal", adjustable="datalim")
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="best", fontsize="small")
+        for ax in list(axes.flat)[len(panels):]:
+            ax.set_visible(False)
+        if "title" in spec:
+            fig.suptitle(spec["title"])
+        fig.tight_layout()
+        path = Path(out) / filename
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written

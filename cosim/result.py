@@ -1,0 +1,128 @@
+"""Simulation results: the ``Result`` object, ``results.csv`` and ``run.json``."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Result", "SignalInfo", "read_results"]
+
+
+@dataclass(frozen=True)
+class SignalInfo:
+    """A recorded signal: its columns in ``Result.data`` and its unit."""
+
+    name: str
+    columns: slice
+    unit: str | None = None
+    description: str = ""
+
+    @property
+    def size(self) -> int:
+        return self.columns.stop - self.columns.start
+
+
+@dataclass
+class Result:
+    """Recorded signals at the communication points.
+
+    ``result.time`` is (N,) in s; ``result["plant.y"]`` is (N, size); ``result["plant.y[1]"]``
+    is (N,). ``status`` is ``completed``, ``diverged``, ``interrupted`` or ``failed``; for the
+    last three ``message`` says where and why the run stopped (what it computed is kept)."""
+
+    time: np.ndarray
+    data: np.ndarray
+    signals: dict[str, SignalInfo]
+    status: str = "completed"
+    message: str = ""
+    wall_time: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict)
+    error: BaseException | None = None
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self.signals:
+            return self.data[:, self.signals[name].columns]
+        base, _, rest = name.partition("[")
+        if base in self.signals and rest.endswith("]") and rest[:-1].isdigit():
+            info = self.signals[base]
+            index = int(rest[:-1])
+            if index < info.size:
+                return self.data[:, info.columns.start + index]
+        raise KeyError(f"no recorded signal '{name}' (recorded: {', '.join(self.signals)})")
+
+    def __contains__(self, name: str) -> bool:
+        try:
+            self[name]
+        except KeyError:
+            return False
+        return True
+
+    def unit(self, name: str) -> str | None:
+        return self.signals[name.partition("[")[0]].unit
+
+    @property
+    def columns(self) -> list[str]:
+        """CSV column names after ``time``: ``block.port`` for size 1, else ``block.port[i]``."""
+        names = []
+        for info in self.signals.values():
+            names += [info.name] if info.size == 1 else [f"{info.name}[{i}]" for i in range(info.size)]
+        return names
+
+    def write_csv(self, path: str | Path) -> None:
+        """All samples at full double precision (``%.17g`` round-trips every float64)."""
+        header = ",".join(["time", *self.columns])
+        table = np.column_stack([self.time, self.data])
+        np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.17g")
+
+    def write(self, out: str | Path, run_info: dict[str, Any]) -> None:
+        """``out/results.csv`` and ``out/run.json`` (``run_info`` plus status and signals)."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        self.write_csv(out / "results.csv")
+        info = dict(run_info)
+        info.update(
+            status=self.status,
+            message=self.message,
+            samples=len(self.time),
+            t_stop=float(self.time[-1]) if len(self.time) else None,
+            wall_time_s=self.wall_time,
+            signals={s.name: {"size": s.size, "unit": s.unit, "description": s.description}
+                     for s in self.signals.values()},
+        )
+        (out / "run.json").write_text(json.dumps(info, indent=2, default=_jsonable) + "\n")
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)
+
+
+def read_results(out: str | Path) -> Result:
+    """Read back ``results.csv`` (and units from ``run.json``) written by ``Result.write``."""
+    out = Path(out)
+    csv = out / "results.csv" if out.is_dir() else out
+    with open(csv) as f:
+        header = f.readline().strip().split(",")
+    table = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+    meta_path = csv.parent / "run.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    units = {k: v.get("unit") for k, v in meta.get("signals", {}).items()}
+    signals: dict[str, SignalInfo] = {}
+    column = 0
+    for name in header[1:]:
+        base = name.partition("[")[0]
+        if base in signals:
+            info = signals[base]
+            signals[base] = SignalInfo(base, slice(info.columns.start, column + 1), info.unit)
+        else:
+            signals[base] = SignalInfo(base, slice(column, column + 1), units.get(base))
+        column += 1
+    return Result(table[:, 0], table[:, 1:], signals, status=meta.get("status", "completed"),
+                  message=meta.get("message", ""), info=meta)

@@ -1,0 +1,68 @@
+"""``cosim.run``: load, simulate and write results, as ``cosim run`` does."""
+
+from __future__ import annotations
+
+import platform
+from collections.abc import Iterable
+from pathlib import Path
+
+from cosim.diagram import Diagram
+from cosim.loader import load
+from cosim.result import Result
+
+__all__ = ["run", "run_info", "simulate_and_write"]
+
+
+def run_info(diagram: Diagram, overrides: Iterable[str] = ()) -> dict:
+    """What ``run.json`` says about the run besides its outcome."""
+    from cosim import __version__
+
+    sim = diagram.simulation
+    return {
+        "diagram": diagram.name,
+        "diagram_path": str(Path(diagram.source).resolve()) if Path(diagram.source).exists() else diagram.source,
+        "diagram_sha256": diagram.sha256,
+        "overrides": list(overrides),
+        "named_parameters": diagram.parameters,
+        "parameters": diagram.block_parameters(),
+        "sample_times": {name: str(b.sample_time) for name, b in diagram.blocks.items()},
+        "solver": sim.solver,
+        "step": sim.step,
+        "t_end": sim.t_end,
+        "cosim_version": __version__,
+        "python": platform.python_version(),
+    }
+
+
+def simulate_and_write(
+    diagram: Diagram, out: str | Path, overrides: Iterable[str] = (), plot: bool = False, progress: bool = False
+) -> tuple[Result, list[Path]]:
+    """Simulate and write ``out/results.csv``, ``out/run.json``, the figures the diagram declares
+    and, with ``plot``, ``out/plot.png`` of every recorded signal, whatever the run's status."""
+    result = diagram.simulate(progress=progress)
+    out = Path(out)
+    result.write(out, run_info(diagram, overrides))
+    figures: list[Path] = []
+    if len(result.time) > 1:
+        from cosim.plotting import plot_signals, write_figures
+
+        figures = write_figures(result, diagram.figures, out)
+        if plot:
+            figures.append(plot_signals(result, list(result.signals), out / "plot.png"))
+    return result, figures
+
+
+def run(
+    path: str | Path,
+    out: str | Path | None = None,
+    overrides: Iterable[str] = (),
+    plot: bool = False,
+    progress: bool = False,
+) -> Result:
+    """Load the diagram at ``path`` (with ``--set``-style ``overrides``) and simulate it; with
+    ``out``, write the results there (see ``simulate_and_write``). Check ``result.status``."""
+    overrides = list(overrides)
+    diagram = load(path, overrides)
+    if out is None:
+        return diagram.simulate(progress=progress)
+    return simulate_and_write(diagram, out, overrides, plot=plot, progress=progress)[0]

@@ -1,0 +1,209 @@
+"""The JSON Schema of a diagram file: structural checks for the loader, and a detailed form
+(every library block's parameters) that ``cosim schema`` prints for editors."""
+
+from __future__ import annotations
+
+import difflib
+from typing import Any
+
+import jsonschema
+
+from cosim.errors import DiagramError
+from cosim.yaml_source import Locations
+
+__all__ = ["IDENTIFIER", "RESERVED_NAMES", "SOLVERS", "diagram_schema", "validate_structure"]
+
+IDENTIFIER = r"^[A-Za-z_][A-Za-z0-9_]*$"
+ENDPOINT = r"^[A-Za-z_][A-Za-z0-9_]*\.[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?$"
+SOLVERS = ("rk4", "heun", "euler")
+RESERVED_NAMES = ("simulation", "parameters", "time")
+
+_REFERENCE = {"type": "string", "pattern": r"\$\{[A-Za-z_][A-Za-z0-9_]*\}", "description": "${name}"}
+_POSITIVE = {"anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"$ref": "#/$defs/reference"}]}
+
+
+def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]:
+    """The schema. With ``block_types``, each type's ``params`` are described in full."""
+    block: dict[str, Any] = {
+        "type": "object",
+        "required": ["type"],
+        "additionalProperties": False,
+        "properties": {
+            "type": {"type": "string", "description": "registered block name, package.module:Class"},
+            "description": {"type": "string"},
+            "params": {"type": "object", "propertyNames": {"pattern": IDENTIFIER}},
+            "sample_time": {
+                "anyOf": [{"enum": ["continuous", "constant"]}, {"type": "number", "exclusiveMinimum": 0}],
+                "description": "continuous, constant, or a period in seconds",
+            },
+        },
+    }
+    if block_types:
+        block["properties"]["type"]["anyOf"] = [
+            {"enum": sorted(block_types)},
+            {"pattern": r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$"},
+        ]
+        block["allOf"] = [_params_rule(name, cls) for name, cls in sorted(block_types.items())]
+    endpoint = {"type": "string", "pattern": ENDPOINT, "description": "block.port or block.port[i]"}
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": "https://cosim.invalid/diagram.schema.json",
+        "title": "cosim block diagram",
+        "type": "object",
+        "required": ["diagram", "blocks"],
+        "additionalProperties": False,
+        "properties": {
+            "diagram": {"type": "string", "description": "the diagram's name"},
+            "description": {"type": "string"},
+            "parameters": {
+                "type": "object",
+                "propertyNames": {"pattern": IDENTIFIER},
+                "additionalProperties": {"type": ["number", "boolean", "string", "array"]},
+                "description": "named values, used as ${name} in block params",
+            },
+            "blocks": {
+                "type": "object",
+                "minProperties": 1,
+                "propertyNames": {"pattern": IDENTIFIER, "not": {"enum": list(RESERVED_NAMES)}},
+                "additionalProperties": {"$ref": "#/$defs/block"},
+            },
+            "connections": {
+                "type": "array",
+                "items": {"type": "array", "minItems": 2, "maxItems": 2, "items": endpoint,
+                          "description": "[from output, to input]"},
+            },
+            "simulation": {
+                "type": "object",
+                "additionalProperties": False,
+                "properties": {
+                    "t_end": dict(_POSITIVE, description="end time [s]"),
+                    "step": dict(_POSITIVE, description="communication step [s]"),
+                    "solver": {"enum": list(SOLVERS), "description": "fixed-step solver"},
+                },
+            },
+            "record": {"type": "array", "items": endpoint, "description": "signals to record"},
+            "figures": {"$ref": "#/$defs/figures"},
+        },
+        "$defs": {"block": block, "reference": _REFERENCE, "figures": _FIGURES},
+    }
+
+
+_FIGURES = {
+    "type": "object",
+    "description": "figures written after `cosim run`: file name -> panels",
+    "propertyNames": {"pattern": r"^[\w.-]+\.(png|pdf|svg)$"},
+    "additionalProperties": {
+        "type": "object",
+        "required": ["panels"],
+        "additionalProperties": False,
+        "properties": {
+            "title": {"type": "string"},
+            "columns": {"type": "integer", "minimum": 1},
+            "panels": {
+                "type": "array",
+                "minItems": 1,
+                "items": {
+                    "type": "object",
+                    "required": ["y"],
+                    "additionalProperties": False,
+                    "properties": {
+                        "title": {"type": "string"},
+                        "x": {"type": "string", "description": "signal on the x axis (default time)"},
+                        "y": {"type": "array", "minItems": 1, "items": {"type": "string"}},
+                        "labels": {"type": "array", "items": {"type": "string"}},
+                        "xlabel": {"type": "string"},
+                        "ylabel": {"type": "string"},
+                        "equal_axes": {"type": "boolean"},
+                    },
+                },
+            },
+        },
+    },
+}
+
+
+def _params_rule(name: str, cls: type) -> dict[str, Any]:
+    params = {p.name: p.json_schema() for p in cls.parameters}
+    return {
+        "if": {"properties": {"type": {"const": name}}, "required": ["type"]},
+        "then": {
+            "properties": {
+                "params": {
+                    "type": "object",
+                    "properties": params,
+                    "additionalProperties": False,
+                    "required": [p.name for p in cls.parameters if p.required],
+                }
+            }
+        },
+    }
+
+
+def validate_structure(data: Any, where: Locations) -> None:
+    """Check the document's shape; raise DiagramError at the first offending position."""
+    validator = jsonschema.Draft202012Validator(diagram_schema())
+    errors = list(validator.iter_errors(data))
+    if not errors:
+        return
+    error = min(errors, key=lambda e: _sort_key(e, where))
+    raise _describe(error, where)
+
+
+def _sort_key(error: jsonschema.ValidationError, where: Locations) -> tuple[int, int]:
+    text = where.where(tuple(error.absolute_path))
+    try:
+        _, line, column = text.rsplit(":", 2)
+        return int(line), int(column)
+    except ValueError:
+        return 0, 0
+
+
+def _dotted(path: tuple[Any, ...]) -> str:
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "the document"
+
+
+def _describe(error: jsonschema.ValidationError, where: Locations) -> DiagramError:
+    path = tuple(error.absolute_path)
+    name = _dotted(path)
+    kind = error.validator
+    if kind == "additionalProperties":
+        allowed = sorted(error.schema.get("properties", {}))
+        extra = sorted(set(error.instance) - set(allowed))
+        key = extra[0] if extra else "?"
+        close = difflib.get_close_matches(str(key), allowed, n=3)
+        hint = f"did you mean: {', '.join(close)}?" if close else f"expected keys: {', '.join(allowed)}"
+        return DiagramError(where.where((*path, key), key=True), f"unknown key '{key}' in {name}", hint)
+    if kind == "required":
+        return DiagramError(where.where(path), f"{name} lacks the required key {error.message.split()[0]}")
+    if kind == "propertyNames":
+        bad = error.instance
+        if bad in RESERVED_NAMES:
+            msg = f"'{bad}' is a reserved name and cannot name a block"
+        else:
+            msg = f"'{bad}' is not a valid name in {_dotted(path)} (letters, digits, _; not starting with a digit)"
+        return DiagramError(where.where((*path, bad), key=True), msg)
+    if kind == "pattern" and error.schema.get("pattern") == ENDPOINT:
+        return DiagramError(where.where(path), f"{name}: '{error.instance}' is not a signal",
+                            "expected 'block.port' or 'block.port[i]' (0-based index)")
+    if kind in ("minItems", "maxItems") and len(path) == 2 and path[0] == "connections":
+        return DiagramError(where.where(path), f"{name}: a connection is [from output, to input]")
+    if kind == "minProperties":
+        return DiagramError(where.where(path), f"{name} is empty")
+    if kind == "anyOf" and path and path[-1] in ("t_end", "step"):
+        return DiagramError(where.where(path), f"{name} must be a number > 0, got {error.instance!r}")
+    if kind == "anyOf" and path and path[-1] == "sample_time":
+        return DiagramError(where.where(path), f"{name} must be continuous, constant or a period > 0 in s, "
+                                               f"got {error.instance!r}")
+    if kind == "enum":
+        options = ", ".join(map(str, error.validator_value))
+        return DiagramError(where.where(path), f"{name}: expected one of {options}, got {error.instance!r}")
+    if kind == "type":
+        expected = error.validator_value
+        expected = " or ".join(expected) if isinstance(expected, list) else expected
+        noun = {"object": "a mapping", "array": "a list", "string": "a string", "number": "a number"}
+        return DiagramError(where.where(path), f"{name}: expected {noun.get(expected, expected)}, "
+                                               f"got {type(error.instance).__name__} {error.instance!r}")
+    return DiagramError(where.where(path), f"{name}: {error.message}")

@@ -1,0 +1,106 @@
+"""YAML reading that keeps positions: plain data plus the line and column of every value.
+
+``${name}`` references and element endpoints may stand unquoted even inside flow lists
+(``[-${k}, 0]``, ``[plant.y[0], scale.u]``), where YAML would read ``{`` and ``[`` as the start of
+a mapping or list: before parsing, those braces and brackets are swapped for private-use
+characters, one for one (so positions stay exact), and swapped back in the strings that come out.
+
+Only PyYAML's safe node composition and scalar resolution are used (``yaml.safe_load`` level):
+no tags that construct Python objects. Duplicate keys are rejected, which PyYAML itself allows.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+from cosim.errors import DiagramError
+
+__all__ = ["Locations", "read_yaml"]
+
+Path = tuple[Any, ...]
+
+
+@dataclass
+class Locations:
+    """Where each value (and each mapping key) of a document stands."""
+
+    source: str
+    values: dict[Path, tuple[int, int]]
+    keys: dict[Path, tuple[int, int]]
+    overridden: dict[Path, str] = field(default_factory=dict)
+
+    def where(self, path: Path, key: bool = False) -> str:
+        """``file:line:column`` (1-based) of the value at ``path`` (or of its key), else of the
+        nearest enclosing value; the ``--set`` argument for a value set from the command line."""
+        path = tuple(path)
+        for n in range(len(path), 0, -1):
+            if path[:n] in self.overridden:
+                return self.overridden[path[:n]]
+        table = self.keys if key and path in self.keys else self.values
+        while path and path not in table:
+            path = path[:-1]
+            table = self.values
+        line, column = table.get(path, (0, 0))
+        return f"{self.source}:{line + 1}:{column + 1}"
+
+    def override(self, path: Path, argument: str) -> None:
+        """Record that ``path`` (and all below it) now comes from the command line."""
+        self.overridden[tuple(path)] = argument
+
+
+_OPEN, _CLOSE, _LEFT, _RIGHT = "\ue000", "\ue001", "\ue002", "\ue003"
+_REFERENCE = re.compile(r"\$\{([A-Za-z_]\w*)\}")
+_ELEMENT = re.compile(r"(?<=[A-Za-z0-9_])\[(\d+)\]")
+_BACK = str.maketrans({_OPEN: "{", _CLOSE: "}", _LEFT: "[", _RIGHT: "]"})
+
+
+def _protect(text: str) -> str:
+    text = _REFERENCE.sub(lambda m: f"${_OPEN}{m.group(1)}{_CLOSE}", text)
+    return _ELEMENT.sub(lambda m: f"{_LEFT}{m.group(1)}{_RIGHT}", text)
+
+
+def _restore(value: Any) -> Any:
+    return value.translate(_BACK) if isinstance(value, str) else value
+
+
+def read_yaml(text: str, source: str) -> tuple[Any, Locations]:
+    """Parse ``text``; return the data and the positions. Raise DiagramError on bad YAML."""
+    loader = yaml.SafeLoader(_protect(text))
+    try:
+        node = loader.get_single_node()
+        values: dict[Path, tuple[int, int]] = {}
+        keys: dict[Path, tuple[int, int]] = {}
+        data = _convert(loader, node, (), values, keys, source) if node is not None else None
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark else source
+        raise DiagramError(where, f"invalid YAML: {exc.problem or exc.context}") from None
+    except yaml.YAMLError as exc:
+        raise DiagramError(source, f"invalid YAML: {exc}") from None
+    finally:
+        loader.dispose()
+    return data, Locations(source, values, keys)
+
+
+def _convert(loader, node, path, values, keys, source) -> Any:
+    values[path] = (node.start_mark.line, node.start_mark.column)
+    if isinstance(node, yaml.MappingNode):
+        loader.flatten_mapping(node)  # resolves YAML merge keys (<<) the safe way
+        result: dict[Any, Any] = {}
+        for key_node, value_node in node.value:
+            key = _restore(loader.construct_object(key_node, deep=True))
+            where = f"{source}:{key_node.start_mark.line + 1}:{key_node.start_mark.column + 1}"
+            if not isinstance(key, (str, int, float, bool)):
+                raise DiagramError(where, "mapping keys must be plain scalars")
+            if key in result:
+                raise DiagramError(where, f"duplicate key '{key}'")
+            keys[(*path, key)] = (key_node.start_mark.line, key_node.start_mark.column)
+            result[key] = _convert(loader, value_node, (*path, key), values, keys, source)
+        return result
+    if isinstance(node, yaml.SequenceNode):
+        return [_convert(loader, item, (*path, i), values, keys, source) for i, item in enumerate(node.value)]
+    return _restore(loader.construct_object(node, deep=True))
