@@ -55,10 +55,10 @@ class Sum(Block):
         self._signs = tuple(1.0 if s == "+" else -1.0 for s in signs)
 
     def input_ports(self) -> tuple[Port, ...]:
-        return tuple(Port(f"u{i + 1}", None) for i in range(len(self._signs)))
+        return tuple(Port(f"u{i + 1}", self.width) for i in range(len(self._signs)))
 
     def output_ports(self) -> tuple[Port, ...]:
-        return (Port("y", None),)
+        return (Port("y", self.width),)
 
     def outputs(self, t, x, u):
         y = self._signs[0] * u[0]
@@ -84,10 +84,10 @@ class Product(Block):
             raise ParameterError("ops", f"expected a string of '*' and '/', got {ops!r}")
 
     def input_ports(self) -> tuple[Port, ...]:
-        return tuple(Port(f"u{i + 1}", None) for i in range(len(self.params.ops)))
+        return tuple(Port(f"u{i + 1}", self.width) for i in range(len(self.params.ops)))
 
     def output_ports(self) -> tuple[Port, ...]:
-        return (Port("y", None),)
+        return (Port("y", self.width),)
 
     def outputs(self, t, x, u):
         y = np.ones_like(u[0])
@@ -113,10 +113,10 @@ class Saturation(Block):
             raise ParameterError("lower", "must not exceed upper")
 
     def input_ports(self) -> tuple[Port, ...]:
-        return (Port("u", None),)
+        return (Port("u", self.width),)
 
     def output_ports(self) -> tuple[Port, ...]:
-        return (Port("y", None),)
+        return (Port("y", self.width),)
 
     def outputs(self, t, x, u):
         return (np.clip(u[0], self.params.lower, self.params.upper),)

@@ -81,6 +81,9 @@ class SampleTime:
     """When a block is evaluated.
 
     ``continuous``: at every solver stage; its states join the master's single ODE.
+    ``fixed_in_minor_step``: at every communication point, held during the solver's stages
+    (Simulink's "fixed in minor step"): for sources with jumps, such as Step, so that a jump on
+    a communication point does not leak into the stages of the step before it.
     ``discrete``: at hits t = k * period (period a multiple of the communication step); outputs
     are held between hits.
     ``constant``: outputs computed once before the run.
@@ -89,7 +92,7 @@ class SampleTime:
     kind: str
     period: float | None = None
 
-    KINDS: ClassVar[tuple[str, ...]] = ("continuous", "discrete", "constant")
+    KINDS: ClassVar[tuple[str, ...]] = ("continuous", "fixed_in_minor_step", "discrete", "constant")
 
     def __post_init__(self) -> None:
         if self.kind not in self.KINDS:
@@ -105,12 +108,13 @@ class SampleTime:
         """From a diagram value: ``continuous``, ``constant`` or a period in seconds."""
         if isinstance(value, SampleTime):
             return value
-        if isinstance(value, str) and value in ("continuous", "constant"):
+        if isinstance(value, str) and value in ("continuous", "fixed_in_minor_step", "constant"):
             return cls(value)
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return cls("discrete", float(value))
         raise SampleTimeError(
-            f"sample_time must be 'continuous', 'constant' or a period in seconds, got {value!r}"
+            "sample_time must be continuous, fixed_in_minor_step, constant or a period in seconds, "
+            f"got {value!r}"
         )
 
     def __str__(self) -> str:

@@ -25,10 +25,10 @@ class ZeroOrderHold(Block):
         return SampleTime("discrete", self.params.period)
 
     def input_ports(self) -> tuple[Port, ...]:
-        return (Port("u", None),)
+        return (Port("u", self.width),)
 
     def output_ports(self) -> tuple[Port, ...]:
-        return (Port("y", None),)
+        return (Port("y", self.width),)
 
     def outputs(self, t, x, u):
         return (u[0],)

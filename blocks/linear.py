@@ -18,6 +18,7 @@ class Integrator(Block):
     """
 
     parameters = (Parameter("x0", 0.0, "vector", description="initial value"),)
+    sample_times = frozenset({"continuous", "discrete"})
 
     def _size(self) -> int | None:
         return self.params.x0.size if self.params.x0.size > 1 else self.width
@@ -46,7 +47,10 @@ class StateSpace(Block):
     """Linear state-space model.
 
     dx/dt = A x + B u,  y = C x + D u,  x(0) = x0
+    (run with a period T: x[k+1] = x[k] + T (A x[k] + B u[k]), forward Euler)
     """
+
+    sample_times = frozenset({"continuous", "discrete"})
 
     parameters = (
         Parameter("A", description="state matrix (n x n)", kind="matrix"),
@@ -102,7 +106,8 @@ class TransferFunction(StateSpace):
     """Continuous, proper single-input single-output transfer function.
 
     Y(s)/U(s) = (num[0] s^k + ... + num[k]) / (den[0] s^n + ... + den[n]),  k <= n,
-    realised in controllable canonical form with zero initial state.
+    realised in controllable canonical form with zero initial state
+    (run with a period T: forward Euler on that realisation, as a digital controller would).
     """
 
     parameters = (

@@ -9,12 +9,15 @@ from blocks.parameters import Parameter, ParameterError
 
 __all__ = ["Demux", "Mux"]
 
+MAX_PORT_SIZE = 1_000_000
 _ANY = frozenset({"continuous", "discrete"})
 
 
 def _check_sizes(sizes: np.ndarray) -> tuple[int, ...]:
     if sizes.size == 0 or (sizes < 1).any() or not all(float(s).is_integer() for s in sizes):
         raise ParameterError("sizes", "expected a list of whole numbers >= 1")
+    if sizes.sum() > MAX_PORT_SIZE:
+        raise ParameterError("sizes", f"the sizes add up to more than {MAX_PORT_SIZE}")
     return tuple(int(s) for s in sizes)
 
 

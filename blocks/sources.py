@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from blocks.base import Block, Port
-from blocks.parameters import Parameter
+from blocks.base import Block, Port, SampleTime
+from blocks.parameters import Parameter, ParameterError
 
 __all__ = ["Constant", "Sine", "Step"]
 
@@ -18,6 +18,10 @@ class Constant(Block):
 
     parameters = (Parameter("value", 1.0, "vector", description="output value (scalar or vector)"),)
     sample_times = frozenset({"constant"})
+
+    def setup(self) -> None:
+        if self.params.value.size == 0:
+            raise ParameterError("value", "is empty")
 
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.params.value.size, description="the constant value"),)
@@ -34,7 +38,11 @@ class Step(Block):
 
     y = initial  for t < t_step
     y = final    for t >= t_step
+    Evaluated at communication points and held during solver stages (fixed_in_minor_step), so
+    the jump is seen from the first communication point t_k >= t_step on.
     """
+
+    sample_times = frozenset({"fixed_in_minor_step", "continuous", "discrete"})
 
     parameters = (
         Parameter("t_step", 1.0, unit="s", description="time of the step"),
@@ -48,6 +56,9 @@ class Step(Block):
     def feedthrough(self) -> dict[str, tuple[str, ...]]:
         return {"y": ()}
 
+    def default_sample_time(self) -> SampleTime:
+        return SampleTime("fixed_in_minor_step")
+
     def outputs(self, t, x, u):
         p = self.params
         return (p.initial if t < p.t_step else p.final,)
@@ -59,6 +70,7 @@ class Sine(Block):
     y = amplitude * sin(2 pi frequency_hz t + phase) + offset
     """
 
+    sample_times = frozenset({"continuous", "discrete"})
     parameters = (
         Parameter("amplitude", 1.0, description="peak amplitude"),
         Parameter("frequency_hz", 1.0, unit="Hz", minimum=0.0, description="frequency"),

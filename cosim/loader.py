@@ -9,8 +9,6 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from blocks.base import Block, Port, SampleTimeError
 from blocks.library import UnknownBlockType, resolve
 from blocks.parameters import ParameterError
@@ -70,8 +68,8 @@ def _apply_override(data: dict[str, Any], where: Locations, override: str) -> No
     if not sep or not key.strip():
         raise DiagramError(argument, "expected --set block.param=value, simulation.KEY=value or NAME=value")
     try:
-        value = yaml.safe_load(text) if text.strip() else ""
-    except yaml.YAMLError:
+        value = read_yaml(text, argument)[0] if text.strip() else ""
+    except DiagramError:
         value = text
     parts = key.strip().split(".")
     if len(parts) == 1:
@@ -126,6 +124,7 @@ class _Builder:
         order = self._order(blocks, connections)
         self._check_periods(blocks, simulation)
         record = self._record(data.get("record"), blocks, ports)
+        self._check_figures(data.get("figures") or {}, record)
         return Diagram(
             name=data["diagram"],
             description=data.get("description", ""),
@@ -304,7 +303,7 @@ class _Builder:
                 taken = filled.get((name, port.name), {})
                 if len(taken) < port.size and port.default is None:
                     missing = "" if not taken else f"[{min(set(range(port.size)) - set(taken))}]"
-                    raise DiagramError(self.where(("blocks", name)),
+                    raise DiagramError(self.where(("blocks", name), key=True),
                                        f"input {name}.{port.name}{missing} of block '{name}' is not connected",
                                        f"connect it: - [SOURCE.PORT, {name}.{port.name}]")
 
@@ -328,8 +327,13 @@ class _Builder:
             if st.kind == "discrete":
                 ratio = st.period / sim.step
                 if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-                    at = self.where(("blocks", name, "sample_time") if "sample_time" in self.data["blocks"][name]
-                                    else ("blocks", name))
+                    spec = self.data["blocks"][name]
+                    if "sample_time" in spec:
+                        at = self.where(("blocks", name, "sample_time"))
+                    elif "period" in (spec.get("params") or {}):
+                        at = self.where(("blocks", name, "params", "period"))
+                    else:
+                        at = self.where(("blocks", name), key=True)
                     raise DiagramError(at, f"block '{name}': period {st.period:g} s is not a whole multiple of "
                                            f"the step {sim.step:g} s")
 
@@ -350,6 +354,25 @@ class _Builder:
                 raise DiagramError(at, f"index {end.index} out of range: '{end.port_name}' has size {size}")
             out.append(end)
         return out
+
+
+    def _check_figures(self, figures: dict[str, Any], record: list[Endpoint]) -> None:
+        recorded = {e.port_name: e for e in record}
+        recorded.update({str(e): e for e in record})
+        for filename, spec in figures.items():
+            for i, panel in enumerate(spec["panels"]):
+                names = [("x", panel["x"])] if "x" in panel else []
+                names += [(("y", j), name) for j, name in enumerate(panel["y"])]
+                for key, name in names:
+                    path = ("figures", filename, "panels", i, *((key,) if isinstance(key, str) else key))
+                    try:
+                        end = Endpoint.parse(name)
+                    except ValueError as exc:
+                        raise DiagramError(self.where(path), f"figure {filename}: {exc}") from None
+                    whole = recorded.get(end.port_name)
+                    if str(end) not in recorded and not (whole is not None and whole.index is None):
+                        raise DiagramError(self.where(path), f"figure {filename} plots '{name}', which is not "
+                                                             "recorded", "add it to record:")
 
 
 def _negate(value: Any, where: str) -> Any:

@@ -2,13 +2,13 @@
 
 Semantics (README "How the master steps"): communication points t_k = k h. At each t_k
 
-1. outputs are evaluated in feedthrough order: continuous blocks always, discrete blocks at
-   their hits (held otherwise), constant blocks once before the run;
+1. outputs are evaluated in feedthrough order: continuous and fixed-in-minor-step blocks
+   always, discrete blocks at their hits (held otherwise), constant blocks once before the run;
 2. the signals are recorded;
 3. discrete blocks at a hit update their state from the inputs just computed;
 4. the states of all continuous blocks, stacked into one vector, are advanced together from t_k
    to t_k + h by one step of the chosen Runge-Kutta method. At every stage the continuous blocks'
-   outputs are re-evaluated; discrete outputs stay held.
+   outputs are re-evaluated; discrete and fixed-in-minor-step outputs stay held.
 
 Build time does all the planning (signal layout, views, order); the loop in ``run`` only calls
 block equations on pre-allocated arrays, so it can be swapped for a compiled one.
@@ -42,6 +42,7 @@ class _Eval:
     y: tuple[np.ndarray, ...]
     gathers: tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]
     every: int  # evaluate at steps k with k % every == 0 (1: every step, 0: never after start)
+    minor: bool  # also evaluated at the solver's stages
 
 
 class _Stop(Exception):
@@ -122,15 +123,17 @@ class Master:
                 every = 1
             else:
                 x = x0.copy()
-                every = 0
+                every = 1 if kind == "fixed_in_minor_step" else 0
                 if kind == "discrete":
                     every = int(round(block.sample_time.period / self.h))
-                    updates.append((block, x, tuple(inputs), tuple(gathers), every))
-                    self.discrete_states.append(x)
-            evals.append(_Eval(name, block, x, tuple(inputs), outputs, tuple(gathers), every))
+                    if x.size:
+                        updates.append((block, x, tuple(inputs), tuple(gathers), every))
+                        self.discrete_states.append(x)
+            evals.append(_Eval(name, block, x, tuple(inputs), outputs, tuple(gathers), every,
+                               kind == "continuous"))
         self.evals = evals
         self.constant_evals = [e for e in evals if e.every == 0]
-        self.minor_evals = [e for e in evals if e.every == 1]
+        self.minor_evals = [e for e in evals if e.minor]
         self.derivs = derivs
         self.updates = updates
 
@@ -161,10 +164,12 @@ class Master:
         status, message, error = "completed", "", None
         bar = _progress_bar(self.steps, progress)
         chunk = max(1, self.steps // 200)
-        current = "?"
+        current, now = "?", 0.0
         done = 0
         started = clock.perf_counter()
         k = 0
+        errstate = np.errstate(over="ignore", invalid="ignore", divide="ignore")  # divergence is checked
+        errstate.__enter__()
         try:
             Xs[:] = X
             for e in self.constant_evals:
@@ -173,7 +178,7 @@ class Master:
                 for view, value in zip(e.y, e.block.outputs(0.0, e.x, e.u)):
                     view[:] = value
             for k in range(self.steps + 1):
-                t = k * h
+                t = now = k * h
                 Xs[:] = X
                 for e in evals:
                     if e.every == 1 or (e.every and k % e.every == 0):
@@ -199,7 +204,7 @@ class Master:
                         for j, aij in enumerate(a[i]):
                             if aij:
                                 Xs += (h * aij) * K[j]
-                        ti = t + c[i] * h
+                        ti = now = t + c[i] * h
                         for e in minor:
                             current = e.name
                             for buffer, pos, idx in e.gathers:
@@ -207,7 +212,7 @@ class Master:
                             for view, value in zip(e.y, e.block.outputs(ti, e.x, e.u)):
                                 view[:] = value
                     else:
-                        ti = t
+                        ti = now = t
                     for block, x, u, gathers, dxs in derivs:
                         current = block.name
                         for buffer, pos, idx in gathers:
@@ -220,14 +225,15 @@ class Master:
         except _Stop as stop:
             status, message = stop.status, stop.message
         except KeyboardInterrupt:
-            status, message = "interrupted", f"interrupted at t = {k * h:.6g} s"
+            status, message = "interrupted", f"interrupted at t = {now:.6g} s"
         except ModelError as exc:
-            status, message, error = "failed", f"block '{current}' at t = {k * h:.6g} s: {exc}", exc
+            status, message, error = "failed", f"block '{current}' at t = {now:.6g} s: {exc}", exc
         except Exception as exc:
             status = "failed"
-            message = f"block '{current}' raised {type(exc).__name__} at t = {k * h:.6g} s: {exc}"
+            message = f"block '{current}' raised {type(exc).__name__} at t = {now:.6g} s: {exc}"
             error = exc
         finally:
+            errstate.__exit__(None, None, None)
             if bar is not None:
                 bar.update(done - bar.n)
                 bar.close()

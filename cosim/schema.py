@@ -33,8 +33,9 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
             "description": {"type": "string"},
             "params": {"type": "object", "propertyNames": {"pattern": IDENTIFIER}},
             "sample_time": {
-                "anyOf": [{"enum": ["continuous", "constant"]}, {"type": "number", "exclusiveMinimum": 0}],
-                "description": "continuous, constant, or a period in seconds",
+                "anyOf": [{"enum": ["continuous", "fixed_in_minor_step", "constant"]},
+                          {"type": "number", "exclusiveMinimum": 0}],
+                "description": "continuous, fixed_in_minor_step, constant, or a period in seconds",
             },
         },
     }
@@ -195,7 +196,7 @@ def _describe(error: jsonschema.ValidationError, where: Locations) -> DiagramErr
     if kind == "anyOf" and path and path[-1] in ("t_end", "step"):
         return DiagramError(where.where(path), f"{name} must be a number > 0, got {error.instance!r}")
     if kind == "anyOf" and path and path[-1] == "sample_time":
-        return DiagramError(where.where(path), f"{name} must be continuous, constant or a period > 0 in s, "
+        return DiagramError(where.where(path), f"{name} must be continuous, fixed_in_minor_step, constant or a period > 0 in s, "
                                                f"got {error.instance!r}")
     if kind == "enum":
         options = ", ".join(map(str, error.validator_value))

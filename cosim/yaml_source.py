@@ -67,9 +67,30 @@ def _restore(value: Any) -> Any:
     return value.translate(_BACK) if isinstance(value, str) else value
 
 
+class _Loader(yaml.SafeLoader):
+    """SafeLoader reading floats as YAML 1.2 does: ``1e-3`` is a number (YAML 1.1, and so plain
+    PyYAML, needs ``1.0e-3`` and reads ``1e-3`` as a string, a trap for every ``step: 1e-3``)."""
+
+
+_Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+for _first in list(_Loader.yaml_implicit_resolvers):
+    _Loader.yaml_implicit_resolvers[_first] = [
+        (tag, regexp) for tag, regexp in _Loader.yaml_implicit_resolvers[_first] if tag != "tag:yaml.org,2002:float"
+    ]
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                   |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                   |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                   |[-+]?\.(?:inf|Inf|INF)
+                   |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."),
+)
+
+
 def read_yaml(text: str, source: str) -> tuple[Any, Locations]:
     """Parse ``text``; return the data and the positions. Raise DiagramError on bad YAML."""
-    loader = yaml.SafeLoader(_protect(text))
+    loader = _Loader(_protect(text))
     try:
         node = loader.get_single_node()
         values: dict[Path, tuple[int, int]] = {}

@@ -1,0 +1,6 @@
+diagram: broken
+blocks:
+  src: {type: Constant}
+  gain: {type: Gain}
+connections:
+  - [gain.u, src.y]

@@ -1,0 +1,4 @@
+diagram: broken
+blocks:
+  src: {type: Constant}
+  src: {type: Step}

@@ -1,0 +1,8 @@
+diagram: broken
+blocks:
+  a: {type: Constant}
+  b: {type: Constant}
+  gain: {type: Gain}
+connections:
+  - [a.y, gain.u]
+  - [b.y, gain.u]

@@ -1,0 +1,5 @@
+diagram: broken
+blocks:
+  plant:
+    type: StateSpace
+    params: {B: [[1]], C: [[1]]}

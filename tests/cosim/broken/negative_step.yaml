@@ -1,0 +1,6 @@
+diagram: broken
+blocks:
+  src: {type: Constant}
+simulation:
+  t_end: 1.0
+  step: -0.001

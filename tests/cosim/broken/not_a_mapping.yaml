@@ -1,0 +1,2 @@
+- diagram: broken
+- blocks: {}

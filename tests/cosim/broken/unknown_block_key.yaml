@@ -1,0 +1,5 @@
+diagram: broken
+blocks:
+  src:
+    type: Constant
+    parms: {value: 2.0}

@@ -1,0 +1,5 @@
+diagram: broken
+blocks:
+  src: {type: Constant}
+simulaton:
+  t_end: 1.0

@@ -1,0 +1,5 @@
+diagram: broken
+blocks:
+  gain:
+    type: Gain
+   params: {k: 2}

@@ -1,0 +1,33 @@
+"""Blocks used by the tests as third-party blocks (``tests.cosim.plugin_blocks:Class``)."""
+
+from __future__ import annotations
+
+from blocks import Block, Parameter, Port
+
+
+class ForceSource(Block):
+    """A constant force [N]."""
+
+    parameters = (Parameter("force", 1.0, unit="N"),)
+
+    def output_ports(self):
+        return (Port("f", 1, unit="N", description="force"),)
+
+    def feedthrough(self):
+        return {"f": ()}
+
+    def outputs(self, t, x, u):
+        return (self.params.force,)
+
+
+class PositionProbe(Block):
+    """Passes a position [m] through; its input has a default."""
+
+    def input_ports(self):
+        return (Port("x", 1, unit="mm", description="position", default=0.0),)
+
+    def output_ports(self):
+        return (Port("y", 1, unit="m"),)
+
+    def outputs(self, t, x, u):
+        return (u[0] * 1e-3,)
