@@ -4,24 +4,34 @@ group, and ``package.module:Class`` references."""
 from __future__ import annotations
 
 import importlib
+import re
 from importlib.metadata import entry_points
 
 from blocks.arithmetic import Gain, Product, Saturation, Sum
 from blocks.base import Block
 from blocks.discrete import UnitDelay, ZeroOrderHold
 from blocks.linear import Integrator, StateSpace, TransferFunction
+from blocks.robot import (
+    FlexibleSurface,
+    NeuralForcePositionController,
+    SigmoidForceProfile,
+    SigmoidMotionProfile,
+    TwoLinkPlanarArm,
+)
 from blocks.routing import Demux, Mux
 from blocks.sources import Constant, Sine, Step
 
 __all__ = ["BUILTIN_BLOCKS", "ENTRY_POINT_GROUP", "UnknownBlockType", "available_blocks", "resolve"]
 
 ENTRY_POINT_GROUP = "cosim.blocks"
+_CLASS_PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*$")
 
 BUILTIN_BLOCKS: dict[str, type[Block]] = {
     cls.__name__: cls
     for cls in (
         Constant, Step, Sine, Gain, Sum, Product, Saturation, Integrator, TransferFunction,
         StateSpace, ZeroOrderHold, UnitDelay, Mux, Demux,
+        TwoLinkPlanarArm, FlexibleSurface, SigmoidMotionProfile, SigmoidForceProfile, NeuralForcePositionController,
     )
 }
 
@@ -54,10 +64,12 @@ def resolve(type_name: str) -> type[Block]:
     if type_name in BUILTIN_BLOCKS:
         return BUILTIN_BLOCKS[type_name]
     if ":" in type_name:
+        if not _CLASS_PATH.match(type_name):
+            raise UnknownBlockType(f"'{type_name}' is not 'package.module:Class'", [])
         module_name, _, attr = type_name.partition(":")
         try:
             cls = getattr(importlib.import_module(module_name), attr)
-        except (ImportError, AttributeError) as exc:
+        except Exception as exc:  # the module is third-party code: any failure means "cannot use it"
             raise UnknownBlockType(f"cannot import block class '{type_name}': {exc}", []) from None
         if not (isinstance(cls, type) and issubclass(cls, Block)):
             raise UnknownBlockType(f"'{type_name}' is not a Block subclass", [])

@@ -137,7 +137,7 @@ class Parameter:
                 array = np.array(value, dtype=float)
             except ValueError:
                 raise ParameterError(self.name, "rows of different lengths") from None
-        if array.size == 0 and array.ndim > 0 and self.kind != "vector":
+        if array.size == 0:
             raise ParameterError(self.name, "is empty")
         if np.isnan(array).any():
             raise ParameterError(self.name, "contains NaN")

@@ -361,7 +361,8 @@ class _Builder:
         recorded.update({str(e): e for e in record})
         for filename, spec in figures.items():
             for i, panel in enumerate(spec["panels"]):
-                names = [("x", panel["x"])] if "x" in panel else []
+                xs = panel.get("x", [])
+                names = [("x", xs)] if isinstance(xs, str) else [(("x", j), n) for j, n in enumerate(xs)]
                 names += [(("y", j), name) for j, name in enumerate(panel["y"])]
                 for key, name in names:
                     path = ("figures", filename, "panels", i, *((key,) if isinstance(key, str) else key))

@@ -58,6 +58,11 @@ def plot_signals(result: Result, signals: list[str], path: str | Path) -> Path:
     return Path(path)
 
 
+def _x_signals(panel: dict[str, Any]) -> list[str]:
+    x = panel.get("x", [])
+    return [x] if isinstance(x, str) else list(x)
+
+
 def write_figures(result: Result, figures: dict[str, Any], out: str | Path) -> list[Path]:
     """The figures a diagram declares under ``figures:`` (file name -> panels), into ``out``."""
     plt = _pyplot()
@@ -65,19 +70,22 @@ def write_figures(result: Result, figures: dict[str, Any], out: str | Path) -> l
     for filename, spec in figures.items():
         panels = spec["panels"]
         for panel in panels:
-            _check(result, [*panel["y"], *([panel["x"]] if "x" in panel else [])])
+            _check(result, [*panel["y"], *_x_signals(panel)])
         columns = spec.get("columns", 1 if len(panels) < 3 else 2)
         rows = math.ceil(len(panels) / columns)
         fig, axes = plt.subplots(rows, columns, figsize=(6 * columns, 2.8 * rows + 0.6), squeeze=False)
         for ax, panel in zip(axes.flat, panels):
-            x = result[panel["x"]] if "x" in panel else result.time
+            xs = _x_signals(panel)
+            labels = panel.get("labels", [])
+            curve = 0
             for i, name in enumerate(panel["y"]):
-                labels = panel.get("labels", [])
+                x = result[xs[min(i, len(xs) - 1)]] if xs else result.time
                 y = np.asarray(result[name]).reshape(len(result.time), -1)
                 for j in range(y.shape[1]):
-                    label = labels[i] if i < len(labels) else name + (f"[{j}]" if y.shape[1] > 1 else "")
+                    label = labels[curve] if curve < len(labels) else name + (f"[{j}]" if y.shape[1] > 1 else "")
                     ax.plot(x, y[:, j], label=label)
-            ax.set_xlabel(panel.get("xlabel", _label(result, panel["x"]) if "x" in panel else "time [s]"))
+                    curve += 1
+            ax.set_xlabel(panel.get("xlabel", _label(result, xs[0]) if xs else "time [s]"))
             ax.set_ylabel(panel.get("ylabel", _label(result, panel["y"][0])))
             if "title" in panel:
                 ax.set_title(panel["title"], fontsize="medium")

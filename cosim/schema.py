@@ -109,7 +109,8 @@ _FIGURES = {
                     "additionalProperties": False,
                     "properties": {
                         "title": {"type": "string"},
-                        "x": {"type": "string", "description": "signal on the x axis (default time)"},
+                        "x": {"anyOf": [{"type": "string"}, {"type": "array", "items": {"type": "string"}}],
+                              "description": "signal on the x axis (default time), or one per y signal"},
                         "y": {"type": "array", "minItems": 1, "items": {"type": "string"}},
                         "labels": {"type": "array", "items": {"type": "string"}},
                         "xlabel": {"type": "string"},
@@ -196,8 +197,8 @@ def _describe(error: jsonschema.ValidationError, where: Locations) -> DiagramErr
     if kind == "anyOf" and path and path[-1] in ("t_end", "step"):
         return DiagramError(where.where(path), f"{name} must be a number > 0, got {error.instance!r}")
     if kind == "anyOf" and path and path[-1] == "sample_time":
-        return DiagramError(where.where(path), f"{name} must be continuous, fixed_in_minor_step, constant or a period > 0 in s, "
-                                               f"got {error.instance!r}")
+        allowed = "continuous, fixed_in_minor_step, constant or a period > 0 in s"
+        return DiagramError(where.where(path), f"{name} must be {allowed}, got {error.instance!r}")
     if kind == "enum":
         options = ", ".join(map(str, error.validator_value))
         return DiagramError(where.where(path), f"{name}: expected one of {options}, got {error.instance!r}")

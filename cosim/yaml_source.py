@@ -115,8 +115,8 @@ def _convert(loader, node, path, values, keys, source) -> Any:
         for key_node, value_node in node.value:
             key = _restore(loader.construct_object(key_node, deep=True))
             where = f"{source}:{key_node.start_mark.line + 1}:{key_node.start_mark.column + 1}"
-            if not isinstance(key, (str, int, float, bool)):
-                raise DiagramError(where, "mapping keys must be plain scalars")
+            if not isinstance(key, str):
+                raise DiagramError(where, f"expected a name as mapping key, got {key!r}")
             if key in result:
                 raise DiagramError(where, f"duplicate key '{key}'")
             keys[(*path, key)] = (key_node.start_mark.line, key_node.start_mark.column)

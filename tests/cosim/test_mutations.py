@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import os
 
 import yaml
 from hypothesis import HealthCheck, given, settings
@@ -11,6 +12,10 @@ from hypothesis import strategies as st
 import cosim
 from cosim.yaml_source import read_yaml
 from tests.conftest import DIAGRAMS
+
+# CI runs a fixed sequence (reproducible); COSIM_FUZZ=N explores N fresh random examples per test.
+MAX = int(os.environ.get("COSIM_FUZZ", "300"))
+FIXED = "COSIM_FUZZ" not in os.environ
 
 BASES = [read_yaml((DIAGRAMS / name).read_text(), name)[0]
          for name in ("spring_mass_integrators.yaml", "sampled_pi_motor.yaml", "spring_mass.yaml")]
@@ -66,13 +71,13 @@ def _load_and_run(text: str) -> None:
     diagram.simulate(t_end=10 * diagram.simulation.step)
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=MAX, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=FIXED)
 @given(mutated())
 def test_structural_mutations_raise_only_diagram_errors(doc):
     _load_and_run(yaml.safe_dump(doc, sort_keys=False))
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=MAX, deadline=None, derandomize=FIXED)
 @given(st.data())
 def test_textual_mutations_raise_only_diagram_errors(data):
     text = (DIAGRAMS / "spring_mass.yaml").read_text()

@@ -51,5 +51,5 @@ def test_the_detailed_schema_rejects_what_an_editor_should_flag(schema, text):
 
 
 def test_references_are_accepted_where_numbers_are(schema):
-    jsonschema.validate(yaml.safe_load('diagram: d\nparameters: {k: 2}\nblocks: {g: {type: Gain, params: {k: "${k}"}}}'),
-                        schema)
+    text = 'diagram: d\nparameters: {k: 2}\nblocks: {g: {type: Gain, params: {k: "${k}"}}}'
+    jsonschema.validate(yaml.safe_load(text), schema)

@@ -1,0 +1,15 @@
+"""Gierlak's position/force control example as blocks: the 2-link arm, the flexible surface,
+the two trajectory generators and the neural-network controller."""
+
+from blocks.robot.arm import TwoLinkPlanarArm
+from blocks.robot.contact import FlexibleSurface
+from blocks.robot.controller import NeuralForcePositionController
+from blocks.robot.profiles import SigmoidForceProfile, SigmoidMotionProfile
+
+__all__ = [
+    "FlexibleSurface",
+    "NeuralForcePositionController",
+    "SigmoidForceProfile",
+    "SigmoidMotionProfile",
+    "TwoLinkPlanarArm",
+]

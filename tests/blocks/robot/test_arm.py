@@ -1,0 +1,99 @@
+"""TwoLinkPlanarArm: eqs. (1), (22)-(25), kinematics and the energy balance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cosim
+from blocks.robot import TwoLinkPlanarArm
+from blocks.robot.arm import TABLE_1
+from blocks.robot.two_link import (
+    coriolis,
+    end_point,
+    friction,
+    gravity,
+    inertia,
+    jacobian,
+    jacobian_rate,
+    kinetic_energy,
+    potential_energy,
+)
+
+A_TABLE = np.array([TABLE_1[f"a{i}"] for i in range(1, 10)])
+L1, L2 = TABLE_1["l1"], TABLE_1["l2"]
+rng = np.random.default_rng(7)
+STATES = [(rng.uniform(-np.pi, np.pi, 2), rng.uniform(-2, 2, 2), rng.uniform(-1, 1, 2), rng.uniform(-5, 5, 2))
+          for _ in range(20)]
+
+
+def test_defaults_are_table_1_and_the_start_is_on_the_surface():
+    arm = TwoLinkPlanarArm()
+    for key in ("a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "l1", "l2", "xi"):
+        assert arm.params[key] == TABLE_1[key]
+    assert TABLE_1["a2"] == 6e-5 and TABLE_1["xi"] == 0.01
+    c = arm.outputs(0.0, arm.initial_state(), ())[2]
+    assert c == pytest.approx((0.22, 0.0), abs=1e-15)
+
+
+@pytest.mark.parametrize("q, dq, u, lam", STATES)
+def test_the_block_solves_equation_1(q, dq, u, lam):
+    arm = TwoLinkPlanarArm()
+    x = np.concatenate((q, dq))
+    dx = arm.derivatives(0.0, x, (u, lam))
+    J = jacobian(q, L1, L2)
+    rhs = u + J.T @ lam - coriolis(q, dq, A_TABLE) @ dq - friction(dq, A_TABLE) - gravity(q, A_TABLE) - 0.01
+    assert dx[:2].tolist() == dq.tolist()
+    assert inertia(q, A_TABLE) @ dx[2:] == pytest.approx(rhs, rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("q, dq, u, lam", STATES[:5])
+def test_kinematics_and_jacobian_agree_with_central_differences(q, dq, u, lam):
+    arm = TwoLinkPlanarArm()
+    _, _, c, dc = arm.outputs(0.0, np.concatenate((q, dq)), ())
+    assert c == pytest.approx(end_point(q, L1, L2), abs=1e-15)
+    delta = 1e-6
+    numeric_dc = (end_point(q + delta * dq, L1, L2) - end_point(q - delta * dq, L1, L2)) / (2 * delta)
+    assert dc == pytest.approx(numeric_dc, rel=1e-8, abs=1e-10)
+    numeric_dJ = (jacobian(q + delta * dq, L1, L2) - jacobian(q - delta * dq, L1, L2)) / (2 * delta)
+    assert jacobian_rate(q, dq, L1, L2) == pytest.approx(numeric_dJ, rel=1e-8, abs=1e-10)
+
+
+def test_dry_friction_opposes_motion_and_vanishes_at_rest():
+    arm = TwoLinkPlanarArm(a4=0, a5=0, a8=0, a9=0, xi=0, a2=0)
+    dx = arm.derivatives(0.0, np.array([1.0, -1.0, 0.5, -0.5]), (np.zeros(2), np.zeros(2)))
+    assert dx[2] == pytest.approx(-0.02 / 0.036) and dx[3] == pytest.approx(0.02 / 0.031)
+    assert arm.derivatives(0.0, np.array([1.0, -1.0, 0.0, 0.0]), (np.zeros(2), np.zeros(2)))[2:].tolist() == [0, 0]
+
+
+CONSERVATIVE = """
+diagram: free_arm
+blocks:
+  arm:
+    type: TwoLinkPlanarArm
+    params: {a2: 0.01, a4: 0, a5: 0, a6: 0, a7: 0, a8: GRAVITY1, a9: GRAVITY2, xi: 0, q0: [0.3, 1.9], dq0: [2.0, -3.0]}
+  torque: {type: Constant, params: {value: [0.0, 0.0]}}
+connections: [[torque.y, arm.u]]
+simulation: {t_end: 10.0, step: 0.001}
+"""
+
+
+@pytest.mark.parametrize("gravity_on", [False, True])
+def test_energy_is_conserved_without_friction_and_disturbance(gravity_on):
+    g1, g2 = (0.05, 0.025) if gravity_on else (0.0, 0.0)
+    text = CONSERVATIVE.replace("GRAVITY1", str(g1)).replace("GRAVITY2", str(g2))
+    result = cosim.load_text(text).simulate()
+    a = np.array([0.036, 0.01, 0.031, 0, 0, 0, 0, g1, g2])
+    energy = np.array([kinetic_energy(q, dq, a) + potential_energy(q, a)
+                       for q, dq in zip(result["arm.q"], result["arm.dq"])])
+    assert result.status == "completed"
+    assert np.max(np.abs(energy - energy[0])) / energy[0] <= 1e-6
+    assert np.ptp(result["arm.q"][:, 0]) > 1.0  # it really moved
+
+
+def test_with_friction_energy_only_decreases():
+    text = CONSERVATIVE.replace("a4: 0, a5: 0, a6: 0, a7: 0", "a4: 0.54, a5: 0.51, a6: 0.02, a7: 0.02")
+    result = cosim.load_text(text.replace("GRAVITY1", "0").replace("GRAVITY2", "0")).simulate(t_end=2.0)
+    a = np.array([0.036, 0.01, 0.031, 0, 0, 0, 0, 0, 0])
+    energy = np.array([kinetic_energy(q, dq, a) for q, dq in zip(result["arm.q"], result["arm.dq"])])
+    assert np.all(np.diff(energy) <= 1e-15) and energy[-1] < 0.01 * energy[0]

@@ -1,0 +1,91 @@
+"""NeuralForcePositionController: eqs. (9)-(21), (36)-(41)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from blocks import ModelError
+from blocks.robot import NeuralForcePositionController
+from blocks.robot.neural import draw_input_weights
+from blocks.robot.two_link import jacobian
+
+rng = np.random.default_rng(3)
+
+
+def random_inputs():
+    q = np.array([np.pi / 3, -np.pi / 3]) + rng.uniform(-0.2, 0.2, 2)
+    return (q, rng.uniform(-1, 1, 2), rng.uniform(0, 0.3, 2), rng.uniform(-0.1, 0.1, 2),
+            rng.uniform(-12, 0, 1), rng.uniform(-5, 5, 1), rng.uniform(-10, 1, 2),
+            rng.uniform(0, 0.3, 1), rng.uniform(-0.03, 0.03, 1), rng.uniform(-0.1, 0.1, 1),
+            rng.uniform(-10, 0, 1), rng.uniform(-5, 5, 1), rng.uniform(-20, 20, 1))
+
+
+def filtered_error(u, Lambda=(3.0, 34.6)):
+    q, dq, c, dc, F_n, dF_n, lam, c_d, dc_d, ddc_d, F_d, dF_d, ddF_d = u
+    e = np.array([c_d[0] - c[0], F_d[0] - F_n[0]])
+    de = np.array([dc_d[0] - dc[0], dF_d[0] - dF_n[0]])
+    return de + np.array(Lambda) * e, e
+
+
+@pytest.mark.parametrize("trial", range(10))
+def test_with_weights_frozen_at_zero_it_is_pd_plus_robust_plus_lambda(trial):
+    ctrl = NeuralForcePositionController()
+    u = random_inputs()
+    U, U_pd, U_nn, U_robust, U_lambda = (np.asarray(v) for v in ctrl.outputs(0.0, np.zeros(30), u)[1:6])
+    s, _ = filtered_error(u)
+    expected = np.array([8.0, 0.00173]) * s + np.array([0.001, 0.01]) * np.sign(s) - u[6]  # eq. (15), f_hat = 0
+    assert U.tolist() == pytest.approx(expected.tolist(), rel=1e-14, abs=1e-15)
+    assert U_nn.tolist() == [0.0, 0.0] and U_lambda.tolist() == (-u[6]).tolist()
+    assert (U_pd + U_nn + U_robust + U_lambda).tolist() == pytest.approx(U.tolist(), rel=1e-14)
+    torques = np.asarray(ctrl.outputs(0.0, np.zeros(30), u)[0])
+    assert torques == pytest.approx(jacobian(u[0], 0.22, 0.22).T @ U, rel=1e-13)
+
+
+def test_errors_are_desired_minus_measured():
+    ctrl = NeuralForcePositionController()
+    u = random_inputs()
+    e = np.asarray(ctrl.outputs(0.0, np.zeros(30), u)[6])
+    assert e.tolist() == [u[7][0] - u[2][0], u[10][0] - u[4][0]]
+
+
+def test_the_network_and_its_adaptation_law():
+    ctrl = NeuralForcePositionController(seed=5)
+    u = random_inputs()
+    W = rng.uniform(-1, 1, 30)
+    s, e = filtered_error(u)
+    Lambda = np.array([3.0, 34.6])
+    v = np.array([u[8][0], u[11][0]]) + Lambda * e
+    dv = np.array([u[9][0], u[12][0]]) + Lambda * (s - Lambda * e)
+    x = np.concatenate((u[0], u[1], v, dv))
+    V_tau, V_n = draw_input_weights(5, 8, 15, 0.5)
+    phi_tau = 2 / (1 + np.exp(-2 * (V_tau.T @ x))) - 1  # eq. (40), beta = 2
+    phi_n = 2 / (1 + np.exp(-2 * (V_n.T @ x))) - 1
+    f_hat = np.asarray(ctrl.outputs(0.0, W, u)[3])
+    assert f_hat == pytest.approx([W[:15] @ phi_tau, W[15:] @ phi_n], rel=1e-12)
+    dW = ctrl.derivatives(0.0, W, u)
+    assert dW[:15] == pytest.approx(4.0 * (phi_tau * s[0] - 0.2 * abs(s[0]) * W[:15]), rel=1e-12)  # eq. (20)
+    assert dW[15:] == pytest.approx(0.0008 * (phi_n * s[1] - 0.2 * abs(s[1]) * W[15:]), rel=1e-12)
+    assert not NeuralForcePositionController(Gamma_tau=0, Gamma_n=0).derivatives(0.0, W, u).any()
+
+
+def test_input_weights_are_uniform_in_half_range_and_seeded():
+    a, b = draw_input_weights(0, 8, 15, 0.5)
+    assert a.shape == b.shape == (8, 15) and np.abs(a).max() <= 0.5 and not np.array_equal(a, b)
+    assert np.array_equal(NeuralForcePositionController(seed=1).V_tau, NeuralForcePositionController(seed=1).V_tau)
+    assert not np.array_equal(NeuralForcePositionController(seed=1).V_tau, NeuralForcePositionController().V_tau)
+
+
+def test_boundary_layer_saturates_s_over_its_width():
+    ctrl = NeuralForcePositionController(robust="boundary_layer", boundary_width=10.0)
+    u = random_inputs()
+    s, _ = filtered_error(u)
+    U_robust = np.asarray(ctrl.outputs(0.0, np.zeros(30), u)[4])
+    assert U_robust == pytest.approx(np.array([0.001, 0.01]) * np.clip(s / 10.0, -1, 1), rel=1e-12)
+
+
+def test_a_near_singular_configuration_stops_with_a_clear_error():
+    u = list(random_inputs())
+    u[0] = np.array([0.4, 0.4 + 0.01])
+    with pytest.raises(ModelError, match=r"singularity: \|sin\(q2 - q1\)\| = 0.01 < 0.05 at q = \[0.4, 0.41\] rad"):
+        NeuralForcePositionController().outputs(0.0, np.zeros(30), tuple(u))

@@ -1,0 +1,103 @@
+"""diagrams/gierlak2019.yaml: the paper's numerical example end to end (about 2 minutes)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cosim
+from cosim.cli import main
+from cosim.metrics import max_abs_difference, windowed_rms
+from tests.conftest import DIAGRAMS
+
+DIAGRAM = DIAGRAMS / "gierlak2019.yaml"
+CYCLES = [(5.0, 17.0), (19.0, 31.0), (33.0, 45.0)]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The README's main command, run once: `cosim run diagrams/gierlak2019.yaml --out DIR`."""
+    out = tmp_path_factory.mktemp("gierlak2019")
+    assert main(["run", str(DIAGRAM), "--out", str(out), "--no-progress"]) == 0
+    return out, cosim.read_results(out)
+
+
+def cycle_rms(result: cosim.Result) -> np.ndarray:
+    return windowed_rms(result.time, result["controller.e"], CYCLES)
+
+
+def test_the_scenario_runs_50_s_with_bounded_weights_away_from_the_singularity(reference):
+    out, result = reference
+    assert result.status == "completed" and result.time[-1] == 50.0 and len(result.time) == 50001
+    assert np.isfinite(result.data).all()
+    assert result["controller.W_norm"].max() < 5.0
+    q = result["arm.q"]
+    assert np.abs(np.sin(q[:, 1] - q[:, 0])).min() > 0.2
+    assert result["arm.c"][0].tolist() == pytest.approx([0.22, 0.0], abs=1e-12)
+
+
+def test_it_writes_the_three_figures_and_the_results(reference):
+    out, result = reference
+    for name in ("fig3_path.png", "fig4_controls.png", "fig5_errors.png", "results.csv", "run.json"):
+        assert (out / name).stat().st_size > 4_000, name
+    for column in ("arm.c[0]", "surface.F_n", "controller.U_pd[1]", "motion.c_d", "force.F_d"):
+        assert column in result
+
+
+def test_it_tracks_the_trajectories(reference):
+    _, result = reference
+    rms = cycle_rms(result)
+    assert np.all(rms[:, 0] < 0.01)  # position error RMS below 1 cm in every cycle
+    assert np.all(rms[:, 1] < 2.0)  # force error RMS below 2 N
+    assert abs(result["surface.F_n"][result.time == 10.0][0] + 20.0) < 1.0  # Table 3 as printed: -20 N
+
+
+def test_without_adaptation_the_errors_are_clearly_larger(reference):
+    _, adapted = reference
+    frozen = cosim.load(DIAGRAM, ["controller.Gamma_tau=0", "controller.Gamma_n=0"]).simulate()
+    assert frozen.status == "completed"
+    ratio = cycle_rms(frozen) / cycle_rms(adapted)
+    assert np.all(ratio[:, 0] > 1.5), ratio
+    assert np.all(ratio[:, 1] > 3.0), ratio
+
+
+def test_halving_the_step_agrees_early_sample_by_sample_and_later_per_cycle(reference):
+    _, coarse = reference
+    fine = cosim.load(DIAGRAM, ["simulation.step=0.0005"]).simulate()
+    assert fine.status == "completed"
+    # the arm's exact dry-friction sgn makes RK4 first order at every velocity reversal:
+    # measured 1.7e-5 m and 0.012 N over the first 3 s
+    for signal, bound in (("arm.c", 5e-5), ("surface.F_n", 0.03)):
+        assert max_abs_difference(coarse.time, coarse[signal], fine.time, fine[signal], until=3.0) < bound
+    ratio = cycle_rms(fine) / cycle_rms(coarse)
+    assert np.all(np.abs(ratio - 1.0) < 0.15), ratio
+
+
+def test_with_the_friction_sign_regularised_the_two_steps_agree_to_fourth_order_accuracy():
+    smooth = ["simulation.t_end=3", "arm.friction_width=0.001", "controller.robust=boundary_layer"]
+    coarse = cosim.load(DIAGRAM, smooth).simulate()
+    fine = cosim.load(DIAGRAM, [*smooth, "simulation.step=0.0005"]).simulate()
+    assert max_abs_difference(coarse.time, coarse["arm.c"], fine.time, fine["arm.c"], until=3.0) < 1e-7
+    assert max_abs_difference(coarse.time, coarse["surface.F_n"], fine.time, fine["surface.F_n"], until=3.0) < 1e-4
+
+
+def test_the_controller_can_run_sampled_at_the_communication_step(reference):
+    _, continuous = reference
+    sampled = cosim.load(DIAGRAM, ["controller.sample_time=0.001"]).simulate()
+    assert sampled.status == "completed"
+    assert cosim.load(DIAGRAM, ["controller.sample_time=0.001"]).blocks["controller"].sample_time.period == 0.001
+    ratio = cycle_rms(sampled) / cycle_rms(continuous)
+    assert np.all(ratio < 1.5) and np.all(ratio > 0.67), ratio
+    held = sampled["controller.u"]
+    assert not np.array_equal(held[1:], held[:-1])
+
+
+def test_driving_into_the_singularity_stops_with_time_and_configuration(tmp_path, capsys):
+    code = main(["run", str(DIAGRAM), "--out", str(tmp_path), "--no-progress",
+                 "--set", "motion.c0=0.45", "--set", "simulation.t_end=10"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "block 'controller' at t = " in err and "near the kinematic singularity" in err and "q = [" in err
+    result = cosim.read_results(tmp_path)
+    assert result.status == "failed" and 1.0 < result.time[-1] < 10.0
+    assert np.isfinite(result.data).all()
