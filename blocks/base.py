@@ -83,7 +83,8 @@ class SampleTime:
     ``continuous``: at every solver stage; its states join the master's single ODE.
     ``fixed_in_minor_step``: at every communication point, held during the solver's stages
     (Simulink's "fixed in minor step"): for sources with jumps, such as Step, so that a jump on
-    a communication point does not leak into the stages of the step before it.
+    a communication point does not leak into the stages of the step before it; and for
+    co-simulation FMUs, which ``update`` (doStep) at every communication point.
     ``discrete``: at hits t = k * period (period a multiple of the communication step); outputs
     are held between hits.
     ``constant``: outputs computed once before the run.
@@ -207,7 +208,28 @@ class Block:
     def update(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> np.ndarray:
         """State at the next hit. Default, for a continuous block run sampled: forward Euler
         over one period, as a digital implementation of the block would do."""
-        return x + self.sample_time.period * np.asarray(self.derivatives(t, x, u), dtype=float)
+        return x + self.update_interval * np.asarray(self.derivatives(t, x, u), dtype=float)
+
+    # -- life cycle (override for blocks with outside resources, such as FMUs) ----------------
+    def start(self, step: float) -> None:
+        """Called before each run, before ``initial_state()``; ``step`` is the master's
+        communication step in s. Blocks holding outside state (an FMU instance) set it up here."""
+        self.communication_step = step
+
+    def stop(self) -> None:
+        """Called after each run, however it ended."""
+
+    def on_step_completed(self, t: float, x: np.ndarray) -> np.ndarray | None:
+        """Continuous blocks only: called after each accepted solver step with the state at t.
+        Return a new state to reset it (an FMU's event), or None."""
+        return None
+
+    @property
+    def update_interval(self) -> float:
+        """Time between two ``update`` calls, s: the period, or the communication step."""
+        if self.sample_time.kind == "discrete":
+            return self.sample_time.period
+        return self.communication_step
 
     # -- derived -----------------------------------------------------------------------------
     @property

@@ -29,6 +29,7 @@ def _with_set(parser: argparse.ArgumentParser) -> None:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cosim", description="Fixed-step co-simulation of YAML block diagrams.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    parser.add_argument("--fmu-log", action="store_true", help="show the log messages of FMUs (debug logging on)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("run", help="simulate a diagram and write results")
@@ -47,6 +48,9 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("schema", help="print the diagram JSON Schema")
 
+    p = sub.add_parser("inspect", help="show an FMU's ports, parameters and structure")
+    p.add_argument("fmu", type=Path)
+
     p = sub.add_parser("plot", help="plot recorded signals of a results folder")
     p.add_argument("results", type=Path, help="folder with results.csv (or the file)")
     p.add_argument("signals", nargs="*", help="signals to plot (default: all)")
@@ -56,6 +60,8 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if args.fmu_log:
+        _enable_fmu_log()
     try:
         return _COMMANDS[args.command](args)
     except CosimError as exc:
@@ -68,16 +74,49 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
+    except Exception as exc:  # a bug, not bad input: still one line, the traceback on request
+        if args.debug:
+            raise
+        print(f"cosim: internal error: {type(exc).__name__}: {exc} (--debug shows the traceback)", file=sys.stderr)
+        return EXIT_RUN_FAILED
+
+
+def _enable_fmu_log() -> None:
+    import logging
+
+    from fmu.block import set_fmu_logging
+
+    logger = logging.getLogger("cosim.fmu")
+    for old in [h for h in logger.handlers if getattr(h, "cosim_cli", False)]:
+        logger.removeHandler(old)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.cosim_cli = True
+    handler.setFormatter(logging.Formatter("fmu: %(message)s"))
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG)
+    set_fmu_logging(True)
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    from fmu.archive import ExtractedFmu
+    from fmu.interface import describe, read_interface
+
+    archive = ExtractedFmu(args.fmu)
+    try:
+        print(describe(read_interface(archive)))
+    finally:
+        archive.close()
+    return EXIT_OK
 
 
 def _run(args: argparse.Namespace) -> int:
     from cosim.loader import load
     from cosim.run import simulate_and_write
 
-    diagram = load(args.diagram, args.overrides)
-    out = args.out or Path("results") / diagram.name
-    result, figures = simulate_and_write(diagram, out, args.overrides, plot=args.plot,
-                                         progress=not args.no_progress)
+    with load(args.diagram, args.overrides) as diagram:
+        out = args.out or Path("results") / diagram.name
+        result, figures = simulate_and_write(diagram, out, args.overrides, plot=args.plot,
+                                             progress=not args.no_progress)
     t_stop = result.time[-1] if len(result.time) else 0.0
     print(f"{result.status}: {len(result.time)} samples, t = 0 .. {t_stop:.6g} s, "
           f"{result.wall_time:.2f} s wall; wrote {out / 'results.csv'}"
@@ -93,7 +132,8 @@ def _run(args: argparse.Namespace) -> int:
 def _check(args: argparse.Namespace) -> int:
     from cosim.loader import load
 
-    d = load(args.diagram, args.overrides)
+    with load(args.diagram, args.overrides) as d:
+        pass
     n_states = sum(b.initial_state().size for b in d.blocks.values())
     print(f"ok: {args.diagram}: diagram '{d.name}', {len(d.blocks)} blocks, {len(d.connections)} connections, "
           f"{n_states} states; order {' -> '.join(d.order)}")
@@ -195,7 +235,8 @@ def _plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "plot": _plot}
+_COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "plot": _plot,
+             "inspect": _inspect}
 
 
 if __name__ == "__main__":

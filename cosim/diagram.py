@@ -94,6 +94,19 @@ class Diagram:
         )
         return Master(self, sim).run(progress=progress)
 
+    def close(self) -> None:
+        """Release what blocks hold outside Python (FMU instances, extracted FMU files)."""
+        for block in self.blocks.values():
+            close = getattr(block, "close", None)
+            if close is not None:
+                close()
+
+    def __enter__(self) -> Diagram:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def block_parameters(self) -> dict[str, dict[str, Any]]:
         """Every block's parameter values (after overrides), as plain JSON-able data."""
         out = {}

@@ -108,6 +108,8 @@ class _Builder:
 
     def __init__(self, data: dict[str, Any], where: Locations) -> None:
         self.data = data
+        source = Path(where.source)
+        self.base_dir = source.parent if source.is_file() else Path.cwd()
         self.where = where.where
         self.source = where.source
         self.named: dict[str, Any] = {}
@@ -193,6 +195,12 @@ class _Builder:
     def _block(self, name: str, spec: dict[str, Any]) -> Block:
         path = ("blocks", name)
         type_name = spec["type"]
+        fmu_keys = [k for k in ("path", "interface", "instance_name") if k in spec]
+        if type_name == "fmu":
+            return self._fmu_block(name, spec)
+        if fmu_keys:
+            raise DiagramError(self.where((*path, fmu_keys[0]), key=True),
+                               f"block '{name}': '{fmu_keys[0]}' belongs to blocks of type fmu")
         try:
             cls = resolve(type_name)
         except UnknownBlockType as exc:
@@ -221,6 +229,31 @@ class _Builder:
         except Exception as exc:  # a block rejecting its configuration in its own words
             at = path
             raise DiagramError(self.where(at), f"block '{name}' ({type_name}): {exc}") from exc
+
+    def _fmu_block(self, name: str, spec: dict[str, Any]) -> Block:
+        from fmu.archive import FmuError
+        from fmu.block import FmuBlock
+
+        path = ("blocks", name)
+        if "path" not in spec:
+            raise DiagramError(self.where(path, key=True), f"block '{name}' of type fmu needs 'path: FILE.fmu'")
+        params = self._substitute(spec.get("params") or {}, (*path, "params"))
+        file = Path(spec["path"])
+        if not file.is_absolute():
+            file = self.base_dir / file
+        try:
+            return FmuBlock(name, file, interface=spec.get("interface"), params=params,
+                            instance_name=spec.get("instance_name"),
+                            sample_time=self._substitute(spec.get("sample_time"), (*path, "sample_time")))
+        except FmuError as exc:
+            if exc.variable is not None and exc.variable in params:
+                at = self.where((*path, "params", exc.variable), key=True)
+            else:
+                at = self.where((*path, "path"))
+            message = str(exc).split("\n")[0]
+            raise DiagramError(at, f"block '{name}' (fmu): {message}", exc.hint) from exc
+        except SampleTimeError as exc:
+            raise DiagramError(self.where((*path, "sample_time")), f"block '{name}' (fmu): {exc}") from exc
 
     @staticmethod
     def _ports(ports: tuple[Port, ...]) -> dict[str, Port]:

@@ -87,12 +87,12 @@ class Master:
             for p, s in zip(positions, src):
                 slots[p] = s
 
-        self.X = np.zeros(sum(b.initial_state().size for _, b in blocks if b.sample_time.kind == "continuous"))
+        self.X = np.zeros(sum(st.size for _, b in blocks if b.sample_time.kind == "continuous" for st in b.states()))
         self.Xs = self.X.copy()
         self.K = [np.zeros_like(self.X) for _ in self.tableau.b]
         self.discrete_states: list[np.ndarray] = []
         self.state_names: list[tuple[str, str]] = []
-        evals, derivs, updates = [], [], []
+        evals, derivs, updates, starts, completions = [], [], [], [], []
         offset = 0
         for name, block in blocks:
             inputs, gathers = [], []
@@ -110,25 +110,28 @@ class Master:
                     gathers.append((buffer, pos, idx))
                 inputs.append(buffer)
             outputs = tuple(self.S[a:a + s] for a, s in (layout[(name, p.name)] for p in block.output_ports()))
-            x0 = block.initial_state()
+            x0 = np.zeros(sum(st.size for st in block.states()))
             kind = block.sample_time.kind
             if kind == "continuous":
                 x = self.Xs[offset:offset + x0.size]
-                self.X[offset:offset + x0.size] = x0
+                starts.append((block, self.X[offset:offset + x0.size]))
                 if x0.size:
                     derivs.append((block, x, tuple(inputs), tuple(gathers),
                                    [k[offset:offset + x0.size] for k in self.K]))
+                if type(block).on_step_completed is not Block.on_step_completed:
+                    completions.append((block, self.X[offset:offset + x0.size]))
                 self.state_names += [(name, s) for s in block.state_names()]
                 offset += x0.size
                 every = 1
             else:
                 x = x0.copy()
-                every = 1 if kind == "fixed_in_minor_step" else 0
+                starts.append((block, x))
+                every = {"fixed_in_minor_step": 1, "constant": 0}.get(kind)
                 if kind == "discrete":
                     every = int(round(block.sample_time.period / self.h))
-                    if x.size:
-                        updates.append((block, x, tuple(inputs), tuple(gathers), every))
-                        self.discrete_states.append(x)
+                if every and (x.size or type(block).update is not Block.update):
+                    updates.append((block, x, tuple(inputs), tuple(gathers), every))
+                    self.discrete_states.append(x)
             evals.append(_Eval(name, block, x, tuple(inputs), outputs, tuple(gathers), every,
                                kind == "continuous"))
         self.evals = evals
@@ -136,6 +139,8 @@ class Master:
         self.minor_evals = [e for e in evals if e.minor]
         self.derivs = derivs
         self.updates = updates
+        self.starts = starts  # (block, where its initial state goes)
+        self.completions = completions
 
         self.record_index = np.concatenate([
             self._columns(e) for e in d.record
@@ -161,6 +166,7 @@ class Master:
         rows = np.zeros((self.steps + 1, self.record_index.size))
         ridx = self.record_index
         evals, minor, derivs, updates = self.evals, self.minor_evals, self.derivs, self.updates
+        completions = self.completions
         status, message, error = "completed", "", None
         bar = _progress_bar(self.steps, progress)
         chunk = max(1, self.steps // 200)
@@ -168,9 +174,15 @@ class Master:
         done = 0
         started = clock.perf_counter()
         k = 0
+        started_blocks: list[Block] = []
         errstate = np.errstate(over="ignore", invalid="ignore", divide="ignore")  # divergence is checked
         errstate.__enter__()
         try:
+            for block, x0 in self.starts:
+                current = block.name
+                block.start(h)
+                started_blocks.append(block)
+                x0[:] = block.initial_state()
             Xs[:] = X
             for e in self.constant_evals:
                 current = e.name
@@ -220,6 +232,13 @@ class Master:
                         dxs[i][:] = block.derivatives(ti, x, u)
                 for bi, ki in zip(b, K):
                     X += (h * bi) * ki
+                if completions:
+                    now = t + h
+                    for block, x in completions:
+                        current = block.name
+                        reset = block.on_step_completed(now, x)
+                        if reset is not None:
+                            x[:] = reset
                 if bar is not None and k % chunk == 0:
                     bar.update(done - bar.n)
         except _Stop as stop:
@@ -234,6 +253,12 @@ class Master:
             error = exc
         finally:
             errstate.__exit__(None, None, None)
+            for block in reversed(started_blocks):
+                try:
+                    block.stop()
+                except Exception as exc:  # a failing clean-up must not hide the run's outcome
+                    if status == "completed":
+                        status, message, error = "failed", f"block '{block.name}' failed to stop: {exc}", exc
             if bar is not None:
                 bar.update(done - bar.n)
                 bar.close()

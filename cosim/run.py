@@ -62,7 +62,7 @@ def run(
     """Load the diagram at ``path`` (with ``--set``-style ``overrides``) and simulate it; with
     ``out``, write the results there (see ``simulate_and_write``). Check ``result.status``."""
     overrides = list(overrides)
-    diagram = load(path, overrides)
-    if out is None:
-        return diagram.simulate(progress=progress)
-    return simulate_and_write(diagram, out, overrides, plot=plot, progress=progress)[0]
+    with load(path, overrides) as diagram:
+        if out is None:
+            return diagram.simulate(progress=progress)
+        return simulate_and_write(diagram, out, overrides, plot=plot, progress=progress)[0]

@@ -32,6 +32,10 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
             "type": {"type": "string", "description": "registered block name, package.module:Class"},
             "description": {"type": "string"},
             "params": {"type": "object", "propertyNames": {"pattern": IDENTIFIER}},
+            "path": {"type": "string", "description": "type fmu: the .fmu file, relative to this diagram"},
+            "interface": {"enum": ["cs", "me"], "description": "type fmu: co-simulation (default if offered) or "
+                                                              "model exchange"},
+            "instance_name": {"type": "string", "description": "type fmu: the FMU instance's name"},
             "sample_time": {
                 "anyOf": [{"enum": ["continuous", "fixed_in_minor_step", "constant"]},
                           {"type": "number", "exclusiveMinimum": 0}],

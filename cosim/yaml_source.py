@@ -68,15 +68,21 @@ def _restore(value: Any) -> Any:
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader reading floats as YAML 1.2 does: ``1e-3`` is a number (YAML 1.1, and so plain
-    PyYAML, needs ``1.0e-3`` and reads ``1e-3`` as a string, a trap for every ``step: 1e-3``)."""
+    """SafeLoader reading floats and booleans as YAML 1.2 does: ``1e-3`` is a number (YAML 1.1,
+    and so plain PyYAML, reads it as a string, a trap for every ``step: 1e-3``), and only
+    true/false are booleans (YAML 1.1 also turns ``on``, ``off``, ``yes``, ``no`` into booleans,
+    a trap for a block named ``on``)."""
 
 
 _Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
 for _first in list(_Loader.yaml_implicit_resolvers):
     _Loader.yaml_implicit_resolvers[_first] = [
-        (tag, regexp) for tag, regexp in _Loader.yaml_implicit_resolvers[_first] if tag != "tag:yaml.org,2002:float"
+        (tag, regexp) for tag, regexp in _Loader.yaml_implicit_resolvers[_first]
+        if tag not in ("tag:yaml.org,2002:float", "tag:yaml.org,2002:bool")
     ]
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+)
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?

@@ -23,7 +23,7 @@ BASES = [read_yaml((DIAGRAMS / name).read_text(), name)[0]
 scalars = st.one_of(
     st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True),
     st.text(max_size=12), st.sampled_from(["${k}", "-${k}", "${nope}", "a.y", "force.y", "plant.u[3]", "rk4",
-                                           "continuous", "constant", "Gain", "x:y", "os:system", "0.01"]),
+                                           "continuous", "constant", "Gain", "x:y", "os:system", "0.01", "fmu"]),
 )
 values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=4),
                                                        st.dictionaries(st.text(max_size=6), inner, max_size=3)),

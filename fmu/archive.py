@@ -1,0 +1,78 @@
+"""FMU archives: checked, safe extraction into a temporary folder that is removed afterwards."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import weakref
+import zipfile
+from pathlib import Path, PurePosixPath
+
+from cosim.errors import CosimError
+
+__all__ = ["ExtractedFmu", "FmuError"]
+
+
+class FmuError(CosimError):
+    """An FMU that cannot be used as asked; names the file and, where it applies, the variable."""
+
+    def __init__(self, message: str, variable: str | None = None, hint: str = "") -> None:
+        self.variable = variable
+        self.hint = hint
+        super().__init__(message + (f"\n  {hint}" if hint else ""))
+
+
+def _safe_members(archive: zipfile.ZipFile, fmu: Path) -> list[zipfile.ZipInfo]:
+    members = []
+    for info in archive.infolist():
+        name = info.filename
+        parts = PurePosixPath(name.replace("\\", "/")).parts
+        if name.startswith(("/", "\\")) or (parts and (":" in parts[0] or ".." in parts)):
+            raise FmuError(f"{fmu}: refusing to extract '{name}': the path leaves the FMU's folder")
+        if (info.external_attr >> 16) & 0o170000 == 0o120000:
+            raise FmuError(f"{fmu}: refusing to extract '{name}': symbolic links are not allowed in an FMU")
+        members.append(info)
+    return members
+
+
+class ExtractedFmu:
+    """An FMU extracted into a fresh temporary folder; ``close()`` (or garbage collection)
+    removes the folder."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if not self.path.exists():
+            raise FmuError(f"{self.path}: no such FMU file")
+        if self.path.is_dir() or not zipfile.is_zipfile(self.path):
+            raise FmuError(f"{self.path}: not an FMU (an FMU is a ZIP archive)")
+        self.folder = Path(tempfile.mkdtemp(prefix="cosim-fmu-"))
+        self._finalizer = weakref.finalize(self, shutil.rmtree, self.folder, True)
+        try:
+            with zipfile.ZipFile(self.path) as archive:
+                root = self.folder.resolve()
+                for info in _safe_members(archive, self.path):
+                    target = (self.folder / info.filename).resolve()
+                    if root not in target.parents and target != root:
+                        raise FmuError(f"{self.path}: refusing to extract '{info.filename}': "
+                                       "the path leaves the FMU's folder")
+                    archive.extract(info, self.folder)
+        except zipfile.BadZipFile as exc:
+            self.close()
+            raise FmuError(f"{self.path}: damaged ZIP archive: {exc}") from None
+        except BaseException:
+            self.close()
+            raise
+        if not (self.folder / "modelDescription.xml").is_file():
+            self.close()
+            raise FmuError(f"{self.path}: not an FMU: no modelDescription.xml in the archive")
+
+    def platforms(self) -> list[str]:
+        binaries = self.folder / "binaries"
+        return sorted(p.name for p in binaries.iterdir() if p.is_dir()) if binaries.is_dir() else []
+
+    def close(self) -> None:
+        self._finalizer()
+
+    @property
+    def closed(self) -> bool:
+        return not self._finalizer.alive

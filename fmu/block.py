@@ -1,0 +1,425 @@
+"""FmuBlock: an FMI 2.0 or 3.0 FMU as a block, through fmpy.
+
+* co-simulation (``cs``): ``fixed_in_minor_step`` by default, i.e. stepped at every
+  communication point: ``outputs`` sets the inputs and reads the outputs at t_k, ``update``
+  sets the inputs again (now all computed) and calls doStep(t_k, h). A ``sample_time`` period
+  steps it every period instead.
+* model exchange (``me``): continuous; its states join the master's ODE. ``outputs`` and
+  ``derivatives`` set time, states and inputs, then read. After each accepted step
+  (``on_step_completed``) it calls completedIntegratorStep and handles events: time events at
+  the first communication point at or after the event time, state events when an event
+  indicator changed sign over the step (no root finding: the event is handled at the step's
+  end), and step events the FMU asks for. States the event changes are written back.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from blocks.base import Block, ModelError, Params, Port, SampleTime, SampleTimeError, State
+from fmu.archive import ExtractedFmu, FmuError
+from fmu.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface
+
+__all__ = ["FmuBlock", "set_fmu_logging"]
+
+log = logging.getLogger("cosim.fmu")
+_LOG_ON = {"value": False}
+_STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+def set_fmu_logging(on: bool) -> None:
+    """Ask every FMU started from now on for debug logging (``cosim --fmu-log``)."""
+    _LOG_ON["value"] = on
+
+
+def _to_integer(value: float) -> int:
+    if not math.isfinite(value):
+        raise ModelError(f"cannot pass {value} to an integer input")
+    return int(math.floor(abs(value) + 0.5)) * (1 if value >= 0 else -1)
+
+
+class FmuBlock(Block):
+    """An FMU (see the module docstring for the stepping rules)."""
+
+    sample_times = frozenset({"continuous", "fixed_in_minor_step", "discrete"})
+
+    def __init__(self, name: str, path: str | Path, interface: str | None = None,
+                 params: dict[str, Any] | None = None, instance_name: str | None = None,
+                 sample_time: Any = None) -> None:
+        self.name = name
+        self.width = None
+        self.archive = ExtractedFmu(path)
+        try:
+            self.fmu_interface: FmuInterface = read_interface(self.archive)
+            self._choose_interface(interface)
+            self.params = Params(self._check_start_values(params or {}))
+        except BaseException:
+            self.archive.close()
+            raise
+        self.instance_name = instance_name or name
+        self._instance = None
+        self._log_lines: collections.deque[str] = collections.deque(maxlen=20)
+        self._initialized = False
+        st = SampleTime.parse(sample_time) if sample_time is not None else self.default_sample_time()
+        if (st.kind == "continuous") != (self.kind == "me") or st.kind == "constant":
+            self.archive.close()
+            raise SampleTimeError(f"a {'model-exchange' if self.kind == 'me' else 'co-simulation'} FMU cannot "
+                                  f"run {st.kind}")
+        self.sample_time = st
+
+    # -- configuration ---------------------------------------------------------------------
+    def _choose_interface(self, interface: str | None) -> None:
+        offered = self.fmu_interface.identifiers
+        if interface is None:
+            interface = "cs" if "cs" in offered else "me"
+        if interface not in ("cs", "me"):
+            raise FmuError(f"interface must be cs or me, got {interface!r}")
+        if interface not in offered:
+            raise FmuError(f"{self.fmu_interface.path}: the FMU has no {interface} interface "
+                           f"(it offers: {', '.join(sorted(offered))})")
+        self.kind = interface
+        self.identifier = offered[interface]
+        platform_dir = self.archive.folder / "binaries"
+        binaries = list(platform_dir.rglob(self.identifier + ".*"))
+        if not binaries:
+            raise FmuError(f"{self.fmu_interface.path}: no binary '{self.identifier}' for this platform; "
+                           f"the FMU has: {', '.join(self.fmu_interface.platforms)}")
+
+    def _check_start_values(self, values: dict[str, Any]) -> dict[str, Any]:
+        checked = {}
+        for name, value in values.items():
+            variable = self.fmu_interface.variable(name)
+            ok, why = self.fmu_interface.settable(variable)
+            if not ok:
+                raise FmuError(f"{self.fmu_interface.path}: cannot set '{name}': it {why}", variable=name)
+            checked[name] = self._typed(variable, value)
+        return checked
+
+    def _typed(self, variable: Any, value: Any) -> Any:
+        name, kind = variable.name, variable.type
+        if isinstance(value, list):
+            return [self._typed(variable, v) for v in value]
+        if kind in _REAL_TYPES:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise FmuError(f"'{name}' is {kind}: expected a number, got {value!r}", variable=name)
+            return float(value)
+        if kind == "Enumeration" and isinstance(value, str):
+            items = {item.name: item.value for item in variable.declaredType.items}
+            if value not in items:
+                raise FmuError(f"'{name}' is an enumeration: expected one of {', '.join(items)}", variable=name)
+            return int(items[value])
+        if kind in _INTEGER_TYPES:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value).is_integer():
+                raise FmuError(f"'{name}' is {kind}: expected an integer, got {value!r}", variable=name)
+            return int(value)
+        if kind == "Boolean":
+            if not isinstance(value, bool):
+                raise FmuError(f"'{name}' is Boolean: expected true or false, got {value!r}", variable=name)
+            return value
+        if kind == "String":
+            if not isinstance(value, str):
+                raise FmuError(f"'{name}' is String: expected a string, got {value!r}", variable=name)
+            return value
+        raise FmuError(f"'{name}' has type {kind}, which cannot be set from a diagram", variable=name)
+
+    # -- declarations ------------------------------------------------------------------------
+    def input_ports(self) -> tuple[Port, ...]:
+        return tuple(Port(p.name, p.size, p.unit, p.description, default=self._input_start(p))
+                     for p in self.fmu_interface.inputs)
+
+    def _input_start(self, port) -> tuple[float, ...] | None:
+        starts = []
+        for v in port.variables:
+            if v.start is None:
+                return None
+            values = v.start if isinstance(v.start, (list, tuple)) else str(v.start).split()
+            for s in values:
+                s = str(s).strip().lower()
+                try:
+                    starts.append(1.0 if s == "true" else 0.0 if s == "false" else float(s))
+                except ValueError:
+                    return None
+        return tuple(starts) if len(starts) == port.size else None
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return tuple(Port(p.name, p.size, p.unit, p.description) for p in self.fmu_interface.outputs)
+
+    def states(self) -> tuple[State, ...]:
+        if self.kind != "me" or not self.fmu_interface.n_states:
+            return ()
+        return (State("x", self.fmu_interface.n_states, tuple(self._state_starts()), None,
+                      "continuous states: " + ", ".join(v.name for v in self.fmu_interface.states)),)
+
+    def _state_starts(self) -> list[float]:
+        out = []
+        for v in self.fmu_interface.states:
+            if v.name in self.params:
+                out.append(float(self.params[v.name]))
+            else:
+                out.append(float(v.start) if v.start not in (None, "") else 0.0)
+        return out
+
+    def feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return dict(self.fmu_interface.feedthrough)
+
+    def default_sample_time(self) -> SampleTime:
+        return SampleTime("continuous") if self.kind == "me" else SampleTime("fixed_in_minor_step")
+
+    # -- life cycle ------------------------------------------------------------------------------
+    def start(self, step: float) -> None:
+        super().start(step)
+        self._log_lines.clear()
+        self._instance = self._instantiate()
+        try:
+            self._initialize()
+        except Exception as exc:
+            raise self._error("initialisation", 0.0, exc) from exc
+        self._plan_io()
+
+    def _logger(self, status: int, category: bytes | str, message: bytes | str) -> None:
+        text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        line = f"[{label}] {self.instance_name}: {text}"
+        self._log_lines.append(line)
+        log.log(logging.ERROR if status >= 3 else logging.WARNING if status in (1, 2) else logging.INFO, line)
+
+    def _instantiate(self):
+        from fmpy import fmi2, fmi3
+
+        iface = self.fmu_interface
+        md = iface.description
+        args = dict(guid=md.guid, unzipDirectory=str(self.archive.folder), modelIdentifier=self.identifier,
+                    instanceName=self.instance_name)
+        logging_on = _LOG_ON["value"]
+        if iface.version.startswith("2"):
+            fmu = (fmi2.FMU2Slave if self.kind == "cs" else fmi2.FMU2Model)(**args)
+            callbacks = fmi2.fmi2CallbackFunctions()
+            callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(
+                lambda env, inst, status, category, message: self._logger(status, category, message))
+            callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
+            callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
+            try:
+                from ctypes import byref
+
+                from fmpy.logging import addLoggerProxy
+
+                addLoggerProxy(byref(callbacks))
+            except Exception:  # without the proxy, messages arrive unformatted
+                pass
+            self._callbacks = callbacks
+            fmu.instantiate(visible=False, callbacks=callbacks, loggingOn=logging_on)
+        else:
+            fmu = (fmi3.FMU3Slave if self.kind == "cs" else fmi3.FMU3Model)(**args)
+            fmu.instantiate(visible=False, loggingOn=logging_on,
+                            logMessage=lambda env, status, category, message: self._logger(status, category, message))
+        return fmu
+
+    def _initialize(self) -> None:
+        fmu, v2 = self._instance, self.fmu_interface.version.startswith("2")
+        if v2:
+            fmu.setupExperiment(startTime=0.0)
+        for name, value in self.params.items():
+            self._set_variable(self.fmu_interface.variables[name], value)
+        if v2:
+            fmu.enterInitializationMode()
+        else:
+            fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        self._initialized = True
+        self._next_event = math.inf
+        if self.kind == "me":
+            self._event_iteration()
+            fmu.enterContinuousTimeMode()
+            n = self.fmu_interface.n_states
+            self._x0 = np.zeros(n)
+            if n:
+                self._get_states(self._x0)
+            self._indicators = self._event_indicators()
+
+    def _event_iteration(self) -> bool:
+        """Run the FMU's discrete update until it settles; True when its states changed."""
+        fmu = self._instance
+        update = fmu.newDiscreteStates if self.fmu_interface.version.startswith("2") else fmu.updateDiscreteStates
+        changed = False
+        while True:
+            need, terminate, _nominals, values_changed, next_defined, next_time = update()
+            changed |= bool(values_changed)
+            if terminate:
+                raise ModelError("the FMU asked to terminate the simulation")
+            if not need:
+                break
+        self._next_event = next_time if next_defined else math.inf
+        return changed
+
+    def _plan_io(self) -> None:
+        """Setter and getter closures per port, so that the hot path does no lookups."""
+        fmu, v2 = self._instance, self.fmu_interface.version.startswith("2")
+
+        def functions(kind: str):
+            if v2:
+                if kind in _REAL_TYPES:
+                    return fmu.setReal, fmu.getReal
+                if kind in _INTEGER_TYPES:
+                    return fmu.setInteger, fmu.getInteger
+                return fmu.setBoolean, fmu.getBoolean
+            name = {"Float64": "Float64", "Float32": "Float32", "Boolean": "Boolean"}.get(kind, kind)
+            return getattr(fmu, "set" + name), getattr(fmu, "get" + name)
+
+        self._setters = []
+        for port in self.fmu_interface.inputs:
+            setter, _ = functions(port.type)
+            convert = float if port.type in _REAL_TYPES else (_to_integer if port.type in _INTEGER_TYPES else bool)
+            self._setters.append((setter, port.value_references, convert))
+        self._getters = []
+        for port in self.fmu_interface.outputs:
+            _, getter = functions(port.type)
+            if not v2:  # FMI 3.0 arrays: one value reference, port.size values
+                getter = (lambda get, n: (lambda vrs: get(vrs, n)))(getter, port.size)
+            self._getters.append((getter, port.value_references))
+        self._get_derivatives = getattr(fmu, "getDerivatives" if v2 else "getContinuousStateDerivatives", None)
+
+    def _set_variable(self, variable: Any, value: Any) -> None:
+        fmu, v2 = self._instance, self.fmu_interface.version.startswith("2")
+        values = value if isinstance(value, list) else [value]
+        kind = variable.type
+        if v2:
+            setter = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Enumeration": fmu.setInteger,
+                      "Boolean": fmu.setBoolean, "String": fmu.setString}[kind]
+        else:
+            setter = getattr(fmu, "set" + ("Int64" if kind == "Enumeration" else kind))
+        if kind == "String":
+            values = [v.encode("utf-8") if isinstance(v, str) else v for v in values]
+        setter([variable.valueReference], values)
+
+    def initial_state(self) -> np.ndarray:
+        if self.kind == "me" and self._instance is not None and self.fmu_interface.n_states:
+            return self._x0.copy()
+        return super().initial_state()
+
+    def stop(self) -> None:
+        fmu, self._instance = self._instance, None
+        if fmu is None:
+            return
+        try:
+            if self._initialized:
+                fmu.terminate()
+        except Exception:  # an FMU that failed may refuse to terminate; free it regardless
+            pass
+        finally:
+            self._initialized = False
+            fmu.freeInstance()
+
+    def close(self) -> None:
+        """Free the instance and remove the extracted files."""
+        self.stop()
+        self.archive.close()
+
+    # -- equations ----------------------------------------------------------------------------
+    def _error(self, what: str, t: float, exc: Exception) -> ModelError:
+        lines = "; ".join(self._log_lines) or "the FMU logged nothing"
+        return ModelError(f"FMU {self.fmu_interface.path.name}: {what} failed at t = {t:.6g} s: {exc} "
+                          f"FMU log: {lines}")
+
+    def _set_inputs(self, u) -> None:
+        for (setter, vrs, convert), value in zip(self._setters, u):
+            setter(vrs, [convert(v) for v in value.tolist()])
+
+    def _read_outputs(self) -> list[list[float]]:
+        return [[float(v) for v in getter(vrs)] for getter, vrs in self._getters]
+
+    def _get_states(self, out: np.ndarray) -> None:
+        from ctypes import POINTER, c_double
+
+        self._instance.getContinuousStates(out.ctypes.data_as(POINTER(c_double)), out.size)
+
+    def _set_states(self, x: np.ndarray) -> None:
+        from ctypes import POINTER, c_double
+
+        x = np.ascontiguousarray(x, dtype=float)
+        self._instance.setContinuousStates(x.ctypes.data_as(POINTER(c_double)), x.size)
+
+    def _event_indicators(self) -> np.ndarray:
+        from ctypes import POINTER, c_double
+
+        z = np.zeros(self.fmu_interface.n_event_indicators)
+        if z.size:
+            self._instance.getEventIndicators(z.ctypes.data_as(POINTER(c_double)), z.size)
+        return z
+
+    def _sync(self, t: float, x: np.ndarray, u) -> None:
+        fmu = self._instance
+        fmu.setTime(t)
+        if x.size:
+            self._set_states(x)
+        self._set_inputs(u)
+
+    def outputs(self, t, x, u):
+        try:
+            if self.kind == "me":
+                self._sync(t, x, u)
+            else:
+                self._set_inputs(u)
+            return self._read_outputs()
+        except ModelError:
+            raise
+        except Exception as exc:
+            raise self._error("reading outputs", t, exc) from exc
+
+    def derivatives(self, t, x, u):
+        from ctypes import POINTER, c_double
+
+        try:
+            self._sync(t, x, u)
+            dx = np.zeros(x.size)
+            self._get_derivatives(dx.ctypes.data_as(POINTER(c_double)), dx.size)
+            return dx
+        except Exception as exc:
+            raise self._error("getDerivatives", t, exc) from exc
+
+    def update(self, t, x, u):
+        try:
+            self._set_inputs(u)
+            result = self._instance.doStep(currentCommunicationPoint=t, communicationStepSize=self.update_interval)
+        except Exception as exc:
+            raise self._error("doStep", t, exc) from exc
+        if not self.fmu_interface.version.startswith("2"):
+            _event_needed, terminate, _early, _last = result
+            if terminate:
+                raise ModelError(f"FMU {self.fmu_interface.path.name} asked to terminate at t = {t:.6g} s")
+        return x
+
+    def on_step_completed(self, t: float, x: np.ndarray) -> np.ndarray | None:
+        if self.kind != "me":
+            return None
+        fmu = self._instance
+        try:
+            fmu.setTime(t)
+            if x.size:
+                self._set_states(x)
+            enter, terminate = fmu.completedIntegratorStep()
+            if terminate:
+                raise ModelError("the FMU asked to terminate the simulation")
+            z = self._event_indicators()
+            crossed = bool(z.size) and bool(np.any((z > 0) != (self._indicators > 0)))
+            if not (enter or crossed or t >= self._next_event - 1e-12 * max(1.0, abs(t))):
+                self._indicators = z
+                return None
+            fmu.enterEventMode()
+            changed = self._event_iteration()
+            fmu.enterContinuousTimeMode()
+            self._indicators = self._event_indicators()
+            if changed and x.size:
+                new = np.zeros(x.size)
+                self._get_states(new)
+                return new
+            return None
+        except ModelError:
+            raise
+        except Exception as exc:
+            raise self._error("event handling", t, exc) from exc

@@ -1,0 +1,288 @@
+"""Building FMUs from a model description and C code for ``fmu/c/fmi2_runtime.c``: the XML,
+the compile with the machine's C compiler, the archive. Used by the exporter and by the tests,
+which build every FMU they load."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from xml.sax.saxutils import quoteattr
+
+from cosim.errors import CosimError
+from cosim.units import UnitError, parse_unit
+
+__all__ = ["FmuSpec", "FmuVariable", "build_fmu"]
+
+RUNTIME = Path(__file__).parent / "c"
+_BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+@dataclass
+class FmuVariable:
+    """One scalar variable; ``vr`` indexes the runtime's array of its type."""
+
+    name: str
+    vr: int
+    type: str = "Real"  # Real, Integer, Boolean
+    causality: str = "local"  # parameter, calculatedParameter, input, output, local, independent
+    variability: str = "continuous"  # constant, fixed, tunable, discrete, continuous
+    initial: str | None = None  # exact, approx, calculated
+    start: Any = None
+    unit: str | None = None
+    description: str = ""
+    derivative_of: str | None = None  # name of the state this Real is the derivative of
+    size: int = 1  # FMI 3.0 only: a Float64 array of this many slots from ``vr`` on
+
+
+@dataclass
+class FmuSpec:
+    """What ``build_fmu`` needs: the variables, the model's C functions, the structure."""
+
+    model_name: str
+    variables: list[FmuVariable]
+    c_code: str
+    states: list[str] = field(default_factory=list)  # state variable names, in state order
+    n_event_indicators: int = 0
+    dependencies: dict[str, list[str] | None] = field(default_factory=dict)  # output -> inputs/states
+    cs_substep: str | None = None  # name of the Real parameter holding doStep's RK4 sub-step
+    description: str = ""
+    guid: str = field(default_factory=lambda: "{" + str(uuid.uuid4()) + "}")
+    generation_tool: str = "robot-cosim"
+    extra_sources: dict[str, str] = field(default_factory=dict)
+
+    def variable(self, name: str) -> FmuVariable:
+        return next(v for v in self.variables if v.name == name)
+
+
+def _unit_definitions(units: set[str]) -> str:
+    lines = ["  <UnitDefinitions>"]
+    for unit in sorted(units):
+        try:
+            scale, dims = parse_unit(unit)
+        except UnitError:
+            lines.append(f"    <Unit name={quoteattr(unit)}/>")
+            continue
+        exps = " ".join(f'{b}="{e}"' for b, e in zip(_BASE_UNITS, dims) if e)
+        factor = "" if scale == 1.0 else f' factor="{scale!r}"'
+        base = f"<BaseUnit {exps}{factor}/>" if exps or factor else "<BaseUnit/>"
+        lines.append(f"    <Unit name={quoteattr(unit)}>{base}</Unit>")
+    lines.append("  </UnitDefinitions>")
+    return "\n".join(lines)
+
+
+def model_description_xml(spec: FmuSpec, identifier: str, interfaces: tuple[str, ...]) -> str:
+    """modelDescription.xml for FMI 2.0."""
+    index = {v.name: i + 1 for i, v in enumerate(spec.variables)}
+    n_states = len(spec.states)
+    head = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(spec.model_name)} guid="{spec.guid}"'
+        f' description={quoteattr(spec.description)} generationTool={quoteattr(spec.generation_tool)}'
+        f' variableNamingConvention="structured" numberOfEventIndicators="{spec.n_event_indicators}">',
+    ]
+    if "me" in interfaces:
+        head.append(f'  <ModelExchange modelIdentifier="{identifier}" canGetAndSetFMUstate="true"'
+                    ' canSerializeFMUstate="true" completedIntegratorStepNotNeeded="false"/>')
+    if "cs" in interfaces:
+        head.append(f'  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true"'
+                    ' canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>')
+    units = {v.unit for v in spec.variables if v.unit}
+    if units:
+        head.append(_unit_definitions(units))
+    head.append('  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.001"/>')
+    body = ["  <ModelVariables>"]
+    for v in spec.variables:
+        attrs = f"name={quoteattr(v.name)} valueReference=\"{v.vr}\" causality=\"{v.causality}\""
+        attrs += f' variability="{v.variability}"'
+        if v.initial:
+            attrs += f' initial="{v.initial}"'
+        if v.description:
+            attrs += f" description={quoteattr(v.description)}"
+        inner = ""
+        if v.start is not None:
+            value = ("true" if v.start else "false") if v.type == "Boolean" else repr(v.start)
+            inner += f' start="{value}"'
+        if v.unit and v.type == "Real":
+            inner += f" unit={quoteattr(v.unit)}"
+        if v.derivative_of:
+            inner += f' derivative="{index[v.derivative_of]}"'
+        body.append(f"    <ScalarVariable {attrs}>\n      <{v.type}{inner}/>\n    </ScalarVariable>")
+    body.append("  </ModelVariables>")
+
+    def unknown(name: str) -> str:
+        deps = spec.dependencies.get(name, None)
+        dep = "" if deps is None else f' dependencies="{" ".join(str(index[d]) for d in deps)}"'
+        return f'      <Unknown index="{index[name]}"{dep}/>'
+
+    outputs = [v.name for v in spec.variables if v.causality == "output"]
+    derivatives = [v.name for v in spec.variables if v.derivative_of]
+    structure = ["  <ModelStructure>"]
+    if outputs:
+        structure += ["    <Outputs>", *map(unknown, outputs), "    </Outputs>"]
+    if derivatives:
+        structure += ["    <Derivatives>", *map(unknown, derivatives), "    </Derivatives>"]
+    initial = [v.name for v in spec.variables
+               if (v.causality == "output" and v.initial in ("approx", "calculated"))
+               or v.causality == "calculatedParameter"
+               or (v.name in spec.states and v.initial in ("approx", "calculated"))
+               or (v.derivative_of and v.initial in (None, "approx", "calculated"))]
+    if initial:
+        structure += ["    <InitialUnknowns>"]
+        structure += [f'      <Unknown index="{index[n]}"/>' for n in initial]
+        structure += ["    </InitialUnknowns>"]
+    structure.append("  </ModelStructure>")
+    assert n_states == len(derivatives), "one derivative variable per state"
+    return "\n".join([*head, *body, *structure, "</fmiModelDescription>"]) + "\n"
+
+
+_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+_FMI3_BASES = {"Integer": 1_000_000, "Boolean": 2_000_000}
+_FMI3_TIME_VR = 3_000_000
+
+
+def _fmi3_vrs(spec: FmuSpec) -> dict[str, int]:
+    reals = [v for v in spec.variables if v.type == "Real"]
+    vrs = {v.name: k for k, v in enumerate(reals)}
+    vrs.update({v.name: _FMI3_BASES[v.type] + v.vr for v in spec.variables if v.type != "Real"})
+    return vrs
+
+
+def _fmi3_start(v: FmuVariable) -> str:
+    values = v.start if isinstance(v.start, (list, tuple)) else [v.start]
+    if v.type == "Boolean":
+        return " ".join("true" if x else "false" for x in values)
+    return " ".join(repr(x) for x in values)
+
+
+def model_description_xml_fmi3(spec: FmuSpec, identifier: str, interfaces: tuple[str, ...]) -> str:
+    """modelDescription.xml for FMI 3.0."""
+    if spec.n_event_indicators:
+        raise CosimError("FMI 3.0 builds take no event indicators (they would need indicator variables)")
+    vrs = _fmi3_vrs(spec)
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(spec.model_name)}'
+        f' instantiationToken="{spec.guid}" description={quoteattr(spec.description)}'
+        f' generationTool={quoteattr(spec.generation_tool)} variableNamingConvention="flat">',
+    ]
+    if "me" in interfaces:
+        lines.append(f'  <ModelExchange modelIdentifier="{identifier}" canGetAndSetFMUState="true"'
+                     ' canSerializeFMUState="true"/>')
+    if "cs" in interfaces:
+        lines.append(f'  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true"'
+                     ' canGetAndSetFMUState="true" canSerializeFMUState="true"/>')
+    units = {v.unit for v in spec.variables if v.unit}
+    if units:
+        lines.append(_unit_definitions(units))
+    lines.append('  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.001"/>')
+    lines.append("  <ModelVariables>")
+    lines.append(f'    <Float64 name="time" valueReference="{_FMI3_TIME_VR}" causality="independent"'
+                 ' variability="continuous"/>')
+    for v in spec.variables:
+        attrs = f'name={quoteattr(v.name)} valueReference="{vrs[v.name]}" causality="{v.causality}"'
+        attrs += f' variability="{v.variability}"'
+        if v.initial:
+            attrs += f' initial="{v.initial}"'
+        if v.description:
+            attrs += f" description={quoteattr(v.description)}"
+        if v.start is not None:
+            attrs += f' start="{_fmi3_start(v)}"'
+        if v.unit and v.type == "Real":
+            attrs += f" unit={quoteattr(v.unit)}"
+        if v.derivative_of:
+            attrs += f' derivative="{vrs[v.derivative_of]}"'
+        tag = _FMI3_TYPES[v.type]
+        if v.size > 1:
+            lines.append(f'    <{tag} {attrs}>\n      <Dimension start="{v.size}"/>\n    </{tag}>')
+        else:
+            lines.append(f"    <{tag} {attrs}/>")
+    lines.append("  </ModelVariables>")
+    lines.append("  <ModelStructure>")
+    for v in spec.variables:
+        if v.causality == "output":
+            deps = spec.dependencies.get(v.name)
+            dep = "" if deps is None else f' dependencies="{" ".join(str(vrs[d]) for d in deps)}"'
+            lines.append(f'    <Output valueReference="{vrs[v.name]}"{dep}/>')
+    for v in spec.variables:
+        if v.derivative_of:
+            lines.append(f'    <ContinuousStateDerivative valueReference="{vrs[v.name]}"/>')
+    for v in spec.variables:
+        if ((v.causality == "output" and v.initial in ("approx", "calculated"))
+                or v.causality == "calculatedParameter"
+                or (v.name in spec.states and v.initial in ("approx", "calculated"))
+                or (v.derivative_of and v.initial in (None, "approx", "calculated"))):
+            lines.append(f'    <InitialUnknown valueReference="{vrs[v.name]}"/>')
+    lines.append("  </ModelStructure>")
+    lines.append("</fmiModelDescription>")
+    return "\n".join(lines) + "\n"
+
+
+def model_source(spec: FmuSpec, fmi_version: int = 2) -> str:
+    """The model's C file: the sizes and hooks, then the generic runtime."""
+    counts = {t: max([v.vr + v.size for v in spec.variables if v.type == t], default=0)
+              for t in ("Real", "Integer", "Boolean")}
+    reals = [v for v in spec.variables if v.type == "Real"]
+    if fmi_version == 2 and any(v.size != 1 for v in spec.variables):
+        raise CosimError("array variables need FMI 3.0")
+    by_name = {v.name: v for v in spec.variables}
+    states = [str(by_name[s].vr) for s in spec.states]
+    derivs = [str(v.vr) for s in spec.states for v in spec.variables if v.derivative_of == s]
+    substep = by_name[spec.cs_substep].vr if spec.cs_substep else -1
+    return "\n".join([
+        f"/* {spec.model_name}: generated by {spec.generation_tool}; compile this file alone. */",
+        f'#define MODEL_GUID "{spec.guid}"',
+        f"#define N_REALS {counts['Real']}",
+        f"#define N_INTEGERS {counts['Integer']}",
+        f"#define N_BOOLEANS {counts['Boolean']}",
+        f"#define N_STATES {len(spec.states)}",
+        f"#define N_EVENT_INDICATORS {spec.n_event_indicators}",
+        f"#define STATE_VRS {{{', '.join(states) or '0'}}}",
+        f"#define DERIVATIVE_VRS {{{', '.join(derivs) or '0'}}}",
+        f"#define CS_SUBSTEP_VR {substep}",
+        f"#define N_F64_VARS {len(reals)}",
+        f"#define F64_OFFSETS {{{', '.join(str(v.vr) for v in reals) or '0'}}}",
+        f"#define F64_SIZES {{{', '.join(str(v.size) for v in reals) or '1'}}}",
+        f'#include "fmi{fmi_version}_runtime.c"',
+        "",
+        spec.c_code,
+        "",
+    ])
+
+
+def build_fmu(spec: FmuSpec, out: str | Path, identifier: str | None = None,
+              interfaces: tuple[str, ...] = ("me", "cs"), compiler: str = "gcc", fmi_version: int = 2) -> Path:
+    """Write ``out`` (.fmu) with sources and a linux64 binary compiled now. Raises CosimError
+    with the compiler's message when the C code does not build."""
+    identifier = identifier or Path(out).stem.replace("-", "_").replace(".", "_")
+    out = Path(out)
+    with tempfile.TemporaryDirectory(prefix="cosim-build-") as tmp:
+        root = Path(tmp)
+        sources = root / "sources"
+        binaries = root / "binaries" / ("linux64" if fmi_version == 2 else "x86_64-linux")
+        sources.mkdir()
+        binaries.mkdir(parents=True)
+        headers = ("Functions.h", "FunctionTypes.h", "TypesPlatform.h" if fmi_version == 2 else "PlatformTypes.h")
+        for name in ("_runtime.c", *headers):
+            shutil.copy(RUNTIME / f"fmi{fmi_version}{name}", sources / f"fmi{fmi_version}{name}")
+        (sources / f"{identifier}.c").write_text(model_source(spec, fmi_version))
+        for name, text in spec.extra_sources.items():
+            (sources / name).write_text(text)
+        describe = model_description_xml if fmi_version == 2 else model_description_xml_fmi3
+        (root / "modelDescription.xml").write_text(describe(spec, identifier, interfaces))
+        command = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-fvisibility=default", "-o",
+                   str(binaries / f"{identifier}.so"), str(sources / f"{identifier}.c"), "-lm"]
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise CosimError(f"compiling {identifier}.c failed:\n{done.stderr.strip()}")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as archive:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    archive.write(path, path.relative_to(root).as_posix())
+    return out

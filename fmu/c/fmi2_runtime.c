@@ -1,0 +1,429 @@
+/*
+ * A generic FMI 2.0 implementation (model exchange and co-simulation in one binary).
+ *
+ * The model file that includes this one defines, before the #include:
+ *   MODEL_GUID, N_REALS, N_INTEGERS, N_BOOLEANS, N_STATES, N_EVENT_INDICATORS,
+ *   STATE_VRS / DERIVATIVE_VRS (initialisers of the value references of states and derivatives),
+ *   CS_SUBSTEP_VR (value reference of the Real parameter "solver step" used by doStep's
+ *   fixed-step RK4, or -1 for one RK4 step per communication step),
+ * and these functions, all pure functions of the instance's values:
+ *   model_defaults(M)     start values (at instantiation and reset)
+ *   model_initialize(M)   derived start values at exitInitializationMode
+ *   model_outputs(M)      outputs and other dependent variables from time, states, inputs
+ *   model_derivatives(M)  derivative variables from time, states, inputs
+ *   model_event_indicators(M, z)
+ *   model_event(M)        discrete update at an event; may set M->nextEventTime(Defined)
+ *   model_check(M)        fmi2OK, or an error status (after logging why) to fail a step
+ * Values live in M->r, M->i, M->b indexed by value reference. CS steps integrate the states
+ * with RK4 sub-steps, inputs held; events are detected at sub-step ends (sign changes of the
+ * event indicators, time events) and handled there.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+#define DIM(n) ((n) > 0 ? (n) : 1)
+
+typedef struct {
+    double time;
+    double r[DIM(N_REALS)];
+    int i[DIM(N_INTEGERS)];
+    int b[DIM(N_BOOLEANS)];
+    double z[DIM(N_EVENT_INDICATORS)];
+    int nextEventTimeDefined;
+    double nextEventTime;
+    int terminateSimulation;
+    int valuesOfContinuousStatesChanged;
+} ModelValues;
+
+typedef struct {
+    ModelValues v;
+    fmi2CallbackFunctions cb;
+    char instanceName[256];
+    fmi2Type type;
+    int loggingOn;
+    double stopTime;
+} ModelInstance;
+
+#define M_TIME(M) ((M)->v.time)
+
+static const int state_vrs[DIM(N_STATES)] = STATE_VRS;
+static const int derivative_vrs[DIM(N_STATES)] = DERIVATIVE_VRS;
+
+static void model_defaults(ModelInstance *M);
+static void model_initialize(ModelInstance *M);
+static void model_outputs(ModelInstance *M);
+static void model_derivatives(ModelInstance *M);
+static void model_event_indicators(ModelInstance *M, double *z);
+static void model_event(ModelInstance *M);
+static fmi2Status model_check(ModelInstance *M);
+
+static void log_message(ModelInstance *M, fmi2Status status, const char *category, const char *format, ...) {
+    char text[1024];
+    va_list args;
+    if (!M || !M->cb.logger) return;
+    if (!M->loggingOn && status == fmi2OK) return;
+    va_start(args, format);
+    vsnprintf(text, sizeof(text), format, args);
+    va_end(args);
+    M->cb.logger(M->cb.componentEnvironment, M->instanceName, status, category, "%s", text);
+}
+
+static fmi2Status check_vrs(ModelInstance *M, const fmi2ValueReference vr[], size_t nvr, int n, const char *kind) {
+    size_t k;
+    for (k = 0; k < nvr; k++) {
+        if ((int)vr[k] >= n) {
+            log_message(M, fmi2Error, "logStatusError", "%s value reference %u out of range", kind, vr[k]);
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String categories[]) {
+    ((ModelInstance *)c)->loggingOn = loggingOn;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn) {
+    ModelInstance *M;
+    if (!functions || !fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) return NULL;
+    M = (ModelInstance *)calloc(1, sizeof(ModelInstance));
+    if (!M) return NULL;
+    M->cb = *functions;
+    strncpy(M->instanceName, instanceName ? instanceName : "", sizeof(M->instanceName) - 1);
+    M->type = fmuType;
+    M->loggingOn = loggingOn;
+    model_defaults(M);
+    return M;
+}
+
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    ModelInstance *M = (ModelInstance *)c;
+    M->v.time = startTime;
+    M->stopTime = stopTimeDefined ? stopTime : INFINITY;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    ModelInstance *M = (ModelInstance *)c;
+    model_initialize(M);
+    model_outputs(M);
+    model_event_indicators(M, M->v.z);
+    return model_check(M);
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    ModelInstance *M = (ModelInstance *)c;
+    double t = M->v.time;
+    memset(&M->v, 0, sizeof(M->v));
+    M->v.time = t;
+    model_defaults(M);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    ModelInstance *M = (ModelInstance *)c;
+    size_t k;
+    if (check_vrs(M, vr, nvr, N_REALS, "Real") != fmi2OK) return fmi2Error;
+    model_outputs(M);
+    if (N_STATES > 0) model_derivatives(M);
+    for (k = 0; k < nvr; k++) value[k] = M->v.r[vr[k]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
+    ModelInstance *M = (ModelInstance *)c;
+    size_t k;
+    if (check_vrs(M, vr, nvr, N_INTEGERS, "Integer") != fmi2OK) return fmi2Error;
+    model_outputs(M);
+    for (k = 0; k < nvr; k++) value[k] = M->v.i[vr[k]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
+    ModelInstance *M = (ModelInstance *)c;
+    size_t k;
+    if (check_vrs(M, vr, nvr, N_BOOLEANS, "Boolean") != fmi2OK) return fmi2Error;
+    model_outputs(M);
+    for (k = 0; k < nvr; k++) value[k] = M->v.b[vr[k]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
+    return nvr == 0 ? fmi2OK : fmi2Error;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    ModelInstance *M = (ModelInstance *)c;
+    size_t k;
+    if (check_vrs(M, vr, nvr, N_REALS, "Real") != fmi2OK) return fmi2Error;
+    for (k = 0; k < nvr; k++) M->v.r[vr[k]] = value[k];
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
+    ModelInstance *M = (ModelInstance *)c;
+    size_t k;
+    if (check_vrs(M, vr, nvr, N_INTEGERS, "Integer") != fmi2OK) return fmi2Error;
+    for (k = 0; k < nvr; k++) M->v.i[vr[k]] = value[k];
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
+    ModelInstance *M = (ModelInstance *)c;
+    size_t k;
+    if (check_vrs(M, vr, nvr, N_BOOLEANS, "Boolean") != fmi2OK) return fmi2Error;
+    for (k = 0; k < nvr; k++) M->v.b[vr[k]] = value[k] ? 1 : 0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
+    return nvr == 0 ? fmi2OK : fmi2Error;
+}
+
+/* FMU state: a copy of the values (time, variables, event bookkeeping). */
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    ModelInstance *M = (ModelInstance *)c;
+    if (!*state) *state = malloc(sizeof(ModelValues));
+    if (!*state) return fmi2Error;
+    memcpy(*state, &M->v, sizeof(ModelValues));
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    if (!state) return fmi2Error;
+    memcpy(&((ModelInstance *)c)->v, state, sizeof(ModelValues));
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    free(*state);
+    *state = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    *size = sizeof(ModelValues);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
+    if (size < sizeof(ModelValues) || !state) return fmi2Error;
+    memcpy(bytes, state, sizeof(ModelValues));
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
+    if (size != sizeof(ModelValues)) return fmi2Error;
+    if (!*state) *state = malloc(sizeof(ModelValues));
+    if (!*state) return fmi2Error;
+    memcpy(*state, bytes, sizeof(ModelValues));
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+    log_message((ModelInstance *)c, fmi2Error, "logStatusError", "directional derivatives are not provided");
+    return fmi2Error;
+}
+
+/* ---- model exchange ------------------------------------------------------------------ */
+
+static void handle_event(ModelInstance *M) {
+    M->v.valuesOfContinuousStatesChanged = 0;
+    model_event(M);
+    model_outputs(M);
+    model_event_indicators(M, M->v.z);
+}
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) { return fmi2OK; }
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    ModelInstance *M = (ModelInstance *)c;
+    handle_event(M);
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = M->v.terminateSimulation;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = M->v.valuesOfContinuousStatesChanged;
+    info->nextEventTimeDefined = M->v.nextEventTimeDefined;
+    info->nextEventTime = M->v.nextEventTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { return fmi2OK; }
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
+    ModelInstance *M = (ModelInstance *)c;
+    *enterEventMode = fmi2False;
+    *terminateSimulation = M->v.terminateSimulation;
+    return model_check(M);
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    ((ModelInstance *)c)->v.time = time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    ModelInstance *M = (ModelInstance *)c;
+    size_t k;
+    if (nx != N_STATES) return fmi2Error;
+    for (k = 0; k < nx; k++) M->v.r[state_vrs[k]] = x[k];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
+    ModelInstance *M = (ModelInstance *)c;
+    size_t k;
+    if (nx != N_STATES) return fmi2Error;
+    model_outputs(M);
+    model_derivatives(M);
+    for (k = 0; k < nx; k++) derivatives[k] = M->v.r[derivative_vrs[k]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
+    ModelInstance *M = (ModelInstance *)c;
+    if (ni != N_EVENT_INDICATORS) return fmi2Error;
+    if (ni > 0) {
+        model_outputs(M);
+        model_event_indicators(M, eventIndicators);
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    ModelInstance *M = (ModelInstance *)c;
+    size_t k;
+    if (nx != N_STATES) return fmi2Error;
+    for (k = 0; k < nx; k++) x[k] = M->v.r[state_vrs[k]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
+    size_t k;
+    for (k = 0; k < nx; k++) x_nominal[k] = 1.0;
+    return fmi2OK;
+}
+
+/* ---- co-simulation ------------------------------------------------------------------- */
+
+static void derivative_at(ModelInstance *M, double t, const double *x, double *dx) {
+    int k;
+    M->v.time = t;
+    for (k = 0; k < N_STATES; k++) M->v.r[state_vrs[k]] = x[k];
+    model_outputs(M);
+    model_derivatives(M);
+    for (k = 0; k < N_STATES; k++) dx[k] = M->v.r[derivative_vrs[k]];
+}
+
+static void rk4_step(ModelInstance *M, double t, double h) {
+    double x[DIM(N_STATES)], xs[DIM(N_STATES)];
+    double k1[DIM(N_STATES)], k2[DIM(N_STATES)], k3[DIM(N_STATES)], k4[DIM(N_STATES)];
+    int k;
+    for (k = 0; k < N_STATES; k++) x[k] = M->v.r[state_vrs[k]];
+    derivative_at(M, t, x, k1);
+    for (k = 0; k < N_STATES; k++) xs[k] = x[k] + 0.5 * h * k1[k];
+    derivative_at(M, t + 0.5 * h, xs, k2);
+    for (k = 0; k < N_STATES; k++) xs[k] = x[k] + 0.5 * h * k2[k];
+    derivative_at(M, t + 0.5 * h, xs, k3);
+    for (k = 0; k < N_STATES; k++) xs[k] = x[k] + h * k3[k];
+    derivative_at(M, t + h, xs, k4);
+    for (k = 0; k < N_STATES; k++) M->v.r[state_vrs[k]] = x[k] + h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]);
+    M->v.time = t + h;
+    model_outputs(M);
+}
+
+static int state_event(ModelInstance *M) {
+    double z[DIM(N_EVENT_INDICATORS)];
+    int k, crossed = 0;
+    if (N_EVENT_INDICATORS == 0) return 0;
+    model_event_indicators(M, z);
+    for (k = 0; k < N_EVENT_INDICATORS; k++) {
+        if ((M->v.z[k] > 0) != (z[k] > 0)) crossed = 1;
+        M->v.z[k] = z[k];
+    }
+    return crossed;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentCommunicationPoint) {
+    ModelInstance *M = (ModelInstance *)c;
+    double h_max = CS_SUBSTEP_VR >= 0 ? M->v.r[CS_SUBSTEP_VR > 0 ? CS_SUBSTEP_VR : 0] : communicationStepSize;
+    int n, k;
+    double h, t0 = currentCommunicationPoint;
+    fmi2Status status;
+    if (!(communicationStepSize > 0)) {
+        log_message(M, fmi2Error, "logStatusError", "doStep: communication step %g must be > 0", communicationStepSize);
+        return fmi2Error;
+    }
+    if (!(h_max > 0)) h_max = communicationStepSize;
+    n = (int)ceil(communicationStepSize / h_max - 1e-9);
+    if (n < 1) n = 1;
+    h = communicationStepSize / n;
+    for (k = 0; k < n; k++) {
+        double t = t0 + k * h;
+        if (N_STATES > 0) rk4_step(M, t, h);
+        M->v.time = (k == n - 1) ? t0 + communicationStepSize : t + h;
+        model_outputs(M);
+        if (state_event(M) || (M->v.nextEventTimeDefined && M->v.time >= M->v.nextEventTime - 1e-12)) {
+            handle_event(M);
+            model_event_indicators(M, M->v.z);
+        }
+        status = model_check(M);
+        if (status != fmi2OK) return status;
+        if (M->v.terminateSimulation) {
+            log_message(M, fmi2OK, "logEvents", "the model requested termination at t = %g", M->v.time);
+            return fmi2Discard;
+        }
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    return fmi2Error;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { return fmi2Error; }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) { return fmi2Discard; }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    if (s == fmi2LastSuccessfulTime) {
+        *value = ((ModelInstance *)c)->v.time;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) { return fmi2Discard; }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    if (s == fmi2Terminated) {
+        *value = ((ModelInstance *)c)->v.terminateSimulation;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) { return fmi2Discard; }

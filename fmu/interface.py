@@ -1,0 +1,253 @@
+"""What an FMU offers, read from its modelDescription.xml (FMI 2.0 and 3.0) with fmpy: ports
+(scalars grouped into vectors), settable variables, states, feedthrough, platforms.
+
+Port rules (README "FMUs"):
+* causality input/output variables of type Real (FMI 2.0) or Float64/Float32 (FMI 3.0) are
+  ports; Integer, Enumeration and Boolean (and FMI 3.0 Int*/UInt*) too, converted: outputs to
+  float (true = 1.0), inputs from float (integers: nearest, halves away from zero; booleans:
+  nonzero is true). String, Binary and Clock variables are not ports.
+* FMI 2.0 names ``x[1]``, ``x[2]``, ... (1-based, complete) form the vector port ``x``; FMI 3.0
+  arrays (``<Dimension>``) are vector ports of their total size.
+* port names are the variable names with every character other than letters, digits and ``_``
+  replaced by ``_`` (``body.v`` -> ``body_v``); the variable name stays in the description.
+* an output depends directly on the inputs its ModelStructure ``dependencies`` name; where the
+  attribute is absent, on all inputs (as the standard says).
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import fmpy
+from fmpy.model_description import read_model_description
+
+from fmu.archive import ExtractedFmu, FmuError
+
+__all__ = ["FmuInterface", "FmuPort", "read_interface"]
+
+_REAL_TYPES = {"Real", "Float64", "Float32"}
+_INTEGER_TYPES = {"Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
+_PORT_TYPES = _REAL_TYPES | _INTEGER_TYPES | {"Boolean"}
+_ELEMENT = re.compile(r"^(.*)\[(\d+)\]$")
+
+
+@dataclass
+class FmuPort:
+    """A port made of one or more FMU variables (FMI 2.0: scalars; FMI 3.0: one array)."""
+
+    name: str
+    variables: list[Any]  # fmpy ModelVariable, in element order
+    type: str
+    size: int
+    unit: str | None
+    description: str
+
+    @property
+    def value_references(self) -> list[int]:
+        return [v.valueReference for v in self.variables]
+
+
+@dataclass
+class FmuInterface:
+    path: Path
+    version: str
+    model_name: str
+    description: Any  # fmpy ModelDescription
+    identifiers: dict[str, str]  # "cs"/"me" -> modelIdentifier
+    inputs: list[FmuPort]
+    outputs: list[FmuPort]
+    variables: dict[str, Any]
+    states: list[Any]  # the state variables, in state order (ME)
+    feedthrough: dict[str, tuple[str, ...]]
+    platforms: list[str]
+
+    @property
+    def n_states(self) -> int:
+        return len(self.states)
+
+    @property
+    def n_event_indicators(self) -> int:
+        return int(self.description.numberOfEventIndicators or 0)
+
+    def settable(self, variable: Any) -> tuple[bool, str]:
+        """Whether a start value may be given before initialisation, and why not."""
+        if variable.variability == "constant":
+            return False, "is a constant"
+        if variable.causality == "calculatedParameter":
+            return False, "is a calculated parameter (the FMU computes it)"
+        if variable.causality in ("parameter", "input", "structuralParameter"):
+            return True, ""
+        if variable.initial in ("exact", "approx"):
+            return True, ""
+        return False, f"has causality '{variable.causality}' and initial '{variable.initial or 'calculated'}'"
+
+    def variable(self, name: str) -> Any:
+        if name not in self.variables:
+            close = difflib.get_close_matches(name, list(self.variables), n=3, cutoff=0.5)
+            hint = f"did you mean: {', '.join(close)}?" if close else "see: cosim inspect FMU"
+            raise FmuError(f"{self.path}: the FMU has no variable '{name}'", variable=name, hint=hint)
+        return self.variables[name]
+
+
+def _unit(variable: Any) -> str | None:
+    if getattr(variable, "unit", None):
+        return variable.unit
+    declared = getattr(variable, "declaredType", None)
+    return getattr(declared, "unit", None) if declared is not None else None
+
+
+def _port_name(base: str, taken: set[str]) -> str:
+    name = re.sub(r"\W", "_", base) or "_"
+    if name[0].isdigit():
+        name = "_" + name
+    candidate, n = name, 2
+    while candidate in taken:
+        candidate, n = f"{name}_{n}", n + 1
+    taken.add(candidate)
+    return candidate
+
+
+def _size(variable: Any, variables_by_vr: dict[int, Any]) -> int:
+    size = 1
+    for dim in getattr(variable, "dimensions", []) or []:
+        if dim.start is not None:
+            size *= int(dim.start)
+        else:
+            size *= int(variables_by_vr[dim.valueReference].start)
+    return size
+
+
+def _ports(variables: list[Any], version: str, by_vr: dict[int, Any], causality: str) -> list[FmuPort]:
+    chosen = [v for v in variables if v.causality == causality and v.type in _PORT_TYPES]
+    taken: set[str] = set()
+    ports: list[FmuPort] = []
+    if version.startswith("3"):
+        for v in chosen:
+            ports.append(FmuPort(_port_name(v.name, taken), [v], v.type, _size(v, by_vr), _unit(v),
+                                 f"{v.name}: {v.description or ''}".rstrip(": ")))
+        return ports
+    groups: dict[str, list[tuple[int, Any]]] = {}
+    order: list[str] = []
+    for v in chosen:
+        match = _ELEMENT.match(v.name)
+        key = match.group(1) if match else v.name
+        if key not in groups:
+            groups[key] = []
+            order.append(key)
+        groups[key].append((int(match.group(2)) if match else 0, v))
+    for key in order:
+        members = sorted(groups[key], key=lambda item: item[0])
+        indices = [i for i, _ in members]
+        types = {v.type for _, v in members}
+        if indices == list(range(1, len(members) + 1)) and len(types) == 1:
+            vs = [v for _, v in members]
+            ports.append(FmuPort(_port_name(key, taken), vs, vs[0].type, len(vs), _unit(vs[0]),
+                                 f"{key}[1..{len(vs)}]: {vs[0].description or ''}".rstrip(": ")))
+        else:  # not a complete 1-based array: one port per variable
+            for _, v in members:
+                ports.append(FmuPort(_port_name(v.name, taken), [v], v.type, 1, _unit(v),
+                                     f"{v.name}: {v.description or ''}".rstrip(": ")))
+    return ports
+
+
+def _fmi_version(xml: Path, fmu: Path) -> str:
+    """The root element's fmiVersion, read before anything else (fmpy needs the version right)."""
+    import xml.etree.ElementTree as ElementTree
+
+    try:
+        with open(xml, "rb") as stream:  # iterparse left unfinished would keep its own file open
+            for _event, element in ElementTree.iterparse(stream, events=("start",)):
+                return element.get("fmiVersion") or "(none)"
+    except ElementTree.ParseError as exc:
+        raise FmuError(f"{fmu}: modelDescription.xml is not well-formed XML: {exc}") from None
+    return "(none)"
+
+
+def read_interface(extracted: ExtractedFmu) -> FmuInterface:
+    """Read and check an extracted FMU's model description."""
+    path = extracted.path
+    version = _fmi_version(extracted.folder / "modelDescription.xml", path)
+    if not (version.startswith("2.") or version.startswith("3.")):
+        raise FmuError(f"{path}: FMI {version} is not supported (FMI 2.0 and 3.0 are)")
+    try:
+        md = read_model_description(str(extracted.folder / "modelDescription.xml"), validate=False)
+    except Exception as exc:
+        raise FmuError(f"{path}: cannot read modelDescription.xml: {exc}") from None
+    identifiers = {}
+    if md.coSimulation is not None:
+        identifiers["cs"] = md.coSimulation.modelIdentifier
+    if md.modelExchange is not None:
+        identifiers["me"] = md.modelExchange.modelIdentifier
+    if not identifiers:
+        raise FmuError(f"{path}: the FMU offers neither co-simulation nor model exchange")
+    platforms = extracted.platforms()
+    here = fmpy.platform if version.startswith("2") else fmpy.platform_tuple
+    if here not in platforms:
+        listed = ", ".join(platforms) if platforms else "none (sources only?)"
+        raise FmuError(f"{path}: no binary for this platform ({here}); the FMU has: {listed}")
+    by_vr = {v.valueReference: v for v in md.modelVariables}
+    inputs = _ports(md.modelVariables, version, by_vr, "input")
+    outputs = _ports(md.modelVariables, version, by_vr, "output")
+    port_of = {id(v): p.name for p in inputs for v in p.variables}
+    feedthrough: dict[str, tuple[str, ...]] = {}
+    out_ports = {id(v): p for p in outputs for v in p.variables}
+    for unknown in md.outputs:
+        port = out_ports.get(id(unknown.variable))
+        if port is None:
+            continue
+        if unknown.dependencies is None:
+            deps = [p.name for p in inputs]
+        else:
+            deps = [port_of[id(d)] for d in unknown.dependencies if id(d) in port_of]
+        merged = set(feedthrough.get(port.name, ())) | set(deps)
+        feedthrough[port.name] = tuple(p.name for p in inputs if p.name in merged)
+    for port in outputs:
+        if port.name not in feedthrough:  # no ModelStructure entry: assume the worst
+            feedthrough[port.name] = tuple(p.name for p in inputs)
+    states = [d.variable.derivative for d in md.derivatives]
+    return FmuInterface(
+        path=path, version=version, model_name=md.modelName or path.stem, description=md,
+        identifiers=identifiers, inputs=inputs, outputs=outputs,
+        variables={v.name: v for v in md.modelVariables}, states=states, feedthrough=feedthrough,
+        platforms=platforms,
+    )
+
+
+def describe(interface: FmuInterface) -> str:
+    """The text of ``cosim inspect FMU``, laid out like ``cosim blocks NAME``."""
+    md = interface.description
+    kinds = {"cs": "co-simulation", "me": "model exchange"}
+    lines = [f"{interface.model_name}: FMI {interface.version}; "
+             f"{', '.join(kinds[k] for k in sorted(interface.identifiers))}; "
+             f"platforms: {', '.join(interface.platforms)}"]
+    if md.description:
+        lines.append(f"  {md.description}")
+
+    def port_text(p: FmuPort) -> str:
+        return f"{p.name}({p.size})" + (f" [{p.unit}]" if p.unit else "")
+
+    lines.append(f"  inputs: {', '.join(map(port_text, interface.inputs)) or '-'}    "
+                 f"outputs: {', '.join(map(port_text, interface.outputs)) or '-'}")
+    lines.append(f"  states: {interface.n_states}" + (f" ({', '.join(v.name for v in interface.states)})"
+                                                        if interface.states else "")
+                 + f"; event indicators: {interface.n_event_indicators}")
+    direct = {o: d for o, d in interface.feedthrough.items() if d}
+    lines.append("  direct feedthrough: " + ("; ".join(f"{o} <- {', '.join(d)}" for o, d in direct.items())
+                                             or "none"))
+    for kind, ports in (("input", interface.inputs), ("output", interface.outputs)):
+        for p in ports:
+            lines.append(f"  {kind:6} {port_text(p):24} {p.type}  {p.description}")
+    for v in md.modelVariables:
+        ok, why = interface.settable(v)
+        if v.causality in ("parameter", "structuralParameter") or (ok and v.causality not in ("input",)):
+            unit = f" [{_unit(v)}]" if _unit(v) else ""
+            lines.append(f"  param  {v.name}: {v.type}{unit}, start {v.start}  ({v.causality}, {v.variability})"
+                         + (f"  {v.description}" if v.description else ""))
+    fixed = [v.name for v in md.modelVariables if v.causality == "calculatedParameter" or v.variability == "constant"]
+    if fixed:
+        lines.append(f"  not settable (calculated or constant): {', '.join(fixed)}")
+    return "\n".join(lines)
