@@ -48,6 +48,15 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("schema", help="print the diagram JSON Schema")
 
+    p = sub.add_parser("export-fmu", help="export continuous blocks of a diagram as one FMU")
+    p.add_argument("diagram", type=Path)
+    p.add_argument("--blocks", required=True, help="comma-separated block names, e.g. arm,surface")
+    p.add_argument("-o", "--output", required=True, type=Path, help="the .fmu to write")
+    p.add_argument("--fmi", choices=("2", "3"), default="2", help="FMI version (default 2)")
+    p.add_argument("--interface", default="cs,me", help="cs, me or cs,me (default)")
+    p.add_argument("--solver-step", type=float, help="co-simulation RK4 sub-step in s (default: the diagram's step)")
+    _with_set(p)
+
     p = sub.add_parser("inspect", help="show an FMU's ports, parameters and structure")
     p.add_argument("fmu", type=Path)
 
@@ -106,6 +115,19 @@ def _inspect(args: argparse.Namespace) -> int:
         print(describe(read_interface(archive)))
     finally:
         archive.close()
+    return EXIT_OK
+
+
+def _export_fmu(args: argparse.Namespace) -> int:
+    from cosim.loader import load
+    from fmu.export import export_fmu
+
+    names = [n.strip() for n in args.blocks.split(",") if n.strip()]
+    interfaces = tuple(i.strip() for i in args.interface.split(",") if i.strip())
+    with load(args.diagram, args.overrides) as diagram:
+        path = export_fmu(diagram, names, args.output, fmi_version=int(args.fmi), interfaces=interfaces,
+                          solver_step=args.solver_step)
+    print(f"wrote {path} (FMI {args.fmi}.0, {', '.join(interfaces)}; blocks {', '.join(names)})")
     return EXIT_OK
 
 
@@ -236,7 +258,7 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "plot": _plot,
-             "inspect": _inspect}
+             "inspect": _inspect, "export-fmu": _export_fmu}
 
 
 if __name__ == "__main__":

@@ -90,9 +90,9 @@ def _apply_override(data: dict[str, Any], where: Locations, override: str) -> No
             raise DiagramError(argument, f"the diagram has no block '{parts[0]}'",
                                _closest(parts[0], blocks if isinstance(blocks, dict) else ()))
         spec = blocks[parts[0]]
-        if parts[1] == "sample_time":
-            spec["sample_time"] = value
-            path = ("blocks", parts[0], "sample_time")
+        if parts[1] in ("sample_time", "interface", "path", "instance_name"):
+            spec[parts[1]] = value
+            path = ("blocks", parts[0], parts[1])
         else:
             if not isinstance(spec.get("params"), dict):
                 spec["params"] = {}

@@ -50,6 +50,7 @@ class FmuSpec:
     states: list[str] = field(default_factory=list)  # state variable names, in state order
     n_event_indicators: int = 0
     dependencies: dict[str, list[str] | None] = field(default_factory=dict)  # output -> inputs/states
+    initial_dependencies: dict[str, list[str]] = field(default_factory=dict)  # initial unknown -> inputs/params
     cs_substep: str | None = None  # name of the Real parameter holding doStep's RK4 sub-step
     description: str = ""
     guid: str = field(default_factory=lambda: "{" + str(uuid.uuid4()) + "}")
@@ -117,7 +118,7 @@ def model_description_xml(spec: FmuSpec, identifier: str, interfaces: tuple[str,
 
     def unknown(name: str) -> str:
         deps = spec.dependencies.get(name, None)
-        dep = "" if deps is None else f' dependencies="{" ".join(str(index[d]) for d in deps)}"'
+        dep = "" if deps is None else f' dependencies="{" ".join(str(i) for i in sorted(index[d] for d in deps))}"'
         return f'      <Unknown index="{index[name]}"{dep}/>'
 
     outputs = [v.name for v in spec.variables if v.causality == "output"]
@@ -134,7 +135,10 @@ def model_description_xml(spec: FmuSpec, identifier: str, interfaces: tuple[str,
                or (v.derivative_of and v.initial in (None, "approx", "calculated"))]
     if initial:
         structure += ["    <InitialUnknowns>"]
-        structure += [f'      <Unknown index="{index[n]}"/>' for n in initial]
+        for n in initial:
+            deps = spec.initial_dependencies.get(n)
+            dep = "" if deps is None else f' dependencies="{" ".join(str(i) for i in sorted(index[d] for d in deps))}"'
+            structure.append(f'      <Unknown index="{index[n]}"{dep}/>')
         structure += ["    </InitialUnknowns>"]
     structure.append("  </ModelStructure>")
     assert n_states == len(derivatives), "one derivative variable per state"

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
+import sympy as sp
 
-from blocks.base import Block, Port, State
+from blocks.base import Port, State
 from blocks.parameters import Parameter
-from blocks.robot.two_link import sgn
+from blocks.symbolic import Equations, SymbolicBlock, smooth_sign
 
 __all__ = ["TABLE_1", "TwoLinkPlanarArm"]
 
@@ -29,7 +29,7 @@ _MEANING = {
 }
 
 
-class TwoLinkPlanarArm(Block):
+class TwoLinkPlanarArm(SymbolicBlock):
     """Two-link planar manipulator with friction, gravity and a constant disturbance
     (Gierlak, eqs. (1), (22)-(25)); q2 is the absolute angle of link 2.
 
@@ -65,8 +65,6 @@ class TwoLinkPlanarArm(Block):
         for name in ("q0", "dq0"):
             if self.params[name].size != 2:
                 raise ParameterError(name, "needs 2 elements")
-        p = self.params
-        self._a = tuple(float(p[f"a{i}"]) for i in range(1, 10))
 
     def input_ports(self) -> tuple[Port, ...]:
         return (
@@ -91,31 +89,33 @@ class TwoLinkPlanarArm(Block):
     def feedthrough(self) -> dict[str, tuple[str, ...]]:
         return {name: () for name in ("q", "dq", "c", "dc")}
 
-    def outputs(self, t, x, u):
-        q1, q2, dq1, dq2 = x.tolist()
-        l1, l2 = self.params.l1, self.params.l2
-        c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
-        return (
-            (q1, q2),
-            (dq1, dq2),
-            (l1 * c1 + l2 * c2, l1 * s1 + l2 * s2),  # eq. (24)
-            (-l1 * s1 * dq1 - l2 * s2 * dq2, l1 * c1 * dq1 + l2 * c2 * dq2),  # J dq, eq. (25)
-        )
-
-    def derivatives(self, t, x, u):
-        q1, q2, dq1, dq2 = x.tolist()
-        u1, u2 = u[0].tolist()
-        lam_t, lam_n = u[1].tolist()
-        a1, a2, a3, a4, a5, a6, a7, a8, a9 = self._a
-        p = self.params
-        l1, l2, xi, w = p.l1, p.l2, p.xi, p.friction_width
-        c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
-        s21, c21 = math.sin(q2 - q1), math.cos(q2 - q1)
+    def equations(self) -> Equations:
+        t = sp.Symbol("t")
+        q1, q2, dq1, dq2 = sp.symbols("q1 q2 dq1 dq2")
+        u1, u2, lam_t, lam_n = sp.symbols("u1 u2 lam_t lam_n")
+        names = ("a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "l1", "l2", "xi", "friction_width")
+        p = {name: sp.Symbol(name) for name in names}
+        a1, a2, a3, a4, a5, a6, a7, a8, a9 = (p[f"a{i}"] for i in range(1, 10))
+        l1, l2, xi, w = p["l1"], p["l2"], p["xi"], p["friction_width"]
+        s21, c21 = sp.sin(q2 - q1), sp.cos(q2 - q1)
         # u + J^T lam - C dq - F - G - xi, eqs. (1), (22), (25)
-        rhs1 = (u1 + (-l1 * s1 * lam_t + l1 * c1 * lam_n) + a2 * s21 * dq2 * dq2
-                - a4 * dq1 - a6 * sgn(dq1, w) - a8 * c1 - xi)
-        rhs2 = (u2 + (-l2 * s2 * lam_t + l2 * c2 * lam_n) - a2 * s21 * dq1 * dq1
-                - a5 * dq2 - a7 * sgn(dq2, w) - a9 * c2 - xi)
+        rhs1 = (u1 + (-l1 * sp.sin(q1) * lam_t + l1 * sp.cos(q1) * lam_n) + a2 * s21 * dq2**2
+                - a4 * dq1 - a6 * smooth_sign(dq1, w) - a8 * sp.cos(q1) - xi)
+        rhs2 = (u2 + (-l2 * sp.sin(q2) * lam_t + l2 * sp.cos(q2) * lam_n) - a2 * s21 * dq1**2
+                - a5 * dq2 - a7 * smooth_sign(dq2, w) - a9 * sp.cos(q2) - xi)
         m12 = a2 * c21
-        det = a1 * a3 - m12 * m12
-        return np.array([dq1, dq2, (a3 * rhs1 - m12 * rhs2) / det, (a1 * rhs2 - m12 * rhs1) / det])
+        det = a1 * a3 - m12**2  # M(q)^-1 written out, eq. (22)
+        return Equations(
+            time=t,
+            states=[q1, q2, dq1, dq2],
+            inputs={"u": [u1, u2], "lam": [lam_t, lam_n]},
+            parameters=p,
+            outputs={
+                "q": [q1, q2],
+                "dq": [dq1, dq2],
+                "c": [l1 * sp.cos(q1) + l2 * sp.cos(q2), l1 * sp.sin(q1) + l2 * sp.sin(q2)],  # eq. (24)
+                "dc": [-l1 * sp.sin(q1) * dq1 - l2 * sp.sin(q2) * dq2,
+                       l1 * sp.cos(q1) * dq1 + l2 * sp.cos(q2) * dq2],  # J dq, eq. (25)
+            },
+            derivatives=[dq1, dq2, (a3 * rhs1 - m12 * rhs2) / det, (a1 * rhs2 - m12 * rhs1) / det],
+        )

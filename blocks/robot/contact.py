@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from blocks.base import Block, Port
+import sympy as sp
+
+from blocks.base import Port
 from blocks.parameters import Parameter
-from blocks.robot.two_link import sgn
+from blocks.symbolic import Equations, SymbolicBlock, smooth_sign
 
 __all__ = ["FlexibleSurface"]
 
 
-class FlexibleSurface(Block):
+class FlexibleSurface(SymbolicBlock):
     """Flexible flat surface y = height with Coulomb friction along it (Gierlak, eqs. (6), (34)).
 
     F_n = Ke (c_n - height) + De dc_n                 # eq. (6); negative = pressing in
@@ -52,17 +54,24 @@ class FlexibleSurface(Block):
             Port("dF_n", 1, "N/s", "ideal force-sensor derivative Ke dc_n"),
         )
 
-    def outputs(self, t, x, u):
-        p = self.params
-        dc_tau = float(u[1][0])
-        depth = float(u[0][1]) - p.height
-        dc_n = float(u[1][1])
-        if p.contact == "unilateral" and depth > 0.0:
-            return ((0.0, 0.0), 0.0, 0.0)
-        F_n = p.Ke * depth + p.De * dc_n  # eq. (6)
-        dF_n = p.Ke * dc_n
-        if p.contact == "unilateral" and F_n > 0.0:
-            F_n = 0.0  # damping must not make the surface sticky
-        if p.force_on_arm == "literal":
-            return ((p.mu * F_n * sgn(dc_tau, p.friction_width), F_n), F_n, dF_n)  # eq. (34)
-        return ((-p.mu * abs(F_n) * sgn(dc_tau, p.friction_width), -F_n), F_n, dF_n)
+    def equations(self) -> Equations:
+        c_tau, c_n, dc_tau, dc_n = sp.symbols("c_tau c_n dc_tau dc_n")
+        p = {name: sp.Symbol(name) for name in ("Ke", "mu", "height", "De", "friction_width")}
+        depth = c_n - p["height"]
+        force = p["Ke"] * depth + p["De"] * dc_n  # eq. (6)
+        rate = p["Ke"] * dc_n
+        if self.params.contact == "unilateral":  # no force above the surface, never a pull
+            force = sp.Piecewise((0, depth > 0), (sp.Min(force, 0), True))
+            rate = sp.Piecewise((0, depth > 0), (rate, True))
+        friction = smooth_sign(dc_tau, p["friction_width"])
+        if self.params.force_on_arm == "literal":
+            lam = [p["mu"] * force * friction, force]  # eq. (34)
+        else:
+            lam = [-p["mu"] * sp.Abs(force) * friction, -force]
+        return Equations(
+            time=sp.Symbol("t"),
+            states=[],
+            inputs={"c": [c_tau, c_n], "dc": [dc_tau, dc_n]},
+            parameters=p,
+            outputs={"lam": lam, "F_n": [force], "dF_n": [rate]},
+        )

@@ -7,23 +7,13 @@ import pytest
 
 import cosim
 from cosim.cli import main
-from cosim.metrics import max_abs_difference, windowed_rms
+from cosim.metrics import max_abs_difference
 from tests.conftest import DIAGRAMS
 
 DIAGRAM = DIAGRAMS / "gierlak2019.yaml"
-CYCLES = [(5.0, 17.0), (19.0, 31.0), (33.0, 45.0)]
 
 
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    """The README's main command, run once: `cosim run diagrams/gierlak2019.yaml --out DIR`."""
-    out = tmp_path_factory.mktemp("gierlak2019")
-    assert main(["run", str(DIAGRAM), "--out", str(out), "--no-progress"]) == 0
-    return out, cosim.read_results(out)
-
-
-def cycle_rms(result: cosim.Result) -> np.ndarray:
-    return windowed_rms(result.time, result["controller.e"], CYCLES)
+from tests.diagrams.conftest import cycle_rms
 
 
 def test_the_scenario_runs_50_s_with_bounded_weights_away_from_the_singularity(reference):

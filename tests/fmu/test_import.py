@@ -73,7 +73,7 @@ simulation: {{t_end: 3.0, step: 0.001}}
 
 
 def test_a_python_fmu_built_by_pythonfmu_runs_as_a_block(tmp_path, fmu_diagram):
-    builder = pytest.importorskip("pythonfmu.builder")
+    import pythonfmu.builder as builder
     script = tmp_path / "pylag.py"
     script.write_text('''
 from pythonfmu import Fmi2Causality, Fmi2Slave, Real

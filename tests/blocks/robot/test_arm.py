@@ -32,7 +32,7 @@ def test_defaults_are_table_1_and_the_start_is_on_the_surface():
     for key in ("a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "l1", "l2", "xi"):
         assert arm.params[key] == TABLE_1[key]
     assert TABLE_1["a2"] == 6e-5 and TABLE_1["xi"] == 0.01
-    c = arm.outputs(0.0, arm.initial_state(), ())[2]
+    c = arm.outputs(0.0, arm.initial_state(), (np.zeros(2), np.zeros(2)))[2]
     assert c == pytest.approx((0.22, 0.0), abs=1e-15)
 
 
@@ -50,7 +50,7 @@ def test_the_block_solves_equation_1(q, dq, u, lam):
 @pytest.mark.parametrize("q, dq, u, lam", STATES[:5])
 def test_kinematics_and_jacobian_agree_with_central_differences(q, dq, u, lam):
     arm = TwoLinkPlanarArm()
-    _, _, c, dc = arm.outputs(0.0, np.concatenate((q, dq)), ())
+    _, _, c, dc = arm.outputs(0.0, np.concatenate((q, dq)), (u, lam))
     assert c == pytest.approx(end_point(q, L1, L2), abs=1e-15)
     delta = 1e-6
     numeric_dc = (end_point(q + delta * dq, L1, L2) - end_point(q - delta * dq, L1, L2)) / (2 * delta)

@@ -9,8 +9,8 @@ from blocks.robot import FlexibleSurface
 
 
 def contact(c, dc, **params):
-    lam, F_n, dF_n = FlexibleSurface(**params).outputs(0.0, None, (np.array(c, float), np.array(dc, float)))
-    return np.array(lam, float), F_n, dF_n
+    lam, F_n, dF_n = FlexibleSurface(**params).outputs(0.0, np.zeros(0), (np.array(c, float), np.array(dc, float)))
+    return np.array(lam, float), float(np.ravel(F_n)[0]), float(np.ravel(dF_n)[0])
 
 
 def test_literal_equation_34_when_pressing():

@@ -1,0 +1,56 @@
+"""diagrams/gierlak2019_fmu_plant.yaml: the scenario with arm + surface replaced by their exported FMU."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cosim
+from cosim.cli import main
+from cosim.metrics import max_abs_difference
+from tests.conftest import DIAGRAMS
+from tests.diagrams.conftest import cycle_rms
+
+FMU_DIAGRAM = DIAGRAMS / "gierlak2019_fmu_plant.yaml"
+
+
+@pytest.fixture(scope="module")
+def plant(tmp_path_factory):
+    """The README's way to produce the FMU the diagram names."""
+    out = tmp_path_factory.mktemp("plant") / "gierlak2019_plant.fmu"
+    assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), "--blocks", "arm,surface", "-o", str(out)]) == 0
+    return out
+
+
+def _run(plant, *overrides):
+    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", *overrides]) as diagram:
+        return diagram.simulate()
+
+
+def test_through_model_exchange_the_fmu_plant_reproduces_the_native_run(plant, reference):
+    _, native = reference
+    result = _run(plant)
+    assert result.status == "completed"
+    assert max_abs_difference(native.time, native["arm.c"], result.time, result["plant.c"], until=3.0) <= 1e-6
+    assert max_abs_difference(native.time, native["surface.F_n"], result.time, result["plant.F_n"], until=3.0) <= 1e-6
+    ratio = cycle_rms(result) / cycle_rms(native)
+    assert np.all(np.abs(ratio - 1.0) < 0.15), ratio
+
+
+def test_through_co_simulation_at_the_same_step_the_difference_is_the_held_torque(plant, reference):
+    _, native = reference
+    result = _run(plant, "plant.interface=cs")
+    assert result.status == "completed"
+    # measured: 2.3e-4 m and 0.075 N over the first 3 s; the per-cycle RMS errors grow by up to 17 %
+    assert max_abs_difference(native.time, native["arm.c"], result.time, result["plant.c"], until=3.0) <= 1e-3
+    assert max_abs_difference(native.time, native["surface.F_n"], result.time, result["plant.F_n"], until=3.0) <= 0.3
+    ratio = cycle_rms(result) / cycle_rms(native)
+    assert np.all(np.abs(ratio - 1.0) < 0.3), ratio
+
+
+def test_with_the_torque_held_in_both_co_simulation_matches_the_native_plant_to_rounding(plant):
+    sampled = ["controller.sample_time=0.001", "simulation.t_end=3"]
+    fmu = _run(plant, "plant.interface=cs", *sampled)
+    native = cosim.load(DIAGRAMS / "gierlak2019.yaml", sampled).simulate()
+    assert max_abs_difference(native.time, native["arm.c"], fmu.time, fmu["plant.c"], until=3.0) <= 1e-9
+    assert max_abs_difference(native.time, native["surface.F_n"], fmu.time, fmu["plant.F_n"], until=3.0) <= 1e-9 * 1333
