@@ -152,7 +152,7 @@ def plant_spec(diagram: Diagram, names: list[str], model_name: str | None = None
         add(FmuVariable(name, 0, causality="parameter", variability="tunable", initial="exact", start=value,
                         unit=unit, description=description), symbol)
     starts = []
-    for name, symbol, value, unit in c.states:
+    for name, _symbol, value, unit in c.states:
         base, _, index = name.partition("[")
         start_name = f"{base}_start" + (f"[{index}" if index else "")
         start = add(FmuVariable(start_name, 0, causality="parameter", variability="fixed", initial="exact",
@@ -230,7 +230,8 @@ static fmi2Status model_check(ModelInstance *M) {{
     description = (f"blocks {', '.join(names)} of diagram '{diagram.name}' "
                    f"({', '.join(type(diagram.blocks[n]).__name__ for n in names)})")
     return FmuSpec(model_name=model_name, variables=variables, c_code=code, states=[v.name for v in state_vars],
-                   dependencies=dependencies, initial_dependencies=initial_dependencies, cs_substep=step.name, description=description,
+                   dependencies=dependencies, initial_dependencies=initial_dependencies, cs_substep=step.name,
+                   description=description,
                    generation_tool="robot-cosim fmu.export")
 
 

@@ -9,11 +9,11 @@ import cosim
 from cosim.cli import main
 from cosim.metrics import max_abs_difference
 from tests.conftest import DIAGRAMS
+from tests.diagrams.conftest import cycle_rms
 
 DIAGRAM = DIAGRAMS / "gierlak2019.yaml"
 
 
-from tests.diagrams.conftest import cycle_rms
 
 
 def test_the_scenario_runs_50_s_with_bounded_weights_away_from_the_singularity(reference):
