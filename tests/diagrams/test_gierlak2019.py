@@ -14,8 +14,6 @@ from tests.diagrams.conftest import cycle_rms
 DIAGRAM = DIAGRAMS / "gierlak2019.yaml"
 
 
-
-
 def test_the_scenario_runs_50_s_with_bounded_weights_away_from_the_singularity(reference):
     out, result = reference
     assert result.status == "completed" and result.time[-1] == 50.0 and len(result.time) == 50001
