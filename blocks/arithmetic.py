@@ -36,6 +36,12 @@ class Gain(Block):
     def outputs(self, t, x, u):
         return (self._k @ u[0] if self._k.ndim == 2 else self._k * u[0],)
 
+    def jacobians(self, t, x, u):
+        n = u[0].size
+        D = self._k if self._k.ndim == 2 else np.diag(np.broadcast_to(self._k, (n,)).astype(float))
+        m = D.shape[0]
+        return np.zeros((0, 0)), np.zeros((0, n)), np.zeros((m, 0)), D
+
 
 class Sum(Block):
     """Sum of the inputs u1, u2, ... with signs.
@@ -59,6 +65,11 @@ class Sum(Block):
 
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.width),)
+
+    def jacobians(self, t, x, u):
+        n = u[0].size
+        D = np.hstack([sign * np.eye(n) for sign in self._signs])
+        return np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((n, 0)), D
 
     def outputs(self, t, x, u):
         y = self._signs[0] * u[0]

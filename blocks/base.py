@@ -210,6 +210,12 @@ class Block:
         over one period, as a digital implementation of the block would do."""
         return x + self.update_interval * np.asarray(self.derivatives(t, x, u), dtype=float)
 
+    def jacobians(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...] | None:
+        """Exact local Jacobians at (t, x, u), or None (then analysis uses central differences):
+        (A, B, C, D) = (d derivatives/dx, d derivatives/du, d outputs/dx, d outputs/du), with u
+        all input ports stacked in order and the outputs all output ports stacked in order."""
+        return None
+
     # -- life cycle (override for blocks with outside resources, such as FMUs) ----------------
     def start(self, step: float) -> None:
         """Called before each run, before ``initial_state()``; ``step`` is the master's

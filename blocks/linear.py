@@ -42,6 +42,11 @@ class Integrator(Block):
     def derivatives(self, t, x, u):
         return u[0]
 
+    def jacobians(self, t, x, u):
+        n = x.size
+        eye, zero = np.eye(n), np.zeros((n, n))
+        return zero, eye, eye, zero
+
 
 class StateSpace(Block):
     """Linear state-space model.
@@ -97,6 +102,9 @@ class StateSpace(Block):
 
     def outputs(self, t, x, u):
         return (self.C @ x + self.D @ u[0] if self._direct else self.C @ x,)
+
+    def jacobians(self, t, x, u):
+        return self.A, self.B, self.C, np.asarray(self.D)
 
     def derivatives(self, t, x, u):
         return self.A @ x + self.B @ u[0]

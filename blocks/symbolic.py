@@ -71,6 +71,34 @@ class SymbolicBlock(Block):
         splits = np.cumsum([len(port) for port in eq.outputs.values()])[:-1].tolist()
         return outputs, derivatives, splits
 
+    @cached_property
+    def _jacobian_functions(self):
+        """Exact Jacobians of the symbolic equations (sgn' = 0 away from 0, as a linearisation
+        of dry friction at a nonzero velocity has it)."""
+        eq = self.symbolic
+        u = [s for port in eq.inputs.values() for s in port]
+        y = sp.Matrix([e for port in eq.outputs.values() for e in port])
+        f = sp.Matrix(eq.derivatives) if eq.derivatives else sp.zeros(0, 1)
+
+        def jac(expr: sp.Matrix, wrt: list[sp.Symbol]) -> sp.Matrix:
+            if not wrt or expr.rows == 0:
+                return sp.zeros(expr.rows, len(wrt))
+            jacobian = expr.jacobian(wrt).replace(sp.DiracDelta, lambda *args: sp.S.Zero)
+            return jacobian.replace(lambda e: isinstance(e, sp.Derivative) and e.expr.func == sp.sign,
+                                    lambda e: sp.S.Zero)
+
+        matrices = [jac(f, eq.states), jac(f, u), jac(y, eq.states), jac(y, u)]
+        modules = [{**_MATH, "Heaviside": lambda v, h=0.5: 1.0 if v > 0 else (h if v == 0 else 0.0)}, "math"]
+        return [(m.shape, sp.lambdify(eq.arguments(), list(m), modules=modules, cse=True)) for m in matrices]
+
+    def jacobians(self, t, x, u):
+        args = self._args(t, x, u)
+        out = []
+        for shape, function in self._jacobian_functions:
+            out.append(np.array(function(*args), dtype=float).reshape(shape) if shape[0] * shape[1] else
+                       np.zeros(shape))
+        return tuple(out)
+
     def parameter_values(self) -> list[float]:
         """Numeric values of ``symbolic.parameters``, in their order."""
         return [float(self.params[name]) for name in self.symbolic.parameters]

@@ -159,8 +159,11 @@ class Master:
         return np.arange(start, start + size) if e.index is None else np.array([start + e.index])
 
     # -- running ---------------------------------------------------------------------------------
-    def run(self, progress: bool = False) -> Result:
-        """Simulate; always returns a Result, with status and message when it stopped early."""
+    def run(self, progress: bool = False, keep_started: bool = False) -> Result:
+        """Simulate; always returns a Result, with status and message when it stopped early.
+
+        ``keep_started`` leaves the blocks started (FMU instances alive) at the final state, for
+        analysis at that point (``cosim.linearize``); call ``stop_blocks()`` afterwards."""
         S, X, Xs, K, h = self.S, self.X, self.Xs, self.K, self.h
         a, b, c = self.tableau.a, self.tableau.b, self.tableau.c
         rows = np.zeros((self.steps + 1, self.record_index.size))
@@ -253,7 +256,9 @@ class Master:
             error = exc
         finally:
             errstate.__exit__(None, None, None)
-            for block in reversed(started_blocks):
+            to_stop = started_blocks if not keep_started or status != "completed" else []
+            self.started_blocks = [] if to_stop else started_blocks
+            for block in reversed(to_stop):
                 try:
                     block.stop()
                 except Exception as exc:  # a failing clean-up must not hide the run's outcome
@@ -266,6 +271,12 @@ class Master:
         times = np.arange(done) * h
         return Result(times, rows[:done], self.signal_infos, status=status, message=message,
                       wall_time=wall, error=error)
+
+    def stop_blocks(self) -> None:
+        """Stop blocks left started by ``run(keep_started=True)``."""
+        for block in reversed(getattr(self, "started_blocks", [])):
+            block.stop()
+        self.started_blocks = []
 
     def _gather(self, gathers) -> None:
         for buffer, pos, idx in gathers:

@@ -45,7 +45,7 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
     }
     if block_types:
         block["properties"]["type"]["anyOf"] = [
-            {"enum": sorted(block_types)},
+            {"enum": [*sorted(block_types), "fmu"]},
             {"pattern": r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$"},
         ]
         block["allOf"] = [_params_rule(name, cls) for name, cls in sorted(block_types.items())]

@@ -14,9 +14,21 @@ from tests.conftest import DIAGRAMS
 SHIPPED = sorted(DIAGRAMS.glob("*.yaml"))
 
 
+@pytest.fixture(scope="module")
+def exported_plant(tmp_path_factory):
+    """The FMU that diagrams/gierlak2019_fmu_plant.yaml uses, produced as its README says."""
+    out = tmp_path_factory.mktemp("plant") / "gierlak2019_plant.fmu"
+    assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), "--blocks", "arm,surface", "-o", str(out)]) == 0
+    return out
+
+
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.name for p in SHIPPED])
-def test_cosim_check_accepts_every_shipped_diagram(path, capsys):
-    assert main(["check", str(path)]) == 0
+def test_cosim_check_accepts_every_shipped_diagram(path, capsys, request):
+    overrides = []
+    if "../results/gierlak2019_plant.fmu" in path.read_text():
+        overrides = ["--set", f"plant.path={request.getfixturevalue('exported_plant')}"]
+        capsys.readouterr()
+    assert main(["check", str(path), *overrides]) == 0
     assert capsys.readouterr().out.startswith("ok:")
 
 
