@@ -8,6 +8,7 @@
 
 from cosim.diagram import Diagram, Endpoint, Simulation
 from cosim.errors import CosimError, DiagramError
+from cosim.linearize import linearize, loop_transfer, to_control
 from cosim.loader import load, load_text
 from cosim.result import Result, read_results
 from cosim.run import run
@@ -22,8 +23,11 @@ __all__ = [
     "Result",
     "Simulation",
     "__version__",
+    "linearize",
     "load",
+    "loop_transfer",
     "load_text",
     "read_results",
     "run",
+    "to_control",
 ]

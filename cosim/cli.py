@@ -57,6 +57,19 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--solver-step", type=float, help="co-simulation RK4 sub-step in s (default: the diagram's step)")
     _with_set(p)
 
+    p = sub.add_parser("linearize", help="linearise between signals at an operating point (python-control)")
+    p.add_argument("diagram", type=Path)
+    p.add_argument("--inputs", required=True, help="signals perturbed, comma-separated (e.g. controller.u)")
+    p.add_argument("--outputs", help="signals measured, comma-separated (default: the inputs, with --loop)")
+    p.add_argument("--at", default="initial", help="operating point: initial (default) or t=SECONDS")
+    p.add_argument("--open", default="", help="signals cut open (loop openings), comma-separated")
+    p.add_argument("--loop", action="store_true", help="loop transfer at the single input signal; prints margins")
+    p.add_argument("--bode", action="store_true", help="write DIR/bode.png")
+    p.add_argument("--step", action="store_true", help="write DIR/step.png: linear vs nonlinear small step")
+    p.add_argument("--amplitude", type=float, default=1e-4, help="step size for --step (default 1e-4)")
+    p.add_argument("--out", type=Path, default=Path("results/linear"), help="output folder")
+    _with_set(p)
+
     p = sub.add_parser("inspect", help="show an FMU's ports, parameters and structure")
     p.add_argument("fmu", type=Path)
 
@@ -128,6 +141,34 @@ def _export_fmu(args: argparse.Namespace) -> int:
         path = export_fmu(diagram, names, args.output, fmi_version=int(args.fmi), interfaces=interfaces,
                           solver_step=args.solver_step)
     print(f"wrote {path} (FMI {args.fmi}.0, {', '.join(interfaces)}; blocks {', '.join(names)})")
+    return EXIT_OK
+
+
+def _split(text: str | None) -> list[str]:
+    return [s.strip() for s in (text or "").split(",") if s.strip()]
+
+
+def _linearize(args: argparse.Namespace) -> int:
+    from cosim.linearize import write_linearization
+    from cosim.loader import load
+
+    if args.at == "initial":
+        at = None
+    elif args.at.startswith("t="):
+        try:
+            at = float(args.at[2:])
+        except ValueError:
+            raise CosimError(f"--at {args.at}: expected t=SECONDS") from None
+    else:
+        raise CosimError(f"--at {args.at}: expected 'initial' or t=SECONDS")
+    inputs = _split(args.inputs)
+    outputs = _split(args.outputs) or (inputs if args.loop else [])
+    if not outputs:
+        raise CosimError("--outputs is required (signals to measure)")
+    with load(args.diagram, args.overrides) as diagram:
+        report = write_linearization(diagram, inputs, outputs, at, args.out, open_loops=_split(args.open),
+                                     loop=args.loop, bode=args.bode, step=args.step, amplitude=args.amplitude)
+    print(report)
     return EXIT_OK
 
 
@@ -258,7 +299,7 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "plot": _plot,
-             "inspect": _inspect, "export-fmu": _export_fmu}
+             "inspect": _inspect, "export-fmu": _export_fmu, "linearize": _linearize}
 
 
 if __name__ == "__main__":

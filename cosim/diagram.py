@@ -94,6 +94,12 @@ class Diagram:
         )
         return Master(self, sim).run(progress=progress)
 
+    def to_control(self, inputs: list[str] | None = None, at=None):
+        """The continuous part as a python-control NonlinearIOSystem (see cosim.linearize)."""
+        from cosim.linearize import to_control
+
+        return to_control(self, inputs=inputs, at=at)
+
     def close(self) -> None:
         """Release what blocks hold outside Python (FMU instances, extracted FMU files)."""
         for block in self.blocks.values():

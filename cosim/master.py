@@ -74,6 +74,7 @@ class Master:
                 n += port.size
         self.layout = layout
         self.S = np.zeros(n)
+        self.input_slots: dict[tuple[str, str], list[int | None]] = {}  # input element -> signal index
 
         sources: dict[tuple[str, str], list[int | None]] = {}
         for name, block in blocks:
@@ -86,6 +87,7 @@ class Master:
             positions = range(len(slots)) if c.target.index is None else [c.target.index]
             for p, s in zip(positions, src):
                 slots[p] = s
+        self.input_slots = sources
 
         self.X = np.zeros(sum(st.size for _, b in blocks if b.sample_time.kind == "continuous" for st in b.states()))
         self.Xs = self.X.copy()
