@@ -77,6 +77,15 @@ def _unit_definitions(units: set[str]) -> str:
     return "\n".join(lines)
 
 
+def _is_initial_unknown(spec: FmuSpec, v: FmuVariable) -> bool:
+    """What the standard lists under InitialUnknowns: calculated or approximate outputs, states
+    and derivatives, and calculated parameters."""
+    return bool((v.causality == "output" and v.initial in ("approx", "calculated"))
+                or v.causality == "calculatedParameter"
+                or (v.name in spec.states and v.initial in ("approx", "calculated"))
+                or (v.derivative_of and v.initial in (None, "approx", "calculated")))
+
+
 def model_description_xml(spec: FmuSpec, identifier: str, interfaces: tuple[str, ...]) -> str:
     """modelDescription.xml for FMI 2.0."""
     index = {v.name: i + 1 for i, v in enumerate(spec.variables)}
@@ -128,11 +137,7 @@ def model_description_xml(spec: FmuSpec, identifier: str, interfaces: tuple[str,
         structure += ["    <Outputs>", *map(unknown, outputs), "    </Outputs>"]
     if derivatives:
         structure += ["    <Derivatives>", *map(unknown, derivatives), "    </Derivatives>"]
-    initial = [v.name for v in spec.variables
-               if (v.causality == "output" and v.initial in ("approx", "calculated"))
-               or v.causality == "calculatedParameter"
-               or (v.name in spec.states and v.initial in ("approx", "calculated"))
-               or (v.derivative_of and v.initial in (None, "approx", "calculated"))]
+    initial = [v.name for v in spec.variables if _is_initial_unknown(spec, v)]
     if initial:
         structure += ["    <InitialUnknowns>"]
         for n in initial:
@@ -217,10 +222,7 @@ def model_description_xml_fmi3(spec: FmuSpec, identifier: str, interfaces: tuple
         if v.derivative_of:
             lines.append(f'    <ContinuousStateDerivative valueReference="{vrs[v.name]}"/>')
     for v in spec.variables:
-        if ((v.causality == "output" and v.initial in ("approx", "calculated"))
-                or v.causality == "calculatedParameter"
-                or (v.name in spec.states and v.initial in ("approx", "calculated"))
-                or (v.derivative_of and v.initial in (None, "approx", "calculated"))):
+        if _is_initial_unknown(spec, v):
             lines.append(f'    <InitialUnknown valueReference="{vrs[v.name]}"/>')
     lines.append("  </ModelStructure>")
     lines.append("</fmiModelDescription>")
@@ -274,6 +276,7 @@ def build_fmu(spec: FmuSpec, out: str | Path, identifier: str | None = None,
         headers = ("Functions.h", "FunctionTypes.h", "TypesPlatform.h" if fmi_version == 2 else "PlatformTypes.h")
         for name in ("_runtime.c", *headers):
             shutil.copy(RUNTIME / f"fmi{fmi_version}{name}", sources / f"fmi{fmi_version}{name}")
+        shutil.copy(RUNTIME / "runtime_common.c", sources / "runtime_common.c")
         (sources / f"{identifier}.c").write_text(model_source(spec, fmi_version))
         for name, text in spec.extra_sources.items():
             (sources / name).write_text(text)

@@ -123,6 +123,7 @@ def test_the_archive_carries_its_c_sources_and_they_build_again(plant_fmu, tmp_p
         archive.extractall(tmp_path)
     assert "binaries/linux64/plant.so" in names and "sources/plant.c" in names
     assert "sources/fmi2_runtime.c" in names and "sources/fmi2Functions.h" in names
+    assert "sources/runtime_common.c" in names
     built = tmp_path / "rebuilt.so"
     done = subprocess.run([shutil.which("gcc") or "gcc", "-shared", "-fPIC", "-O2", "-o", str(built),
                            str(tmp_path / "sources" / "plant.c"), "-lm"], capture_output=True, text=True)
