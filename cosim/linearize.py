@@ -52,8 +52,20 @@ class OperatingPoint:
 
 def operating_point(diagram: Diagram, at: Any = None) -> OperatingPoint:
     """``at``: None (the initial state), a time t in s (the state and signals of a simulation
-    run to t), or a dict ``{"x": [...]}`` (an explicit continuous state; held signals as at t=0).
-    The blocks stay started (FMU instances alive) until ``close()``."""
+    run to t), a dict ``{"x": [...]}`` (an explicit continuous state; held signals as at t=0),
+    or ``{"trim": {...}}``: an equilibrium found by ``control.find_operating_point`` from the
+    initial state (or ``"x"``), the dict's items passed on as its constraints (``ix``, ``dx0``,
+    ``idx``, ...). The blocks stay started (FMU instances alive) until ``close()``."""
+    if isinstance(at, dict) and "trim" in at:
+        start = operating_point(diagram, {"x": at["x"]} if "x" in at else None)
+        system = to_control(diagram, at=start)
+        found = control.find_operating_point(system, start.x, [], **at["trim"])
+        x = np.asarray(found.states, dtype=float)
+        residual = float(np.max(np.abs(_evaluate(start.master, start.t, x)))) if x.size else 0.0
+        start.close()
+        op = operating_point(diagram, {"x": x})
+        op.source = f"trim point (max |dx/dt| = {residual:.3g})"
+        return op
     sim = diagram.simulation
     t = float(at) if isinstance(at, (int, float)) else 0.0
     master = Master(diagram, Simulation(t_end=max(t, sim.step), step=sim.step, solver=sim.solver))
@@ -131,8 +143,9 @@ def _signal_indices(master: Master, names: list[str]) -> tuple[list[int], list[s
 def _local_jacobians(block, t, x, u) -> tuple[tuple[np.ndarray, ...], str]:
     exact = block.jacobians(t, x, u)
     if exact is not None:
+        method = getattr(block, "jacobian_method", "symbolic" if hasattr(block, "symbolic") else "analytic")
         return tuple(np.atleast_2d(np.asarray(m, dtype=float)) if np.size(m) else np.asarray(m, float).reshape(
-            np.shape(m)) for m in exact), "symbolic" if hasattr(block, "symbolic") else "analytic"
+            np.shape(m)) for m in exact), method
     sizes = [p.size for p in block.input_ports()]
     u_flat = np.concatenate([np.asarray(v, float) for v in u]) if u else np.zeros(0)
     n_y = sum(p.size for p in block.output_ports())

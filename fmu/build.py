@@ -56,6 +56,9 @@ class FmuSpec:
     guid: str = field(default_factory=lambda: "{" + str(uuid.uuid4()) + "}")
     generation_tool: str = "robot-cosim"
     extra_sources: dict[str, str] = field(default_factory=dict)
+    #: (rows, cols): the Jacobian's row variables (derivatives, outputs) and column variables
+    #: (states, inputs); ``c_code`` then defines model_jacobian(M, J), row-major
+    jacobian: tuple[list[str], list[str]] | None = None
 
     def variable(self, name: str) -> FmuVariable:
         return next(v for v in self.variables if v.name == name)
@@ -96,12 +99,13 @@ def model_description_xml(spec: FmuSpec, identifier: str, interfaces: tuple[str,
         f' description={quoteattr(spec.description)} generationTool={quoteattr(spec.generation_tool)}'
         f' variableNamingConvention="structured" numberOfEventIndicators="{spec.n_event_indicators}">',
     ]
+    jac = ' providesDirectionalDerivative="true"' if spec.jacobian else ""
     if "me" in interfaces:
         head.append(f'  <ModelExchange modelIdentifier="{identifier}" canGetAndSetFMUstate="true"'
-                    ' canSerializeFMUstate="true" completedIntegratorStepNotNeeded="false"/>')
+                    f' canSerializeFMUstate="true" completedIntegratorStepNotNeeded="false"{jac}/>')
     if "cs" in interfaces:
         head.append(f'  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true"'
-                    ' canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>')
+                    f' canGetAndSetFMUstate="true" canSerializeFMUstate="true"{jac}/>')
     units = {v.unit for v in spec.variables if v.unit}
     if units:
         head.append(_unit_definitions(units))
@@ -254,11 +258,22 @@ def model_source(spec: FmuSpec, fmi_version: int = 2) -> str:
         f"#define N_F64_VARS {len(reals)}",
         f"#define F64_OFFSETS {{{', '.join(str(v.vr) for v in reals) or '0'}}}",
         f"#define F64_SIZES {{{', '.join(str(v.size) for v in reals) or '1'}}}",
+        *_jacobian_defines(spec, by_name, fmi_version),
         f'#include "fmi{fmi_version}_runtime.c"',
         "",
         spec.c_code,
         "",
     ])
+
+
+def _jacobian_defines(spec: FmuSpec, by_name: dict[str, FmuVariable], fmi_version: int) -> list[str]:
+    if not spec.jacobian or fmi_version != 2:
+        return []
+    rows, cols = spec.jacobian
+    return ["#define HAS_JACOBIAN 1",
+            f"#define N_JAC_ROWS {len(rows)}", f"#define N_JAC_COLS {len(cols)}",
+            f"#define JAC_ROW_VRS {{{', '.join(str(by_name[r].vr) for r in rows)}}}",
+            f"#define JAC_COL_VRS {{{', '.join(str(by_name[c].vr) for c in cols)}}}"]
 
 
 def build_fmu(spec: FmuSpec, out: str | Path, identifier: str | None = None,

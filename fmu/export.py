@@ -52,7 +52,7 @@ def _compose(diagram: Diagram, names: list[str]) -> _Composed:
         if not isinstance(block, SymbolicBlock):
             raise ExportError(f"block '{name}' ({type(block).__name__}) has no exportable form: its equations are "
                               "Python code, not symbolic (only SymbolicBlock subclasses export)")
-    time = sp.Symbol("time")
+    time = sp.Symbol("time", real=True)
     feeds = {(c.target.block, c.target.port): c for c in diagram.connections
              if c.target.block in names and c.source.block in names}
     if any(c.source.index is not None or c.target.index is not None for c in feeds.values()):
@@ -73,7 +73,7 @@ def _compose(diagram: Diagram, names: list[str]) -> _Composed:
         eq = block.symbolic
         subs: dict[sp.Symbol, sp.Expr] = {eq.time: time}
         for pname, symbol in eq.parameters.items():
-            fresh = sp.Symbol(f"{name}.{pname}")
+            fresh = sp.Symbol(f"{name}.{pname}", real=True)
             subs[symbol] = fresh
             decl = next(p for p in block.parameters if p.name == pname)
             composed.parameters.append((f"{name}.{pname}", fresh, float(block.params[pname]), decl.unit,
@@ -82,7 +82,7 @@ def _compose(diagram: Diagram, names: list[str]) -> _Composed:
         k = 0
         for st in block.states():
             for element in _element_names(f"{name}.{st.name}", st.size):
-                fresh = sp.Symbol(element)
+                fresh = sp.Symbol(element, real=True)
                 subs[eq.states[k]] = fresh
                 composed.states.append((element, fresh, float(start[k]), st.unit))
                 k += 1
@@ -91,14 +91,14 @@ def _compose(diagram: Diagram, names: list[str]) -> _Composed:
             source = feeds.get((name, port.name))
             if source is not None:  # resolved below, once every output is known
                 for i, symbol in enumerate(symbols):
-                    placeholder = sp.Symbol(f"link.{name}.{port.name}[{i}]")
+                    placeholder = sp.Symbol(f"link.{name}.{port.name}[{i}]", real=True)
                     subs[symbol] = placeholder
                     links[placeholder] = (source.source.block, source.source.port, i)
                 continue
             default = port.default if port.default is not None else 0.0
             defaults = list(default) if isinstance(default, (list, tuple)) else [default] * port.size
             for element, symbol, value in zip(_element_names(fmu_name(name, port.name), port.size), symbols, defaults):
-                fresh = sp.Symbol(f"in.{element}")
+                fresh = sp.Symbol(f"in.{element}", real=True)
                 subs[symbol] = fresh
                 composed.inputs.append((element, fresh, port.unit, port.description, float(value)))
         for port in block.output_ports():
@@ -186,7 +186,7 @@ def plant_spec(diagram: Diagram, names: list[str], model_name: str | None = None
     dependencies = {v.name: deps(e) for v, (_, e, _, _) in zip(output_vars, c.outputs)}
     dependencies.update({v.name: deps(e) for v, e in zip(derivative_vars, c.derivatives)})
     # at initialisation the states are their start parameters; unknowns depend on inputs and parameters
-    at_start = {s: sp.Symbol(st.name) for (_, s, _, _), st in zip(c.states, starts)}
+    at_start = {s: sp.Symbol(st.name, real=True) for (_, s, _, _), st in zip(c.states, starts)}
     settable = {**{s: n for n, s in input_symbols.items()},
                 **{sym: name for name, sym, *_ in c.parameters}, **{v: v.name for v in at_start.values()}}
 
@@ -226,12 +226,25 @@ static fmi2Status model_check(ModelInstance *M) {{
     return fmi2OK;
 }}
 """
+    # the exact Jacobian of (derivatives, outputs) by (states, inputs), for GetDirectionalDerivative
+    knowns = [s for _, s, _, _ in c.states] + [s for _, s, *_ in c.inputs]
+    unknowns = list(c.derivatives) + [e for _, e, _, _ in c.outputs]
+    jacobian = sp.Matrix(unknowns).jacobian(knowns)
+    jacobian = jacobian.replace(sp.DiracDelta, lambda *args: sp.S.Zero).replace(
+        lambda e: isinstance(e, sp.Derivative) and e.expr.func == sp.sign, lambda e: sp.S.Zero)
+    replaced = [e.xreplace(names_c) for e in jacobian]
+    common, reduced = sp.cse(replaced, symbols=sp.numbered_symbols("jtmp"))
+    jac_lines = [f"    const double {s} = {sp.ccode(e)};" for s, e in common]
+    jac_lines += [f"    J[{k}] = {sp.ccode(e)};" for k, e in enumerate(reduced)]
+    code += "static void model_jacobian(ModelInstance *M, double *J) {\n" + "\n".join(jac_lines) + "\n}\n"
+    jacobian_names = ([v.name for v in derivative_vars] + [v.name for v in output_vars],
+                      [v.name for v in state_vars] + [name for name, *_ in c.inputs])
     model_name = model_name or f"{diagram.name}_{'_'.join(names)}"
     description = (f"blocks {', '.join(names)} of diagram '{diagram.name}' "
                    f"({', '.join(type(diagram.blocks[n]).__name__ for n in names)})")
     return FmuSpec(model_name=model_name, variables=variables, c_code=code, states=[v.name for v in state_vars],
                    dependencies=dependencies, initial_dependencies=initial_dependencies, cs_substep=step.name,
-                   description=description,
+                   description=description, jacobian=jacobian_names,
                    generation_tool="robot-cosim fmu.export")
 
 

@@ -90,11 +90,11 @@ class TwoLinkPlanarArm(SymbolicBlock):
         return {name: () for name in ("q", "dq", "c", "dc")}
 
     def equations(self) -> Equations:
-        t = sp.Symbol("t")
-        q1, q2, dq1, dq2 = sp.symbols("q1 q2 dq1 dq2")
-        u1, u2, lam_t, lam_n = sp.symbols("u1 u2 lam_t lam_n")
+        t = sp.Symbol("t", real=True)
+        q1, q2, dq1, dq2 = sp.symbols("q1 q2 dq1 dq2", real=True)
+        u1, u2, lam_t, lam_n = sp.symbols("u1 u2 lam_t lam_n", real=True)
         names = ("a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "l1", "l2", "xi", "friction_width")
-        p = {name: sp.Symbol(name) for name in names}
+        p = {name: sp.Symbol(name, real=True) for name in names}
         a1, a2, a3, a4, a5, a6, a7, a8, a9 = (p[f"a{i}"] for i in range(1, 10))
         l1, l2, xi, w = p["l1"], p["l2"], p["xi"], p["friction_width"]
         s21, c21 = sp.sin(q2 - q1), sp.cos(q2 - q1)

@@ -55,8 +55,8 @@ class FlexibleSurface(SymbolicBlock):
         )
 
     def equations(self) -> Equations:
-        c_tau, c_n, dc_tau, dc_n = sp.symbols("c_tau c_n dc_tau dc_n")
-        p = {name: sp.Symbol(name) for name in ("Ke", "mu", "height", "De", "friction_width")}
+        c_tau, c_n, dc_tau, dc_n = sp.symbols("c_tau c_n dc_tau dc_n", real=True)
+        p = {name: sp.Symbol(name, real=True) for name in ("Ke", "mu", "height", "De", "friction_width")}
         depth = c_n - p["height"]
         force = p["Ke"] * depth + p["De"] * dc_n  # eq. (6)
         rate = p["Ke"] * dc_n
@@ -69,7 +69,7 @@ class FlexibleSurface(SymbolicBlock):
         else:
             lam = [-p["mu"] * sp.Abs(force) * friction, -force]
         return Equations(
-            time=sp.Symbol("t"),
+            time=sp.Symbol("t", real=True),
             states=[],
             inputs={"c": [c_tau, c_n], "dc": [dc_tau, dc_n]},
             parameters=p,

@@ -61,6 +61,9 @@ static void model_derivatives(ModelInstance *M);
 static void model_event_indicators(ModelInstance *M, double *z);
 static void model_event(ModelInstance *M);
 static fmi2Status model_check(ModelInstance *M);
+#ifdef HAS_JACOBIAN
+static void model_jacobian(ModelInstance *M, double *J);
+#endif
 
 #include "runtime_common.c"
 
@@ -243,8 +246,36 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+#ifdef HAS_JACOBIAN
+    /* the exact Jacobian of (derivatives, outputs) with respect to (states, inputs), generated */
+    static const int rows[N_JAC_ROWS] = JAC_ROW_VRS;
+    static const int cols[N_JAC_COLS] = JAC_COL_VRS;
+    ModelInstance *M = (ModelInstance *)c;
+    double J[N_JAC_ROWS * N_JAC_COLS];
+    size_t i, j;
+    int r, k;
+    model_jacobian(M, J);
+    for (i = 0; i < nUnknown; i++) {
+        for (r = 0; r < N_JAC_ROWS && rows[r] != (int)vUnknown_ref[i]; r++) {}
+        if (r == N_JAC_ROWS) {
+            log_message(M, fmi2Error, "logStatusError", "no directional derivative for value reference %u", vUnknown_ref[i]);
+            return fmi2Error;
+        }
+        dvUnknown[i] = 0.0;
+        for (j = 0; j < nKnown; j++) {
+            for (k = 0; k < N_JAC_COLS && cols[k] != (int)vKnown_ref[j]; k++) {}
+            if (k == N_JAC_COLS) {
+                log_message(M, fmi2Error, "logStatusError", "value reference %u is not a state or an input", vKnown_ref[j]);
+                return fmi2Error;
+            }
+            dvUnknown[i] += J[r * N_JAC_COLS + k] * dvKnown[j];
+        }
+    }
+    return fmi2OK;
+#else
     log_message((ModelInstance *)c, fmi2Error, "logStatusError", "directional derivatives are not provided");
     return fmi2Error;
+#endif
 }
 
 /* ---- model exchange ------------------------------------------------------------------ */

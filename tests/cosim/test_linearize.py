@@ -155,3 +155,12 @@ def test_cli_writes_linear_json_and_margins_equal_python_controls(tmp_path, caps
     assert record["methods"]["spring"] == "analytic" and record["operating_point"]["source"] == "initial state"
     for name in ("bode.png", "step.png"):
         assert (out / name).stat().st_size > 10_000
+
+
+def test_a_trim_point_comes_from_python_controls_find_operating_point():
+    text = EQUILIBRIUM.replace("params: {a6: 0.0, a7: 0.0}", "params: {a6: 0.0, a7: 0.0, q0: [1.2, -0.3]}")
+    sys = linearize(cosim.load_text(text), ["torque.y"], ["arm.q"], at={"trim": {}})
+    point = sys.linearization["operating_point"]
+    assert point["source"].startswith("trim point")
+    assert point["x"][:2] == pytest.approx([np.pi / 3, -np.pi / 3], abs=1e-9)  # where G(q) + xi = u
+    assert point["x"][2:] == pytest.approx([0.0, 0.0], abs=1e-12)

@@ -169,3 +169,41 @@ def test_what_cannot_be_exported_says_which_block_and_why(tmp_path, capsys):
     with pytest.raises(ExportError, match="block 'controller' runs discrete"):
         export_fmu(sampled, ["controller"], tmp_path / "y.fmu")
     assert not Path(tmp_path / "x.fmu").exists()
+
+
+def test_the_exported_fmu_gives_exact_directional_derivatives_that_linearize_uses(tmp_path):
+    from cosim.linearize import linearize
+
+    native = cosim.load_text(PLANT_ALONE.replace("FORCE", "literal").replace(
+        "arm: {type: TwoLinkPlanarArm}", "arm: {type: TwoLinkPlanarArm, params: {q0: [1.0, -0.8], dq0: [0.2, 0.1]}}"))
+    fmu = export_fmu(native, ["arm", "surface"], tmp_path / "plant.fmu")
+    assert fmpy.read_model_description(str(fmu)).modelExchange.providesDirectionalDerivative
+    expected = linearize(native, ["torque.y"], ["arm.c", "surface.F_n"])
+    text = f"""
+diagram: plant_fmu
+blocks:
+  plant: {{type: fmu, path: {fmu}, interface: me}}
+  torque: {{type: Constant, params: {{value: [0.06, 0.035]}}}}
+connections: [[torque.y, plant.u]]
+"""
+    with cosim.load_text(text) as diagram:
+        ours = linearize(diagram, ["torque.y"], ["plant.c", "plant.F_n"])
+    assert ours.linearization["methods"]["plant"] == "FMU directional derivatives"
+    for a, b in ((ours.A, expected.A), (ours.B, expected.B), (ours.C, expected.C), (ours.D, expected.D)):
+        assert np.max(np.abs(a - b)) <= 1e-12 * max(1.0, np.max(np.abs(b)))
+
+
+def test_an_fmu_without_directional_derivatives_is_differenced(fmus):
+    from cosim.linearize import linearize
+
+    text = f"""
+diagram: msd
+blocks:
+  plant: {{type: fmu, path: {fmus["msd"]}, interface: me}}
+  force: {{type: Constant, params: {{value: 0.0}}}}
+connections: [[force.y, plant.F]]
+"""
+    with cosim.load_text(text) as diagram:
+        sys = linearize(diagram, ["force.y"], ["plant.position"])
+    assert sys.linearization["methods"]["plant"] == "central differences"
+    assert np.max(np.abs(sys.A - [[0, 1], [-40, -0.4]])) <= 1e-6
