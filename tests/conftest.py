@@ -7,6 +7,16 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 DIAGRAMS = ROOT / "diagrams"
 
+#: x' = 3000 x from x = 1: overflows to inf within the first second
+UNSTABLE_DIAGRAM = """
+diagram: unstable
+blocks:
+  plant: {type: StateSpace, params: {A: [[3000.0]], B: [[0.0]], C: [[1.0]], x0: [1.0]}}
+  src: {type: Constant, params: {value: 0.0}}
+connections: [[src.y, plant.u]]
+simulation: {t_end: 1.0, step: 0.001}
+"""
+
 
 @pytest.fixture
 def diagram_file(tmp_path):

@@ -9,7 +9,7 @@ import pytest
 
 import cosim
 from cosim.cli import main
-from tests.conftest import DIAGRAMS
+from tests.conftest import DIAGRAMS, UNSTABLE_DIAGRAM
 
 SHIPPED = sorted(DIAGRAMS.glob("*.yaml"))
 
@@ -64,14 +64,7 @@ def test_set_overrides_are_typed_and_range_checked(capsys):
 
 
 def test_a_diverging_run_still_writes_results_and_exits_1(tmp_path, diagram_file, capsys):
-    path = diagram_file("""
-diagram: unstable
-blocks:
-  plant: {type: StateSpace, params: {A: [[3000.0]], B: [[0.0]], C: [[1.0]], x0: [1.0]}}
-  src: {type: Constant, params: {value: 0.0}}
-connections: [[src.y, plant.u]]
-simulation: {t_end: 1.0, step: 0.001}
-""")
+    path = diagram_file(UNSTABLE_DIAGRAM)
     assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 1
     captured = capsys.readouterr()
     assert "run diverged" in captured.err and "plant.y" in captured.err

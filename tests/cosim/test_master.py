@@ -8,7 +8,7 @@ from scipy.linalg import expm
 
 import cosim
 from blocks import Block, ModelError, Port
-from tests.conftest import DIAGRAMS
+from tests.conftest import DIAGRAMS, UNSTABLE_DIAGRAM
 
 A = np.array([[0.0, 1.0], [-40.0, -0.4]])
 B = np.array([0.0, 1.0])
@@ -120,15 +120,7 @@ simulation: {t_end: 0.01, step: 0.001}
 
 
 def test_divergence_stops_the_run_naming_the_signal_and_keeps_the_good_samples():
-    text = """
-diagram: unstable
-blocks:
-  plant: {type: StateSpace, params: {A: [[3000.0]], B: [[0.0]], C: [[1.0]], x0: [1.0]}}
-  src: {type: Constant, params: {value: 0.0}}
-connections: [[src.y, plant.u]]
-simulation: {t_end: 1.0, step: 0.001}
-"""
-    result = cosim.load_text(text).simulate()
+    result = cosim.load_text(UNSTABLE_DIAGRAM).simulate()
     assert result.status == "diverged"
     assert "plant.y" in result.message and "t = " in result.message
     assert np.isfinite(result.data).all()
