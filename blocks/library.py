@@ -13,6 +13,8 @@ from blocks.discrete import UnitDelay, ZeroOrderHold
 from blocks.linear import Integrator, StateSpace, TransferFunction
 from blocks.robot import (
     FlexibleSurface,
+    JointPDGravityController,
+    JointSineReference,
     NeuralForcePositionController,
     SigmoidForceProfile,
     SigmoidMotionProfile,
@@ -32,6 +34,7 @@ BUILTIN_BLOCKS: dict[str, type[Block]] = {
         Constant, Step, Sine, Gain, Sum, Product, Saturation, Integrator, TransferFunction,
         StateSpace, ZeroOrderHold, UnitDelay, Mux, Demux,
         TwoLinkPlanarArm, FlexibleSurface, SigmoidMotionProfile, SigmoidForceProfile, NeuralForcePositionController,
+        JointSineReference, JointPDGravityController,
     )
 }
 

@@ -4,10 +4,13 @@ the two trajectory generators and the neural-network controller."""
 from blocks.robot.arm import TwoLinkPlanarArm
 from blocks.robot.contact import FlexibleSurface
 from blocks.robot.controller import NeuralForcePositionController
+from blocks.robot.joint_control import JointPDGravityController, JointSineReference
 from blocks.robot.profiles import SigmoidForceProfile, SigmoidMotionProfile
 
 __all__ = [
     "FlexibleSurface",
+    "JointPDGravityController",
+    "JointSineReference",
     "NeuralForcePositionController",
     "SigmoidForceProfile",
     "SigmoidMotionProfile",
