@@ -26,6 +26,7 @@ VARIANTS = {
     "controller sampled at h = 1 ms": ["controller.sample_time=0.001"],
     "surface force as physical reaction": ["surface.force_on_arm=reaction"],
     "unilateral contact": ["surface.contact=unilateral"],
+    "force rate by dirty derivative (tau = 5 ms)": ["controller.force_rate=dirty_derivative"],
 }
 
 

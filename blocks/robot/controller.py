@@ -36,6 +36,9 @@ class NeuralForcePositionController(Block):
     Runs ``continuous`` (default: inside the joint ODE, as the paper's analysis) or sampled
     (``sample_time: h``): outputs held over each period, W advanced by forward Euler.
     Stops with ModelError when |sin(q2 - q1)| < singularity_threshold (J(q) nearly singular).
+    ``force_rate``: the force rate in s_n is the dF_n input (``sensor``: wired to the surface's
+    ideal Ke dc_n in the paper's diagram) or a dirty derivative of F_n, (F_n - F_f) / tau with
+    F_f' = (F_n - F_f) / tau (one more state), for a controller without a force-rate signal.
     """
 
     parameters = (
@@ -62,6 +65,11 @@ class NeuralForcePositionController(Block):
         Parameter("l2", 0.22, unit="m", minimum=0.0, exclusive_minimum=True, description="link 2 length (for J)"),
         Parameter("singularity_threshold", 0.05, unit="1", minimum=0.0, maximum=1.0,
                   description="stop when |sin(q2 - q1)| falls below this"),
+        Parameter("force_rate", "sensor", "choice", choices=("sensor", "dirty_derivative"),
+                  description="dF_n used in s_n: the dF_n input (sensor), or (F_n - F_f)/tau with "
+                              "F_f' = (F_n - F_f)/tau from F_n alone (dirty_derivative)"),
+        Parameter("force_rate_tau", 0.005, unit="s", minimum=0.0, exclusive_minimum=True,
+                  description="time constant of the dirty derivative"),
     )
     sample_times = frozenset({"continuous", "discrete"})
 
@@ -99,21 +107,29 @@ class NeuralForcePositionController(Block):
 
     def states(self) -> tuple[State, ...]:
         w0 = (float(self.params.W0),) * self._n
-        return (State("W_tau", self._n, w0, "1", "output weights, tangent"),
-                State("W_n", self._n, w0, "1", "output weights, normal"))
+        weights = (State("W_tau", self._n, w0, "1", "output weights, tangent"),
+                   State("W_n", self._n, w0, "1", "output weights, normal"))
+        if self.params.force_rate == "dirty_derivative":
+            return (*weights, State("F_filter", 1, (0.0,), "N", "low-passed F_n of the dirty derivative"))
+        return weights
 
     def feedthrough(self) -> dict[str, tuple[str, ...]]:
         every = tuple(name for name, *_ in self._INPUTS)
         return {p.name: (() if p.name == "W_norm" else every) for p in self.output_ports()}
 
     # -- equations ---------------------------------------------------------------------------
-    def _errors(self, u) -> tuple[np.ndarray, ...]:
+    def _force_rate(self, x, F_n: float, dF_n: float) -> float:
+        if self.params.force_rate == "dirty_derivative":
+            return (F_n - x[2 * self._n]) / self.params.force_rate_tau
+        return dF_n
+
+    def _errors(self, x, u) -> tuple[np.ndarray, ...]:
         """s, v, dv, e and the network input x. # eqs. (10)-(12), (37)"""
         p = self.params
         q, dq, c, dc, F_n, dF_n, _lam, c_d, dc_d, ddc_d, F_d, dF_d, ddF_d = u
         lam_vec = np.array([p.Lambda_tau, p.Lambda_n])
         e = np.array([c_d[0] - c[0], F_d[0] - F_n[0]])
-        de = np.array([dc_d[0] - dc[0], dF_d[0] - dF_n[0]])
+        de = np.array([dc_d[0] - dc[0], dF_d[0] - self._force_rate(x, F_n[0], dF_n[0])])
         s = de + lam_vec * e
         v = np.array([dc_d[0], dF_d[0]]) + lam_vec * e
         dv = np.array([ddc_d[0], ddF_d[0]]) + lam_vec * de
@@ -140,10 +156,10 @@ class NeuralForcePositionController(Block):
         p = self.params
         q, lam = u[0], u[6]
         self._check_singularity(t, q)
-        s, e, nn_input = self._errors(u)
+        s, e, nn_input = self._errors(x, u)
         n = self._n
         f_hat = np.array([x[:n] @ hidden_layer(self.V_tau, nn_input, p.beta),
-                          x[n:] @ hidden_layer(self.V_n, nn_input, p.beta)])  # eqs. (17), (39)
+                          x[n:2 * n] @ hidden_layer(self.V_n, nn_input, p.beta)])  # eqs. (17), (39)
         U_pd = np.array([p.K_D_tau, p.K_D_n]) * s
         U_robust = -self._robust(s)
         U_lambda = -lam
@@ -151,14 +167,17 @@ class NeuralForcePositionController(Block):
         l1, l2 = p.l1, p.l2
         s1, c1, s2, c2 = math.sin(q[0]), math.cos(q[0]), math.sin(q[1]), math.cos(q[1])
         torques = (-l1 * s1 * U[0] + l1 * c1 * U[1], -l2 * s2 * U[0] + l2 * c2 * U[1])  # J^T U
-        w_norm = (float(np.linalg.norm(x[:n])), float(np.linalg.norm(x[n:])))
+        w_norm = (float(np.linalg.norm(x[:n])), float(np.linalg.norm(x[n:2 * n])))
         return (torques, U, U_pd, f_hat, U_robust, U_lambda, e, s, w_norm)
 
     def derivatives(self, t, x, u):
         p = self.params
-        s, _e, nn_input = self._errors(u)
+        s, _e, nn_input = self._errors(x, u)
         n = self._n
-        return np.concatenate((
+        rates = [
             weight_rate(x[:n], hidden_layer(self.V_tau, nn_input, p.beta), s[0], p.Gamma_tau, p.k_tau),
-            weight_rate(x[n:], hidden_layer(self.V_n, nn_input, p.beta), s[1], p.Gamma_n, p.k_n),
-        ))  # eq. (20)
+            weight_rate(x[n:2 * n], hidden_layer(self.V_n, nn_input, p.beta), s[1], p.Gamma_n, p.k_n),
+        ]  # eq. (20)
+        if p.force_rate == "dirty_derivative":
+            rates.append([(u[4][0] - x[2 * n]) / p.force_rate_tau])
+        return np.concatenate(rates)

@@ -89,3 +89,17 @@ def test_a_near_singular_configuration_stops_with_a_clear_error():
     u[0] = np.array([0.4, 0.4 + 0.01])
     with pytest.raises(ModelError, match=r"singularity: \|sin\(q2 - q1\)\| = 0.01 < 0.05 at q = \[0.4, 0.41\] rad"):
         NeuralForcePositionController().outputs(0.0, np.zeros(30), tuple(u))
+
+
+def test_the_dirty_derivative_replaces_the_force_rate_input_by_a_filtered_difference():
+    ctrl = NeuralForcePositionController(force_rate="dirty_derivative", force_rate_tau=0.01)
+    assert [s.name for s in ctrl.states()] == ["W_tau", "W_n", "F_filter"]
+    u = random_inputs()
+    x = np.zeros(31)
+    x[30] = -3.0
+    s_sensor, _ = filtered_error(u)
+    s = np.asarray(ctrl.outputs(0.0, x, u)[7])
+    rate = (u[4][0] + 3.0) / 0.01
+    assert s[1] == pytest.approx(s_sensor[1] + u[5][0] - rate, rel=1e-12)  # dF_n input ignored
+    assert s[0] == pytest.approx(s_sensor[0], rel=1e-14)
+    assert ctrl.derivatives(0.0, x, u)[30] == pytest.approx(rate)
