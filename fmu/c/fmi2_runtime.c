@@ -310,44 +310,23 @@ fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
 }
 
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
-    ModelInstance *M = (ModelInstance *)c;
-    size_t k;
-    if (nx != N_STATES) return fmi2Error;
-    for (k = 0; k < nx; k++) M->v.r[state_vrs[k]] = x[k];
-    return fmi2OK;
+    return common_set_states((ModelInstance *)c, x, nx);
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
-    ModelInstance *M = (ModelInstance *)c;
-    size_t k;
-    if (nx != N_STATES) return fmi2Error;
-    model_outputs(M);
-    model_derivatives(M);
-    for (k = 0; k < nx; k++) derivatives[k] = M->v.r[derivative_vrs[k]];
-    return fmi2OK;
+    return common_get_derivatives((ModelInstance *)c, derivatives, nx);
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
-    ModelInstance *M = (ModelInstance *)c;
-    if (ni != N_EVENT_INDICATORS) return fmi2Error;
-    if (ni > 0) {
-        model_outputs(M);
-        model_event_indicators(M, eventIndicators);
-    }
-    return fmi2OK;
+    return common_get_event_indicators((ModelInstance *)c, eventIndicators, ni);
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
-    ModelInstance *M = (ModelInstance *)c;
-    size_t k;
-    if (nx != N_STATES) return fmi2Error;
-    for (k = 0; k < nx; k++) x[k] = M->v.r[state_vrs[k]];
-    return fmi2OK;
+    return common_get_states((ModelInstance *)c, x, nx);
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    size_t k;
-    for (k = 0; k < nx; k++) x_nominal[k] = 1.0;
+    common_nominals(x_nominal, nx);
     return fmi2OK;
 }
 
@@ -356,35 +335,18 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentCommunicationPoint) {
     ModelInstance *M = (ModelInstance *)c;
-    double h_max = CS_SUBSTEP_VR >= 0 ? M->v.r[CS_SUBSTEP_VR > 0 ? CS_SUBSTEP_VR : 0] : communicationStepSize;
-    int n, k;
-    double h, t0 = currentCommunicationPoint;
+    int terminated;
     fmi2Status status;
     if (!(communicationStepSize > 0)) {
         log_message(M, fmi2Error, "logStatusError", "doStep: communication step %g must be > 0", communicationStepSize);
         return fmi2Error;
     }
-    if (!(h_max > 0)) h_max = communicationStepSize;
-    n = (int)ceil(communicationStepSize / h_max - 1e-9);
-    if (n < 1) n = 1;
-    h = communicationStepSize / n;
-    for (k = 0; k < n; k++) {
-        double t = t0 + k * h;
-        if (N_STATES > 0) rk4_step(M, t, h);
-        M->v.time = (k == n - 1) ? t0 + communicationStepSize : t + h;
-        model_outputs(M);
-        if (state_event(M) || (M->v.nextEventTimeDefined && M->v.time >= M->v.nextEventTime - 1e-12)) {
-            handle_event(M);
-            model_event_indicators(M, M->v.z);
-        }
-        status = model_check(M);
-        if (status != fmi2OK) return status;
-        if (M->v.terminateSimulation) {
-            log_message(M, fmi2OK, "logEvents", "the model requested termination at t = %g", M->v.time);
-            return fmi2Discard;
-        }
+    status = common_do_step(M, currentCommunicationPoint, communicationStepSize, &terminated);
+    if (status == fmi2OK && terminated) {
+        log_message(M, fmi2OK, "logEvents", "the model requested termination at t = %g", M->v.time);
+        return fmi2Discard;
     }
-    return fmi2OK;
+    return status;
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,

@@ -358,44 +358,23 @@ fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t nx) {
-    ModelInstance *M = (ModelInstance *)c;
-    size_t k;
-    if (nx != N_STATES) return fmi3Error;
-    for (k = 0; k < nx; k++) M->v.r[state_vrs[k]] = x[k];
-    return fmi3OK;
+    return common_set_states((ModelInstance *)c, x, nx);
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivatives[], size_t nx) {
-    ModelInstance *M = (ModelInstance *)c;
-    size_t k;
-    if (nx != N_STATES) return fmi3Error;
-    model_outputs(M);
-    model_derivatives(M);
-    for (k = 0; k < nx; k++) derivatives[k] = M->v.r[derivative_vrs[k]];
-    return fmi3OK;
+    return common_get_derivatives((ModelInstance *)c, derivatives, nx);
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 z[], size_t n) {
-    ModelInstance *M = (ModelInstance *)c;
-    if (n != N_EVENT_INDICATORS) return fmi3Error;
-    if (n > 0) {
-        model_outputs(M);
-        model_event_indicators(M, z);
-    }
-    return fmi3OK;
+    return common_get_event_indicators((ModelInstance *)c, z, n);
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t nx) {
-    ModelInstance *M = (ModelInstance *)c;
-    size_t k;
-    if (nx != N_STATES) return fmi3Error;
-    for (k = 0; k < nx; k++) x[k] = M->v.r[state_vrs[k]];
-    return fmi3OK;
+    return common_get_states((ModelInstance *)c, x, nx);
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[], size_t nx) {
-    size_t k;
-    for (k = 0; k < nx; k++) nominals[k] = 1.0;
+    common_nominals(nominals, nx);
     return fmi3OK;
 }
 
@@ -420,36 +399,19 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
                       fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
                       fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     ModelInstance *M = (ModelInstance *)c;
-    double h_max = CS_SUBSTEP_VR >= 0 ? M->v.r[CS_SUBSTEP_VR > 0 ? CS_SUBSTEP_VR : 0] : communicationStepSize;
-    double h, t0 = currentCommunicationPoint;
-    int n, k;
+    int terminated;
     fmi3Status status;
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
-    *lastSuccessfulTime = t0;
+    *lastSuccessfulTime = currentCommunicationPoint;
     if (!(communicationStepSize > 0)) return fmi3Error;
-    if (!(h_max > 0)) h_max = communicationStepSize;
-    n = (int)ceil(communicationStepSize / h_max - 1e-9);
-    if (n < 1) n = 1;
-    h = communicationStepSize / n;
-    for (k = 0; k < n; k++) {
-        double t = t0 + k * h;
-        if (N_STATES > 0) rk4_step(M, t, h);
-        M->v.time = (k == n - 1) ? t0 + communicationStepSize : t + h;
-        model_outputs(M);
-        if (state_event(M) || (M->v.nextEventTimeDefined && M->v.time >= M->v.nextEventTime - 1e-12)) {
-            handle_event(M);
-        }
-        status = model_check(M);
-        if (status != fmi3OK) return status;
+    status = common_do_step(M, currentCommunicationPoint, communicationStepSize, &terminated);
+    if (status == fmi3OK) {
         *lastSuccessfulTime = M->v.time;
-        if (M->v.terminateSimulation) {
-            *terminateSimulation = fmi3True;
-            return fmi3OK;
-        }
+        *terminateSimulation = terminated ? fmi3True : fmi3False;
     }
-    return fmi3OK;
+    return status;
 }
 
 fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clockReference, fmi3Float64 activationTime) {
