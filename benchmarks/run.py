@@ -85,9 +85,23 @@ def numba_loop_factory():
     return loop
 
 
-def cosim_run():
-    result = cosim.load(DIAGRAM).simulate()
+def cosim_python():
+    result = cosim.load(DIAGRAM).simulate(engine="python")
     return result["arm.q"][-1]
+
+
+_COMPILED = {}
+
+
+def cosim_compiled():
+    """diagram.simulate on the compiled engine (load and compile outside the timing: reported apart)."""
+    if "diagram" not in _COMPILED:
+        start = time.perf_counter()
+        _COMPILED["diagram"] = cosim.load(DIAGRAM)
+        _COMPILED["diagram"].simulate(t_end=0.001)
+        _COMPILED["first_s"] = time.perf_counter() - start
+        return None
+    return _COMPILED["diagram"].simulate()["arm.q"][-1]
 
 
 def timed(function, repeat):
@@ -104,7 +118,9 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results.json")
     args = parser.parse_args()
-    variants = {"cosim diagram.simulate (Python path)": cosim_run, "plain Python loop": python_loop}
+    cosim_compiled()  # load + compile (or load from the disk cache), timed apart
+    variants = {"cosim diagram.simulate (compiled engine)": cosim_compiled,
+                "cosim diagram.simulate (Python path)": cosim_python, "plain Python loop": python_loop}
     numba_loop = numba_loop_factory()
     compile_time = None
     if numba_loop is not None:
@@ -116,22 +132,25 @@ def main() -> None:
     for name, function in variants.items():
         seconds, q_end = timed(function, args.repeat)
         rows[name] = {"us_per_step": 1e6 * seconds / STEPS, "q_50": q_end.tolist()}
-    ours = np.array(rows["cosim diagram.simulate (Python path)"]["q_50"])
+    ours = np.array(rows["cosim diagram.simulate (Python path)"]["q_50"])  # differences against this
     reference = rows.get("numba @njit loop (reference)")
     print(f"model: {DIAGRAM.name}, {STEPS} RK4 steps of {H} s; median of {args.repeat} runs")
-    print(f"{'variant':40} {'us/step':>10} {'x numba':>9} {'|q(50) - cosim|':>16}")
+    print(f"{'variant':40} {'us/step':>10} {'x numba':>9} {'|q(50) - cosim py|':>18}")
     for name, row in rows.items():
         row["q_difference_to_cosim"] = float(np.max(np.abs(np.array(row["q_50"]) - ours)))
         ratio = row["us_per_step"] / reference["us_per_step"] if reference else float("nan")
         row["ratio_to_numba"] = ratio
-        print(f"{name:40} {row['us_per_step']:10.2f} {ratio:9.1f} {row['q_difference_to_cosim']:16.3e}")
+        print(f"{name:40} {row['us_per_step']:10.2f} {ratio:9.1f} {row['q_difference_to_cosim']:18.3e}")
     if compile_time is not None:
         print(f"numba first call (compile or load from cache): {compile_time:.2f} s")
-    target = rows["cosim diagram.simulate (Python path)"]["ratio_to_numba"] if reference else float("nan")
-    print(f"target 1 (cosim within 5x of numba): {target:.1f}x -> {'PASS' if target <= 5 else 'FAIL'}")
+    print(f"cosim compiled engine: load + compile (or load from the disk cache) {_COMPILED['first_s']:.2f} s")
+    target = rows["cosim diagram.simulate (compiled engine)"]["ratio_to_numba"] if reference else float("nan")
+    print(f"target 1 (benchmark model, cosim within 5x of numba): {target:.2f}x -> "
+          f"{'PASS' if target <= 5 else 'FAIL'}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({"steps": STEPS, "step": H, "repeat": args.repeat, "variants": rows,
-                                     "numba_first_call_s": compile_time}, indent=2) + "\n")
+                                     "numba_first_call_s": compile_time,
+                                     "cosim_compile_s": _COMPILED["first_s"]}, indent=2) + "\n")
     print(f"wrote {args.json}")
 
 

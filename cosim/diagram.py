@@ -72,6 +72,7 @@ class Diagram:
     parameters: dict[str, Any] = field(default_factory=dict)
     figures: dict[str, Any] = field(default_factory=dict)
     block_types: dict[str, str] = field(default_factory=dict)
+    _compiled: object = field(default=None, repr=False, compare=False)
 
     def output_port(self, endpoint: Endpoint) -> Port:
         return next(p for p in self.blocks[endpoint.block].output_ports() if p.name == endpoint.port)
@@ -82,9 +83,14 @@ class Diagram:
         step: float | None = None,
         solver: str | None = None,
         progress: bool = False,
+        engine: str = "auto",
     ) -> Result:
         """Run the fixed-step master from t = 0 to ``t_end`` (s) with communication step
-        ``step`` (s); defaults from the diagram's ``simulation:`` section."""
+        ``step`` (s); defaults from the diagram's ``simulation:`` section. ``engine``: ``python``
+        (the Python master), ``compiled`` (one generated C loop; every block must be a continuous
+        SymbolicBlock), or ``auto`` (compiled where possible). ``result.info["engine"]`` says
+        which ran, and ``result.info["python_because"]`` why not compiled."""
+        from cosim.compiled import CompiledModel, why_not_compiled
         from cosim.master import Master
 
         sim = Simulation(
@@ -92,7 +98,18 @@ class Diagram:
             step=self.simulation.step if step is None else step,
             solver=self.simulation.solver if solver is None else solver,
         )
-        return Master(self, sim).run(progress=progress)
+        if engine not in ("auto", "python", "compiled"):
+            raise ValueError(f"engine must be auto, python or compiled, got {engine!r}")
+        reason = why_not_compiled(self) if engine != "python" else "engine=python"
+        if reason is None and sim.solver == self.simulation.solver:
+            if self._compiled is None:
+                self._compiled = CompiledModel(self)
+            return self._compiled.run(sim)
+        if engine == "compiled":
+            raise ValueError(f"the compiled engine cannot run diagram '{self.name}': {reason}")
+        result = Master(self, sim).run(progress=progress)
+        result.info.update(engine="python", python_because=reason or "another solver than the diagram's")
+        return result
 
     def to_control(self, inputs: list[str] | None = None, at=None):
         """The continuous part as a python-control NonlinearIOSystem (see cosim.linearize)."""

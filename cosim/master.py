@@ -252,6 +252,8 @@ class Master:
             status, message = "interrupted", f"interrupted at t = {now:.6g} s"
         except ModelError as exc:
             status, message, error = "failed", f"block '{current}' at t = {now:.6g} s: {exc}", exc
+        except OverflowError as exc:  # Python float arithmetic raising where numpy would give inf
+            status, message, error = "diverged", f"block '{current}' overflowed at t = {now:.6g} s: {exc}", exc
         except Exception as exc:
             status = "failed"
             message = f"block '{current}' raised {type(exc).__name__} at t = {now:.6g} s: {exc}"

@@ -19,6 +19,9 @@
  * event indicators, time events) and handled there.
  */
 #include <math.h>
+#ifndef M_PI
+#define M_PI 3.14159265358979323846 /* sympy prints pi as M_PI; -std=c99 hides it */
+#endif
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
