@@ -82,7 +82,8 @@ class CompiledModel:
         self.compile_time = clock.perf_counter() - started
         self._lib = ctypes.CDLL(str(library))
         pointer = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-        self._lib.cosim_run.argtypes = [pointer, pointer, ctypes.c_long, ctypes.c_double, pointer, pointer]
+        self._lib.cosim_run.argtypes = [pointer, pointer, ctypes.c_long, ctypes.c_double, ctypes.c_long, pointer,
+                                        pointer]
         self._lib.cosim_run.restype = ctypes.c_long
 
     @staticmethod
@@ -120,24 +121,26 @@ static void outputs(double t, const double *x, const double *p, double *y) {{
 {outputs}
 }}
 
-/* rows: (steps + 1) x NY outputs at t_k = k h; returns the rows written (steps + 1 unless a
-   value became non-finite: then the rows before it). x ends at the last good state. */
-long cosim_run(double *x, const double *p, long steps, double h, double *rows, double *scratch) {{
+/* rows: the outputs at t_k = k h for k a multiple of every, and the last; returns the rows
+   written (fewer when a value became non-finite: the rows before it). */
+long cosim_run(double *x, const double *p, long steps, double h, long every, double *rows, double *y) {{
     double xs[DIM(NX)], k[{stages}][DIM(NX)];
-    long n;
+    long n, row = 0;
     int i;
-    (void)scratch;
     for (n = 0; n <= steps; n++) {{
         double t = n * h;
-        double *y = rows + n * NY;
         outputs(t, x, p, y);
-        for (i = 0; i < NY; i++) if (!isfinite(y[i])) return n;
-        for (i = 0; i < NX; i++) if (!isfinite(x[i])) return n;
+        for (i = 0; i < NY; i++) if (!isfinite(y[i])) return row;
+        for (i = 0; i < NX; i++) if (!isfinite(x[i])) return row;
+        if (n % every == 0 || n == steps) {{
+            for (i = 0; i < NY; i++) rows[row * NY + i] = y[i];
+            row++;
+        }}
         if (n == steps) break;
 {chr(10).join(stage_code)}
         for (i = 0; i < NX; i++) x[i] += h * ({update});
     }}
-    return steps + 1;
+    return row;
 }}
 """
 
@@ -146,10 +149,12 @@ long cosim_run(double *x, const double *p, long steps, double h, double *rows, d
         if simulation.solver != d.simulation.solver:
             raise CosimError("the compiled model was generated for another solver")
         steps = int(round(simulation.t_end / simulation.step))
-        rows = np.zeros((steps + 1, self.n_y))
+        every = max(1, int(simulation.record_every))
+        recorded = [k for k in range(0, steps + 1, every)] + ([steps] if steps % every else [])
+        rows = np.zeros((len(recorded), self.n_y))
         x = self.x0.copy()
         started = clock.perf_counter()
-        done = self._lib.cosim_run(x, self.parameters, steps, simulation.step, rows, np.zeros(1))
+        done = self._lib.cosim_run(x, self.parameters, steps, simulation.step, every, rows, np.zeros(max(1, self.n_y)))
         wall = clock.perf_counter() - started
         columns, infos, column = [], {}, 0
         layout, start = {}, 0
@@ -165,9 +170,11 @@ long cosim_run(double *x, const double *p, long steps, double h, double *rows, d
             columns += picked
             column += len(picked)
         status, message = "completed", ""
-        if done < steps + 1:
-            status, message = "diverged", f"a signal or state is not finite at t = {done * simulation.step:.6g} s"
-        return Result(np.arange(done) * simulation.step, rows[:done][:, columns], infos, status=status,
+        times = np.array(recorded, dtype=float) * simulation.step
+        if done < len(recorded):
+            status, message = "diverged", "a signal or state is not finite after t = " \
+                f"{times[done - 1] if done else 0.0:.6g} s"
+        return Result(times[:done], rows[:done][:, columns], infos, status=status,
                       message=message, wall_time=wall,
                       info={"engine": "compiled", "compile_s": self.compile_time, "cached": self.cached})
 

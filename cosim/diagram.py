@@ -54,6 +54,7 @@ class Simulation:
     t_end: float = 10.0
     step: float = 1e-3
     solver: str = "rk4"
+    record_every: int = 1  # record every k-th communication point (and the last)
 
 
 @dataclass
@@ -97,6 +98,7 @@ class Diagram:
             t_end=self.simulation.t_end if t_end is None else t_end,
             step=self.simulation.step if step is None else step,
             solver=self.simulation.solver if solver is None else solver,
+            record_every=self.simulation.record_every,
         )
         if engine not in ("auto", "python", "compiled"):
             raise ValueError(f"engine must be auto, python or compiled, got {engine!r}")

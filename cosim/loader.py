@@ -180,6 +180,11 @@ class _Builder:
                 raise DiagramError(self.where(("simulation", key)), f"simulation.{key} must be a number > 0 in s, "
                                                                     f"got {value!r}")
             setattr(sim, key, float(value))
+        every = sim.record_every
+        if isinstance(every, bool) or not isinstance(every, (int, float)) or every < 1 or int(every) != every:
+            raise DiagramError(self.where(("simulation", "record_every")),
+                               f"simulation.record_every must be a whole number >= 1, got {every!r}")
+        sim.record_every = int(every)
         if sim.solver not in SOLVERS:
             raise DiagramError(self.where(("simulation", "solver")), f"unknown solver {sim.solver!r}",
                                f"expected one of {', '.join(SOLVERS)}")

@@ -168,7 +168,11 @@ class Master:
         analysis at that point (``cosim.linearize``); call ``stop_blocks()`` afterwards."""
         S, X, Xs, K, h = self.S, self.X, self.Xs, self.K, self.h
         a, b, c = self.tableau.a, self.tableau.b, self.tableau.c
-        rows = np.zeros((self.steps + 1, self.record_index.size))
+        decimate = max(1, int(self.sim.record_every))
+        n_rows = self.steps // decimate + 1 + (1 if self.steps % decimate else 0)
+        rows = np.zeros((n_rows, self.record_index.size))
+        times = np.zeros(n_rows)
+        row = 0
         ridx = self.record_index
         evals, minor, derivs, updates = self.evals, self.minor_evals, self.derivs, self.updates
         completions = self.completions
@@ -206,8 +210,11 @@ class Master:
                             view[:] = value
                 if not math.isfinite(S.sum() + X.sum()) and not self._finite():
                     raise _Stop("diverged", self._where_not_finite(t))
-                np.take(S, ridx, out=rows[k])
-                done = k + 1
+                if k % decimate == 0 or k == self.steps:
+                    np.take(S, ridx, out=rows[row])
+                    times[row] = t
+                    row += 1
+                done = row
                 if k == self.steps:
                     break
                 for block, x, u, gathers, every in updates:
@@ -245,7 +252,7 @@ class Master:
                         if reset is not None:
                             x[:] = reset
                 if bar is not None and k % chunk == 0:
-                    bar.update(done - bar.n)
+                    bar.update(k + 1 - bar.n)
         except _Stop as stop:
             status, message = stop.status, stop.message
         except KeyboardInterrupt:
@@ -269,11 +276,10 @@ class Master:
                     if status == "completed":
                         status, message, error = "failed", f"block '{block.name}' failed to stop: {exc}", exc
             if bar is not None:
-                bar.update(done - bar.n)
+                bar.update((bar.total if status == "completed" else k) - bar.n)
                 bar.close()
         wall = clock.perf_counter() - started
-        times = np.arange(done) * h
-        return Result(times, rows[:done], self.signal_infos, status=status, message=message,
+        return Result(times[:done], rows[:done], self.signal_infos, status=status, message=message,
                       wall_time=wall, error=error)
 
     def stop_blocks(self) -> None:

@@ -84,6 +84,8 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
                     "t_end": dict(_POSITIVE, description="end time [s]"),
                     "step": dict(_POSITIVE, description="communication step [s]"),
                     "solver": {"enum": list(SOLVERS), "description": "fixed-step solver"},
+                    "record_every": {"anyOf": [{"type": "integer", "minimum": 1}, {"$ref": "#/$defs/reference"}],
+                                     "description": "record every k-th communication point (and the last)"},
                 },
             },
             "record": {"type": "array", "items": endpoint, "description": "signals to record"},
@@ -200,6 +202,8 @@ def _describe(error: jsonschema.ValidationError, where: Locations) -> DiagramErr
         return DiagramError(where.where(path), f"{name} is empty")
     if kind == "anyOf" and path and path[-1] in ("t_end", "step"):
         return DiagramError(where.where(path), f"{name} must be a number > 0, got {error.instance!r}")
+    if kind == "anyOf" and path and path[-1] == "record_every":
+        return DiagramError(where.where(path), f"{name} must be a whole number >= 1, got {error.instance!r}")
     if kind == "anyOf" and path and path[-1] == "sample_time":
         allowed = "continuous, fixed_in_minor_step, constant or a period > 0 in s"
         return DiagramError(where.where(path), f"{name} must be {allowed}, got {error.instance!r}")

@@ -166,3 +166,15 @@ def test_results_round_trip_through_csv_exactly(tmp_path):
     assert back.unit("plant.y") == result.unit("plant.y")
     header = (tmp_path / "results.csv").read_text().splitlines()[0]
     assert header == "time,plant.y,scale.y"
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_record_every_keeps_every_kth_sample_and_the_last(engine, tmp_path, monkeypatch):
+    monkeypatch.setenv("COSIM_CACHE", str(tmp_path))
+    overrides = ["simulation.t_end=1", "simulation.record_every=7"]
+    sparse = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", overrides).simulate(engine=engine)
+    full = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", ["simulation.t_end=1"]).simulate(engine=engine)
+    assert sparse.time.tolist() == [*full.time[::7].tolist(), 1.0]
+    assert np.array_equal(sparse.data[:-1], full.data[::7]) and np.array_equal(sparse.data[-1], full.data[-1])
+    with pytest.raises(cosim.DiagramError, match="record_every must be a whole number >= 1"):
+        cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", ["simulation.record_every=0"])
