@@ -19,7 +19,7 @@ import sympy as sp
 
 from blocks.base import Block
 
-__all__ = ["Equations", "SymbolicBlock", "smooth_sign"]
+__all__ = ["Equations", "SymbolicBlock", "smooth_sign", "symbolic_jacobian"]
 
 
 def smooth_sign(x: sp.Expr, width: sp.Expr) -> sp.Expr:
@@ -29,6 +29,15 @@ def smooth_sign(x: sp.Expr, width: sp.Expr) -> sp.Expr:
     The division is guarded because generated code computes common subexpressions before it
     chooses a branch."""
     return sp.Piecewise((sp.tanh(x / sp.Max(width, sp.Float(1e-300))), width > 0), (sp.sign(x), True))
+
+
+def symbolic_jacobian(exprs: sp.Matrix, wrt: list[sp.Symbol]) -> sp.Matrix:
+    """d exprs / d wrt, with sgn' = 0 (as a linearisation of dry friction away from zero
+    velocity has it): DiracDelta and unevaluated derivatives of sign become 0."""
+    if not wrt or exprs.rows == 0:
+        return sp.zeros(exprs.rows, len(wrt))
+    jacobian = exprs.jacobian(wrt).replace(sp.DiracDelta, lambda *args: sp.S.Zero)
+    return jacobian.replace(lambda e: isinstance(e, sp.Derivative) and e.expr.func == sp.sign, lambda e: sp.S.Zero)
 
 
 @dataclass
@@ -81,14 +90,8 @@ class SymbolicBlock(Block):
         y = sp.Matrix([e for port in eq.outputs.values() for e in port])
         f = sp.Matrix(eq.derivatives) if eq.derivatives else sp.zeros(0, 1)
 
-        def jac(expr: sp.Matrix, wrt: list[sp.Symbol]) -> sp.Matrix:
-            if not wrt or expr.rows == 0:
-                return sp.zeros(expr.rows, len(wrt))
-            jacobian = expr.jacobian(wrt).replace(sp.DiracDelta, lambda *args: sp.S.Zero)
-            return jacobian.replace(lambda e: isinstance(e, sp.Derivative) and e.expr.func == sp.sign,
-                                    lambda e: sp.S.Zero)
-
-        matrices = [jac(f, eq.states), jac(f, u), jac(y, eq.states), jac(y, u)]
+        matrices = [symbolic_jacobian(f, eq.states), symbolic_jacobian(f, u),
+                    symbolic_jacobian(y, eq.states), symbolic_jacobian(y, u)]
         modules = [{**_MATH, "Heaviside": lambda v, h=0.5: 1.0 if v > 0 else (h if v == 0 else 0.0)}, "math"]
         return [(m.shape, sp.lambdify(eq.arguments(), list(m), modules=modules, cse=True)) for m in matrices]
 

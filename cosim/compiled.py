@@ -86,18 +86,14 @@ class CompiledModel:
                                         pointer]
         self._lib.cosim_run.restype = ctypes.c_long
 
-    @staticmethod
-    def _assignments(targets: list[str], exprs: list[sp.Expr], names) -> str:
-        common, reduced = sp.cse([sp.sympify(e).xreplace(names) for e in exprs], symbols=sp.numbered_symbols("w"))
-        lines = [f"    const double {s} = {sp.ccode(e)};" for s, e in common]
-        lines += [f"    {target} = {sp.ccode(e)};" for target, e in zip(targets, reduced)]
-        return "\n".join(lines) or "    (void)t; (void)x; (void)p;"
-
     def _source(self, composed, names) -> str:
+        from fmu.export import c_assignments
+
         tableau = SOLVER_TABLEAUS[self.diagram.simulation.solver]
         n_x, n_y, stages = len(composed.states), len(composed.outputs), len(tableau.b)
-        derivatives = self._assignments([f"dx[{k}]" for k in range(n_x)], composed.derivatives, names)
-        outputs = self._assignments([f"y[{k}]" for k in range(n_y)], [e for _, e, _, _ in composed.outputs], names)
+        unused = "    (void)t; (void)x; (void)p;"
+        derivatives = c_assignments([f"dx[{k}]" for k in range(n_x)], composed.derivatives, names, unused)
+        outputs = c_assignments([f"y[{k}]" for k in range(n_y)], [e for _, e, _, _ in composed.outputs], names, unused)
         stage_code = []
         for i in range(stages):
             terms = " + ".join(f"{a!r} * k[{j}][i]" for j, a in enumerate(tableau.a[i]) if a) or "0.0"

@@ -15,12 +15,12 @@ from pathlib import Path
 
 import sympy as sp
 
-from blocks.symbolic import SymbolicBlock
+from blocks.symbolic import SymbolicBlock, symbolic_jacobian
 from cosim.diagram import Diagram
 from cosim.errors import CosimError
 from fmu.build import FmuSpec, FmuVariable, build_fmu
 
-__all__ = ["ExportError", "export_fmu", "plant_spec"]
+__all__ = ["ExportError", "c_assignments", "export_fmu", "plant_spec"]
 
 
 class ExportError(CosimError):
@@ -125,13 +125,14 @@ def _c_name(symbol_to_slot: dict[sp.Symbol, int]) -> dict[sp.Symbol, sp.Symbol]:
     return {s: sp.Symbol(f"M->v.r[{slot}]") for s, slot in symbol_to_slot.items()}
 
 
-def _c_block(targets: list[int], exprs: list[sp.Expr], names: dict[sp.Symbol, sp.Symbol]) -> str:
-    """C statements assigning exprs to the slots, with common subexpressions shared."""
-    replaced = [e.xreplace(names) for e in exprs]
-    common, reduced = sp.cse(replaced, symbols=sp.numbered_symbols("tmp"))
+def c_assignments(targets: list[str], exprs: list[sp.Expr], names: dict[sp.Symbol, sp.Expr],
+                  empty: str = "    (void)M;") -> str:
+    """C statements ``target = expr;`` with the symbols renamed by ``names`` (to C lvalues) and
+    common subexpressions shared as local constants; ``empty`` stands in for no statement."""
+    common, reduced = sp.cse([sp.sympify(e).xreplace(names) for e in exprs], symbols=sp.numbered_symbols("tmp"))
     lines = [f"    const double {s} = {sp.ccode(e)};" for s, e in common]
-    lines += [f"    M->v.r[{slot}] = {sp.ccode(e)};" for slot, e in zip(targets, reduced)]
-    return "\n".join(lines) if lines else "    (void)M;"
+    lines += [f"    {target} = {sp.ccode(e)};" for target, e in zip(targets, reduced)]
+    return "\n".join(lines) if lines else empty
 
 
 def plant_spec(diagram: Diagram, names: list[str], model_name: str | None = None,
@@ -208,10 +209,10 @@ static void model_initialize(ModelInstance *M) {{
 {init or "    (void)M;"}
 }}
 static void model_outputs(ModelInstance *M) {{
-{_c_block([v.vr for v in output_vars], [e for _, e, _, _ in c.outputs], names_c)}
+{c_assignments([f"M->v.r[{v.vr}]" for v in output_vars], [e for _, e, _, _ in c.outputs], names_c)}
 }}
 static void model_derivatives(ModelInstance *M) {{
-{_c_block([v.vr for v in derivative_vars], c.derivatives, names_c)}
+{c_assignments([f"M->v.r[{v.vr}]" for v in derivative_vars], c.derivatives, names_c)}
 }}
 static void model_event_indicators(ModelInstance *M, double *z) {{ (void)M; (void)z; }}
 static void model_event(ModelInstance *M) {{ (void)M; }}
@@ -229,14 +230,9 @@ static fmi2Status model_check(ModelInstance *M) {{
     # the exact Jacobian of (derivatives, outputs) by (states, inputs), for GetDirectionalDerivative
     knowns = [s for _, s, _, _ in c.states] + [s for _, s, *_ in c.inputs]
     unknowns = list(c.derivatives) + [e for _, e, _, _ in c.outputs]
-    jacobian = sp.Matrix(unknowns).jacobian(knowns)
-    jacobian = jacobian.replace(sp.DiracDelta, lambda *args: sp.S.Zero).replace(
-        lambda e: isinstance(e, sp.Derivative) and e.expr.func == sp.sign, lambda e: sp.S.Zero)
-    replaced = [e.xreplace(names_c) for e in jacobian]
-    common, reduced = sp.cse(replaced, symbols=sp.numbered_symbols("jtmp"))
-    jac_lines = [f"    const double {s} = {sp.ccode(e)};" for s, e in common]
-    jac_lines += [f"    J[{k}] = {sp.ccode(e)};" for k, e in enumerate(reduced)]
-    code += "static void model_jacobian(ModelInstance *M, double *J) {\n" + "\n".join(jac_lines) + "\n}\n"
+    jacobian = list(symbolic_jacobian(sp.Matrix(unknowns), knowns))
+    body = c_assignments([f"J[{k}]" for k in range(len(jacobian))], jacobian, names_c, "    (void)M; (void)J;")
+    code += "static void model_jacobian(ModelInstance *M, double *J) {\n" + body + "\n}\n"
     jacobian_names = ([v.name for v in derivative_vars] + [v.name for v in output_vars],
                       [v.name for v in state_vars] + [name for name, *_ in c.inputs])
     model_name = model_name or f"{diagram.name}_{'_'.join(names)}"

@@ -9,8 +9,6 @@ compares the two.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 __all__ = [
@@ -23,16 +21,8 @@ __all__ = [
     "jacobian_rate",
     "kinetic_energy",
     "potential_energy",
-    "sgn",
     "sign",
 ]
-
-
-def sgn(x: float, width: float = 0.0) -> float:
-    """Scalar sgn(x) (sgn(0) = 0), or tanh(x / width) for ``width`` > 0: the blocks' fast path."""
-    if width > 0.0:
-        return math.tanh(x / width)
-    return float((x > 0.0) - (x < 0.0))
 
 
 def sign(x: np.ndarray | float, width: float = 0.0) -> np.ndarray | float:
