@@ -3,13 +3,25 @@
 from __future__ import annotations
 
 import numpy as np
+import sympy as sp
 
 from blocks.base import Block, Port
 from blocks.parameters import Parameter, ParameterError
+from blocks.symbolic import Equations, element_symbols
 
 __all__ = ["Gain", "Product", "Saturation", "Sum"]
 
 _ELEMENTWISE = frozenset({"continuous", "discrete"})
+
+
+def _memoryless(block: Block, outputs: list[sp.Expr], inputs: dict[str, list[sp.Symbol]],
+                parameters: dict[str, sp.Symbol]) -> Equations:
+    return Equations(time=sp.Symbol("t", real=True), states=[], inputs=inputs, parameters=parameters,
+                     outputs={"y": outputs})
+
+
+def _input_symbols(block: Block) -> dict[str, list[sp.Symbol]]:
+    return {p.name: list(sp.symbols(f"{p.name}_0:{p.size}", real=True)) for p in block.input_ports()}
 
 
 class Gain(Block):
@@ -35,6 +47,17 @@ class Gain(Block):
 
     def outputs(self, t, x, u):
         return (self._k @ u[0] if self._k.ndim == 2 else self._k * u[0],)
+
+    def equations(self) -> Equations:
+        inputs = _input_symbols(self)
+        u = inputs["u"]
+        if self._k.ndim == 0:
+            k = sp.Symbol("k", real=True)
+            return _memoryless(self, [k * v for v in u], inputs, {"k": k})
+        k = element_symbols("k", self._k.shape)
+        y = [k[i] * v for i, v in enumerate(u)] if k.ndim == 1 else \
+            [sum(k[i, j] * u[j] for j in range(len(u))) for i in range(k.shape[0])]
+        return _memoryless(self, y, inputs, {str(s): s for s in k.flat})
 
     def jacobians(self, t, x, u):
         n = u[0].size
@@ -77,6 +100,12 @@ class Sum(Block):
             y = y + sign * term
         return (y,)
 
+    def equations(self) -> Equations:
+        inputs = _input_symbols(self)
+        columns = list(zip(*inputs.values()))
+        y = [sum(sign * v for sign, v in zip(self._signs, column)) for column in columns]
+        return _memoryless(self, y, inputs, {})
+
 
 class Product(Block):
     """Elementwise product (and quotient) of the inputs u1, u2, ...
@@ -106,6 +135,16 @@ class Product(Block):
             y = y * term if op == "*" else y / term
         return (y,)
 
+    def equations(self) -> Equations:
+        inputs = _input_symbols(self)
+        y = []
+        for column in zip(*inputs.values()):
+            value = sp.S.One
+            for op, v in zip(self.params.ops, column):
+                value = value * v if op == "*" else value / v
+            y.append(value)
+        return _memoryless(self, y, inputs, {})
+
 
 class Saturation(Block):
     """Saturation.
@@ -131,3 +170,9 @@ class Saturation(Block):
 
     def outputs(self, t, x, u):
         return (np.clip(u[0], self.params.lower, self.params.upper),)
+
+    def equations(self) -> Equations:
+        inputs = _input_symbols(self)
+        lower, upper = sp.symbols("lower upper", real=True)
+        return _memoryless(self, [sp.Min(sp.Max(v, lower), upper) for v in inputs["u"]], inputs,
+                           {"lower": lower, "upper": upper})

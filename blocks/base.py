@@ -197,6 +197,18 @@ class Block:
         return CONTINUOUS if "continuous" in self.sample_times else CONSTANT
 
     # -- equations (override) ----------------------------------------------------------------
+    def equations(self):
+        """Optional: the same equations in sympy (``blocks.symbolic.Equations``), from which the
+        compiled engine and the FMU exporter generate C; None (the default) keeps the block on
+        the Python master. A SymbolicBlock derives its numeric code from this; any other block
+        that implements it must agree with its own ``outputs``/``derivatives`` (test it)."""
+        return None
+
+    def derived_parameters(self) -> dict[str, np.ndarray]:
+        """Arrays ``equations()`` uses as parameters besides the declared ones (e.g. weights
+        drawn from a seed in ``setup``); their elements are the symbols ``name[i,j]``."""
+        return {}
+
     def outputs(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> Sequence[Any]:
         """Output values at time t (s), in the order of ``output_ports()``."""
         raise NotImplementedError

@@ -40,6 +40,10 @@ class Parameter:
     ``choices``), ``vector`` (1-D floats; a scalar is a vector of one), ``matrix`` (2-D floats;
     a scalar is 1x1, a flat list one row), ``array`` (a scalar, vector or matrix of floats).
     ``minimum``/``maximum`` bound every element (inclusive unless ``exclusive_minimum``).
+    ``structural``: whether a new value changes the block's equations, and so the compiled
+    code (None: yes for integer, boolean, string and choice, no for numbers, whose values the
+    generated code takes at run time, but an array's shape is). A seed that only draws values
+    the equations take as parameters is ``structural=False``.
     """
 
     name: str
@@ -51,10 +55,15 @@ class Parameter:
     maximum: float | None = None
     exclusive_minimum: bool = False
     choices: tuple[str, ...] = field(default=())
+    structural: bool | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"parameter kind must be one of {KINDS}, got {self.kind!r}")
+
+    @property
+    def is_structural(self) -> bool:
+        return self.kind in ("integer", "boolean", "string", "choice") if self.structural is None else self.structural
 
     @property
     def required(self) -> bool:

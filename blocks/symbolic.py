@@ -16,10 +16,12 @@ from functools import cached_property
 
 import numpy as np
 import sympy as sp
+from sympy.printing.pycode import PythonCodePrinter
 
-from blocks.base import Block
+from blocks.base import Block, ModelError
 
-__all__ = ["Equations", "SymbolicBlock", "smooth_sign", "symbolic_jacobian"]
+__all__ = ["Equations", "SymbolicBlock", "element_symbols", "equations_of", "parameter_value", "smooth_sign",
+           "square_as_product", "symbolic_jacobian"]
 
 
 def smooth_sign(x: sp.Expr, width: sp.Expr) -> sp.Expr:
@@ -51,6 +53,9 @@ class Equations:
     parameters: dict[str, sp.Symbol]
     outputs: dict[str, list[sp.Expr]]
     derivatives: list[sp.Expr] = field(default_factory=list)
+    #: Conditions the equations need, as (expression, message): the run stops with ModelError
+    #: (the message and the expression's value) where an expression is negative. Modelica's assert().
+    guards: list[tuple[sp.Expr, str]] = field(default_factory=list)
 
     def arguments(self) -> list[sp.Symbol]:
         """The argument order of the numeric functions: t, x, u (port by port), p."""
@@ -58,7 +63,54 @@ class Equations:
                 *self.parameters.values()]
 
 
+def square_as_product(printer, expr: sp.Pow) -> str | None:
+    """``b*b`` for ``b**2``: the one power C compilers rewrite as a product, printed as one in
+    both the Python and the C code so that the two engines round alike; else None."""
+    if expr.exp == 2:
+        base = printer.parenthesize(expr.base, sp.printing.precedence.PRECEDENCE["Mul"])
+        return f"({base}*{base})"
+    return None
+
+
+class _PythonPrinter(PythonCodePrinter):
+    def _print_Pow(self, expr, rational=False):  # noqa: N802 - sympy's printer protocol
+        return square_as_product(self, expr) or super()._print_Pow(expr, rational=rational)
+
+
 _MATH = {"sign": lambda x: math.copysign(1.0, x) if x else 0.0}
+def element_symbols(name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """Real symbols ``name_i`` / ``name_i_j`` (0-based) for the elements of an array parameter
+    (identifiers, so that generated Python and C code order terms alike)."""
+    out = np.empty(shape, dtype=object)
+    for index in np.ndindex(*shape):
+        out[index] = sp.Symbol("_".join([name, *map(str, index)]), real=True)
+    return out
+
+
+def parameter_value(block: Block, name: str) -> float:
+    """The value of the parameter symbol ``name`` of ``block.equations()``: a declared scalar
+    (``Ke``), or an element (``segments_1_2``, see ``element_symbols``) of a declared array or
+    of one of ``derived_parameters()``."""
+    if name in block.params and np.ndim(block.params[name]) == 0:
+        return float(block.params[name])
+    arrays = {**{p: block.params[p] for p in block.params}, **block.derived_parameters()}
+    parts = name.split("_")
+    for k in range(1, len(parts)):  # the shortest array name that fits: "V_tau_3_5" is V_tau[3, 5]
+        base, index = "_".join(parts[:k]), parts[k:]
+        if base in arrays and all(i.isdigit() for i in index):
+            array = np.asarray(arrays[base], dtype=float)
+            position = tuple(int(i) for i in index)
+            return float((array.reshape(-1) if len(position) == 1 else array)[position])
+    raise KeyError(f"block '{block.name}' has no parameter '{name}'")
+
+
+def equations_of(block: Block) -> Equations | None:
+    """``block.equations()``, built once per block; None for a block without a symbolic form."""
+    if isinstance(block, SymbolicBlock):
+        return block.symbolic
+    if "_symbolic_form" not in block.__dict__:
+        block.__dict__["_symbolic_form"] = block.equations()
+    return block.__dict__["_symbolic_form"]
 
 
 class SymbolicBlock(Block):
@@ -76,10 +128,16 @@ class SymbolicBlock(Block):
         eq = self.symbolic
         args = eq.arguments()
         flat_outputs = [e for port in eq.outputs.values() for e in port]
-        outputs = sp.lambdify(args, flat_outputs, modules=[_MATH, "math"], cse=True)
-        derivatives = sp.lambdify(args, eq.derivatives, modules=[_MATH, "math"], cse=True) if eq.derivatives else None
+        def compile_(exprs):
+            printer = _PythonPrinter({"fully_qualified_modules": False, "inline": True, "allow_unknown_functions": True,
+                                      "user_functions": {name: name for name in _MATH}})  # lambdify's own settings
+            return sp.lambdify(args, exprs, modules=[_MATH, "math"], cse=True, printer=printer)
+
+        outputs = compile_(flat_outputs)
+        derivatives = compile_(eq.derivatives) if eq.derivatives else None
         splits = np.cumsum([len(port) for port in eq.outputs.values()])[:-1].tolist()
-        return outputs, derivatives, splits
+        guards = compile_([g for g, _ in eq.guards]) if eq.guards else None
+        return outputs, derivatives, splits, guards
 
     @cached_property
     def _jacobian_functions(self):
@@ -103,9 +161,18 @@ class SymbolicBlock(Block):
                        np.zeros(shape))
         return tuple(out)
 
+    def parameter_value(self, name: str) -> float:
+        return parameter_value(self, name)
+
     def parameter_values(self) -> list[float]:
         """Numeric values of ``symbolic.parameters``, in their order."""
-        return [float(self.params[name]) for name in self.symbolic.parameters]
+        return [self.parameter_value(name) for name in self.symbolic.parameters]
+
+    def _guard_message(self, guard: tuple[sp.Expr, str], value: float, args: list[float]) -> str:
+        expr, message = guard
+        named = dict(zip(self.symbolic.arguments(), args))
+        where = ", ".join(f"{s} = {named[s]:.6g}" for s in sorted(expr.free_symbols, key=str) if s in named)
+        return f"{message}: {expr} = {value:.4g} < 0 at {where}"
 
     @cached_property
     def _parameter_values(self) -> list[float]:
@@ -116,8 +183,13 @@ class SymbolicBlock(Block):
         return [t, *(x.tolist() if x is not None else ()), *flat_u, *self._parameter_values]
 
     def outputs(self, t, x, u):
-        function, _, splits = self._numeric
-        values = function(*self._args(t, x, u))
+        function, _, splits, guards = self._numeric
+        args = self._args(t, x, u)
+        if guards is not None:
+            for value, guard in zip(guards(*args), self.symbolic.guards):
+                if not value >= 0.0:
+                    raise ModelError(self._guard_message(guard, value, args))
+        values = function(*args)
         out, start = [], 0
         for stop in [*splits, len(values)]:
             out.append(values[start:stop])
@@ -125,5 +197,5 @@ class SymbolicBlock(Block):
         return out
 
     def derivatives(self, t, x, u):
-        _, function, _ = self._numeric
+        function = self._numeric[1]
         return np.array(function(*self._args(t, x, u)), dtype=float)

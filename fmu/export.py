@@ -15,7 +15,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from blocks.symbolic import SymbolicBlock, symbolic_jacobian
+from blocks.symbolic import equations_of, parameter_value, symbolic_jacobian
 from cosim.diagram import Diagram
 from cosim.errors import CosimError
 from fmu.build import FmuSpec, FmuVariable, build_fmu
@@ -35,6 +35,7 @@ class _Composed:
     outputs: list[tuple[str, sp.Expr, str | None, str]]
     parameters: list[tuple[str, sp.Symbol, float, str | None, str]]
     time: sp.Symbol
+    guards: list[tuple[sp.Expr, str]]  # (expression >= 0 required, "block: message")
 
 
 def _element_names(name: str, size: int) -> list[str]:
@@ -49,9 +50,9 @@ def _compose(diagram: Diagram, names: list[str]) -> _Composed:
         block = diagram.blocks[name]
         if block.sample_time.kind != "continuous":
             raise ExportError(f"block '{name}' runs {block.sample_time}; only continuous blocks export")
-        if not isinstance(block, SymbolicBlock):
+        if equations_of(block) is None:
             raise ExportError(f"block '{name}' ({type(block).__name__}) has no exportable form: its equations are "
-                              "Python code, not symbolic (only SymbolicBlock subclasses export)")
+                              "Python code, not symbolic (no equations())")
     time = sp.Symbol("time", real=True)
     feeds = {(c.target.block, c.target.port): c for c in diagram.connections
              if c.target.block in names and c.source.block in names}
@@ -65,19 +66,20 @@ def _compose(diagram: Diagram, names: list[str]) -> _Composed:
     def fmu_name(block: str, port: str) -> str:
         return f"{block}_{port}" if port in clash else port
 
-    composed = _Composed([], [], [], [], [], time)
+    composed = _Composed([], [], [], [], [], time, [])
     values: dict[tuple[str, str], list[sp.Expr]] = {}
     links: dict[sp.Symbol, tuple[str, str, int]] = {}  # placeholder -> (source block, port, element)
     for name in selected:
         block = diagram.blocks[name]
-        eq = block.symbolic
+        eq = equations_of(block)
         subs: dict[sp.Symbol, sp.Expr] = {eq.time: time}
         for pname, symbol in eq.parameters.items():
             fresh = sp.Symbol(f"{name}.{pname}", real=True)
             subs[symbol] = fresh
-            decl = next(p for p in block.parameters if p.name == pname)
-            composed.parameters.append((f"{name}.{pname}", fresh, float(block.params[pname]), decl.unit,
-                                        decl.description))
+            decl = next((p for p in block.parameters if p.name == pname.split("[")[0]), None)
+            composed.parameters.append((f"{name}.{pname}", fresh, parameter_value(block, pname),
+                                        decl.unit if decl else None,
+                                        decl.description if decl else f"derived by {type(block).__name__}"))
         start = block.initial_state()
         k = 0
         for st in block.states():
@@ -107,6 +109,7 @@ def _compose(diagram: Diagram, names: list[str]) -> _Composed:
             for element, expr in zip(_element_names(fmu_name(name, port.name), port.size), exprs):
                 composed.outputs.append((element, expr, port.unit, port.description))
         composed.derivatives += [sp.sympify(d).xreplace(subs) for d in eq.derivatives]
+        composed.guards += [(sp.sympify(g).xreplace(subs), f"block '{name}': {m}") for g, m in eq.guards]
     resolved = {p: values[(b, port)][i] for p, (b, port, i) in links.items()}
 
     def resolve(expr: sp.Expr) -> sp.Expr:
@@ -118,6 +121,7 @@ def _compose(diagram: Diagram, names: list[str]) -> _Composed:
 
     composed.outputs = [(n, resolve(e), u, d) for n, e, u, d in composed.outputs]
     composed.derivatives = [resolve(e) for e in composed.derivatives]
+    composed.guards = [(resolve(g), m) for g, m in composed.guards]
     return composed
 
 

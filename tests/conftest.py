@@ -18,6 +18,20 @@ simulation: {t_end: 1.0, step: 0.001}
 """
 
 
+@pytest.fixture(autouse=True, scope="session")
+def compiled_cache(tmp_path_factory):
+    """Compiled diagrams go to a fresh cache: the tests build them, and leave ~/.cache alone."""
+    import os
+
+    previous = os.environ.get("COSIM_CACHE")
+    os.environ["COSIM_CACHE"] = str(tmp_path_factory.mktemp("cosim_cache"))
+    yield
+    if previous is None:
+        os.environ.pop("COSIM_CACHE", None)
+    else:
+        os.environ["COSIM_CACHE"] = previous
+
+
 @pytest.fixture
 def diagram_file(tmp_path):
     """Write YAML text to a file and return its path."""

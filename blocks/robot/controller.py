@@ -2,20 +2,20 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+import sympy as sp
 
-from blocks.base import Block, ModelError, Port, State
+from blocks.base import Port, State
 from blocks.parameters import Parameter
-from blocks.robot.neural import draw_input_weights, hidden_layer, weight_rate
+from blocks.robot.neural import draw_input_weights
+from blocks.symbolic import Equations, SymbolicBlock, element_symbols
 
 __all__ = ["NeuralForcePositionController"]
 
 _N_INPUTS = 8  # x = [q1, q2, dq1, dq2, v_tau, v_n, dv_tau, dv_n]
 
 
-class NeuralForcePositionController(Block):
+class NeuralForcePositionController(SymbolicBlock):
     """Task-space neural-network position/force controller (Gierlak, eqs. (9)-(21), (36)-(41)).
 
     theta = [c_tau, F_n], theta_d = [c_tau_d, F_d]                     # eq. (9)
@@ -35,7 +35,8 @@ class NeuralForcePositionController(Block):
     ``robust = boundary_layer`` replaces sgn(s) by sat(s / boundary_width) (per direction).
     Runs ``continuous`` (default: inside the joint ODE, as the paper's analysis) or sampled
     (``sample_time: h``): outputs held over each period, W advanced by forward Euler.
-    Stops with ModelError when |sin(q2 - q1)| < singularity_threshold (J(q) nearly singular).
+    Stops with ModelError when |sin(q2 - q1)| < singularity_threshold (J(q) nearly singular; a
+    guard of the equations, so the compiled engine stops there too).
     ``force_rate``: the force rate in s_n is the dF_n input (``sensor``: wired to the surface's
     ideal Ke dc_n in the paper's diagram) or a dirty derivative of F_n, (F_n - F_f) / tau with
     F_f' = (F_n - F_f) / tau (one more state), for a controller without a force-rate signal.
@@ -55,7 +56,8 @@ class NeuralForcePositionController(Block):
         Parameter("n_neurons", 15, "integer", minimum=1, maximum=10_000, description="hidden neurons (Table 2)"),
         Parameter("beta", 2.0, unit="1", minimum=0.0, exclusive_minimum=True, description="sigmoid steepness"),
         Parameter("V_range", 0.5, unit="1", minimum=0.0, description="input weights uniform in +-V_range"),
-        Parameter("seed", 0, "integer", minimum=0, description="seed of the input-weight draw"),
+        Parameter("seed", 0, "integer", minimum=0, structural=False,
+                  description="seed of the input-weight draw (V_tau, V_n)"),
         Parameter("W0", 0.0, unit="1", description="initial output weights W_tau(0) = W_n(0) (Table 2: 0)"),
         Parameter("robust", "sign", "choice", choices=("sign", "boundary_layer"),
                   description="robust term: exact sgn (paper) or a boundary layer"),
@@ -117,67 +119,59 @@ class NeuralForcePositionController(Block):
         every = tuple(name for name, *_ in self._INPUTS)
         return {p.name: (() if p.name == "W_norm" else every) for p in self.output_ports()}
 
-    # -- equations ---------------------------------------------------------------------------
-    def _force_rate(self, x, F_n: float, dF_n: float) -> float:
+    def derived_parameters(self) -> dict[str, np.ndarray]:
+        return {"V_tau": self.V_tau, "V_n": self.V_n}
+
+    def equations(self) -> Equations:
+        n = self._n
+        p = {name: sp.Symbol(name, real=True) for name in (
+            "Lambda_tau", "Lambda_n", "K_D_tau", "K_D_n", "k_tau", "k_n", "K_tau", "K_n", "Gamma_tau", "Gamma_n",
+            "beta", "boundary_width", "l1", "l2", "singularity_threshold", "force_rate_tau")}
+        V = {key: element_symbols(key, (_N_INPUTS, n)) for key in ("V_tau", "V_n")}
+        p.update({str(s): s for key in V for s in V[key].flat})
+        inputs = {name: list(sp.symbols(f"{name}_0:{size}", real=True)) for name, size, *_ in self._INPUTS}
+        (q1, q2), (dq1, dq2), (c_tau, _), (dc_tau, _) = (inputs[k] for k in ("q", "dq", "c", "dc"))
+        F_n, dF_n, lam = inputs["F_n"][0], inputs["dF_n"][0], inputs["lam"]
+        c_d, dc_d, ddc_d, F_d, dF_d, ddF_d = (inputs[k][0] for k in ("c_d", "dc_d", "ddc_d", "F_d", "dF_d", "ddF_d"))
+        W = {key: list(sp.symbols(f"{key}_0:{n}", real=True)) for key in ("W_tau", "W_n")}
+        states = W["W_tau"] + W["W_n"]
+        derivatives_extra = []
         if self.params.force_rate == "dirty_derivative":
-            return (F_n - x[2 * self._n]) / self.params.force_rate_tau
-        return dF_n
-
-    def _errors(self, x, u) -> tuple[np.ndarray, ...]:
-        """s, v, dv, e and the network input x. # eqs. (10)-(12), (37)"""
-        p = self.params
-        q, dq, c, dc, F_n, dF_n, _lam, c_d, dc_d, ddc_d, F_d, dF_d, ddF_d = u
-        lam_vec = np.array([p.Lambda_tau, p.Lambda_n])
-        e = np.array([c_d[0] - c[0], F_d[0] - F_n[0]])
-        de = np.array([dc_d[0] - dc[0], dF_d[0] - self._force_rate(x, F_n[0], dF_n[0])])
-        s = de + lam_vec * e
-        v = np.array([dc_d[0], dF_d[0]]) + lam_vec * e
-        dv = np.array([ddc_d[0], ddF_d[0]]) + lam_vec * de
-        x = np.concatenate((q, dq, v, dv))
-        return s, e, x
-
-    def _robust(self, s: np.ndarray) -> np.ndarray:
-        """r of eq. (38)."""
-        p = self.params
-        gains = np.array([p.K_tau, p.K_n])
-        if p.robust == "boundary_layer":
-            return -gains * np.clip(s / p.boundary_width, -1.0, 1.0)
-        return -gains * np.sign(s)
-
-    def _check_singularity(self, t: float, q: np.ndarray) -> None:
-        margin = abs(math.sin(q[1] - q[0]))
-        if margin < self.params.singularity_threshold:
-            raise ModelError(
-                f"near the kinematic singularity: |sin(q2 - q1)| = {margin:.4g} < "
-                f"{self.params.singularity_threshold:g} at q = [{q[0]:.6g}, {q[1]:.6g}] rad"
-            )
-
-    def outputs(self, t, x, u):
-        p = self.params
-        q, lam = u[0], u[6]
-        self._check_singularity(t, q)
-        s, e, nn_input = self._errors(x, u)
-        n = self._n
-        f_hat = np.array([x[:n] @ hidden_layer(self.V_tau, nn_input, p.beta),
-                          x[n:2 * n] @ hidden_layer(self.V_n, nn_input, p.beta)])  # eqs. (17), (39)
-        U_pd = np.array([p.K_D_tau, p.K_D_n]) * s
-        U_robust = -self._robust(s)
-        U_lambda = -lam
-        U = U_pd + f_hat + U_lambda + U_robust  # eq. (15)
-        l1, l2 = p.l1, p.l2
-        s1, c1, s2, c2 = math.sin(q[0]), math.cos(q[0]), math.sin(q[1]), math.cos(q[1])
-        torques = (-l1 * s1 * U[0] + l1 * c1 * U[1], -l2 * s2 * U[0] + l2 * c2 * U[1])  # J^T U
-        w_norm = (float(np.linalg.norm(x[:n])), float(np.linalg.norm(x[n:2 * n])))
-        return (torques, U, U_pd, f_hat, U_robust, U_lambda, e, s, w_norm)
-
-    def derivatives(self, t, x, u):
-        p = self.params
-        s, _e, nn_input = self._errors(x, u)
-        n = self._n
-        rates = [
-            weight_rate(x[:n], hidden_layer(self.V_tau, nn_input, p.beta), s[0], p.Gamma_tau, p.k_tau),
-            weight_rate(x[n:2 * n], hidden_layer(self.V_n, nn_input, p.beta), s[1], p.Gamma_n, p.k_n),
-        ]  # eq. (20)
-        if p.force_rate == "dirty_derivative":
-            rates.append([(u[4][0] - x[2 * n]) / p.force_rate_tau])
-        return np.concatenate(rates)
+            F_filter = sp.Symbol("F_filter", real=True)
+            states.append(F_filter)
+            dF_n = (F_n - F_filter) / p["force_rate_tau"]
+            derivatives_extra.append(dF_n)
+        Lambda = (p["Lambda_tau"], p["Lambda_n"])
+        e = [c_d - c_tau, F_d - F_n]  # eq. (10)
+        de = [dc_d - dc_tau, dF_d - dF_n]
+        s = [de[i] + Lambda[i] * e[i] for i in range(2)]  # eq. (11)
+        v = [dc_d + Lambda[0] * e[0], dF_d + Lambda[1] * e[1]]  # eq. (12)
+        dv = [ddc_d + Lambda[0] * de[0], ddF_d + Lambda[1] * de[1]]  # eq. (37)
+        x = [q1, q2, dq1, dq2, *v, *dv]
+        phi = {key: [sp.tanh(p["beta"] / 2 * sum(V[key][j, i] * x[j] for j in range(_N_INPUTS)))  # eqs. (39), (40)
+                     for i in range(n)] for key in V}
+        f_hat = [sum(w * f for w, f in zip(W[key], phi[key.replace("W", "V")])) for key in W]  # eq. (17)
+        gains = (p["K_tau"], p["K_n"])
+        if self.params.robust == "boundary_layer":
+            r = [-gains[i] * sp.Max(-1, sp.Min(1, s[i] / p["boundary_width"])) for i in range(2)]
+        else:
+            r = [-gains[i] * sp.sign(s[i]) for i in range(2)]  # eq. (38)
+        U_pd = [p["K_D_tau"] * s[0], p["K_D_n"] * s[1]]
+        U_robust = [-r[0], -r[1]]
+        U_lambda = [-lam[0], -lam[1]]
+        U = [U_pd[i] + f_hat[i] + U_lambda[i] + U_robust[i] for i in range(2)]  # eq. (15)
+        l1, l2 = p["l1"], p["l2"]
+        torques = [-l1 * sp.sin(q1) * U[0] + l1 * sp.cos(q1) * U[1],
+                   -l2 * sp.sin(q2) * U[0] + l2 * sp.cos(q2) * U[1]]  # u = J^T U
+        gamma, damping = {"W_tau": p["Gamma_tau"], "W_n": p["Gamma_n"]}, {"W_tau": p["k_tau"], "W_n": p["k_n"]}
+        rates = [gamma[key] * (f * s[i] - damping[key] * sp.Abs(s[i]) * w)  # eq. (20)
+                 for i, key in enumerate(W) for w, f in zip(W[key], phi[key.replace("W", "V")])]
+        return Equations(
+            time=sp.Symbol("t", real=True), states=states, inputs=inputs, parameters=p,
+            outputs={"u": torques, "U": U, "U_pd": U_pd, "U_nn": f_hat, "U_robust": U_robust, "U_lambda": U_lambda,
+                     "e": e, "s": s,
+                     "W_norm": [sp.sqrt(sum(w**2 for w in W[key])) for key in W]},
+            derivatives=rates + derivatives_extra,
+            guards=[(sp.Abs(sp.sin(q2 - q1)) - p["singularity_threshold"],
+                     "near the kinematic singularity")],
+        )

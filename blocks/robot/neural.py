@@ -1,16 +1,11 @@
-"""The random-vector functional-link networks of Gierlak's controller (eqs. (17), (20), (39)-(40)):
-fixed random input weights V, adapted output weights W."""
+"""The fixed random input weights V of Gierlak's functional-link networks (eqs. (17), (39), Table 2);
+the networks themselves are equations of NeuralForcePositionController."""
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bipolar_sigmoid", "draw_input_weights", "hidden_layer", "weight_rate"]
-
-
-def bipolar_sigmoid(z: np.ndarray, beta: float) -> np.ndarray:
-    """S(z) = 2 / (1 + exp(-beta z)) - 1 = tanh(beta z / 2), in (-1, 1). # eq. (40)"""
-    return np.tanh(0.5 * beta * z)
+__all__ = ["draw_input_weights"]
 
 
 def draw_input_weights(seed: int, n_inputs: int, n_neurons: int, half_range: float) -> tuple[np.ndarray, np.ndarray]:
@@ -19,13 +14,3 @@ def draw_input_weights(seed: int, n_inputs: int, n_neurons: int, half_range: flo
     rng = np.random.default_rng(seed)
     return (rng.uniform(-half_range, half_range, (n_inputs, n_neurons)),
             rng.uniform(-half_range, half_range, (n_inputs, n_neurons)))
-
-
-def hidden_layer(V: np.ndarray, x: np.ndarray, beta: float) -> np.ndarray:
-    """Phi(x) = S(V^T x). # eq. (39)"""
-    return bipolar_sigmoid(V.T @ x, beta)
-
-
-def weight_rate(W: np.ndarray, phi: np.ndarray, s: float, gamma: float, k: float) -> np.ndarray:
-    """dW/dt = Gamma Phi s - k |s| Gamma W, with Gamma = gamma I. # eq. (20)"""
-    return gamma * (phi * s - k * abs(s) * W)

@@ -2,25 +2,24 @@
 
 from __future__ import annotations
 
-import math
+import sympy as sp
+from sympy.codegen.cfunctions import log1p
 
-from blocks.base import Block, Port
+from blocks.base import Port
 from blocks.parameters import Parameter, ParameterError
+from blocks.symbolic import Equations, SymbolicBlock, element_symbols
 
 __all__ = ["SigmoidForceProfile", "SigmoidMotionProfile"]
 
 
-def _sigmoid(z: float) -> float:
-    """1 / (1 + exp(-z)) without overflow."""
-    if z >= 0.0:
-        return 1.0 / (1.0 + math.exp(-z))
-    e = math.exp(z)
-    return e / (1.0 + e)
+def _sigmoid(z: sp.Expr) -> sp.Expr:
+    """S(z) = 1 / (1 + exp(-z)) = (1 + tanh(z / 2)) / 2: no overflow, no branch."""
+    return (1 + sp.tanh(z / 2)) / 2
 
 
-def _log_sigmoid(z: float) -> float:
-    """ln(1 / (1 + exp(-z))) = -softplus(-z), exact for large |z| (no log of 0)."""
-    return -(max(-z, 0.0) + math.log1p(math.exp(-abs(z))))
+def _log_sigmoid(z: sp.Expr) -> sp.Expr:
+    """ln S(z) = -softplus(-z) = -(max(-z, 0) + log1p(exp(-|z|))): exact for large |z|."""
+    return -(sp.Max(-z, 0) + log1p(sp.exp(-sp.Abs(z))))
 
 
 def _rows(value, width: int, name: str) -> tuple[tuple[float, ...], ...]:
@@ -29,12 +28,12 @@ def _rows(value, width: int, name: str) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(v) for v in row) for row in value)
 
 
-class SigmoidMotionProfile(Block):
+class SigmoidMotionProfile(SymbolicBlock):
     """Desired tangential position: a sum of smooth velocity plateaus (Gierlak, eq. (42)).
 
     c_d = c0 + v_max / w * sum_i ln( S(w (t - t1i)) S(w (t - t4i)) / (S(w (t - t2i)) S(w (t - t3i))) )
     S(z) = 1 / (1 + exp(-z)), evaluated as ln S(z) = -softplus(-z)
-    dc_d = v_max sum_i [S(-z1i) + S(-z4i) - S(-z2i) - S(-z3i)],  zki = w (t - tki)
+    dc_d = v_max sum_i [(1 - S(z1i)) + (1 - S(z4i)) - (1 - S(z2i)) - (1 - S(z3i))],  zki = w (t - tki)
     ddc_d = -v_max w sum_i [S'(z1i) + S'(z4i) - S'(z2i) - S'(z3i)],  S' = S (1 - S)
 
     With t1 < t2 < t3 < t4 a segment moves at -v_max from t1 to t2 and at +v_max from t3 to t4.
@@ -62,21 +61,26 @@ class SigmoidMotionProfile(Block):
     def feedthrough(self) -> dict[str, tuple[str, ...]]:
         return {"c_d": (), "dc_d": (), "ddc_d": ()}
 
-    def outputs(self, t, x, u):
-        p = self.params
-        w = p.w
-        position = velocity = acceleration = 0.0
-        for t1, t2, t3, t4 in self._segments:
-            for tk, sign in ((t1, 1.0), (t4, 1.0), (t2, -1.0), (t3, -1.0)):
+    def equations(self) -> Equations:
+        t = sp.Symbol("t", real=True)
+        p = {name: sp.Symbol(name, real=True) for name in ("c0", "v_max", "w")}
+        times = element_symbols("segments", (len(self._segments), 4))
+        p.update({str(s): s for s in times.flat})
+        w = p["w"]
+        position = velocity = acceleration = sp.S.Zero
+        for t1, t2, t3, t4 in times:
+            for tk, sign in ((t1, 1), (t4, 1), (t2, -1), (t3, -1)):
                 z = w * (t - tk)
                 s = _sigmoid(z)
                 position += sign * _log_sigmoid(z)
-                velocity += sign * (1.0 - s)
-                acceleration -= sign * s * (1.0 - s)
-        return (p.c0 + p.v_max / w * position, p.v_max * velocity, p.v_max * w * acceleration)  # eq. (42)
+                velocity += sign * (1 - s)
+                acceleration -= sign * s * (1 - s)
+        outputs = {"c_d": [p["c0"] + p["v_max"] / w * position], "dc_d": [p["v_max"] * velocity],
+                   "ddc_d": [p["v_max"] * w * acceleration]}  # eq. (42)
+        return Equations(time=t, states=[], inputs={}, parameters=p, outputs=outputs)
 
 
-class SigmoidForceProfile(Block):
+class SigmoidForceProfile(SymbolicBlock):
     """Desired normal force: a sum of smooth windows (Gierlak, eq. (43)).
 
     F_d = F_max sum_i [S(w (t - tF1i)) - S(w (t - tF2i))],  S(z) = 1 / (1 + exp(-z))
@@ -109,14 +113,19 @@ class SigmoidForceProfile(Block):
     def feedthrough(self) -> dict[str, tuple[str, ...]]:
         return {"F_d": (), "dF_d": (), "ddF_d": ()}
 
-    def outputs(self, t, x, u):
-        p = self.params
-        w = p.w
-        force = rate = curvature = 0.0
-        for t1, t2 in self._windows:
-            for tk, sign in ((t1, 1.0), (t2, -1.0)):
+    def equations(self) -> Equations:
+        t = sp.Symbol("t", real=True)
+        p = {name: sp.Symbol(name, real=True) for name in ("F_max", "w")}
+        times = element_symbols("windows", (len(self._windows), 2))
+        p.update({str(s): s for s in times.flat})
+        w = p["w"]
+        force = rate = curvature = sp.S.Zero
+        for t1, t2 in times:
+            for tk, sign in ((t1, 1), (t2, -1)):
                 s = _sigmoid(w * (t - tk))
                 force += sign * s
-                rate += sign * s * (1.0 - s)
-                curvature += sign * s * (1.0 - s) * (1.0 - 2.0 * s)
-        return (p.F_max * force, p.F_max * w * rate, p.F_max * w * w * curvature)  # eq. (43)
+                rate += sign * s * (1 - s)
+                curvature += sign * s * (1 - s) * (1 - 2 * s)
+        outputs = {"F_d": [p["F_max"] * force], "dF_d": [p["F_max"] * w * rate],
+                   "ddF_d": [p["F_max"] * w * w * curvature]}  # eq. (43)
+        return Equations(time=t, states=[], inputs={}, parameters=p, outputs=outputs)

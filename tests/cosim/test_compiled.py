@@ -1,4 +1,5 @@
-"""The compiled engine: fully symbolic diagrams run as one generated C loop, equal to the Python master."""
+"""The compiled engine: diagrams whose blocks all have equations run as one generated C loop that
+rounds like the Python master."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.compiled import why_not_compiled
+from cosim.compiled import CompiledModel, structure_key, why_not_compiled
 from tests.conftest import DIAGRAMS
 
 
@@ -15,35 +16,108 @@ def private_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("COSIM_CACHE", str(tmp_path / "cache"))
 
 
+def scaled_difference(a: cosim.Result, b: cosim.Result) -> float:
+    """max over signals of max |a - b| / max |b| (each signal against its own scale)."""
+    assert a.columns == b.columns and a.data.shape == b.data.shape and np.array_equal(a.time, b.time)
+    scale = np.maximum(np.max(np.abs(b.data), axis=0), 1e-300)
+    return float(np.max(np.abs(a.data - b.data) / scale))
+
+
 def test_the_benchmark_model_compiled_equals_the_python_master_over_50_s():
     diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml")
     compiled = diagram.simulate()
     python = diagram.simulate(engine="python")
     assert compiled.info["engine"] == "compiled" and python.info["engine"] == "python"
-    assert compiled.columns == python.columns and compiled.data.shape == python.data.shape == (50001, 8)
-    assert np.array_equal(compiled.time, python.time)
-    assert np.max(np.abs(compiled.data - python.data)) <= 1e-12 * max(1.0, np.max(np.abs(python.data)))
+    assert compiled.data.shape == (50001, 8)
+    assert scaled_difference(compiled, python) <= 1e-12
     assert compiled.wall_time * 20 < python.wall_time
 
 
-def test_a_second_load_reuses_the_compiled_library(tmp_path):
-    first = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml").simulate(t_end=0.1)
-    again = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml").simulate(t_end=0.1)
+def test_the_papers_scenario_compiled_equals_the_python_master_over_its_first_3_s():
+    diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml", overrides=["simulation.t_end=3"])
+    assert why_not_compiled(diagram) is None
+    compiled, python = diagram.simulate(), diagram.simulate(engine="python")
+    assert compiled.info["engine"] == "compiled" and len(compiled.columns) == 37
+    assert scaled_difference(compiled, python) <= 1e-12
+
+
+def test_a_second_load_reuses_the_compiled_library_without_generating_code(monkeypatch):
+    first = cosim.load(DIAGRAMS / "gierlak2019.yaml").simulate(t_end=0.1)
+
+    def no_generation(*args):
+        raise AssertionError("generated again")
+
+    monkeypatch.setattr(CompiledModel, "_generate", no_generation)
+    again = cosim.load(DIAGRAMS / "gierlak2019.yaml").simulate(t_end=0.1)
     assert first.info["cached"] is False and again.info["cached"] is True
     assert again.info["compile_s"] < 1.0
     assert np.array_equal(first.data, again.data)
 
 
+def test_values_are_run_time_arguments_and_structure_is_the_cache_key():
+    base = cosim.load(DIAGRAMS / "gierlak2019.yaml")
+    stiffer = cosim.load(DIAGRAMS / "gierlak2019.yaml", overrides=["surface.Ke=2000", "controller.seed=7"])
+    layer = cosim.load(DIAGRAMS / "gierlak2019.yaml", overrides=["controller.robust=boundary_layer"])
+    wider = cosim.load(DIAGRAMS / "gierlak2019.yaml", overrides=["controller.n_neurons=16"])
+    assert structure_key(base) == structure_key(stiffer)
+    assert len({structure_key(base), structure_key(layer), structure_key(wider)}) == 3
+    model = CompiledModel(base)
+    sim = cosim.Simulation(t_end=1.0, step=1e-3)
+    on_base_code = model.run(sim, stiffer)
+    python = stiffer.simulate(t_end=1.0, engine="python")
+    assert scaled_difference(on_base_code, python) <= 1e-12
+    assert not np.allclose(on_base_code["surface.F_n"], model.run(sim)["surface.F_n"])
+    with pytest.raises(cosim.CosimError, match="does not have the structure"):
+        model.run(sim, layer)
+
+
+def test_element_connections_and_unconnected_defaults_compile():
+    text = """
+diagram: elements
+blocks:
+  arm: {type: TwoLinkPlanarArm}
+  reference: {type: JointSineReference}
+  pd: {type: JointPDGravityController}
+  tip_height: {type: Gain, params: {k: [[0.0, 2.0]]}}
+  second: {type: Gain, params: {k: -3.0}}
+connections:
+  - [pd.u, arm.u]
+  - [arm.q, pd.q]
+  - [arm.dq, pd.dq]
+  - [reference.q_d, pd.q_d]
+  - [reference.dq_d, pd.dq_d]
+  - [arm.c, tip_height.u]
+  - [arm.q[1], second.u[0]]
+simulation: {t_end: 2.0, step: 0.001}
+"""
+    diagram = cosim.load_text(text)
+    assert why_not_compiled(diagram) is None
+    compiled, python = diagram.simulate(), diagram.simulate(engine="python")
+    assert compiled.info["engine"] == "compiled"
+    assert scaled_difference(compiled, python) <= 1e-12
+    assert np.allclose(compiled["second.y"][:, 0], -3.0 * compiled["arm.q"][:, 1], rtol=1e-15)
+
+
 def test_diagrams_with_python_blocks_run_on_the_python_master_and_say_why(tmp_path):
-    diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml")
+    diagram = cosim.load(DIAGRAMS / "spring_mass.yaml")
     reason = why_not_compiled(diagram)
-    assert reason.endswith("has no symbolic equations")
+    assert reason == "block 'plant' (StateSpace) has no symbolic equations"
     result = diagram.simulate(t_end=0.01)
     assert result.info["engine"] == "python" and result.info["python_because"] == reason
-    with pytest.raises(ValueError, match="cannot run diagram 'gierlak2019'"):
+    with pytest.raises(ValueError, match="cannot run diagram 'spring_mass'"):
         diagram.simulate(t_end=0.01, engine="compiled")
-    cosim.run(DIAGRAMS / "benchmark_arm_pd.yaml", out=tmp_path, overrides=["simulation.t_end=0.1"])
+    cosim.run(DIAGRAMS / "gierlak2019.yaml", out=tmp_path, overrides=["simulation.t_end=0.1"])
     assert '"engine": "compiled"' in (tmp_path / "run.json").read_text()
+
+
+def test_a_guard_stops_both_engines_at_the_same_step_with_the_block_named():
+    diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml", overrides=["motion.c0=0.45", "simulation.t_end=10"])
+    compiled, python = diagram.simulate(), diagram.simulate(engine="python")
+    assert compiled.status == python.status == "failed"
+    assert len(compiled.time) == len(python.time) and 1.0 < compiled.time[-1] < 10.0
+    assert compiled.message == python.message  # the guard, its value and the configuration
+    assert "block 'controller' at t = " in compiled.message and "near the kinematic singularity" in compiled.message
+    assert scaled_difference(compiled, python) <= 1e-12
 
 
 def test_the_compiled_engine_stops_at_the_first_non_finite_value():

@@ -85,7 +85,7 @@ def test_driving_into_the_singularity_stops_with_time_and_configuration(tmp_path
                  "--set", "motion.c0=0.45", "--set", "simulation.t_end=10"])
     err = capsys.readouterr().err
     assert code == 1
-    assert "block 'controller' at t = " in err and "near the kinematic singularity" in err and "q = [" in err
+    assert "block 'controller' at t = " in err and "near the kinematic singularity" in err and "q_0 = " in err
     result = cosim.read_results(tmp_path)
     assert result.status == "failed" and 1.0 < result.time[-1] < 10.0
     assert np.isfinite(result.data).all()

@@ -160,9 +160,10 @@ def test_fmu_state_can_be_saved_serialised_and_restored(plant_fmu, tmp_path):
 
 def test_what_cannot_be_exported_says_which_block_and_why(tmp_path, capsys):
     path = str(DIAGRAMS / "gierlak2019.yaml")
-    assert main(["export-fmu", path, "--blocks", "arm,controller", "-o", str(tmp_path / "x.fmu")]) == 2
+    spring_mass = str(DIAGRAMS / "spring_mass.yaml")
+    assert main(["export-fmu", spring_mass, "--blocks", "plant,scale", "-o", str(tmp_path / "x.fmu")]) == 2
     err = capsys.readouterr().err
-    assert "block 'controller' (NeuralForcePositionController) has no exportable form" in err
+    assert "block 'plant' (StateSpace) has no exportable form" in err
     assert main(["export-fmu", path, "--blocks", "arm,wheel", "-o", str(tmp_path / "x.fmu")]) == 2
     assert "no block 'wheel'" in capsys.readouterr().err
     sampled = cosim.load(DIAGRAMS / "sampled_pi_motor.yaml")

@@ -87,7 +87,8 @@ def test_boundary_layer_saturates_s_over_its_width():
 def test_a_near_singular_configuration_stops_with_a_clear_error():
     u = list(random_inputs())
     u[0] = np.array([0.4, 0.4 + 0.01])
-    with pytest.raises(ModelError, match=r"singularity: \|sin\(q2 - q1\)\| = 0.01 < 0.05 at q = \[0.4, 0.41\] rad"):
+    with pytest.raises(ModelError, match=r"singularity: -singularity_threshold \+ Abs\(sin\(q_0 - q_1\)\) = -0.04 < 0 "
+                                         r"at q_0 = 0.4, q_1 = 0.41, singularity_threshold = 0.05"):
         NeuralForcePositionController().outputs(0.0, np.zeros(30), tuple(u))
 
 

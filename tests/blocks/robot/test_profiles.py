@@ -11,7 +11,8 @@ TIMES = np.linspace(0.0, 50.0, 401)
 
 
 def evaluate(block, t):
-    return np.array([block.outputs(ti, None, ()) for ti in np.atleast_1d(t)], dtype=float)
+    times = np.atleast_1d(t)
+    return np.array([block.outputs(ti, None, ()) for ti in times], dtype=float).reshape(len(times), -1)
 
 
 @pytest.mark.parametrize("block", [SigmoidMotionProfile(), SigmoidForceProfile()], ids=["motion", "force"])
