@@ -37,6 +37,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output folder (default: results/<diagram name>)")
     p.add_argument("--plot", action="store_true", help="also write plot.png of every recorded signal")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--batch", action="append", default=[], metavar="BLOCK.PARAM=VALUES",
+                   help="run variants side by side: VALUES is start:stop (integers) or v1,v2,...; several "
+                        "--batch are zipped; writes OUT/batch.csv")
+    p.add_argument("--keep-series", action="store_true", help="with --batch: also OUT/variant_<k>/results.csv")
     _with_set(p)
 
     p = sub.add_parser("check", help="validate a diagram without running it")
@@ -176,6 +180,8 @@ def _run(args: argparse.Namespace) -> int:
     from cosim.loader import load
     from cosim.run import simulate_and_write
 
+    if args.batch:
+        return _run_batch(args)
     with load(args.diagram, args.overrides) as diagram:
         out = args.out or Path("results") / diagram.name
         result, figures = simulate_and_write(diagram, out, args.overrides, plot=args.plot,
@@ -189,6 +195,31 @@ def _run(args: argparse.Namespace) -> int:
         if args.debug and result.error is not None:
             traceback.print_exception(result.error)
         return EXIT_INTERRUPTED if result.status == "interrupted" else EXIT_RUN_FAILED
+    return EXIT_OK
+
+
+def _run_batch(args: argparse.Namespace) -> int:
+    from cosim.batch import parse_batch_values
+    from cosim.loader import load
+    from cosim.run import run_info
+
+    batch = dict(parse_batch_values(text) for text in args.batch)
+    with load(args.diagram, args.overrides) as diagram:
+        out = args.out or Path("results") / diagram.name
+        results = diagram.simulate(batch=batch)
+        table = results.write_csv(out / "batch.csv")
+        if args.keep_series:
+            info = run_info(diagram, args.overrides)
+            for k, (values, result) in enumerate(zip(results.variants, results.results)):
+                result.write(out / f"variant_{k:04d}", {**info, "batch_values": values})
+    failed = [k for k, r in enumerate(results.results) if r.status != "completed"]
+    print(f"{len(results) - len(failed)} of {len(results)} variants completed on the {results.engine} engine, "
+          f"{results.wall_time:.2f} s wall; wrote {table}")
+    if failed:
+        first = results.results[failed[0]]
+        print(f"cosim: {len(failed)} variant(s) did not complete; variant {failed[0]} {first.status}: "
+              f"{first.message}", file=sys.stderr)
+        return EXIT_RUN_FAILED
     return EXIT_OK
 
 

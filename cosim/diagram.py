@@ -4,12 +4,14 @@ master runs; knows nothing about files beyond where it came from."""
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from blocks.base import Block, Port
 
 if TYPE_CHECKING:
+    from cosim.batch import BatchResult
     from cosim.result import Result
 
 __all__ = ["Connection", "Diagram", "Endpoint", "Simulation"]
@@ -85,12 +87,16 @@ class Diagram:
         solver: str | None = None,
         progress: bool = False,
         engine: str = "auto",
-    ) -> Result:
+        batch: Mapping[str, Iterable[Any]] | None = None,
+    ) -> Result | BatchResult:
         """Run the fixed-step master from t = 0 to ``t_end`` (s) with communication step
         ``step`` (s); defaults from the diagram's ``simulation:`` section. ``engine``: ``python``
         (the Python master), ``compiled`` (one generated C loop; every block must be a continuous
         SymbolicBlock), or ``auto`` (compiled where possible). ``result.info["engine"]`` says
-        which ran, and ``result.info["python_because"]`` why not compiled."""
+        which ran, and ``result.info["python_because"]`` why not compiled.
+
+        ``batch={"controller.seed": range(256)}`` runs that many variants (several keys are
+        zipped) side by side and returns a ``cosim.batch.BatchResult`` (see cosim.batch)."""
         from cosim.compiled import CompiledModel, why_not_compiled
         from cosim.master import Master
 
@@ -102,6 +108,10 @@ class Diagram:
         )
         if engine not in ("auto", "python", "compiled"):
             raise ValueError(f"engine must be auto, python or compiled, got {engine!r}")
+        if batch is not None:
+            from cosim.batch import run_batch
+
+            return run_batch(self, batch, sim, engine=engine)
         reason = why_not_compiled(self) if engine != "python" else "engine=python"
         if reason is None and sim.solver == self.simulation.solver:
             if self._compiled is None:
