@@ -1,6 +1,9 @@
-"""Benchmark: cosim against hand-written loops of the same model (run by hand, not in the tests).
+"""Benchmark: cosim against hand-written loops and peer tools (run by hand, not in the tests).
 
-    python benchmarks/run.py [--repeat 3] [--json benchmarks/results.json]
+    python benchmarks/run.py [--repeat 3] [--batch 256] [--json benchmarks/results.json]
+
+Needs the ``bench`` extra (numba, PathSim). Prints every target of issue #7 with its measured
+ratio and PASS/FAIL, and writes all figures to the JSON file.
 
 The model is diagrams/benchmark_arm_pd.yaml: the 2-link arm in joint space, a PD controller with
 gravity compensation and a sinusoidal joint reference; RK4, h = 1 ms, 50 s = 50,000 steps.
@@ -110,47 +113,247 @@ def timed(function, repeat):
         start = time.perf_counter()
         value = function()
         times.append(time.perf_counter() - start)
-    return statistics.median(times), np.asarray(value)
+    return statistics.median(times), value
+
+
+def verdict(ok: bool) -> str:
+    return "PASS" if ok else "FAIL"
+
+
+def benchmark_model(repeat: int) -> dict:
+    """Target 1 (benchmark model) and target 2: every variant, us/step, ratios, q(50) agreement."""
+    cosim_compiled()  # load + compile (or load from the disk cache), timed apart
+    variants = {"cosim diagram.simulate (compiled engine)": cosim_compiled,
+                "cosim diagram.simulate (Python path)": cosim_python, "plain Python loop": python_loop}
+    numba_loop = numba_loop_factory()
+    if numba_loop is not None:
+        numba_loop()
+        variants["numba @njit loop (reference)"] = numba_loop
+    try:
+        import peers
+
+        peers.pathsim_run(0.01, H)  # import and warm up outside the timing
+        variants["PathSim RK4"] = lambda: peers.pathsim_run(STEPS * H, H)
+    except ImportError:
+        print("PathSim not installed (pip install -e '.[bench]'): not measured")
+    print("bdsim: not measured (no bdsim variant written yet)")
+    rows = {}
+    for name, function in variants.items():
+        seconds, q_end = timed(function, repeat)
+        rows[name] = {"us_per_step": 1e6 * seconds / STEPS, "q_50": np.asarray(q_end).tolist()}
+    ours = np.array(rows["cosim diagram.simulate (Python path)"]["q_50"])
+    reference = rows.get("numba @njit loop (reference)")
+    pathsim = rows.get("PathSim RK4")
+    print(f"\n[1] benchmark model {DIAGRAM.name}: {STEPS} RK4 steps of {H} s; median of {repeat} runs")
+    print(f"{'variant':42} {'us/step':>9} {'x numba':>8} {'x PathSim':>9} {'|q(50) - cosim py|':>19}")
+    for name, row in rows.items():
+        row["q_difference_to_cosim"] = float(np.max(np.abs(np.array(row["q_50"]) - ours)))
+        row["ratio_to_numba"] = row["us_per_step"] / reference["us_per_step"] if reference else None
+        row["ratio_to_pathsim"] = row["us_per_step"] / pathsim["us_per_step"] if pathsim else None
+        def fmt(v):
+            return f"{v:8.2f}" if v is not None else "     n/a"
+
+        print(f"{name:42} {row['us_per_step']:9.2f} {fmt(row['ratio_to_numba'])} "
+              f"{fmt(row['ratio_to_pathsim']):>9} {row['q_difference_to_cosim']:19.3e}")
+    print(f"cosim compiled engine: load + compile (or from the disk cache) {_COMPILED['first_s']:.2f} s")
+    return rows
+
+
+def paper_scenario(repeat: int) -> dict:
+    """Target 1 (paper's scenario): cosim compiled vs the hand-written numba loop; the Python path."""
+    import paper_reference
+
+    from cosim.metrics import windowed_rms
+
+    path = ROOT / "diagrams" / "gierlak2019.yaml"
+    steps = 50_000
+    out: dict = {}
+    start = time.perf_counter()
+    diagram = cosim.load(path)
+    diagram.simulate(t_end=0.001)
+    out["cosim_first_load_compile_s"] = time.perf_counter() - start
+    out["cosim_cached"] = diagram._compiled.cached
+    start = time.perf_counter()
+    again = cosim.load(path)
+    again.simulate(t_end=0.001)
+    out["cosim_second_load_compile_s"] = again._compiled.compile_time
+    compiled_s, compiled = timed(diagram.simulate, repeat)
+    out["cosim_compiled_us_per_step"] = 1e6 * compiled_s / steps
+    try:
+        loop, loop_args = paper_reference.make_loop(steps, 1e-3)
+        loop(*loop_args)
+        numba_s, rows = timed(lambda: loop(*loop_args), repeat)
+        out["numba_us_per_step"] = 1e6 * numba_s / steps
+        until = 3001
+        out["first_3s_max_diff_c_m"] = float(np.max(np.abs(compiled["arm.c"][:until] - rows[:until, :2])))
+        out["first_3s_max_diff_F_n_N"] = float(np.max(np.abs(compiled["surface.F_n"][:until, 0] - rows[:until, 2])))
+        cycles = [(5.0, 17.0), (19.0, 31.0), (33.0, 45.0)]
+        out["cycle_rms_cosim"] = windowed_rms(compiled.time, compiled["controller.e"], cycles).tolist()
+        out["cycle_rms_numba"] = windowed_rms(compiled.time, rows[:, 3:5], cycles).tolist()
+    except ImportError:
+        out["numba_us_per_step"] = None
+    python_s, python = timed(lambda: diagram.simulate(engine="python"), max(1, repeat // 2))
+    out["cosim_python_us_per_step"] = 1e6 * python_s / steps
+    scale = np.maximum(np.abs(python.data[:3001]).max(axis=0), 1e-300)
+    out["compiled_vs_python_first_3s_scaled"] = float(np.max(np.abs(compiled.data[:3001] - python.data[:3001]) / scale))
+    out["compiled_vs_python_50s_max_abs"] = float(np.max(np.abs(compiled.data - python.data)))
+    print(f"\n[2] paper scenario {path.name}: {steps} RK4 steps")
+    ratio = out["cosim_compiled_us_per_step"] / out["numba_us_per_step"] if out["numba_us_per_step"] else float("nan")
+    out["ratio_compiled_to_numba"] = ratio
+    print(f"numba loop (reference) {out['numba_us_per_step']:.2f} us/step, cosim compiled "
+          f"{out['cosim_compiled_us_per_step']:.2f} ({ratio:.2f}x), cosim Python path "
+          f"{out['cosim_python_us_per_step']:.1f}")
+    print(f"compile: first {out['cosim_first_load_compile_s']:.2f} s (from cache: {out['cosim_cached']}), "
+          f"second load {out['cosim_second_load_compile_s'] * 1e3:.1f} ms")
+    if "first_3s_max_diff_c_m" in out:
+        print(f"cosim vs numba over the first 3 s: c {out['first_3s_max_diff_c_m']:.2e} m, F_n "
+              f"{out['first_3s_max_diff_F_n_N']:.2e} N; per-cycle RMS [pos m, force N] cosim "
+              f"{np.round(out['cycle_rms_cosim'], 5).tolist()} numba {np.round(out['cycle_rms_numba'], 5).tolist()}")
+    print(f"compiled vs Python path: first 3 s {out['compiled_vs_python_first_3s_scaled']:.2e} (per-signal scale), "
+          f"50 s max abs {out['compiled_vs_python_50s_max_abs']:.2e}")
+    return out
+
+
+def fmu_plant(repeat: int) -> dict:
+    """Target 3: the FMU-plant scenario (plant FMU as co-simulation) against fmpy's raw loop cost."""
+    import tempfile
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from fmu.export import export_fmu
+
+    out: dict = {}
+    folder = Path(tempfile.mkdtemp(prefix="cosim_bench_"))
+    plant = folder / "gierlak2019_plant.fmu"
+    export_fmu(cosim.load(ROOT / "diagrams" / "gierlak2019.yaml"), ["arm", "surface"], plant)
+    md = read_model_description(str(plant))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    inputs = [vr["u[1]"], vr["u[2]"]]
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    unzipped = extract(str(plant), str(folder / "unzipped"))  # our own FMU, built just above
+    steps, h = 50_000, 1e-3
+
+    def raw_loop():
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipped), modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName="plant")
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        values = [0.0, 0.0]
+        for k in range(steps):
+            fmu.setReal(inputs, values)
+            fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
+            fmu.getReal(outputs)
+        fmu.terminate()
+        fmu.freeInstance()
+
+    raw_s, _ = timed(raw_loop, repeat)
+    out["fmpy_raw_loop_us_per_step"] = 1e6 * raw_s / steps
+    diagram = cosim.load(ROOT / "diagrams" / "gierlak2019_fmu_plant.yaml",
+                         [f"plant.path={plant}", "plant.interface=cs"])
+    ours_s, result = timed(diagram.simulate, max(1, repeat // 2))
+    diagram.close()
+    out["cosim_us_per_step"] = 1e6 * ours_s / steps
+    out["engine"] = result.info.get("engine")
+    rest = cosim.load(ROOT / "diagrams" / "gierlak2019.yaml")
+    rest.simulate(t_end=0.001)
+    rest_s, _ = timed(rest.simulate, repeat)  # the whole native scenario compiled: an upper bound of "the rest"
+    out["compiled_rest_us_per_step"] = 1e6 * rest_s / steps
+    out["ratio"] = out["cosim_us_per_step"] / (out["fmpy_raw_loop_us_per_step"] + out["compiled_rest_us_per_step"])
+    print(f"\n[3] FMU-plant scenario (plant FMU as co-simulation, {steps} steps): fmpy raw setReal/doStep/getReal "
+          f"loop {out['fmpy_raw_loop_us_per_step']:.2f} us/step + compiled rest {out['compiled_rest_us_per_step']:.2f};"
+          f" cosim ({out['engine']} engine) {out['cosim_us_per_step']:.2f} -> {out['ratio']:.2f}x")
+    return out
+
+
+def batch_runs(n: int, python_us_per_step: float) -> dict:
+    """Target 4: a batch of n seeds on the compiled engine vs n sequential Python-path runs."""
+    path = ROOT / "diagrams" / "gierlak2019.yaml"
+    diagram = cosim.load(path)
+    diagram.record = [cosim.Endpoint.parse("controller.e"), cosim.Endpoint.parse("surface.F_n")]
+    diagram.simulate(t_end=0.001)
+    start = time.perf_counter()
+    batch = diagram.simulate(batch={"controller.seed": range(n)})
+    batch_s = time.perf_counter() - start
+    sequential_s = n * python_us_per_step * 50_000 * 1e-6  # from the Python-path runs timed in [2]
+    check = cosim.load(path, ["controller.seed=1"])
+    check.record = diagram.record
+    alone = check.simulate(engine="python")
+    scale = np.maximum(np.abs(alone.data[:3001]).max(axis=0), 1e-300)
+    difference = float(np.max(np.abs(batch[1].data[:3001] - alone.data[:3001]) / scale))
+    out = {"n": n, "batch_s": batch_s, "sequential_python_s_estimated": sequential_s,
+           "throughput_ratio": sequential_s / batch_s, "completed": sum(r.status == "completed" for r in batch),
+           "seed1_vs_python_first_3s_scaled": difference,
+           "seed1_vs_python_50s_max_abs": float(np.max(np.abs(batch[1].data - alone.data)))}
+    print(f"\n[4] batch of {n} seeds (50 s each) on the compiled engine: {batch_s:.2f} s "
+          f"({out['completed']} completed); {n} sequential Python-path runs: {sequential_s:.0f} s "
+          f"(n x the timed run) -> {out['throughput_ratio']:.0f}x throughput; seed 1 vs its own Python-path run: "
+          f"{difference:.1e} over 3 s, {out['seed1_vs_python_50s_max_abs']:.1e} max over 50 s")
+    return out
+
+
+def memory() -> dict:
+    """Target 5: peak memory allocated while simulating the paper's scenario, every signal recorded."""
+    import tracemalloc
+
+    out = {}
+    for engine in ("compiled", "python"):
+        diagram = cosim.load(ROOT / "diagrams" / "gierlak2019.yaml")
+        diagram.simulate(t_end=0.001, engine=engine)
+        tracemalloc.start()
+        result = diagram.simulate(engine=engine)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        out[engine] = {"peak_MB": peak / 1e6, "result_MB": result.data.nbytes / 1e6, "shape": list(result.data.shape)}
+    print(f"\n[5] memory, paper scenario, all {out['python']['shape'][1]} signal columns at all "
+          f"{out['python']['shape'][0]} steps: peak allocated during simulate(): compiled "
+          f"{out['compiled']['peak_MB']:.1f} MB, Python path {out['python']['peak_MB']:.1f} MB "
+          f"(the result itself {out['python']['result_MB']:.1f} MB)")
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--batch", type=int, default=256, help="variants in the batch target (default 256)")
     parser.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results.json")
     args = parser.parse_args()
-    cosim_compiled()  # load + compile (or load from the disk cache), timed apart
-    variants = {"cosim diagram.simulate (compiled engine)": cosim_compiled,
-                "cosim diagram.simulate (Python path)": cosim_python, "plain Python loop": python_loop}
-    numba_loop = numba_loop_factory()
-    compile_time = None
-    if numba_loop is not None:
-        start = time.perf_counter()
-        numba_loop()
-        compile_time = time.perf_counter() - start
-        variants["numba @njit loop (reference)"] = numba_loop
-    rows = {}
-    for name, function in variants.items():
-        seconds, q_end = timed(function, args.repeat)
-        rows[name] = {"us_per_step": 1e6 * seconds / STEPS, "q_50": q_end.tolist()}
-    ours = np.array(rows["cosim diagram.simulate (Python path)"]["q_50"])  # differences against this
-    reference = rows.get("numba @njit loop (reference)")
-    print(f"model: {DIAGRAM.name}, {STEPS} RK4 steps of {H} s; median of {args.repeat} runs")
-    print(f"{'variant':40} {'us/step':>10} {'x numba':>9} {'|q(50) - cosim py|':>18}")
-    for name, row in rows.items():
-        row["q_difference_to_cosim"] = float(np.max(np.abs(np.array(row["q_50"]) - ours)))
-        ratio = row["us_per_step"] / reference["us_per_step"] if reference else float("nan")
-        row["ratio_to_numba"] = ratio
-        print(f"{name:40} {row['us_per_step']:10.2f} {ratio:9.1f} {row['q_difference_to_cosim']:18.3e}")
-    if compile_time is not None:
-        print(f"numba first call (compile or load from cache): {compile_time:.2f} s")
-    print(f"cosim compiled engine: load + compile (or load from the disk cache) {_COMPILED['first_s']:.2f} s")
-    target = rows["cosim diagram.simulate (compiled engine)"]["ratio_to_numba"] if reference else float("nan")
-    print(f"target 1 (benchmark model, cosim within 5x of numba): {target:.2f}x -> "
-          f"{'PASS' if target <= 5 else 'FAIL'}")
+    model = benchmark_model(args.repeat)
+    paper = paper_scenario(args.repeat)
+    plant = fmu_plant(args.repeat)
+    batch = batch_runs(args.batch, paper["cosim_python_us_per_step"])
+    mem = memory()
+    compiled = model["cosim diagram.simulate (compiled engine)"]
+    python = model["cosim diagram.simulate (Python path)"]
+    pathsim = model.get("PathSim RK4")
+    targets = [
+        ("1a benchmark model: compiled within 5x of numba", compiled["ratio_to_numba"], "x", (compiled[
+            "ratio_to_numba"] or 99) <= 5),
+        ("1b paper scenario: compiled within 5x of numba", paper["ratio_compiled_to_numba"], "x",
+         paper["ratio_compiled_to_numba"] <= 5),
+        ("1c second load+compile under 1 s", paper["cosim_second_load_compile_s"], "s",
+         paper["cosim_second_load_compile_s"] < 1.0),
+        ("1d compiled == Python path (<= 1e-12, paper first 3 s)", paper["compiled_vs_python_first_3s_scaled"], "",
+         paper["compiled_vs_python_first_3s_scaled"] <= 1e-12),
+        ("2  Python path at least 5x faster than PathSim",
+         (pathsim["us_per_step"] / python["us_per_step"]) if pathsim else float("nan"), "x faster",
+         bool(pathsim) and pathsim["us_per_step"] / python["us_per_step"] >= 5),
+        ("3  FMU plant at most 1.5x (fmpy raw + compiled rest)", plant["ratio"], "x", plant["ratio"] <= 1.5),
+        (f"4  batch of {args.batch}: 20x the throughput of sequential Python", batch["throughput_ratio"], "x",
+         batch["throughput_ratio"] >= 20 and batch["seed1_vs_python_first_3s_scaled"] <= 1e-12),
+        ("5  memory, every signal recorded: under 100 MB peak", max(m["peak_MB"] for m in mem.values()), "MB",
+         max(m["peak_MB"] for m in mem.values()) < 100),
+    ]
+    print("\ntargets (issue #7), measured in this run:")
+    for name, value, unit, ok in targets:
+        print(f"  {name:62} {value:10.3g} {unit:9} {verdict(ok)}")
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps({"steps": STEPS, "step": H, "repeat": args.repeat, "variants": rows,
-                                     "numba_first_call_s": compile_time,
-                                     "cosim_compile_s": _COMPILED["first_s"]}, indent=2) + "\n")
+    args.json.write_text(json.dumps({
+        "benchmark_model": model, "paper": paper, "fmu_plant": plant, "batch": batch, "memory": mem,
+        "targets": [{"target": n, "value": v, "unit": u, "pass": ok} for n, v, u, ok in targets],
+        "repeat": args.repeat}, indent=2) + "\n")
     print(f"wrote {args.json}")
 
 
