@@ -33,9 +33,26 @@ from cosim.errors import CosimError
 from cosim.result import Result, SignalInfo
 from cosim.solvers import SOLVER_TABLEAUS
 
-__all__ = ["CompiledModel", "compile_diagram", "structure_key", "why_not_compiled"]
+__all__ = ["CompiledModel", "Kernel", "compile_diagram", "structure_key", "why_not_compiled", "why_not_hybrid"]
 
 _GENERATOR = "cosim.compiled/3"
+
+
+def why_not_hybrid(diagram: Diagram) -> str | None:
+    """None when the diagram can run hybrid: its continuous blocks all compiled (one kernel), the
+    other blocks stepped by the Python master; these must be held between communication points
+    (co-simulation FMUs, sampled blocks), have no continuous state and no direct feedthrough."""
+    external = [n for n, b in diagram.blocks.items() if type(b).equations is Block.equations]
+    if not external or len(external) == len(diagram.blocks):
+        return "nothing to compile" if external else "every block compiles: use the compiled engine"
+    for name, block in diagram.blocks.items():
+        kind = block.sample_time.kind
+        if name not in external:
+            if kind != "continuous":
+                return f"block '{name}' runs {block.sample_time}"
+        elif kind not in ("fixed_in_minor_step", "discrete") or any(block.feedthrough().values()):
+            return f"block '{name}' ({type(block).__name__}) runs {block.sample_time} or has direct feedthrough"
+    return None
 
 
 def why_not_compiled(diagram: Diagram) -> str | None:
@@ -103,8 +120,8 @@ class CompiledModel:
     ``run(simulation)`` runs the diagram it was built from; ``run(simulation, variant)`` runs
     another diagram of the same structure (its parameter values and start states)."""
 
-    def __init__(self, diagram: Diagram) -> None:
-        reason = why_not_compiled(diagram)
+    def __init__(self, diagram: Diagram, hybrid: bool = False) -> None:
+        reason = why_not_hybrid(diagram) if hybrid else why_not_compiled(diagram)
         if reason:
             raise CosimError(f"cannot compile diagram '{diagram.name}': {reason}")
         self.diagram = diagram
@@ -135,6 +152,10 @@ class CompiledModel:
                                         ctypes.c_long, pointer, ctypes.POINTER(ctypes.c_long),
                                         ctypes.POINTER(ctypes.c_double), pointer]
         self._lib.cosim_run.restype = ctypes.c_long
+        address, real = ctypes.c_void_p, ctypes.c_double
+        self._lib.cosim_outputs.argtypes = [real, address, address, address, address]
+        self._lib.cosim_step.argtypes = [real, address, address, address, real, address, ctypes.POINTER(real)]
+        self._lib.cosim_outputs.restype = self._lib.cosim_step.restype = ctypes.c_long
         self.compile_time = clock.perf_counter() - started
 
     @staticmethod
@@ -202,6 +223,8 @@ class CompiledModel:
         for i, name in enumerate(diagram.order):
             block = diagram.blocks[name]
             eq = equations_of(block)
+            if eq is None:  # an external block (hybrid runs): its signals are written from outside
+                continue
             names = {eq.time: "t"}
             names.update({s: f"x[{x_offset + k}]" for k, s in enumerate(eq.states)})
             for pname, symbol in eq.parameters.items():
@@ -284,6 +307,27 @@ static void keep(double *kept, const double *S, const double *x, const double *g
     for (i = 0; i < NS; i++) kept[i] = S[i];
     for (i = 0; i < NX; i++) kept[NS + i] = x[i];
     for (i = 0; i < NG; i++) kept[NS + NX + i] = g[i];
+}}
+
+/* Kernel entry points for a hybrid run (the Python master steps the other blocks and owns S
+   and x): outputs at t, then one step from t; both return -1 or the failed guard, and keep
+   the signals, state and guards where it failed. */
+long cosim_outputs(double t, const double *x, const double *p, double *S, double *kept) {{
+    double g[DIM(NG)];
+    long failure;
+    outputs(t, x, p, S, g);
+    if ((failure = failed(g)) >= 0) keep(kept, S, x, g);
+    return failure;
+}}
+
+long cosim_step(double t, double *x, const double *p, double *S, double h, double *kept, double *t_failure) {{
+    double xs[DIM(NX)], k[{len(tableau.b)}][DIM(NX)], g[DIM(NG)], ti;
+    long row = -1, *failure = &row;
+    int i;
+    (void)ti;
+{chr(10).join(stages)}
+    for (i = 0; i < NX; i++) {{{update} }}
+    return -1;
 }}
 
 /* rows: the signals S[record[j]] at t_k = k h for k a multiple of every, and the last; returns
@@ -384,6 +428,37 @@ long cosim_run(double *x, const double *p, long steps, double h, long every, con
         return Result(times[:done], rows[:done], infos, status=status,
                       message=message, wall_time=wall,
                       info={"engine": "compiled", "compile_s": self.compile_time, "cached": self.cached})
+
+
+class Kernel:
+    """The compiled continuous group of a hybrid run, working in place on the Python master's
+    signal vector S and continuous state X (same layouts)."""
+
+    def __init__(self, model: CompiledModel, diagram: Diagram, S: np.ndarray, X: np.ndarray) -> None:
+        self.model, self.names = model, set(diagram.blocks) - {
+            n for n, b in diagram.blocks.items() if type(b).equations is Block.equations}
+        self.p, _ = model.values(diagram)
+        self.kept = np.zeros(model.layout["n_y"] + model.layout["n_x"] + len(model.layout["guards"]) + 1)
+        self._S, self._X = S, X  # kept alive: the pointers below point into them
+        self._pointers = [a.ctypes.data_as(ctypes.c_void_p) for a in (X, self.p, S, self.kept)]
+        self._t_failure = ctypes.c_double(0.0)
+
+    def outputs(self, t: float) -> tuple[str, float, str] | None:
+        """Evaluate the compiled blocks' outputs at t; (block, t, message) where a guard failed."""
+        x, p, S, kept = self._pointers
+        failure = self.model._lib.cosim_outputs(t, x, p, S, kept)
+        return None if failure < 0 else self._failure(failure, t)
+
+    def step(self, t: float, h: float) -> tuple[str, float, str] | None:
+        """Advance X from t to t + h (the other blocks' signals held in S)."""
+        x, p, S, kept = self._pointers
+        failure = self.model._lib.cosim_step(t, x, p, S, h, kept, ctypes.byref(self._t_failure))
+        return None if failure < 0 else self._failure(failure, self._t_failure.value)
+
+    def _failure(self, index: int, t: float) -> tuple[str, float, str]:
+        text = self.model._guard_message(index, t, self.kept, self.p)
+        block, _, rest = text.partition("' at t = ")
+        return block, t, rest.split(" s: ", 1)[1]
 
 
 def compile_diagram(diagram: Diagram) -> CompiledModel | None:

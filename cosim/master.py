@@ -54,13 +54,26 @@ class _Stop(Exception):
 class Master:
     """Plans a diagram once, then runs it with ``run()``."""
 
-    def __init__(self, diagram: Diagram, simulation: Simulation) -> None:
+    def __init__(self, diagram: Diagram, simulation: Simulation, kernel=None) -> None:
+        """``kernel``: a ``cosim.compiled.CompiledModel`` built with ``hybrid=True``; the
+        continuous blocks then run in it (outputs at t_k and whole RK steps), in place on this
+        master's signal vector and state, and the master steps only the other blocks."""
         self.diagram = diagram
         self.sim = simulation
         self.tableau = SOLVER_TABLEAUS[simulation.solver]
         self.h = float(simulation.step)
         self.steps = int(round(simulation.t_end / self.h))
         self._plan()
+        self.kernel = None
+        if kernel is not None:
+            from cosim.compiled import Kernel
+
+            self.kernel = Kernel(kernel, diagram, self.S, self.X)
+            inside = self.kernel.names
+            self.evals = [e for e in self.evals if e.name not in inside]
+            self.minor_evals = [e for e in self.minor_evals if e.name not in inside]
+            self.derivs = [d for d in self.derivs if d[0].name not in inside]
+            self.completions = [c for c in self.completions if c[0].name not in inside]
 
     # -- planning --------------------------------------------------------------------------------
     def _plan(self) -> None:
@@ -175,7 +188,7 @@ class Master:
         row = 0
         ridx = self.record_index
         evals, minor, derivs, updates = self.evals, self.minor_evals, self.derivs, self.updates
-        completions = self.completions
+        completions, kernel = self.completions, self.kernel
         status, message, error = "completed", "", None
         bar = _progress_bar(self.steps, progress)
         chunk = max(1, self.steps // 200)
@@ -208,6 +221,9 @@ class Master:
                             buffer[pos] = S[idx]
                         for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
                             view[:] = value
+                if kernel is not None and (failure := kernel.outputs(t)) is not None:
+                    current, now, text = failure
+                    raise ModelError(text)
                 if not math.isfinite(S.sum() + X.sum()) and not self._finite():
                     raise _Stop("diverged", self._where_not_finite(t))
                 if k % decimate == 0 or k == self.steps:
@@ -222,7 +238,11 @@ class Master:
                         current = block.name
                         self._gather(gathers)
                         x[:] = block.update(t, x, u)
-                for i in range(len(b)):
+                if kernel is not None:
+                    if (failure := kernel.step(t, h)) is not None:
+                        current, now, text = failure
+                        raise ModelError(text)
+                for i in range(len(b) if kernel is None else 0):
                     if i:
                         Xs[:] = X
                         for j, aij in enumerate(a[i]):

@@ -283,6 +283,19 @@ class FmuBlock(Block):
                 getter = (lambda get, n: (lambda vrs: get(vrs, n)))(getter, port.size)
             self._getters.append((getter, port.value_references))
         self._get_derivatives = getattr(fmu, "getDerivatives" if v2 else "getContinuousStateDerivatives", None)
+        self._bulk = None
+        self._feeds_through = any(self.feedthrough().values())
+        ins, outs = self.fmu_interface.inputs, self.fmu_interface.outputs
+        if v2 and all(p.type in _REAL_TYPES for p in (*ins, *outs)):
+            # all Real (the usual plant): one fmi2SetReal and one fmi2GetReal per call, on
+            # preallocated C arrays, instead of one fmpy call (and array build) per port
+            from ctypes import c_double, c_uint
+
+            in_vrs = [vr for p in ins for vr in p.value_references]
+            out_vrs = [vr for p in outs for vr in p.value_references]
+            self._bulk = ((c_uint * max(1, len(in_vrs)))(*in_vrs), len(in_vrs), (c_double * max(1, len(in_vrs)))(),
+                          (c_uint * max(1, len(out_vrs)))(*out_vrs), len(out_vrs), (c_double * max(1, len(out_vrs)))(),
+                          np.cumsum([p.size for p in outs])[:-1].tolist())
 
     def _set_variable(self, variable: Any, value: Any) -> None:
         fmu, v2 = self._instance, self.fmu_interface.version.startswith("2")
@@ -327,10 +340,21 @@ class FmuBlock(Block):
                           f"FMU log: {lines}")
 
     def _set_inputs(self, u) -> None:
+        if self._bulk is not None:
+            vrs, n, values = self._bulk[:3]
+            if n:
+                values[:n] = [v for port in u for v in port.tolist()]
+                self._instance.fmi2SetReal(self._instance.component, vrs, n, values)
+            return
         for (setter, vrs, convert), value in zip(self._setters, u):
             setter(vrs, [convert(v) for v in value.tolist()])
 
     def _read_outputs(self) -> list[list[float]]:
+        if self._bulk is not None:
+            vrs, n, values, splits = self._bulk[3:]
+            self._instance.fmi2GetReal(self._instance.component, vrs, n, values)
+            flat = values[:n]
+            return [flat[a:b] for a, b in zip([0, *splits], [*splits, n])]
         return [[float(v) for v in getter(vrs)] for getter, vrs in self._getters]
 
     def _get_states(self, out: np.ndarray) -> None:
@@ -363,7 +387,7 @@ class FmuBlock(Block):
         try:
             if self.kind == "me":
                 self._sync(t, x, u)
-            else:
+            elif self._feeds_through:  # else the outputs cannot depend on the inputs; update() sets them
                 self._set_inputs(u)
             return self._read_outputs()
         except ModelError:

@@ -54,3 +54,22 @@ def test_with_the_torque_held_in_both_co_simulation_matches_the_native_plant_to_
     native = cosim.load(DIAGRAMS / "gierlak2019.yaml", sampled).simulate()
     assert max_abs_difference(native.time, native["arm.c"], fmu.time, fmu["plant.c"], until=3.0) <= 1e-9
     assert max_abs_difference(native.time, native["surface.F_n"], fmu.time, fmu["plant.F_n"], until=3.0) <= 1e-9 * 1333
+
+
+def test_with_a_co_simulation_plant_the_rest_runs_compiled_and_equals_the_python_master(plant):
+    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "plant.interface=cs", "simulation.t_end=3"]) as diagram:
+        hybrid = diagram.simulate()
+        python = diagram.simulate(engine="python")
+    assert hybrid.info["engine"] == "hybrid" and hybrid.info["compiled_blocks"] == ["controller", "force", "motion"]
+    assert python.info["engine"] == "python" and hybrid.status == python.status == "completed"
+    scale = np.maximum(np.abs(python.data).max(axis=0), 1e-300)
+    assert np.max(np.abs(hybrid.data - python.data) / scale) <= 1e-12
+
+
+def test_a_guard_in_the_compiled_rest_stops_a_hybrid_run_like_the_python_master(plant):
+    overrides = [f"plant.path={plant}", "plant.interface=cs", "motion.c0=0.45", "simulation.t_end=10"]
+    with cosim.load(FMU_DIAGRAM, overrides) as diagram:
+        hybrid = diagram.simulate()
+        python = diagram.simulate(engine="python")
+    assert hybrid.status == python.status == "failed" and hybrid.message == python.message
+    assert "block 'controller' at t = " in hybrid.message and len(hybrid.time) == len(python.time)
