@@ -103,7 +103,8 @@ def structure_key(diagram: Diagram) -> str:
             elif hasattr(value, "shape"):
                 structural.append((p.name, tuple(value.shape)))
         parts.append((name, type(block).__module__, type(block).__qualname__, _class_source_digest(type(block)),
-                      block.width, structural, [(p.name, p.size, repr(p.default)) for p in block.input_ports()]))
+                      block.width, structural, [(p.name, p.size, repr(p.default)) for p in block.input_ports()],
+                      [(p.name, p.size) for p in block.output_ports()]))
     parts.append(sorted((str(c.source), str(c.target)) for c in diagram.connections))
     return hashlib.sha256(repr(parts).encode()).hexdigest()[:32]
 
