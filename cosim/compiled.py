@@ -9,7 +9,9 @@ share one library. The library is cached on disk (``$COSIM_CACHE`` or ``~/.cache
 a key of the diagram's structure: block types and the source of their classes, structural
 parameters (``Parameter.is_structural``) and array shapes, connections, solver. A second run
 with the same structure loads it without sympy or gcc.
-Anything else (FMUs, plain Python blocks, discrete or held blocks) runs on the Python master.
+With ``hybrid=True`` the blocks without a symbolic form (co-simulation FMUs, sampled blocks)
+stay with the Python master and the rest is a ``Kernel`` it calls in place; anything else runs
+on the Python master alone.
 """
 
 from __future__ import annotations
@@ -359,8 +361,9 @@ long cosim_run(double *x, const double *p, long steps, double h, long every, con
 }}
 """
 
-    def _guard_message(self, index: int, t: float, kept: np.ndarray, p: np.ndarray) -> str:
-        """As SymbolicBlock words it: the guard's value and the values of its symbols."""
+    def _guard_failure(self, index: int, t: float, kept: np.ndarray, p: np.ndarray) -> tuple[str, str]:
+        """(block, text) of a failed guard, worded as SymbolicBlock words it: the guard's value
+        and the values of its symbols."""
         block, what, expr, symbols = self.layout["guards"][index]
         n_s, n_x = self.layout["n_y"], self.layout["n_x"]
 
@@ -377,7 +380,7 @@ long cosim_run(double *x, const double *p, long steps, double h, long every, con
             return float(c_name.strip("()"))  # an unconnected input's default
 
         where = ", ".join(f"{name} = {value(c):.6g}" for name, c in symbols)
-        return f"{block}' at t = {t:.6g} s: {what}: {expr} = {kept[n_s + n_x + index]:.4g} < 0 at {where}"
+        return block, f"{what}: {expr} = {kept[n_s + n_x + index]:.4g} < 0 at {where}"
 
     def values(self, diagram: Diagram) -> tuple[np.ndarray, np.ndarray]:
         """The parameter vector and start state of ``diagram`` (of this model's structure)."""
@@ -422,7 +425,8 @@ long cosim_run(double *x, const double *p, long steps, double h, long every, con
         times = np.array(recorded, dtype=float) * simulation.step
         if failure.value >= 0:
             status = "failed"
-            message = f"block '{self._guard_message(failure.value, t_failure.value, kept, p)}"
+            block, text = self._guard_failure(failure.value, t_failure.value, kept, p)
+            message = f"block '{block}' at t = {t_failure.value:.6g} s: {text}"
         elif done < len(recorded):
             status, message = "diverged", "a signal or state is not finite after t = " \
                 f"{times[done - 1] if done else 0.0:.6g} s"
@@ -457,9 +461,8 @@ class Kernel:
         return None if failure < 0 else self._failure(failure, self._t_failure.value)
 
     def _failure(self, index: int, t: float) -> tuple[str, float, str]:
-        text = self.model._guard_message(index, t, self.kept, self.p)
-        block, _, rest = text.partition("' at t = ")
-        return block, t, rest.split(" s: ", 1)[1]
+        block, text = self.model._guard_failure(index, t, self.kept, self.p)
+        return block, t, text
 
 
 def compile_diagram(diagram: Diagram) -> CompiledModel | None:
