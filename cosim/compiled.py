@@ -40,11 +40,22 @@ __all__ = ["CompiledModel", "Kernel", "compile_diagram", "structure_key", "why_n
 _GENERATOR = "cosim.compiled/3"
 
 
+def has_symbolic_form(block: Block) -> bool:
+    """Whether the block implements ``equations()`` (checked on the class: building the
+    equations is not needed, and a cache hit needs none)."""
+    return type(block).equations is not Block.equations
+
+
+def compiled_blocks(diagram: Diagram) -> list[str]:
+    """The blocks a compiled kernel evaluates (those with a symbolic form), in diagram order."""
+    return [name for name in diagram.order if has_symbolic_form(diagram.blocks[name])]
+
+
 def why_not_hybrid(diagram: Diagram) -> str | None:
     """None when the diagram can run hybrid: its continuous blocks all compiled (one kernel), the
     other blocks stepped by the Python master; these must be held between communication points
     (co-simulation FMUs, sampled blocks), have no continuous state and no direct feedthrough."""
-    external = [n for n, b in diagram.blocks.items() if type(b).equations is Block.equations]
+    external = [n for n, b in diagram.blocks.items() if not has_symbolic_form(b)]
     if not external or len(external) == len(diagram.blocks):
         return "nothing to compile" if external else "every block compiles: use the compiled engine"
     for name, block in diagram.blocks.items():
@@ -63,7 +74,7 @@ def why_not_compiled(diagram: Diagram) -> str | None:
         block = diagram.blocks[name]
         if block.sample_time.kind != "continuous":
             return f"block '{name}' runs {block.sample_time}"
-        if type(block).equations is Block.equations:  # no symbolic form (not built here: a cache hit needs none)
+        if not has_symbolic_form(block):
             return f"block '{name}' ({type(block).__name__}) has no symbolic equations"
     return None
 
@@ -440,8 +451,7 @@ class Kernel:
     signal vector S and continuous state X (same layouts)."""
 
     def __init__(self, model: CompiledModel, diagram: Diagram, S: np.ndarray, X: np.ndarray) -> None:
-        self.model, self.names = model, set(diagram.blocks) - {
-            n for n, b in diagram.blocks.items() if type(b).equations is Block.equations}
+        self.model, self.names = model, set(compiled_blocks(diagram))
         self.p, _ = model.values(diagram)
         self.kept = np.zeros(model.layout["n_y"] + model.layout["n_x"] + len(model.layout["guards"]) + 1)
         self._S, self._X = S, X  # kept alive: the pointers below point into them

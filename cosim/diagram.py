@@ -97,7 +97,7 @@ class Diagram:
 
         ``batch={"controller.seed": range(256)}`` runs that many variants (several keys are
         zipped) side by side and returns a ``cosim.batch.BatchResult`` (see cosim.batch)."""
-        from cosim.compiled import CompiledModel, why_not_compiled, why_not_hybrid
+        from cosim.compiled import CompiledModel, compiled_blocks, why_not_compiled, why_not_hybrid
         from cosim.master import Master
 
         sim = Simulation(
@@ -123,8 +123,7 @@ class Diagram:
             if self._compiled is None:
                 self._compiled = CompiledModel(self, hybrid=True)
             result = Master(self, sim, kernel=self._compiled).run(progress=progress)
-            result.info.update(engine="hybrid", python_because=reason, compiled_blocks=sorted(
-                self.blocks.keys() - {n for n, b in self.blocks.items() if type(b).equations is Block.equations}))
+            result.info.update(engine="hybrid", python_because=reason, compiled_blocks=sorted(compiled_blocks(self)))
             return result
         result = Master(self, sim).run(progress=progress)
         result.info.update(engine="python", python_because=reason or "another solver than the diagram's")
