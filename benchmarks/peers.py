@@ -44,3 +44,59 @@ def pathsim_run(t_end: float, h: float):
     sim = Simulation([arm, pd, ref, dref], connections, dt=h, Solver=RK4, log=False)
     sim.run(t_end, adaptive=False)
     return np.asarray(arm.engine.state[:2])
+
+
+class _FixedStepRK4:
+    """A fixed-step classic RK4 as a scipy ``OdeSolver`` (``first_step`` = h), for tools that
+    integrate through ``solve_ivp``; built lazily so that scipy is imported only when used."""
+
+    @staticmethod
+    def solver():
+        from scipy.integrate import OdeSolver
+
+        class FixedStepRK4(OdeSolver):
+            def __init__(self, fun, t0, y0, t_bound, vectorized=False, first_step=1e-3, **_options):
+                super().__init__(fun, t0, y0, t_bound, vectorized, support_complex=False)
+                self.h = first_step
+
+            def _step_impl(self):
+                t, y = self.t, self.y
+                h = min(self.h, self.t_bound - t)
+                k1 = self.fun(t, y)
+                k2 = self.fun(t + 0.5 * h, y + 0.5 * h * k1)
+                k3 = self.fun(t + 0.5 * h, y + 0.5 * h * k2)
+                k4 = self.fun(t + h, y + h * k3)
+                self.y_old = y
+                self.t, self.y = t + h, y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                return True, None
+
+            def _dense_output_impl(self):  # not needed: no t_eval is passed
+                raise NotImplementedError
+
+        return FixedStepRK4
+
+
+def bdsim_run(t_end: float, h: float):
+    """bdsim: INTEGRATOR (arm state) fed by a FUNCTION (arm dynamics), FUNCTION (PD), TIME and
+    two FUNCTION sources (reference and its rate); solve_ivp with the fixed-step RK4 above."""
+    import bdsim
+
+    w = 2 * math.pi * FREQ
+    sim = bdsim.BDSim(animation=False, graphics=False, progress=False, banner=False, toolboxes=False)
+    bd = sim.blockdiagram()
+    clock = bd.TIME()
+    ref = bd.FUNCTION(lambda t: AMP * math.sin(w * t), nin=1, nout=1)
+    dref = bd.FUNCTION(lambda t: AMP * w * math.cos(w * t), nin=1, nout=1)
+    state = bd.INTEGRATOR(x0=np.array([Q0[0], Q0[1], 0.0, 0.0]))
+    pd = bd.FUNCTION(lambda x, r, dr: pd_law(x[0], x[1], x[2], x[3], r, dr), nin=3, nout=2)
+    dynamics = bd.FUNCTION(lambda x, u1, u2: arm_rhs(x, u1, u2), nin=3, nout=1)
+    bd.connect(clock, ref, dref)
+    bd.connect(state, pd[0], dynamics[0])
+    bd.connect(ref, pd[1])
+    bd.connect(dref, pd[2])
+    bd.connect(pd[0], dynamics[1])
+    bd.connect(pd[1], dynamics[2])
+    bd.connect(dynamics, state)
+    bd.compile(report=False)
+    out = sim.run(bd, t_end, solver_args={"method": _FixedStepRK4.solver(), "first_step": h})
+    return np.asarray(out.x[-1][:2])

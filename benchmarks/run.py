@@ -2,15 +2,16 @@
 
     python benchmarks/run.py [--repeat 3] [--batch 256] [--json benchmarks/results.json]
 
-Needs the ``bench`` extra (numba, PathSim). Prints every target of issue #7 with its measured
+Needs the ``bench`` extra (numba, PathSim, bdsim). Prints every target of issue #7 with its measured
 ratio and PASS/FAIL, and writes all figures to the JSON file.
 
 The model is diagrams/benchmark_arm_pd.yaml: the 2-link arm in joint space, a PD controller with
 gravity compensation and a sinusoidal joint reference; RK4, h = 1 ms, 50 s = 50,000 steps.
 Variants, in one process and one run: cosim's normal API (``diagram.simulate``), the same
 equations hand-written in one numba ``@njit`` loop (the reference; if numba is installed, the
-``bench`` extra), and in a plain Python loop. Each variant's q(50) is compared with cosim's; the
-table gives microseconds per step (median of ``--repeat`` runs) and ratios.
+``bench`` extra), in a plain Python loop, and in PathSim and bdsim (``peers.py``). Each
+variant's q(50) is compared with cosim's; the table gives microseconds per step (median of
+``--repeat`` runs) and ratios.
 """
 
 from __future__ import annotations
@@ -89,7 +90,14 @@ def numba_loop_factory():
 
 
 def cosim_python():
+    """The python engine (the loop generated as Python; no compiler), load included."""
     result = cosim.load(DIAGRAM).simulate(engine="python")
+    return result["arm.q"][-1]
+
+
+def cosim_interpreted():
+    """The interpreted master (each block's outputs/derivatives called), load included."""
+    result = cosim.load(DIAGRAM).simulate(engine="interpreted")
     return result["arm.q"][-1]
 
 
@@ -123,8 +131,10 @@ def verdict(ok: bool) -> str:
 def benchmark_model(repeat: int) -> dict:
     """Target 1 (benchmark model) and target 2: every variant, us/step, ratios, q(50) agreement."""
     cosim_compiled()  # load + compile (or load from the disk cache), timed apart
+    cosim_python()  # generate the Python source (or load it from the disk cache)
     variants = {"cosim diagram.simulate (compiled engine)": cosim_compiled,
-                "cosim diagram.simulate (Python path)": cosim_python, "plain Python loop": python_loop}
+                "cosim diagram.simulate (python engine)": cosim_python,
+                "cosim diagram.simulate (interpreted engine)": cosim_interpreted, "plain Python loop": python_loop}
     numba_loop = numba_loop_factory()
     if numba_loop is not None:
         numba_loop()
@@ -136,25 +146,41 @@ def benchmark_model(repeat: int) -> dict:
         variants["PathSim RK4"] = lambda: peers.pathsim_run(STEPS * H, H)
     except ImportError:
         print("PathSim not installed (pip install -e '.[bench]'): not measured")
-    print("bdsim: not measured (no bdsim variant written yet)")
+    try:
+        import contextlib
+        import io
+
+        import bdsim  # noqa: F401
+        import peers
+
+        def bdsim_quiet(t_end):
+            with contextlib.redirect_stdout(io.StringIO()):  # bdsim prints a report per run
+                return peers.bdsim_run(t_end, H)
+
+        bdsim_quiet(0.01)
+        variants["bdsim RK4 (solve_ivp)"] = lambda: bdsim_quiet(STEPS * H)
+    except ImportError:
+        print("bdsim not installed (pip install -e '.[bench]'): not measured")
     rows = {}
     for name, function in variants.items():
         seconds, q_end = timed(function, repeat)
         rows[name] = {"us_per_step": 1e6 * seconds / STEPS, "q_50": np.asarray(q_end).tolist()}
-    ours = np.array(rows["cosim diagram.simulate (Python path)"]["q_50"])
+    ours = np.array(rows["cosim diagram.simulate (python engine)"]["q_50"])
     reference = rows.get("numba @njit loop (reference)")
     pathsim = rows.get("PathSim RK4")
+    bdsim = rows.get("bdsim RK4 (solve_ivp)")
     print(f"\n[1] benchmark model {DIAGRAM.name}: {STEPS} RK4 steps of {H} s; median of {repeat} runs")
-    print(f"{'variant':42} {'us/step':>9} {'x numba':>8} {'x PathSim':>9} {'|q(50) - cosim py|':>19}")
+    print(f"{'variant':42} {'us/step':>9} {'x numba':>8} {'x PathSim':>9} {'x bdsim':>8} {'|q(50) - cosim py|':>19}")
     for name, row in rows.items():
         row["q_difference_to_cosim"] = float(np.max(np.abs(np.array(row["q_50"]) - ours)))
         row["ratio_to_numba"] = row["us_per_step"] / reference["us_per_step"] if reference else None
         row["ratio_to_pathsim"] = row["us_per_step"] / pathsim["us_per_step"] if pathsim else None
+        row["ratio_to_bdsim"] = row["us_per_step"] / bdsim["us_per_step"] if bdsim else None
         def fmt(v):
             return f"{v:8.2f}" if v is not None else "     n/a"
 
         print(f"{name:42} {row['us_per_step']:9.2f} {fmt(row['ratio_to_numba'])} "
-              f"{fmt(row['ratio_to_pathsim']):>9} {row['q_difference_to_cosim']:19.3e}")
+              f"{fmt(row['ratio_to_pathsim']):>9} {fmt(row['ratio_to_bdsim'])} {row['q_difference_to_cosim']:19.3e}")
     print(f"cosim compiled engine: load + compile (or from the disk cache) {_COMPILED['first_s']:.2f} s")
     return rows
 
@@ -172,11 +198,11 @@ def paper_scenario(repeat: int) -> dict:
     diagram = cosim.load(path)
     diagram.simulate(t_end=0.001)
     out["cosim_first_load_compile_s"] = time.perf_counter() - start
-    out["cosim_cached"] = diagram._compiled.cached
+    out["cosim_cached"] = diagram.generated_model("compiled").cached
     start = time.perf_counter()
     again = cosim.load(path)
     again.simulate(t_end=0.001)
-    out["cosim_second_load_compile_s"] = again._compiled.compile_time
+    out["cosim_second_load_compile_s"] = again.generated_model("compiled").compile_time
     compiled_s, compiled = timed(diagram.simulate, repeat)
     out["cosim_compiled_us_per_step"] = 1e6 * compiled_s / steps
     try:
@@ -192,25 +218,31 @@ def paper_scenario(repeat: int) -> dict:
         out["cycle_rms_numba"] = windowed_rms(compiled.time, rows[:, 3:5], cycles).tolist()
     except ImportError:
         out["numba_us_per_step"] = None
-    python_s, python = timed(lambda: diagram.simulate(engine="python"), max(1, repeat // 2))
+    diagram.simulate(t_end=0.001, engine="python")
+    python_s, python = timed(lambda: diagram.simulate(engine="python"), repeat)
     out["cosim_python_us_per_step"] = 1e6 * python_s / steps
-    scale = np.maximum(np.abs(python.data[:3001]).max(axis=0), 1e-300)
-    out["compiled_vs_python_first_3s_scaled"] = float(np.max(np.abs(compiled.data[:3001] - python.data[:3001]) / scale))
-    out["compiled_vs_python_50s_max_abs"] = float(np.max(np.abs(compiled.data - python.data)))
+    interpreted_s, interpreted = timed(lambda: diagram.simulate(engine="interpreted"), max(1, repeat // 2))
+    out["cosim_interpreted_us_per_step"] = 1e6 * interpreted_s / steps
+    for name, other in (("python", python), ("interpreted", interpreted)):
+        scale = np.maximum(np.abs(other.data[:3001]).max(axis=0), 1e-300)
+        out[f"compiled_vs_{name}_first_3s_scaled"] = float(np.max(np.abs(compiled.data[:3001] - other.data[:3001])
+                                                                  / scale))
+        out[f"compiled_vs_{name}_50s_max_abs"] = float(np.max(np.abs(compiled.data - other.data)))
     print(f"\n[2] paper scenario {path.name}: {steps} RK4 steps")
     ratio = out["cosim_compiled_us_per_step"] / out["numba_us_per_step"] if out["numba_us_per_step"] else float("nan")
     out["ratio_compiled_to_numba"] = ratio
     print(f"numba loop (reference) {out['numba_us_per_step']:.2f} us/step, cosim compiled "
-          f"{out['cosim_compiled_us_per_step']:.2f} ({ratio:.2f}x), cosim Python path "
-          f"{out['cosim_python_us_per_step']:.1f}")
+          f"{out['cosim_compiled_us_per_step']:.2f} ({ratio:.2f}x), cosim python engine "
+          f"{out['cosim_python_us_per_step']:.1f}, interpreted engine {out['cosim_interpreted_us_per_step']:.1f}")
     print(f"compile: first {out['cosim_first_load_compile_s']:.2f} s (from cache: {out['cosim_cached']}), "
           f"second load {out['cosim_second_load_compile_s'] * 1e3:.1f} ms")
     if "first_3s_max_diff_c_m" in out:
         print(f"cosim vs numba over the first 3 s: c {out['first_3s_max_diff_c_m']:.2e} m, F_n "
               f"{out['first_3s_max_diff_F_n_N']:.2e} N; per-cycle RMS [pos m, force N] cosim "
               f"{np.round(out['cycle_rms_cosim'], 5).tolist()} numba {np.round(out['cycle_rms_numba'], 5).tolist()}")
-    print(f"compiled vs Python path: first 3 s {out['compiled_vs_python_first_3s_scaled']:.2e} (per-signal scale), "
-          f"50 s max abs {out['compiled_vs_python_50s_max_abs']:.2e}")
+    for name in ("python", "interpreted"):
+        print(f"compiled vs {name} engine: first 3 s {out[f'compiled_vs_{name}_first_3s_scaled']:.2e} "
+              f"(per-signal scale), 50 s max abs {out[f'compiled_vs_{name}_50s_max_abs']:.2e}")
     return out
 
 
@@ -253,10 +285,16 @@ def fmu_plant(repeat: int) -> dict:
     out["fmpy_raw_loop_us_per_step"] = 1e6 * raw_s / steps
     diagram = cosim.load(ROOT / "diagrams" / "gierlak2019_fmu_plant.yaml",
                          [f"plant.path={plant}", "plant.interface=cs"])
-    ours_s, result = timed(diagram.simulate, max(1, repeat // 2))
-    diagram.close()
+    diagram.simulate(t_end=0.001)  # compile (or load from the disk cache) outside the timing
+    ours_s, result = timed(diagram.simulate, repeat)
     out["cosim_us_per_step"] = 1e6 * ours_s / steps
-    out["engine"] = result.info.get("engine")
+    out["engine"] = f"{result.info.get('engine')}, FMU stepped by the {result.info.get('external_blocks_stepped_by')}"
+    from cosim.master import Master
+
+    master_s, _ = timed(lambda: Master(diagram, diagram.simulation, kernel=diagram.generated_model("hybrid")).run(),
+                        max(1, repeat // 2))
+    out["python_master_around_kernel_us_per_step"] = 1e6 * master_s / steps  # the hybrid fallback, for reference
+    diagram.close()
     rest = cosim.load(ROOT / "diagrams" / "gierlak2019.yaml")
     rest.simulate(t_end=0.001)
     rest_s, _ = timed(rest.simulate, repeat)  # the whole native scenario compiled: an upper bound of "the rest"
@@ -264,12 +302,14 @@ def fmu_plant(repeat: int) -> dict:
     out["ratio"] = out["cosim_us_per_step"] / (out["fmpy_raw_loop_us_per_step"] + out["compiled_rest_us_per_step"])
     print(f"\n[3] FMU-plant scenario (plant FMU as co-simulation, {steps} steps): fmpy raw setReal/doStep/getReal "
           f"loop {out['fmpy_raw_loop_us_per_step']:.2f} us/step + compiled rest {out['compiled_rest_us_per_step']:.2f};"
-          f" cosim ({out['engine']} engine) {out['cosim_us_per_step']:.2f} -> {out['ratio']:.2f}x")
+          f" cosim ({out['engine']}) {out['cosim_us_per_step']:.2f} -> {out['ratio']:.2f}x; (the FMU stepped by "
+          f"the Python master around the compiled kernel: {out['python_master_around_kernel_us_per_step']:.2f})")
     return out
 
 
 def batch_runs(n: int, python_us_per_step: float) -> dict:
-    """Target 4: a batch of n seeds on the compiled engine vs n sequential Python-path runs."""
+    """Target 4: a batch of n seeds on the compiled engine vs n sequential Python-path (python
+    engine) runs; seed 1 of the batch checked against its own interpreted run."""
     path = ROOT / "diagrams" / "gierlak2019.yaml"
     diagram = cosim.load(path)
     diagram.record = [cosim.Endpoint.parse("controller.e"), cosim.Endpoint.parse("surface.F_n")]
@@ -277,10 +317,10 @@ def batch_runs(n: int, python_us_per_step: float) -> dict:
     start = time.perf_counter()
     batch = diagram.simulate(batch={"controller.seed": range(n)})
     batch_s = time.perf_counter() - start
-    sequential_s = n * python_us_per_step * 50_000 * 1e-6  # from the Python-path runs timed in [2]
+    sequential_s = n * python_us_per_step * 50_000 * 1e-6  # n x the python-engine run timed in [2]
     check = cosim.load(path, ["controller.seed=1"])
     check.record = diagram.record
-    alone = check.simulate(engine="python")
+    alone = check.simulate(engine="interpreted")
     scale = np.maximum(np.abs(alone.data[:3001]).max(axis=0), 1e-300)
     difference = float(np.max(np.abs(batch[1].data[:3001] - alone.data[:3001]) / scale))
     out = {"n": n, "batch_s": batch_s, "sequential_python_s_estimated": sequential_s,
@@ -288,7 +328,7 @@ def batch_runs(n: int, python_us_per_step: float) -> dict:
            "seed1_vs_python_first_3s_scaled": difference,
            "seed1_vs_python_50s_max_abs": float(np.max(np.abs(batch[1].data - alone.data)))}
     print(f"\n[4] batch of {n} seeds (50 s each) on the compiled engine: {batch_s:.2f} s "
-          f"({out['completed']} completed); {n} sequential Python-path runs: {sequential_s:.0f} s "
+          f"({out['completed']} completed); {n} sequential python-engine runs: {sequential_s:.0f} s "
           f"(n x the timed run) -> {out['throughput_ratio']:.0f}x throughput; seed 1 vs its own Python-path run: "
           f"{difference:.1e} over 3 s, {out['seed1_vs_python_50s_max_abs']:.1e} max over 50 s")
     return out
@@ -299,7 +339,7 @@ def memory() -> dict:
     import tracemalloc
 
     out = {}
-    for engine in ("compiled", "python"):
+    for engine in ("compiled", "python", "interpreted"):
         diagram = cosim.load(ROOT / "diagrams" / "gierlak2019.yaml")
         diagram.simulate(t_end=0.001, engine=engine)
         tracemalloc.start()
@@ -309,7 +349,8 @@ def memory() -> dict:
         out[engine] = {"peak_MB": peak / 1e6, "result_MB": result.data.nbytes / 1e6, "shape": list(result.data.shape)}
     print(f"\n[5] memory, paper scenario, all {out['python']['shape'][1]} signal columns at all "
           f"{out['python']['shape'][0]} steps: peak allocated during simulate(): compiled "
-          f"{out['compiled']['peak_MB']:.1f} MB, Python path {out['python']['peak_MB']:.1f} MB "
+          f"{out['compiled']['peak_MB']:.1f} MB, python {out['python']['peak_MB']:.1f} MB, interpreted "
+          f"{out['interpreted']['peak_MB']:.1f} MB "
           f"(the result itself {out['python']['result_MB']:.1f} MB)")
     return out
 
@@ -326,7 +367,10 @@ def main() -> None:
     batch = batch_runs(args.batch, paper["cosim_python_us_per_step"])
     mem = memory()
     compiled = model["cosim diagram.simulate (compiled engine)"]
-    python = model["cosim diagram.simulate (Python path)"]
+    python = model["cosim diagram.simulate (python engine)"]
+    interpreted = model["cosim diagram.simulate (interpreted engine)"]
+    worst_engine_difference = max(paper["compiled_vs_python_first_3s_scaled"],
+                                  paper["compiled_vs_interpreted_first_3s_scaled"])
     pathsim = model.get("PathSim RK4")
     targets = [
         ("1a benchmark model: compiled within 5x of numba", compiled["ratio_to_numba"], "x", (compiled[
@@ -335,9 +379,9 @@ def main() -> None:
          paper["ratio_compiled_to_numba"] <= 5),
         ("1c second load+compile under 1 s", paper["cosim_second_load_compile_s"], "s",
          paper["cosim_second_load_compile_s"] < 1.0),
-        ("1d compiled == Python path (<= 1e-12, paper first 3 s)", paper["compiled_vs_python_first_3s_scaled"], "",
-         paper["compiled_vs_python_first_3s_scaled"] <= 1e-12),
-        ("2  Python path at least 5x faster than PathSim",
+        ("1d compiled == python == interpreted (<= 1e-12, paper first 3 s)", worst_engine_difference, "",
+         worst_engine_difference <= 1e-12),
+        ("2  Python path (python engine) at least 5x faster than PathSim",
          (pathsim["us_per_step"] / python["us_per_step"]) if pathsim else float("nan"), "x faster",
          bool(pathsim) and pathsim["us_per_step"] / python["us_per_step"] >= 5),
         ("3  FMU plant at most 1.5x (fmpy raw + compiled rest)", plant["ratio"], "x", plant["ratio"] <= 1.5),
@@ -348,7 +392,10 @@ def main() -> None:
     ]
     print("\ntargets (issue #7), measured in this run:")
     for name, value, unit, ok in targets:
-        print(f"  {name:62} {value:10.3g} {unit:9} {verdict(ok)}")
+        print(f"  {name:66} {value:10.3g} {unit:9} {verdict(ok)}")
+    if pathsim:
+        print(f"  (not a target: the interpreted engine, block by block, is "
+              f"{pathsim['us_per_step'] / interpreted['us_per_step']:.2f}x faster than PathSim)")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({
         "benchmark_model": model, "paper": paper, "fmu_plant": plant, "batch": batch, "memory": mem,

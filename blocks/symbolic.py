@@ -20,8 +20,8 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from blocks.base import Block, ModelError
 
-__all__ = ["Equations", "SymbolicBlock", "element_symbols", "equations_of", "parameter_value", "smooth_sign",
-           "square_as_product", "symbolic_jacobian"]
+__all__ = ["MATH", "Equations", "PythonPrinter", "SymbolicBlock", "element_symbols", "equations_of",
+           "parameter_value", "smooth_sign", "square_as_product", "symbolic_jacobian"]
 
 
 def smooth_sign(x: sp.Expr, width: sp.Expr) -> sp.Expr:
@@ -72,12 +72,22 @@ def square_as_product(printer, expr: sp.Pow) -> str | None:
     return None
 
 
-class _PythonPrinter(PythonCodePrinter):
+class PythonPrinter(PythonCodePrinter):
+    """lambdify's printer and settings (math functions unqualified, ``sign`` from ``MATH``),
+    b**2 printed as b*b."""
+
+    def __init__(self, settings: dict | None = None) -> None:
+        super().__init__({"fully_qualified_modules": False, "inline": True, "allow_unknown_functions": True,
+                          "user_functions": {name: name for name in MATH}, **(settings or {})})
+
     def _print_Pow(self, expr, rational=False):  # noqa: N802 - sympy's printer protocol
         return square_as_product(self, expr) or super()._print_Pow(expr, rational=rational)
 
 
-_MATH = {"sign": lambda x: math.copysign(1.0, x) if x else 0.0}
+#: What lambdified and generated Python code calls besides the math module.
+MATH = {"sign": lambda x: math.copysign(1.0, x) if x else 0.0}
+
+
 def element_symbols(name: str, shape: tuple[int, ...]) -> np.ndarray:
     """Real symbols ``name_i`` / ``name_i_j`` (0-based) for the elements of an array parameter
     (identifiers, so that generated Python and C code order terms alike)."""
@@ -129,9 +139,7 @@ class SymbolicBlock(Block):
         args = eq.arguments()
         flat_outputs = [e for port in eq.outputs.values() for e in port]
         def compile_(exprs):
-            printer = _PythonPrinter({"fully_qualified_modules": False, "inline": True, "allow_unknown_functions": True,
-                                      "user_functions": {name: name for name in _MATH}})  # lambdify's own settings
-            return sp.lambdify(args, exprs, modules=[_MATH, "math"], cse=True, printer=printer)
+            return sp.lambdify(args, exprs, modules=[MATH, "math"], cse=True, printer=PythonPrinter())
 
         outputs = compile_(flat_outputs)
         derivatives = compile_(eq.derivatives) if eq.derivatives else None
@@ -150,7 +158,7 @@ class SymbolicBlock(Block):
 
         matrices = [symbolic_jacobian(f, eq.states), symbolic_jacobian(f, u),
                     symbolic_jacobian(y, eq.states), symbolic_jacobian(y, u)]
-        modules = [{**_MATH, "Heaviside": lambda v, h=0.5: 1.0 if v > 0 else (h if v == 0 else 0.0)}, "math"]
+        modules = [{**MATH, "Heaviside": lambda v, h=0.5: 1.0 if v > 0 else (h if v == 0 else 0.0)}, "math"]
         return [(m.shape, sp.lambdify(eq.arguments(), list(m), modules=modules, cse=True)) for m in matrices]
 
     def jacobians(self, t, x, u):

@@ -3,9 +3,10 @@
 ``batch={"controller.seed": range(256)}`` gives 256 variants; several keys are zipped (equal
 lengths), each key a ``block.param``. Variants differ in values only, never in structure, so
 on the compiled engine they share one library and run as N C loops on the cores (ctypes lets
-go of the GIL); a diagram the compiled engine cannot run falls back to N Python-path runs, one
-after the other. Either way each variant's Result is the one a separate run of that variant
-gives. Grid and random sweeps over structure as well, on a cluster, are ``cosim sweep``'s job.
+go of the GIL); on the python engine (no compiler) they share one generated function and run
+one after the other; a diagram neither can run falls back to N interpreted runs. Either way
+each variant's Result is the one a separate run of that variant gives. Grid and random sweeps
+over structure as well, on a cluster, are ``cosim sweep``'s job.
 """
 
 from __future__ import annotations
@@ -115,7 +116,7 @@ def variant(diagram: Diagram, values: Mapping[str, Any]) -> Diagram:
                 [p.size for p in rebuilt.input_ports()] != [p.size for p in block.input_ports()]:
             raise CosimError(f"batch: block '{name}': {params} changes its port sizes; a batch varies values only")
         blocks[name] = rebuilt
-    return dataclasses.replace(diagram, blocks=blocks, _compiled=None)
+    return dataclasses.replace(diagram, blocks=blocks, _models={})
 
 
 def _variants(batch: Mapping[str, Iterable[Any]]) -> list[dict[str, Any]]:
@@ -135,24 +136,32 @@ def run_batch(diagram: Diagram, batch: Mapping[str, Iterable[Any]], simulation: 
     import time
 
     from cosim.compiled import CompiledModel, structure_key, why_not_compiled
+    from cosim.diagram import has_c_compiler
+    from cosim.generated import PythonModel
 
     started = time.perf_counter()
     values = _variants(batch)
     diagrams = [variant(diagram, v) for v in values]
-    reason = why_not_compiled(diagram) if engine != "python" else "engine=python"
-    if reason is None and simulation.solver == diagram.simulation.solver:
+    reason = why_not_compiled(diagram) if simulation.solver == diagram.simulation.solver else \
+        "another solver than the diagram's"
+    if engine in ("auto", "compiled", "python") and reason is None:
+        chosen = "python" if engine == "python" or not has_c_compiler() else "compiled"
+        kind = PythonModel if chosen == "python" else CompiledModel
         models: dict[str, CompiledModel] = {}
-        for d in diagrams:  # one library per structure; a value batch has one
+        for d in diagrams:  # one model per structure; a value batch has one
             key = structure_key(d)
             if key not in models:
-                models[key] = CompiledModel(d)
+                models[key] = kind(d)
 
         def one(d: Diagram) -> Result:
             return models[structure_key(d)].run(simulation, d)
 
-        with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
-            results = list(pool.map(one, diagrams))
-        return BatchResult(values, results, "compiled", time.perf_counter() - started)
+        if chosen == "python":  # holds the GIL: threads would not help
+            results = [one(d) for d in diagrams]
+        else:
+            with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+                results = list(pool.map(one, diagrams))
+        return BatchResult(values, results, chosen, time.perf_counter() - started)
     if engine == "compiled":
         raise ValueError(f"the compiled engine cannot run diagram '{diagram.name}': {reason}")
     from cosim.master import Master
@@ -160,6 +169,6 @@ def run_batch(diagram: Diagram, batch: Mapping[str, Iterable[Any]], simulation: 
     results = []
     for d in diagrams:
         result = Master(d, simulation).run()
-        result.info.update(engine="python", python_because=reason)
+        result.info.update(engine="interpreted", python_because=reason or f"engine={engine}")
         results.append(result)
-    return BatchResult(values, results, "python", time.perf_counter() - started)
+    return BatchResult(values, results, "interpreted", time.perf_counter() - started)

@@ -14,6 +14,7 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
+from cosim.diagram import ENGINES
 from cosim.errors import CosimError, DiagramError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -41,6 +42,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="run variants side by side: VALUES is start:stop (integers) or v1,v2,...; several "
                         "--batch are zipped; writes OUT/batch.csv")
     p.add_argument("--keep-series", action="store_true", help="with --batch: also OUT/variant_<k>/results.csv")
+    p.add_argument("--engine", choices=ENGINES, default="auto",
+                   help="auto (default): compiled C where the blocks allow, else hybrid, python, interpreted")
     _with_set(p)
 
     p = sub.add_parser("check", help="validate a diagram without running it")
@@ -185,10 +188,10 @@ def _run(args: argparse.Namespace) -> int:
     with load(args.diagram, args.overrides) as diagram:
         out = args.out or Path("results") / diagram.name
         result, figures = simulate_and_write(diagram, out, args.overrides, plot=args.plot,
-                                             progress=not args.no_progress)
+                                             progress=not args.no_progress, engine=args.engine)
     t_stop = result.time[-1] if len(result.time) else 0.0
     print(f"{result.status}: {len(result.time)} samples, t = 0 .. {t_stop:.6g} s, "
-          f"{result.wall_time:.2f} s wall; wrote {out / 'results.csv'}"
+          f"{result.wall_time:.2f} s wall ({result.info.get('engine')} engine); wrote {out / 'results.csv'}"
           + (f" and {len(figures)} figure(s)" if figures else ""))
     if result.status != "completed":
         print(f"cosim: run {result.status}: {result.message}", file=sys.stderr)
@@ -206,7 +209,7 @@ def _run_batch(args: argparse.Namespace) -> int:
     batch = dict(parse_batch_values(text) for text in args.batch)
     with load(args.diagram, args.overrides) as diagram:
         out = args.out or Path("results") / diagram.name
-        results = diagram.simulate(batch=batch)
+        results = diagram.simulate(batch=batch, engine=args.engine)
         table = results.write_csv(out / "batch.csv")
         if args.keep_series:
             info = run_info(diagram, args.overrides)

@@ -35,7 +35,8 @@ from cosim.errors import CosimError
 from cosim.result import Result, SignalInfo
 from cosim.solvers import SOLVER_TABLEAUS
 
-__all__ = ["CompiledModel", "Kernel", "compile_diagram", "structure_key", "why_not_compiled", "why_not_hybrid"]
+__all__ = ["CompiledModel", "Fmi2Slave", "GeneratedModel", "Kernel", "compile_diagram", "structure_key",
+           "why_not_compiled", "why_not_hybrid"]
 
 _GENERATOR = "cosim.compiled/3"
 
@@ -128,11 +129,25 @@ def _cache_dir() -> Path:
     return folder
 
 
-class CompiledModel:
-    """A diagram's structure compiled to one shared library.
+class Fmi2Slave(ctypes.Structure):
+    """An external block of a hybrid run that compiled code steps itself: an FMI 2.0
+    co-simulation instance (``fmi2Component``), its fmi2SetReal/fmi2GetReal/fmi2DoStep, the
+    value references of its inputs and outputs (all Real, in port order), every how many
+    communication points it steps and by how long (s). ``FmuBlock.fmi2_slave()`` makes one."""
+
+    _fields_ = [("component", ctypes.c_void_p), ("set_real", ctypes.c_void_p), ("get_real", ctypes.c_void_p),
+                ("do_step", ctypes.c_void_p), ("in_vr", ctypes.POINTER(ctypes.c_uint)),
+                ("out_vr", ctypes.POINTER(ctypes.c_uint)), ("every", ctypes.c_long), ("interval", ctypes.c_double)]
+
+
+class GeneratedModel:
+    """A diagram's structure as generated code, cached on disk; subclasses say which language.
 
     ``run(simulation)`` runs the diagram it was built from; ``run(simulation, variant)`` runs
     another diagram of the same structure (its parameter values and start states)."""
+
+    engine = ""
+    suffix = ""  # of the cached artefact
 
     def __init__(self, diagram: Diagram, hybrid: bool = False) -> None:
         reason = why_not_hybrid(diagram) if hybrid else why_not_compiled(diagram)
@@ -141,36 +156,39 @@ class CompiledModel:
         self.diagram = diagram
         started = clock.perf_counter()
         self.key = structure_key(diagram)
-        library = _cache_dir() / f"cosim_{self.key}.so"
-        layout_file = library.with_suffix(".json")
-        self.layout = json.loads(layout_file.read_text()) if library.exists() and layout_file.exists() else None
+        artefact = _cache_dir() / f"cosim_{self.key}{self.suffix}"
+        layout_file = _cache_dir() / f"cosim_{self.key}.json"
+        self.layout = json.loads(layout_file.read_text()) if artefact.exists() and layout_file.exists() else None
         self.cached = self.layout is not None and self._fits(diagram)
         if not self.cached:
             source, self.layout = self._generate(diagram)
-            c_file = library.with_suffix(".c")
-            c_file.write_text(source)
-            temporary = library.with_suffix(f".{os.getpid()}.tmp")
-            done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-o", str(temporary), str(c_file),
-                                   "-lm"], capture_output=True, text=True)
-            if done.returncode != 0:
-                raise CosimError(f"compiling diagram '{diagram.name}' failed:\n{done.stderr.strip()}")
-            temporary.replace(library)
+            temporary = artefact.with_suffix(f".{os.getpid()}.tmp")
+            self._build(source, artefact, temporary)
+            temporary.replace(artefact)
             layout_temporary = layout_file.with_suffix(f".{os.getpid()}.tmp")
             layout_temporary.write_text(json.dumps(self.layout))
             layout_temporary.replace(layout_file)
         self.n_y = self.layout["n_y"]
-        self._lib = ctypes.CDLL(str(library))
-        pointer = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-        indices = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
-        self._lib.cosim_run.argtypes = [pointer, pointer, ctypes.c_long, ctypes.c_double, ctypes.c_long, indices,
-                                        ctypes.c_long, pointer, ctypes.POINTER(ctypes.c_long),
-                                        ctypes.POINTER(ctypes.c_double), pointer]
-        self._lib.cosim_run.restype = ctypes.c_long
-        address, real = ctypes.c_void_p, ctypes.c_double
-        self._lib.cosim_outputs.argtypes = [real, address, address, address, address]
-        self._lib.cosim_step.argtypes = [real, address, address, address, real, address, ctypes.POINTER(real)]
-        self._lib.cosim_outputs.restype = self._lib.cosim_step.restype = ctypes.c_long
+        self._load(artefact)
         self.compile_time = clock.perf_counter() - started
+
+    def _generate(self, diagram: Diagram) -> tuple[str, dict]:
+        raise NotImplementedError
+
+    def _build(self, source: str, artefact: Path, temporary: Path) -> None:
+        """Write what ``_load`` loads to ``temporary`` (moved to ``artefact`` afterwards)."""
+        raise NotImplementedError
+
+    def _load(self, artefact: Path) -> None:
+        raise NotImplementedError
+
+    def _execute(self, x: np.ndarray, p: np.ndarray, steps: int, h: float, every: int, record: np.ndarray,
+                 rows: np.ndarray, kept: np.ndarray, slaves) -> tuple[int, int, float, str | None, str]:
+        """Run from x; returns the rows written, the failed guard (-1: none) and the time it
+        stopped, and where it knows why it stopped early, the status and message (else None:
+        completed, or diverged when fewer rows than asked were written)."""
+        raise NotImplementedError
+
 
     @staticmethod
     def _sizes(diagram: Diagram) -> tuple[int, int]:
@@ -182,96 +200,208 @@ class CompiledModel:
         return (self.layout.get("generator") == _GENERATOR
                 and [self.layout["n_x"], self.layout["n_y"]] == list(self._sizes(diagram)))
 
+    def _guard_failure(self, index: int, t: float, kept: np.ndarray, p: np.ndarray) -> tuple[str, str]:
+        """(block, text) of a failed guard, worded as SymbolicBlock words it: the guard's value
+        and the values of its symbols."""
+        block, what, expr, symbols = self.layout["guards"][index]
+        n_s, n_x = self.layout["n_y"], self.layout["n_x"]
+
+        def value(c_name: str) -> float:
+            if c_name == "t":
+                return t
+            kind, _, index = c_name.partition("[")
+            if kind == "S":
+                return float(kept[int(index[:-1])])
+            if kind == "x":
+                return float(kept[n_s + int(index[:-1])])
+            if kind == "p":
+                return float(p[int(index[:-1])])
+            return float(c_name.strip("()"))  # an unconnected input's default
+
+        where = ", ".join(f"{name} = {value(c):.6g}" for name, c in symbols)
+        return block, f"{what}: {expr} = {kept[n_s + n_x + index]:.4g} < 0 at {where}"
+
+    def values(self, diagram: Diagram) -> tuple[np.ndarray, np.ndarray]:
+        """The parameter vector and start state of ``diagram`` (of this model's structure)."""
+        p = np.array([parameter_value(diagram.blocks[block], name) for block, name in self.layout["parameters"]],
+                     dtype=float)
+        starts = [diagram.blocks[name].initial_state() for name in diagram.order]
+        x0 = np.concatenate(starts) if starts else np.zeros(0)
+        return p, np.ascontiguousarray(x0, dtype=float)
+
+    def run(self, simulation: Simulation, variant: Diagram | None = None, slaves=None) -> Result:
+        """Run ``variant`` (default: the diagram it was built from); ``slaves`` (compiled,
+        hybrid) are the started external blocks' ``Fmi2Slave`` handles, in diagram order."""
+        d = variant if variant is not None else self.diagram
+        if simulation.solver != self.diagram.simulation.solver:
+            raise CosimError("the compiled model was generated for another solver")
+        if variant is not None and structure_key(variant) != self.key:
+            raise CosimError(f"diagram '{variant.name}' does not have the structure this model was compiled for")
+        from cosim.lowering import signal_layout
+
+        p, x = self.values(d)
+        steps = int(round(simulation.t_end / simulation.step))
+        every = max(1, int(simulation.record_every))
+        recorded = list(range(0, steps + 1, every)) + ([steps] if steps % every else [])
+        layout = signal_layout(d)
+        columns, infos = [], {}
+        for e in d.record:
+            picked = layout.columns(e.block, e.port, e.index)
+            port = d.output_port(e)
+            infos[str(e)] = SignalInfo(str(e), slice(len(columns), len(columns) + len(picked)), port.unit,
+                                       port.description)
+            columns += picked
+        record = np.array(columns, dtype=np.int64)
+        rows = np.zeros((len(recorded), len(columns)))
+        kept = np.zeros(self.layout["n_y"] + self.layout["n_x"] + len(self.layout["guards"]) + 1)
+        started = clock.perf_counter()
+        done, failure, t_stop, status, message = self._execute(x, p, steps, simulation.step, every, record, rows,
+                                                               kept, slaves)
+        wall = clock.perf_counter() - started
+        times = np.array(recorded, dtype=float) * simulation.step
+        if failure >= 0:
+            status = "failed"
+            block, text = self._guard_failure(failure, t_stop, kept, p)
+            message = f"block '{block}' at t = {t_stop:.6g} s: {text}"
+        elif status == "interrupted":
+            message = f"interrupted at t = {t_stop:.6g} s"
+        elif status is None and done < len(recorded):
+            status, message = "diverged", \
+                f"a signal or state is not finite after t = {times[done - 1] if done else 0.0:.6g} s"
+        return Result(times[:done], rows[:done], infos, status=status or "completed", message=message,
+                      wall_time=wall,
+                      info={"engine": self.engine, "compile_s": self.compile_time, "cached": self.cached})
+
+
+class CompiledModel(GeneratedModel):
+    """A diagram's structure compiled to one shared library (C, gcc)."""
+
+    engine = "compiled"
+    suffix = ".so"
+
+    def _build(self, source: str, artefact: Path, temporary: Path) -> None:
+        c_file = artefact.with_suffix(".c")
+        c_file.write_text(source)
+        done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-o", str(temporary), str(c_file),
+                               "-lm"], capture_output=True, text=True)
+        if done.returncode != 0:
+            raise CosimError(f"compiling diagram '{self.diagram.name}' failed:\n{done.stderr.strip()}")
+
+    def _load(self, artefact: Path) -> None:
+        self._lib = ctypes.CDLL(str(artefact))
+        pointer = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+        indices = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
+        long = ctypes.c_long
+        self._lib.cosim_run.argtypes = [pointer, pointer, long, long, long, ctypes.c_double, long, indices, long,
+                                        pointer, long, pointer, ctypes.POINTER(long), ctypes.POINTER(ctypes.c_double),
+                                        pointer]
+        self._lib.cosim_run.restype = ctypes.c_long
+        address, real = ctypes.c_void_p, ctypes.c_double
+        self._lib.cosim_outputs.argtypes = [real, address, address, address, address]
+        self._lib.cosim_step.argtypes = [real, address, address, address, real, address, ctypes.POINTER(real)]
+        self._lib.cosim_outputs.restype = self._lib.cosim_step.restype = ctypes.c_long
+        if hasattr(self._lib, "cosim_run_slaves"):
+            self._lib.cosim_run_slaves.argtypes = [*self._lib.cosim_run.argtypes, ctypes.POINTER(Fmi2Slave), indices]
+            self._lib.cosim_run_slaves.restype = ctypes.c_long
+
+    #: communication points per call into the library: Ctrl-C is honoured between calls
+    CHUNK = 20_000
+
+    def _execute(self, x, p, steps, h, every, record, rows, kept, slaves):
+        failure, t_failure = ctypes.c_long(-1), ctypes.c_double(0.0)
+        S = np.zeros(max(1, self.layout["n_y"]))  # kept across chunks: held external outputs live here
+        common = (h, every, record, len(record), rows)
+        if slaves is not None:
+            handles = (Fmi2Slave * max(1, len(slaves)))(*slaves)
+            slave_failure = np.full(3, -1, dtype=np.int64)  # which slave, which call, the status
+        row, first = 0, 0
+        try:
+            while first <= steps:
+                last = min(steps, first + self.CHUNK - 1)
+                due = last // every + 1 + (1 if last == steps and steps % every else 0)  # rows after t_last
+                if slaves is None:
+                    row = self._lib.cosim_run(x, p, first, last, steps, *common, row, S, ctypes.byref(failure),
+                                              ctypes.byref(t_failure), kept)
+                else:
+                    row = self._lib.cosim_run_slaves(x, p, first, last, steps, *common, row, S, ctypes.byref(failure),
+                                                     ctypes.byref(t_failure), kept, handles, slave_failure)
+                    if slave_failure[0] >= 0:
+                        which, call, status = (int(v) for v in slave_failure)
+                        name = self.layout["externals"][which]
+                        what = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")[call]
+                        error = self.diagram.blocks[name].slave_error(what, t_failure.value, status)
+                        return row, -1, t_failure.value, "failed", \
+                            f"block '{name}' at t = {t_failure.value:.6g} s: {error}"
+                if failure.value >= 0 or row < due:
+                    break
+                first = last + 1
+        except KeyboardInterrupt:
+            return row, -1, first * h, "interrupted", ""
+        return row, failure.value, t_failure.value, None, ""
+
     def _generate(self, diagram: Diagram) -> tuple[str, dict]:
         """C that mirrors the Python master operation by operation: each block's expressions
         are cse'd and printed exactly as ``SymbolicBlock`` lambdifies them (same temporaries,
         same term order), over a signal vector laid out as the master's, so both engines round
         alike."""
-        import sympy as sp
-        from sympy.printing.c import C99CodePrinter
+        from cosim.lowering import CPrinter, _ref_text, lower, print_assignments
 
-        from blocks.symbolic import equations_of, square_as_product
-
-        class Printer(C99CodePrinter):
-            def __init__(self, names: dict) -> None:
-                super().__init__()
-                self.names = names
-
-            def _print_Symbol(self, symbol):  # noqa: N802 - sympy's printer protocol
-                return self.names[symbol] if symbol in self.names else super()._print_Symbol(symbol)
-
-            def _print_Pow(self, expr):  # noqa: N802
-                return square_as_product(self, expr) or super()._print_Pow(expr)
-
-        def assignments(targets: list[str], exprs: list, names: dict) -> list[str]:
-            if not exprs:
-                return []
-            common, reduced = sp.cse(exprs, list=False)
-            local = dict(names)
-            lines = []
-            for k, (symbol, expr) in enumerate(common):
-                lines.append(f"    const double tmp{k} = {Printer(local).doprint(expr)};")
-                local[symbol] = f"tmp{k}"
-            printer = Printer(local)
-            return lines + [f"    {target} = {printer.doprint(expr)};" for target, expr in zip(targets, reduced)]
-
-        signals: dict[tuple[str, str], int] = {}
-        n_s = 0
-        for name in diagram.order:
-            for port in diagram.blocks[name].output_ports():
-                signals[(name, port.name)] = n_s
-                n_s += port.size
-        slots: dict[tuple[str, str], list[int | None]] = {
-            (name, port.name): [None] * port.size
-            for name in diagram.order for port in diagram.blocks[name].input_ports()}
-        for c in diagram.connections:  # element by element, as the master's input slots
-            start = signals[(c.source.block, c.source.port)]
-            sources = [start + c.source.index] if c.source.index is not None else None
-            target = slots[(c.target.block, c.target.port)]
-            positions = range(len(target)) if c.target.index is None else [c.target.index]
-            for k, position in enumerate(positions):
-                target[position] = sources[k] if sources is not None else start + k
+        lowered = lower(diagram)
         functions, output_calls, derivative_calls = [], [], []
-        parameters, guards = [], []
-        x_offset = 0
-        for i, name in enumerate(diagram.order):
-            block = diagram.blocks[name]
-            eq = equations_of(block)
-            if eq is None:  # an external block (hybrid runs): its signals are written from outside
-                continue
-            names = {eq.time: "t"}
-            names.update({s: f"x[{x_offset + k}]" for k, s in enumerate(eq.states)})
-            for pname, symbol in eq.parameters.items():
-                names[symbol] = f"p[{len(parameters)}]"
-                parameters.append([name, pname])
-            for port in block.input_ports():
-                default = np.broadcast_to(np.asarray(0.0 if port.default is None else port.default, float),
-                                          (port.size,))
-                for symbol, slot, value in zip(eq.inputs[port.name], slots[(name, port.name)], default):
-                    names[symbol] = f"S[{slot}]" if slot is not None else f"({float(value)!r})"
-            outputs = [e for port in eq.outputs.values() for e in port]
-            first = signals[(name, block.output_ports()[0].name)] if block.output_ports() else 0
-            body = assignments([f"S[{first + k}]" for k in range(len(outputs))], outputs, names)
-            body += assignments([f"g[{len(guards) + k}]" for k in range(len(eq.guards))], [g for g, _ in eq.guards],
-                                names)
-            guards += [[name, message, str(expr), sorted([str(v), names[v]] for v in expr.free_symbols if v in names)]
-                       for expr, message in eq.guards]
-            functions.append(f"/* {name}: {type(block).__name__} */\n"
+        for lb in lowered.blocks:
+            render = {symbol: _ref_text(ref) for symbol, ref in lb.refs.items()}
+            i = lb.index
+            body = print_assignments(lb.outputs, CPrinter, render, "tmp{}", "    const double {} = {};",
+                                     "    {} = {};", "S[{}]")
+            body += print_assignments(lb.guards, CPrinter, render, "gtmp{}", "    const double {} = {};",
+                                      "    {} = {};", "g[{}]")
+            functions.append(f"/* block {i}: {lb.type_name} */\n"
                              f"static void outputs_{i}(double t, const double *x, const double *p, double *S, "
                              f"double *g) {{\n    (void)t; (void)x; (void)p; (void)S; (void)g;\n"
                              + "\n".join(body) + "\n}\n")
             output_calls.append(f"    outputs_{i}(t, x, p, S, g);")
-            if eq.derivatives:
-                body = assignments([f"dx[{x_offset + k}]" for k in range(len(eq.derivatives))], eq.derivatives, names)
+            if lb.derivatives.reduced:
+                body = print_assignments(lb.derivatives, CPrinter, render, "tmp{}", "    const double {} = {};",
+                                         "    {} = {};", "dx[{}]")
                 functions.append(f"static void derivatives_{i}(double t, const double *x, const double *p, "
                                  f"const double *S, double *dx) {{\n    (void)t; (void)x; (void)p; (void)S;\n"
                                  + "\n".join(body) + "\n}\n")
                 derivative_calls.append(f"    derivatives_{i}(t, x, p, S, dx);")
-            x_offset += len(eq.states)
-        layout = {"generator": _GENERATOR, "n_x": x_offset, "n_y": n_s, "parameters": parameters, "guards": guards}
-        return self._source(functions, output_calls, derivative_calls, x_offset, n_s, len(guards)), layout
+        for e, block in enumerate(lowered.externals):
+            functions.append(self._slave_functions(e, block))
+        layout = {"generator": _GENERATOR, "n_x": lowered.n_x, "n_y": lowered.layout.size,
+                  "parameters": lowered.parameters, "guards": lowered.guards,
+                  "externals": [block.name for block in lowered.externals]}
+        return self._source(functions, output_calls, derivative_calls, lowered.n_x, lowered.layout.size,
+                            len(lowered.guards), len(lowered.externals)), layout
 
-    def _source(self, functions, output_calls, derivative_calls, n_x: int, n_s: int, n_g: int) -> str:
+    @staticmethod
+    def _slave_functions(e: int, block) -> str:
+        """Read the outputs of external block ``e``; set its inputs and step it (the call that
+        failed in ``*call``: 1 fmi2SetReal, 2 fmi2DoStep)."""
+        from cosim.lowering import _ref_text
+
+        n_in, n_out = len(block.inputs), block.n_outputs
+        read = f"return s->get_real(s->component, s->out_vr, {n_out}, S + {block.first_output});" if n_out \
+            else "return 0;"
+        lines = [f"/* external block {e}: {n_in} inputs, {n_out} outputs */",
+                 f"static int slave_outputs_{e}(const Slave *s, double *S) {{",
+                 "    (void)s; (void)S;",
+                 f"    {read}",
+                 "}",
+                 f"static int slave_step_{e}(const Slave *s, const double *S, double t, int *call) {{",
+                 f"    double u[DIM({n_in})];",
+                 "    (void)S; (void)u;"]
+        lines += [f"    u[{k}] = {_ref_text(ref)};" for k, ref in enumerate(block.inputs)]
+        if n_in:
+            lines += ["    *call = 1;",
+                      f"    {{ int status = s->set_real(s->component, s->in_vr, {n_in}, u);",
+                      "      if (status > 1) return status; }"]
+        lines += ["    *call = 2;", "    return s->do_step(s->component, t, s->interval, 1);", "}", ""]
+        return "\n".join(lines)
+
+    def _source(self, functions, output_calls, derivative_calls, n_x: int, n_s: int, n_g: int,
+                n_slaves: int) -> str:
         tableau = SOLVER_TABLEAUS[self.diagram.simulation.solver]
         stages = []
         for i in range(len(tableau.b)):
@@ -287,8 +417,9 @@ class CompiledModel:
                 f"        if ((*failure = failed(g)) >= 0) {{ *t_failure = ti; keep(kept, S, xs, g); return row; }}\n"
                 f"        derivatives(ti, xs, p, S, k[{i}]);")
         update = "".join(f" x[i] += (h * {b!r}) * k[{j}][i];" for j, b in enumerate(tableau.b))
-        return f"""/* diagram {self.diagram.name}: generated by {_GENERATOR}; {tableau.name} */
+        source = f"""/* diagram {self.diagram.name}: generated by {_GENERATOR}; {tableau.name} */
 #include <math.h>
+#include <stddef.h>
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
 #endif
@@ -296,6 +427,20 @@ class CompiledModel:
 #define NS {n_s}
 #define NG {n_g}
 #define DIM(n) ((n) > 0 ? (n) : 1)
+
+/* an external block stepped through the FMI 2.0 co-simulation API (cosim.compiled.Fmi2Slave) */
+typedef int (*fmi2_set_real)(void *, const unsigned int *, size_t, const double *);
+typedef int (*fmi2_get_real)(void *, const unsigned int *, size_t, double *);
+typedef int (*fmi2_do_step)(void *, double, double, int);
+typedef struct {{
+    void *component;
+    fmi2_set_real set_real;
+    fmi2_get_real get_real;
+    fmi2_do_step do_step;
+    const unsigned int *in_vr, *out_vr;
+    long every;
+    double interval;
+}} Slave;
 
 {chr(10).join(functions)}
 static void outputs(double t, const double *x, const double *p, double *S, double *g) {{
@@ -344,18 +489,31 @@ long cosim_step(double t, double *x, const double *p, double *S, double h, doubl
     return -1;
 }}
 
-/* rows: the signals S[record[j]] at t_k = k h for k a multiple of every, and the last; returns
-   the rows written (fewer when a value became non-finite or a guard failed: the rows before).
+{{run_loop}}
+"""
+        return source.replace("{run_loop}", self._run_loop(stages, update, n_slaves))
+
+    @staticmethod
+    def _run_loop(stages: list[str], update: str, n_slaves: int) -> str:
+        """cosim_run and, with external blocks, cosim_run_slaves: the same loop, where the
+        external blocks are stepped through their Slave handles as the master steps them."""
+        def loop(name: str, extra: str, before_outputs: str, before_stages: str, locals_: str) -> str:
+            return f"""
+/* Communication points first..last of 0..steps, from x (advanced in place) and S (the signals,
+   kept by the caller between calls). rows: the signals S[record[j]] at t_k = k h for k a
+   multiple of every, and the last; returns the rows written so far, from row (fewer than due
+   when a value became non-finite or a guard failed: the rows before).
    failure: -1, or the index of the guard that failed (at t_failure). */
-long cosim_run(double *x, const double *p, long steps, double h, long every, const long *record, long n_record,
-               double *rows, long *failure, double *t_failure, double *kept) {{
-    double xs[DIM(NX)], k[{len(tableau.b)}][DIM(NX)], g[DIM(NG)], S[DIM(NS)];
-    long n, j, row = 0;
-    int i;
+long {name}(double *x, const double *p, long first, long last, long steps, double h, long every,
+               const long *record, long n_record, double *rows, long row, double *S, long *failure, double *t_failure,
+               double *kept{extra}) {{
+    double xs[DIM(NX)], k[{len(stages)}][DIM(NX)], g[DIM(NG)];
+    long n, j;
+    int i;{locals_}
     *failure = -1;
-    for (n = 0; n <= steps; n++) {{
+    for (n = first; n <= last; n++) {{
         double t = n * h, ti;
-        (void)ti;
+        (void)ti;{before_outputs}
         outputs(t, x, p, S, g);
         if ((*failure = failed(g)) >= 0) {{ *t_failure = t; keep(kept, S, x, g); return row; }}
         for (i = 0; i < NS; i++) if (!isfinite(S[i])) return row;
@@ -364,86 +522,26 @@ long cosim_run(double *x, const double *p, long steps, double h, long every, con
             for (j = 0; j < n_record; j++) rows[row * n_record + j] = S[record[j]];
             row++;
         }}
-        if (n == steps) break;
+        if (n == steps) break;{before_stages}
 {chr(10).join(stages)}
         for (i = 0; i < NX; i++) {{{update} }}
     }}
     return row;
 }}
 """
-
-    def _guard_failure(self, index: int, t: float, kept: np.ndarray, p: np.ndarray) -> tuple[str, str]:
-        """(block, text) of a failed guard, worded as SymbolicBlock words it: the guard's value
-        and the values of its symbols."""
-        block, what, expr, symbols = self.layout["guards"][index]
-        n_s, n_x = self.layout["n_y"], self.layout["n_x"]
-
-        def value(c_name: str) -> float:
-            if c_name == "t":
-                return t
-            kind, _, index = c_name.partition("[")
-            if kind == "S":
-                return float(kept[int(index[:-1])])
-            if kind == "x":
-                return float(kept[n_s + int(index[:-1])])
-            if kind == "p":
-                return float(p[int(index[:-1])])
-            return float(c_name.strip("()"))  # an unconnected input's default
-
-        where = ", ".join(f"{name} = {value(c):.6g}" for name, c in symbols)
-        return block, f"{what}: {expr} = {kept[n_s + n_x + index]:.4g} < 0 at {where}"
-
-    def values(self, diagram: Diagram) -> tuple[np.ndarray, np.ndarray]:
-        """The parameter vector and start state of ``diagram`` (of this model's structure)."""
-        p = np.array([parameter_value(diagram.blocks[block], name) for block, name in self.layout["parameters"]],
-                     dtype=float)
-        starts = [diagram.blocks[name].initial_state() for name in diagram.order]
-        x0 = np.concatenate(starts) if starts else np.zeros(0)
-        return p, np.ascontiguousarray(x0, dtype=float)
-
-    def run(self, simulation: Simulation, variant: Diagram | None = None) -> Result:
-        d = variant if variant is not None else self.diagram
-        if simulation.solver != self.diagram.simulation.solver:
-            raise CosimError("the compiled model was generated for another solver")
-        if variant is not None and structure_key(variant) != self.key:
-            raise CosimError(f"diagram '{variant.name}' does not have the structure this model was compiled for")
-        p, x = self.values(d)
-        steps = int(round(simulation.t_end / simulation.step))
-        every = max(1, int(simulation.record_every))
-        recorded = list(range(0, steps + 1, every)) + ([steps] if steps % every else [])
-        layout, start = {}, 0
-        for name in d.order:
-            for port in d.blocks[name].output_ports():
-                layout[(name, port.name)] = (start, port.size)
-                start += port.size
-        columns, infos = [], {}
-        for e in d.record:
-            first, size = layout[(e.block, e.port)]
-            picked = list(range(first, first + size)) if e.index is None else [first + e.index]
-            port = d.output_port(e)
-            infos[str(e)] = SignalInfo(str(e), slice(len(columns), len(columns) + len(picked)), port.unit,
-                                       port.description)
-            columns += picked
-        record = np.array(columns, dtype=np.int64)
-        rows = np.zeros((len(recorded), len(columns)))
-        failure, t_failure = ctypes.c_long(-1), ctypes.c_double(0.0)
-        kept = np.zeros(self.layout["n_y"] + self.layout["n_x"] + len(self.layout["guards"]) + 1)
-        started = clock.perf_counter()
-        done = self._lib.cosim_run(x, p, steps, simulation.step, every, record, len(columns), rows,
-                                   ctypes.byref(failure), ctypes.byref(t_failure), kept)
-        wall = clock.perf_counter() - started
-        status, message = "completed", ""
-        times = np.array(recorded, dtype=float) * simulation.step
-        if failure.value >= 0:
-            status = "failed"
-            block, text = self._guard_failure(failure.value, t_failure.value, kept, p)
-            message = f"block '{block}' at t = {t_failure.value:.6g} s: {text}"
-        elif done < len(recorded):
-            status, message = "diverged", "a signal or state is not finite after t = " \
-                f"{times[done - 1] if done else 0.0:.6g} s"
-        return Result(times[:done], rows[:done], infos, status=status,
-                      message=message, wall_time=wall,
-                      info={"engine": "compiled", "compile_s": self.compile_time, "cached": self.cached})
+        text = loop("cosim_run", "", "", "", "")
+        if n_slaves:
+            fail = "{{ slave_failure[0] = {e}; slave_failure[1] = call; slave_failure[2] = status; " \
+                   "*t_failure = t; return row; }}"
+            outputs = "".join(f"\n        call = 0;\n        if (n % slaves[{e}].every == 0 && "
+                              f"(status = slave_outputs_{e}(&slaves[{e}], S)) > 1) " + fail.format(e=e)
+                              for e in range(n_slaves))
+            steps = "".join(f"\n        if (n % slaves[{e}].every == 0 && "
+                            f"(status = slave_step_{e}(&slaves[{e}], S, t, &call)) > 1) " + fail.format(e=e)
+                            for e in range(n_slaves))
+            text += loop("cosim_run_slaves", ", const Slave *slaves, long *slave_failure", outputs, steps,
+                         "\n    int status = 0, call = 0;")
+        return text
 
 
 class Kernel:
@@ -473,6 +571,33 @@ class Kernel:
     def _failure(self, index: int, t: float) -> tuple[str, float, str]:
         block, text = self.model._guard_failure(index, t, self.kept, self.p)
         return block, t, text
+
+
+def run_with_slaves(model: CompiledModel, diagram: Diagram, simulation: Simulation) -> Result | None:
+    """A hybrid run in one C loop: the external blocks (all of them FMI 2.0 co-simulation FMUs
+    with Real ports and no feedthrough) started here and stepped by the compiled code through
+    their ``fmi2_slave()`` handles, exactly where the Python master would step them. None when
+    some external block cannot be stepped so (the caller runs the Python master instead)."""
+    externals = [diagram.blocks[name] for name in model.layout.get("externals", [])]
+    if not externals or not all(hasattr(block, "fmi2_slave") for block in externals):
+        return None
+    started = []
+    try:
+        for block in externals:
+            block.start(simulation.step)
+            started.append(block)
+        handles = [block.fmi2_slave() for block in externals]
+        if any(handle is None for handle in handles):
+            return None
+        return model.run(simulation, slaves=handles)
+    except Exception:  # the Python master starts them again and words the error
+        return None
+    finally:
+        for block in reversed(started):
+            try:
+                block.stop()
+            except Exception:  # noqa: S110 - a failing clean-up must not hide the run's outcome
+                pass
 
 
 def compile_diagram(diagram: Diagram) -> CompiledModel | None:

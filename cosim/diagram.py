@@ -14,7 +14,16 @@ if TYPE_CHECKING:
     from cosim.batch import BatchResult
     from cosim.result import Result
 
-__all__ = ["Connection", "Diagram", "Endpoint", "Simulation"]
+__all__ = ["ENGINES", "Connection", "Diagram", "Endpoint", "Simulation", "has_c_compiler"]
+
+ENGINES = ("auto", "compiled", "python", "interpreted")
+
+
+def has_c_compiler() -> bool:
+    """Whether gcc is on PATH (the compiled and hybrid engines need it)."""
+    import shutil
+
+    return shutil.which("gcc") is not None
 
 _ENDPOINT = re.compile(r"^([A-Za-z_]\w*)\.([A-Za-z_]\w*)(?:\[(\d+)\])?$")
 
@@ -75,7 +84,7 @@ class Diagram:
     parameters: dict[str, Any] = field(default_factory=dict)
     figures: dict[str, Any] = field(default_factory=dict)
     block_types: dict[str, str] = field(default_factory=dict)
-    _compiled: object = field(default=None, repr=False, compare=False)
+    _models: dict = field(default_factory=dict, repr=False, compare=False)  # generated code, by engine
 
     def output_port(self, endpoint: Endpoint) -> Port:
         return next(p for p in self.blocks[endpoint.block].output_ports() if p.name == endpoint.port)
@@ -90,14 +99,23 @@ class Diagram:
         batch: Mapping[str, Iterable[Any]] | None = None,
     ) -> Result | BatchResult:
         """Run the fixed-step master from t = 0 to ``t_end`` (s) with communication step
-        ``step`` (s); defaults from the diagram's ``simulation:`` section. ``engine``: ``python``
-        (the Python master), ``compiled`` (one generated C loop; every block must be a continuous
-        SymbolicBlock), or ``auto`` (compiled where possible). ``result.info["engine"]`` says
-        which ran, and ``result.info["python_because"]`` why not compiled.
+        ``step`` (s); defaults from the diagram's ``simulation:`` section.
 
-        ``batch={"controller.seed": range(256)}`` runs that many variants (several keys are
-        zipped) side by side and returns a ``cosim.batch.BatchResult`` (see cosim.batch)."""
-        from cosim.compiled import CompiledModel, compiled_blocks, why_not_compiled, why_not_hybrid
+        ``engine`` (every engine gives the same numbers, bit for bit, where it can run):
+
+        * ``compiled``: one generated C loop (needs gcc; every block a continuous block with
+          ``equations()``);
+        * ``python``: the same loop generated as Python (no compiler); diagrams it cannot run
+          go to the interpreted master;
+        * ``interpreted``: the Python master calling each block's ``outputs``/``derivatives``
+          (any block: FMUs, plain Python blocks);
+        * ``auto``: compiled, else (co-simulation FMUs and sampled blocks beside compiled
+          continuous blocks) hybrid, else python, else interpreted.
+
+        ``result.info["engine"]`` says which ran, ``result.info["python_because"]`` why not
+        the compiled engine. ``batch={"controller.seed": range(256)}`` runs that many variants
+        (several keys are zipped) side by side and returns a ``cosim.batch.BatchResult``."""
+        from cosim.compiled import compiled_blocks, why_not_compiled, why_not_hybrid
         from cosim.master import Master
 
         sim = Simulation(
@@ -106,28 +124,47 @@ class Diagram:
             solver=self.simulation.solver if solver is None else solver,
             record_every=self.simulation.record_every,
         )
-        if engine not in ("auto", "python", "compiled"):
-            raise ValueError(f"engine must be auto, python or compiled, got {engine!r}")
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
         if batch is not None:
             from cosim.batch import run_batch
 
             return run_batch(self, batch, sim, engine=engine)
-        reason = why_not_compiled(self) if engine != "python" else "engine=python"
-        if reason is None and sim.solver == self.simulation.solver:
-            if self._compiled is None:
-                self._compiled = CompiledModel(self)
-            return self._compiled.run(sim)
+        same_solver = sim.solver == self.simulation.solver
+        reason = why_not_compiled(self) if same_solver else "another solver than the diagram's"
+        if engine in ("compiled", "auto", "python") and reason is None:
+            chosen = "python" if engine == "python" or (engine == "auto" and not has_c_compiler()) else "compiled"
+            result = self.generated_model(chosen).run(sim)
+            if chosen == "python":
+                result.info["python_because"] = "engine=python" if engine == "python" else "no C compiler (gcc)"
+            return result
         if engine == "compiled":
             raise ValueError(f"the compiled engine cannot run diagram '{self.name}': {reason}")
-        if engine == "auto" and sim.solver == self.simulation.solver and why_not_hybrid(self) is None:
-            if self._compiled is None:
-                self._compiled = CompiledModel(self, hybrid=True)
-            result = Master(self, sim, kernel=self._compiled).run(progress=progress)
-            result.info.update(engine="hybrid", python_because=reason, compiled_blocks=sorted(compiled_blocks(self)))
+        if engine == "auto" and same_solver and why_not_hybrid(self) is None and has_c_compiler():
+            from cosim.compiled import run_with_slaves
+
+            model = self.generated_model("hybrid")
+            result = run_with_slaves(model, self, sim)
+            stepped_by = "compiled loop"
+            if result is None:
+                result, stepped_by = Master(self, sim, kernel=model).run(progress=progress), "Python master"
+            result.info.update(engine="hybrid", python_because=reason, compiled_blocks=sorted(compiled_blocks(self)),
+                               external_blocks_stepped_by=stepped_by)
             return result
         result = Master(self, sim).run(progress=progress)
-        result.info.update(engine="python", python_because=reason or "another solver than the diagram's")
+        result.info.update(engine="interpreted", python_because=reason or f"engine={engine}")
         return result
+
+    def generated_model(self, engine: str):
+        """The generated code of this diagram for ``engine`` (compiled, python or hybrid), built
+        (or loaded from the disk cache) once."""
+        if engine not in self._models:
+            from cosim.compiled import CompiledModel
+            from cosim.generated import PythonModel
+
+            self._models[engine] = PythonModel(self) if engine == "python" else \
+                CompiledModel(self, hybrid=engine == "hybrid")
+        return self._models[engine]
 
     def to_control(self, inputs: list[str] | None = None, at=None):
         """The continuous part as a python-control NonlinearIOSystem (see cosim.linearize)."""

@@ -84,7 +84,8 @@ class Result:
         out.mkdir(parents=True, exist_ok=True)
         self.write_csv(out / "results.csv")
         info = dict(run_info)
-        info.update({k: v for k, v in self.info.items() if k in ("engine", "python_because", "compile_s", "cached")})
+        info.update({k: v for k, v in self.info.items() if k in ("engine", "python_because", "compile_s", "cached",
+                                                                 "compiled_blocks", "external_blocks_stepped_by")})
         info.update(
             status=self.status,
             message=self.message,

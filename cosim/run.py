@@ -35,11 +35,13 @@ def run_info(diagram: Diagram, overrides: Iterable[str] = ()) -> dict:
 
 
 def simulate_and_write(
-    diagram: Diagram, out: str | Path, overrides: Iterable[str] = (), plot: bool = False, progress: bool = False
+    diagram: Diagram, out: str | Path, overrides: Iterable[str] = (), plot: bool = False, progress: bool = False,
+    engine: str = "auto",
 ) -> tuple[Result, list[Path]]:
     """Simulate and write ``out/results.csv``, ``out/run.json``, the figures the diagram declares
-    and, with ``plot``, ``out/plot.png`` of every recorded signal, whatever the run's status."""
-    result = diagram.simulate(progress=progress)
+    and, with ``plot``, ``out/plot.png`` of every recorded signal, whatever the run's status.
+    ``engine``: see ``Diagram.simulate``."""
+    result = diagram.simulate(progress=progress, engine=engine)
     out = Path(out)
     result.write(out, run_info(diagram, overrides))
     figures: list[Path] = []
@@ -58,11 +60,12 @@ def run(
     overrides: Iterable[str] = (),
     plot: bool = False,
     progress: bool = False,
+    engine: str = "auto",
 ) -> Result:
     """Load the diagram at ``path`` (with ``--set``-style ``overrides``) and simulate it; with
     ``out``, write the results there (see ``simulate_and_write``). Check ``result.status``."""
     overrides = list(overrides)
     with load(path, overrides) as diagram:
         if out is None:
-            return diagram.simulate(progress=progress)
-        return simulate_and_write(diagram, out, overrides, plot=plot, progress=progress)[0]
+            return diagram.simulate(progress=progress, engine=engine)
+        return simulate_and_write(diagram, out, overrides, plot=plot, progress=progress, engine=engine)[0]

@@ -297,6 +297,27 @@ class FmuBlock(Block):
                           (c_uint * max(1, len(out_vrs)))(*out_vrs), len(out_vrs), (c_double * max(1, len(out_vrs)))(),
                           np.cumsum([p.size for p in outs])[:-1].tolist())
 
+    def fmi2_slave(self):
+        """Once started: the FMI 2.0 co-simulation entry points and value references of this
+        instance, for a compiled loop to call directly (``cosim.compiled.Fmi2Slave``); None
+        where that does not apply (FMI 3.0, model exchange, non-Real ports, feedthrough)."""
+        if self._instance is None or self._bulk is None or self.kind != "cs" or self._feeds_through:
+            return None
+        from ctypes import c_void_p, cast
+
+        from cosim.compiled import Fmi2Slave
+
+        dll, bulk = self._instance.dll, self._bulk
+        every = 1 if self.sample_time.kind != "discrete" else int(round(self.update_interval / self.communication_step))
+        return Fmi2Slave(self._instance.component, *(cast(getattr(dll, f), c_void_p).value for f in
+                                                     ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep")),
+                         bulk[0], bulk[3], every, self.update_interval)
+
+    def slave_error(self, what: str, t: float, status: int) -> ModelError:
+        """The error for an FMI call of ``fmi2_slave()`` that returned ``status``."""
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        return self._error(what, t, RuntimeError(f"{what} returned {label}"))
+
     def _set_variable(self, variable: Any, value: Any) -> None:
         fmu, v2 = self._instance, self.fmu_interface.version.startswith("2")
         values = value if isinstance(value, list) else [value]

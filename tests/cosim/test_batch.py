@@ -22,7 +22,7 @@ def test_a_seed_batch_on_the_compiled_engine_equals_runs_one_by_one():
     assert [v["controller.seed"] for v in batch.variants] == [0, 1, 2, 3]
     for seed, result in enumerate(batch):
         alone = cosim.load(PAPER, overrides=["simulation.t_end=2", f"controller.seed={seed}"])
-        python = alone.simulate(engine="python")
+        python = alone.simulate(engine="interpreted")
         assert result.status == "completed" and result.columns == python.columns
         assert np.array_equal(result.time, python.time)
         scale = np.maximum(np.abs(python.data).max(axis=0), 1e-300)
@@ -43,7 +43,7 @@ def test_keys_are_zipped_and_a_structural_change_compiles_its_own_library():
 def test_a_diagram_the_compiled_engine_cannot_run_batches_on_the_python_master():
     diagram = cosim.load(DIAGRAMS / "spring_mass.yaml", overrides=["simulation.t_end=2"])
     batch = diagram.simulate(batch={"force.final": [1.0, 3.0]})
-    assert batch.engine == "python"
+    assert batch.engine == "interpreted"
     for final, result in zip([1.0, 3.0], batch):
         alone = cosim.load(DIAGRAMS / "spring_mass.yaml", overrides=["simulation.t_end=2", f"force.final={final}"])
         assert np.array_equal(result.data, alone.simulate().data)

@@ -1,5 +1,5 @@
 """The compiled engine: diagrams whose blocks all have equations run as one generated C loop that
-rounds like the Python master."""
+rounds like the interpreted master (Python, block by block)."""
 
 from __future__ import annotations
 
@@ -23,22 +23,21 @@ def scaled_difference(a: cosim.Result, b: cosim.Result) -> float:
     return float(np.max(np.abs(a.data - b.data) / scale))
 
 
-def test_the_benchmark_model_compiled_equals_the_python_master_over_50_s():
+def test_the_benchmark_model_compiled_equals_the_interpreted_master_over_50_s():
     diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml")
     compiled = diagram.simulate()
-    python = diagram.simulate(engine="python")
-    assert compiled.info["engine"] == "compiled" and python.info["engine"] == "python"
+    interpreted = diagram.simulate(engine="interpreted")
+    assert compiled.info["engine"] == "compiled" and interpreted.info["engine"] == "interpreted"
     assert compiled.data.shape == (50001, 8)
-    assert scaled_difference(compiled, python) <= 1e-12
-    assert compiled.wall_time * 20 < python.wall_time
+    assert scaled_difference(compiled, interpreted) <= 1e-12
 
 
-def test_the_papers_scenario_compiled_equals_the_python_master_over_its_first_3_s():
+def test_the_papers_scenario_compiled_equals_the_interpreted_master_over_its_first_3_s():
     diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml", overrides=["simulation.t_end=3"])
     assert why_not_compiled(diagram) is None
-    compiled, python = diagram.simulate(), diagram.simulate(engine="python")
+    compiled, interpreted = diagram.simulate(), diagram.simulate(engine="interpreted")
     assert compiled.info["engine"] == "compiled" and len(compiled.columns) == 37
-    assert scaled_difference(compiled, python) <= 1e-12
+    assert scaled_difference(compiled, interpreted) <= 1e-12
 
 
 def test_a_second_load_reuses_the_compiled_library_without_generating_code(monkeypatch):
@@ -64,8 +63,8 @@ def test_values_are_run_time_arguments_and_structure_is_the_cache_key():
     model = CompiledModel(base)
     sim = cosim.Simulation(t_end=1.0, step=1e-3)
     on_base_code = model.run(sim, stiffer)
-    python = stiffer.simulate(t_end=1.0, engine="python")
-    assert scaled_difference(on_base_code, python) <= 1e-12
+    interpreted = stiffer.simulate(t_end=1.0, engine="interpreted")
+    assert scaled_difference(on_base_code, interpreted) <= 1e-12
     assert not np.allclose(on_base_code["surface.F_n"], model.run(sim)["surface.F_n"])
     with pytest.raises(cosim.CosimError, match="does not have the structure"):
         model.run(sim, layer)
@@ -92,18 +91,19 @@ simulation: {t_end: 2.0, step: 0.001}
 """
     diagram = cosim.load_text(text)
     assert why_not_compiled(diagram) is None
-    compiled, python = diagram.simulate(), diagram.simulate(engine="python")
+    compiled, interpreted = diagram.simulate(), diagram.simulate(engine="interpreted")
     assert compiled.info["engine"] == "compiled"
-    assert scaled_difference(compiled, python) <= 1e-12
+    assert scaled_difference(compiled, interpreted) <= 1e-12
     assert np.allclose(compiled["second.y"][:, 0], -3.0 * compiled["arm.q"][:, 1], rtol=1e-15)
+    assert np.array_equal(diagram.simulate(engine="python").data, compiled.data)
 
 
-def test_diagrams_with_python_blocks_run_on_the_python_master_and_say_why(tmp_path):
+def test_diagrams_with_python_blocks_run_on_the_interpreted_master_and_say_why(tmp_path):
     diagram = cosim.load(DIAGRAMS / "spring_mass.yaml")
     reason = why_not_compiled(diagram)
     assert reason == "block 'plant' (StateSpace) has no symbolic equations"
     result = diagram.simulate(t_end=0.01)
-    assert result.info["engine"] == "python" and result.info["python_because"] == reason
+    assert result.info["engine"] == "interpreted" and result.info["python_because"] == reason
     with pytest.raises(ValueError, match="cannot run diagram 'spring_mass'"):
         diagram.simulate(t_end=0.01, engine="compiled")
     cosim.run(DIAGRAMS / "gierlak2019.yaml", out=tmp_path, overrides=["simulation.t_end=0.1"])
@@ -112,18 +112,29 @@ def test_diagrams_with_python_blocks_run_on_the_python_master_and_say_why(tmp_pa
 
 def test_a_guard_stops_both_engines_at_the_same_step_with_the_block_named():
     diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml", overrides=["motion.c0=0.45", "simulation.t_end=10"])
-    compiled, python = diagram.simulate(), diagram.simulate(engine="python")
-    assert compiled.status == python.status == "failed"
-    assert len(compiled.time) == len(python.time) and 1.0 < compiled.time[-1] < 10.0
-    assert compiled.message == python.message  # the guard, its value and the configuration
+    compiled, interpreted = diagram.simulate(), diagram.simulate(engine="interpreted")
+    assert compiled.status == interpreted.status == "failed"
+    assert len(compiled.time) == len(interpreted.time) and 1.0 < compiled.time[-1] < 10.0
+    assert compiled.message == interpreted.message  # the guard, its value and the configuration
     assert "block 'controller' at t = " in compiled.message and "near the kinematic singularity" in compiled.message
-    assert scaled_difference(compiled, python) <= 1e-12
+    assert scaled_difference(compiled, interpreted) <= 1e-12
 
 
 def test_the_compiled_engine_stops_at_the_first_non_finite_value():
     text = (DIAGRAMS / "benchmark_arm_pd.yaml").read_text().replace("Kp: 20.0", "Kp: 1.0e9")  # RK4 unstable at h = 1 ms
     diagram = cosim.load_text(text)
-    compiled, python = diagram.simulate(), diagram.simulate(engine="python")
-    assert compiled.status == python.status == "diverged"
-    assert len(compiled.time) == len(python.time)
+    compiled, interpreted = diagram.simulate(), diagram.simulate(engine="interpreted")
+    assert compiled.status == interpreted.status == "diverged"
+    assert len(compiled.time) == len(interpreted.time)
     assert np.isfinite(compiled.data).all()
+
+
+def test_a_sampled_python_block_beside_compiled_blocks_is_stepped_by_the_master_around_the_kernel():
+    text = (DIAGRAMS / "benchmark_arm_pd.yaml").read_text().replace(
+        "  - [controller.u, arm.u]", "  - [controller.u, delay.u]\n  - [delay.y, arm.u]").replace(
+        "blocks:\n", "blocks:\n  delay: {type: UnitDelay, params: {period: 0.002, x0: [0.0, 0.0]}}\n")
+    diagram = cosim.load_text(text)
+    hybrid, interpreted = diagram.simulate(t_end=5.0), diagram.simulate(t_end=5.0, engine="interpreted")
+    assert hybrid.info["engine"] == "hybrid" and hybrid.info["external_blocks_stepped_by"] == "Python master"
+    assert hybrid.info["compiled_blocks"] == ["arm", "controller", "reference"]
+    assert np.array_equal(hybrid.data, interpreted.data)

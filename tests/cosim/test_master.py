@@ -168,7 +168,7 @@ def test_results_round_trip_through_csv_exactly(tmp_path):
     assert header == "time,plant.y,scale.y"
 
 
-@pytest.mark.parametrize("engine", ["python", "compiled"])
+@pytest.mark.parametrize("engine", ["interpreted", "python", "compiled"])
 def test_record_every_keeps_every_kth_sample_and_the_last(engine, tmp_path, monkeypatch):
     monkeypatch.setenv("COSIM_CACHE", str(tmp_path))
     overrides = ["simulation.t_end=1", "simulation.record_every=7"]

@@ -59,9 +59,11 @@ def test_with_the_torque_held_in_both_co_simulation_matches_the_native_plant_to_
 def test_with_a_co_simulation_plant_the_rest_runs_compiled_and_equals_the_python_master(plant):
     with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "plant.interface=cs", "simulation.t_end=3"]) as diagram:
         hybrid = diagram.simulate()
-        python = diagram.simulate(engine="python")
+        python = diagram.simulate(engine="interpreted")
     assert hybrid.info["engine"] == "hybrid" and hybrid.info["compiled_blocks"] == ["controller", "force", "motion"]
-    assert python.info["engine"] == "python" and hybrid.status == python.status == "completed"
+    assert hybrid.info["external_blocks_stepped_by"] == "compiled loop"
+    assert np.array_equal(hybrid.data, python.data)
+    assert python.info["engine"] == "interpreted" and hybrid.status == python.status == "completed"
     scale = np.maximum(np.abs(python.data).max(axis=0), 1e-300)
     assert np.max(np.abs(hybrid.data - python.data) / scale) <= 1e-12
 
@@ -70,6 +72,36 @@ def test_a_guard_in_the_compiled_rest_stops_a_hybrid_run_like_the_python_master(
     overrides = [f"plant.path={plant}", "plant.interface=cs", "motion.c0=0.45", "simulation.t_end=10"]
     with cosim.load(FMU_DIAGRAM, overrides) as diagram:
         hybrid = diagram.simulate()
-        python = diagram.simulate(engine="python")
+        python = diagram.simulate(engine="interpreted")
     assert hybrid.status == python.status == "failed" and hybrid.message == python.message
     assert "block 'controller' at t = " in hybrid.message and len(hybrid.time) == len(python.time)
+
+
+def test_an_fmu_call_failing_inside_the_compiled_loop_stops_the_run_naming_block_call_and_time(plant, monkeypatch):
+    """fmi2DoStep wrapped to return fmi2Error from t = 0.5 s: the run stops there, keeps the
+    rows before, and the message names the block, the FMI call and the time."""
+    import ctypes
+
+    from fmu.block import FmuBlock
+
+    real = FmuBlock.fmi2_slave
+    prototype = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+    kept = []
+
+    def failing_from_half_a_second(self):
+        handle = real(self)
+        do_step = prototype(handle.do_step)
+        wrapper = prototype(lambda c, t, h, flag: 3 if t >= 0.5 else do_step(c, t, h, flag))
+        kept.append(wrapper)
+        handle.do_step = ctypes.cast(wrapper, ctypes.c_void_p).value
+        return handle
+
+    monkeypatch.setattr(FmuBlock, "fmi2_slave", failing_from_half_a_second)
+    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "plant.interface=cs", "simulation.t_end=1"]) as diagram:
+        failed = diagram.simulate()
+        monkeypatch.setattr(FmuBlock, "fmi2_slave", real)
+        full = diagram.simulate()
+    assert failed.info["external_blocks_stepped_by"] == "compiled loop"
+    assert failed.status == "failed" and failed.message.startswith("block 'plant' at t = 0.5 s: ")
+    assert "fmi2DoStep returned ERROR" in failed.message
+    assert failed.time[-1] == 0.5 and np.array_equal(failed.data, full.data[:len(failed.time)])
