@@ -339,7 +339,7 @@ def memory() -> dict:
     import tracemalloc
 
     out = {}
-    for engine in ("compiled", "python", "interpreted"):
+    for engine in ("compiled", "python"):  # (interpreted under tracemalloc takes many minutes)
         diagram = cosim.load(ROOT / "diagrams" / "gierlak2019.yaml")
         diagram.simulate(t_end=0.001, engine=engine)
         tracemalloc.start()
@@ -349,8 +349,7 @@ def memory() -> dict:
         out[engine] = {"peak_MB": peak / 1e6, "result_MB": result.data.nbytes / 1e6, "shape": list(result.data.shape)}
     print(f"\n[5] memory, paper scenario, all {out['python']['shape'][1]} signal columns at all "
           f"{out['python']['shape'][0]} steps: peak allocated during simulate(): compiled "
-          f"{out['compiled']['peak_MB']:.1f} MB, python {out['python']['peak_MB']:.1f} MB, interpreted "
-          f"{out['interpreted']['peak_MB']:.1f} MB "
+          f"{out['compiled']['peak_MB']:.1f} MB, python {out['python']['peak_MB']:.1f} MB "
           f"(the result itself {out['python']['result_MB']:.1f} MB)")
     return out
 

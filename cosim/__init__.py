@@ -12,6 +12,8 @@ from cosim.linearize import linearize, loop_transfer, to_control
 from cosim.loader import load, load_text
 from cosim.result import Result, read_results
 from cosim.run import run
+from cosim.sweep_spec import SweepSpec
+from cosim.sweeps import SweepResult, sweep
 
 __version__ = "0.1.0"
 
@@ -22,6 +24,8 @@ __all__ = [
     "Endpoint",
     "Result",
     "Simulation",
+    "SweepResult",
+    "SweepSpec",
     "__version__",
     "linearize",
     "load",
@@ -29,5 +33,6 @@ __all__ = [
     "load_text",
     "read_results",
     "run",
+    "sweep",
     "to_control",
 ]

@@ -46,6 +46,24 @@ def _parser() -> argparse.ArgumentParser:
                    help="auto (default): compiled C where the blocks allow, else hybrid, python, interpreted")
     _with_set(p)
 
+    p = sub.add_parser("sweep", help="run a parameter sweep / Monte Carlo study on Dask; writes OUT/cases.csv")
+    p.add_argument("diagram", type=Path, help="a sweep file (sweep: and metrics: sections) or a diagram")
+    p.add_argument("--grid", action="append", default=[], metavar="BLOCK.PARAM=VALUES",
+                   help="swept values: v1,v2,... or start:stop[:step] (integers); several --grid: their product")
+    p.add_argument("--random", action="append", default=[], metavar="BLOCK.PARAM=DIST",
+                   help="drawn per case: uniform(a,b), uniform_int(a,b), normal(m,s), loguniform(a,b), choice(...)")
+    p.add_argument("--samples", type=int, help="random draws per grid point")
+    p.add_argument("--seed", type=int, help="seed of the random draws (default 0)")
+    p.add_argument("--out", type=Path, required=True, help="output folder (cases.csv, summary.png)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
+    where.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--resume", action="store_true", help="run only the cases OUT/cases.csv does not have")
+    p.add_argument("--keep-series", action="store_true", help="also OUT/series/case_*/results.csv")
+    p.add_argument("--engine", choices=ENGINES, help="engine of every case (default: the sweep file's, or auto)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _with_set(p)
+
     p = sub.add_parser("check", help="validate a diagram without running it")
     p.add_argument("diagram", type=Path)
     _with_set(p)
@@ -226,6 +244,43 @@ def _run_batch(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from cosim.sweep_spec import SweepSpec
+    from cosim.sweeps import sweep
+
+    spec = SweepSpec.from_file(args.diagram)
+    spec.overrides += args.overrides
+    for text in args.grid:
+        spec.add_grid(text)
+    for text in args.random:
+        spec.add_random(text)
+    if args.samples is not None:
+        spec.samples = args.samples
+    if args.seed is not None:
+        spec.seed = args.seed
+    if args.engine:
+        spec.engine = args.engine
+    if not spec.grid and not spec.random:
+        raise CosimError("nothing to sweep: give --grid / --random, or a sweep file with grid: or random:")
+    if args.workers is not None and args.workers < 1:
+        raise CosimError("--workers needs at least 1")
+    result = sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                   keep_series=args.keep_series, progress=not args.no_progress)
+    failed = result.failed()
+    print(f"{len(result.rows) - len(failed)} of {len(result.rows)} cases completed ({result.ran} run now); "
+          f"wrote {result.table}" + (f" and {', '.join(p.name for p in result.figures)}" if result.figures else ""))
+    if result.interrupted:
+        print(f"cosim: sweep interrupted after {len(result.rows)} of {len(spec.cases())} cases; "
+              f"--resume runs the rest", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if failed:
+        first = failed[0]
+        print(f"cosim: {len(failed)} case(s) did not complete; case {first['index']} {first['status']}: "
+              f"{first['message']}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    return EXIT_OK
+
+
 def _check(args: argparse.Namespace) -> int:
     from cosim.loader import load
 
@@ -333,7 +388,7 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "plot": _plot,
-             "inspect": _inspect, "export-fmu": _export_fmu, "linearize": _linearize}
+             "inspect": _inspect, "export-fmu": _export_fmu, "linearize": _linearize, "sweep": _sweep}
 
 
 if __name__ == "__main__":

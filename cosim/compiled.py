@@ -94,13 +94,15 @@ def _class_source_digest(cls: type) -> str:
 
 @cache
 def _generator_digest() -> str:
-    import sympy
+    """The code generators' own sources and sympy's version (its cse and printers), read as
+    files: a cache hit needs no sympy import."""
+    from importlib.metadata import version
 
-    from fmu import export
-
-    digest = hashlib.sha256(f"{_GENERATOR} sympy {sympy.__version__}".encode())
-    for module in (__file__, export.__file__):
-        digest.update(Path(module).read_bytes())
+    here = Path(__file__).resolve().parent
+    digest = hashlib.sha256(f"{_GENERATOR} sympy {version('sympy')}".encode())
+    for source in (here / "compiled.py", here / "generated.py", here / "lowering.py", here / "layout.py",
+                   here.parent / "blocks" / "symbolic.py"):
+        digest.update(source.read_bytes())
     return digest.hexdigest()
 
 
@@ -237,7 +239,7 @@ class GeneratedModel:
             raise CosimError("the compiled model was generated for another solver")
         if variant is not None and structure_key(variant) != self.key:
             raise CosimError(f"diagram '{variant.name}' does not have the structure this model was compiled for")
-        from cosim.lowering import signal_layout
+        from cosim.layout import signal_layout
 
         p, x = self.values(d)
         steps = int(round(simulation.t_end / simulation.step))

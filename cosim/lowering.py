@@ -1,8 +1,5 @@
-"""From a diagram to the code generators' input: the signal layout every engine shares, and each
-symbolic block's expressions, cse'd once, over references into that layout.
-
-The layout is the Python master's: the output ports of the blocks in diagram order, one signal
-vector S; an input element reads one slot of S or, unconnected, its port's default. Generated
+"""From a diagram to the code generators' input: each symbolic block's expressions, cse'd once,
+over references into the signal layout every engine shares (``cosim.layout``). Generated
 code (C in ``cosim.compiled``, Python in ``cosim.generated``) prints the same cse'd expressions
 in the same term order as ``SymbolicBlock`` lambdifies them, so all engines round alike.
 """
@@ -17,46 +14,13 @@ from sympy.printing.c import C99CodePrinter
 
 from blocks.symbolic import PythonPrinter, equations_of, square_as_product
 from cosim.diagram import Diagram
+from cosim.layout import SignalLayout, signal_layout
 
-__all__ = ["CPrinter", "LoweredBlock", "NamedPythonPrinter", "SignalLayout", "lower", "signal_layout"]
+__all__ = ["CPrinter", "LoweredBlock", "NamedPythonPrinter", "lower"]
 
 #: A reference the printers render: ("t",), ("x", j) state, ("p", k) parameter, ("S", i) signal,
 #: ("c", value) an unconnected input's default.
 Ref = tuple
-
-
-@dataclass
-class SignalLayout:
-    """``signals[(block, port)] = (start, size)`` in S; ``slots[(block, input port)]`` the S
-    index of each element of that input (None: unconnected)."""
-
-    signals: dict[tuple[str, str], tuple[int, int]]
-    slots: dict[tuple[str, str], list[int | None]]
-    size: int
-
-    def columns(self, block: str, port: str, index: int | None = None) -> list[int]:
-        start, size = self.signals[(block, port)]
-        return list(range(start, start + size)) if index is None else [start + index]
-
-
-def signal_layout(diagram: Diagram) -> SignalLayout:
-    signals: dict[tuple[str, str], tuple[int, int]] = {}
-    n = 0
-    for name in diagram.order:
-        for port in diagram.blocks[name].output_ports():
-            signals[(name, port.name)] = (n, port.size)
-            n += port.size
-    slots: dict[tuple[str, str], list[int | None]] = {
-        (name, port.name): [None] * port.size
-        for name in diagram.order for port in diagram.blocks[name].input_ports()}
-    for c in diagram.connections:  # element by element
-        start, size = signals[(c.source.block, c.source.port)]
-        sources = list(range(start, start + size)) if c.source.index is None else [start + c.source.index]
-        target = slots[(c.target.block, c.target.port)]
-        positions = range(len(target)) if c.target.index is None else [c.target.index]
-        for position, source in zip(positions, sources):
-            target[position] = source
-    return SignalLayout(signals, slots, n)
 
 
 @dataclass

@@ -25,6 +25,7 @@ import numpy as np
 
 from blocks.base import Block, ModelError
 from cosim.diagram import Diagram, Endpoint, Simulation
+from cosim.layout import signal_layout
 from cosim.result import Result, SignalInfo
 from cosim.solvers import SOLVER_TABLEAUS
 
@@ -79,28 +80,11 @@ class Master:
     def _plan(self) -> None:
         d = self.diagram
         blocks = [(name, d.blocks[name]) for name in d.order]
-        layout: dict[tuple[str, str], tuple[int, int]] = {}
-        n = 0
-        for name, block in blocks:
-            for port in block.output_ports():
-                layout[(name, port.name)] = (n, port.size)
-                n += port.size
+        shared = signal_layout(d)
+        layout, sources = shared.signals, shared.slots
         self.layout = layout
-        self.S = np.zeros(n)
-        self.input_slots: dict[tuple[str, str], list[int | None]] = {}  # input element -> signal index
-
-        sources: dict[tuple[str, str], list[int | None]] = {}
-        for name, block in blocks:
-            for port in block.input_ports():
-                sources[(name, port.name)] = [None] * port.size
-        for c in d.connections:
-            start, size = layout[(c.source.block, c.source.port)]
-            src = list(range(start, start + size)) if c.source.index is None else [start + c.source.index]
-            slots = sources[(c.target.block, c.target.port)]
-            positions = range(len(slots)) if c.target.index is None else [c.target.index]
-            for p, s in zip(positions, src):
-                slots[p] = s
-        self.input_slots = sources
+        self.S = np.zeros(shared.size)
+        self.input_slots = sources  # input element -> signal index
 
         self.X = np.zeros(sum(st.size for _, b in blocks if b.sample_time.kind == "continuous" for st in b.states()))
         self.Xs = self.X.copy()

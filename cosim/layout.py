@@ -1,0 +1,45 @@
+"""The signal layout every engine shares: the output ports of the blocks in diagram order make
+one signal vector S; an input element reads one slot of S or, unconnected, its port's default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from cosim.diagram import Diagram
+
+__all__ = ["SignalLayout", "signal_layout"]
+
+
+@dataclass
+class SignalLayout:
+    """``signals[(block, port)] = (start, size)`` in S; ``slots[(block, input port)]`` the S
+    index of each element of that input (None: unconnected)."""
+
+    signals: dict[tuple[str, str], tuple[int, int]]
+    slots: dict[tuple[str, str], list[int | None]]
+    size: int
+
+    def columns(self, block: str, port: str, index: int | None = None) -> list[int]:
+        start, size = self.signals[(block, port)]
+        return list(range(start, start + size)) if index is None else [start + index]
+
+
+def signal_layout(diagram: Diagram) -> SignalLayout:
+    signals: dict[tuple[str, str], tuple[int, int]] = {}
+    n = 0
+    for name in diagram.order:
+        for port in diagram.blocks[name].output_ports():
+            signals[(name, port.name)] = (n, port.size)
+            n += port.size
+    slots: dict[tuple[str, str], list[int | None]] = {
+        (name, port.name): [None] * port.size
+        for name in diagram.order for port in diagram.blocks[name].input_ports()}
+    for c in diagram.connections:  # element by element
+        start, size = signals[(c.source.block, c.source.port)]
+        sources = list(range(start, start + size)) if c.source.index is None else [start + c.source.index]
+        target = slots[(c.target.block, c.target.port)]
+        positions = range(len(target)) if c.target.index is None else [c.target.index]
+        for position, source in zip(positions, sources):
+            target[position] = source
+    return SignalLayout(signals, slots, n)
