@@ -283,7 +283,15 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _check(args: argparse.Namespace) -> int:
     from cosim.loader import load
+    from cosim.sweep_spec import SweepSpec
 
+    spec = SweepSpec.from_file(args.diagram)
+    if spec.diagram != args.diagram:  # a sweep file
+        spec.overrides += args.overrides
+        n = spec.check()
+        print(f"ok: {args.diagram}: sweep of {spec.diagram}, {n} cases over {', '.join(spec.parameters)}; "
+              f"metrics: {', '.join(spec.metrics) or 'none'}")
+        return EXIT_OK
     with load(args.diagram, args.overrides) as d:
         pass
     n_states = sum(b.initial_state().size for b in d.blocks.values())

@@ -169,6 +169,16 @@ class SweepSpec:
     def parameters(self) -> list[str]:
         return [*self.grid, *(k for k in self.random if k not in self.grid)]
 
+    def check(self) -> int:
+        """Load the diagram (with ``overrides``) and check the metrics' signals in it; the number
+        of cases. Bad input raises here, before anything runs."""
+        from cosim.loader import load
+
+        with load(self.diagram, self.overrides) as base:
+            for metric in self.metrics.values():
+                metric.check(base)
+        return len(self.cases())
+
     def add_grid(self, text: str) -> None:
         """``block.param=v1,v2,...`` or ``block.param=a:b[:step]`` (the ``--grid`` form)."""
         key, values = parse_batch_values(text.replace("--grid ", ""))
@@ -188,8 +198,8 @@ class SweepSpec:
         path = Path(path)
         try:
             text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DiagramError(str(path), f"cannot read the file: {exc}") from None
+        except (OSError, UnicodeDecodeError):  # the loader words it (the diagram's own check)
+            return cls(diagram=path)
         data, where = read_yaml(text, str(path))
         if not isinstance(data, dict) or "sweep" not in data:
             return cls(diagram=path)

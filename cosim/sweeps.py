@@ -136,11 +136,7 @@ def sweep(spec: SweepSpec | str | Path, out: str | Path, workers: int | None = N
     one per core); ``scheduler``: the address of a running Dask scheduler instead."""
     if not isinstance(spec, SweepSpec):
         spec = SweepSpec.from_file(spec)
-    from cosim.loader import load
-
-    with load(spec.diagram, spec.overrides) as base:  # bad diagrams and metrics fail here, once
-        for metric in spec.metrics.values():
-            metric.check(base)
+    spec.check()  # a bad diagram, override or metric fails here, once
     cases = spec.cases()
     folder = Path(out)
     table = folder / "cases.csv"

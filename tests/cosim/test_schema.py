@@ -33,8 +33,9 @@ def test_cosim_schema_prints_a_valid_draft_2020_12_schema(capsys):
     assert "Gain" in json.dumps(printed)
 
 
-@pytest.mark.parametrize("path", sorted(DIAGRAMS.glob("*.yaml")), ids=lambda p: p.name)
-def test_every_shipped_diagram_validates(schema, path):
+@pytest.mark.parametrize("path", [p for p in sorted(DIAGRAMS.glob("*.yaml")) if "sweep" not in _read(p)],
+                         ids=lambda p: p.name)
+def test_every_shipped_diagram_validates(schema, path):  # (sweep files are not diagrams)
     jsonschema.validate(_read(path), schema)
 
 
