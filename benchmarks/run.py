@@ -334,23 +334,41 @@ def batch_runs(n: int, python_us_per_step: float) -> dict:
     return out
 
 
+_MEMORY_PROBE = """
+import json, sys
+import cosim
+def rss(field):
+    for line in open("/proc/self/status"):
+        if line.startswith(field):
+            return int(line.split()[1]) * 1024
+engine = sys.argv[1]
+diagram = cosim.load(sys.argv[2])
+diagram.simulate(t_end=0.001, engine=engine)  # code generated / loaded, blocks built
+open("/proc/self/clear_refs", "w").write("5")  # restart the peak (VmHWM) from now
+before = rss("VmRSS:")
+result = diagram.simulate(engine=engine)
+print(json.dumps({"peak_MB": (rss("VmHWM:") - before) / 1e6, "result_MB": result.data.nbytes / 1e6,
+                  "shape": list(result.data.shape), "status": result.status}))
+"""
+
+
 def memory() -> dict:
-    """Target 5: peak memory allocated while simulating the paper's scenario, every signal recorded."""
-    import tracemalloc
+    """Target 5: how much the process's peak resident memory grows while simulating the paper's
+    scenario with every signal recorded, per engine, each in a fresh process (Linux: the peak
+    is reset just before simulate(); tracemalloc would take hours on the Python engines)."""
+    import subprocess
+    import sys
 
     out = {}
-    for engine in ("compiled", "python"):  # (interpreted under tracemalloc takes many minutes)
-        diagram = cosim.load(ROOT / "diagrams" / "gierlak2019.yaml")
-        diagram.simulate(t_end=0.001, engine=engine)
-        tracemalloc.start()
-        result = diagram.simulate(engine=engine)
-        _, peak = tracemalloc.get_traced_memory()
-        tracemalloc.stop()
-        out[engine] = {"peak_MB": peak / 1e6, "result_MB": result.data.nbytes / 1e6, "shape": list(result.data.shape)}
+    diagram = str(ROOT / "diagrams" / "gierlak2019.yaml")
+    for engine in ("compiled", "python", "interpreted"):
+        done = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, engine, diagram], capture_output=True, text=True,
+                              check=True)
+        out[engine] = json.loads(done.stdout.strip().splitlines()[-1])
     print(f"\n[5] memory, paper scenario, all {out['python']['shape'][1]} signal columns at all "
-          f"{out['python']['shape'][0]} steps: peak allocated during simulate(): compiled "
-          f"{out['compiled']['peak_MB']:.1f} MB, python {out['python']['peak_MB']:.1f} MB "
-          f"(the result itself {out['python']['result_MB']:.1f} MB)")
+          f"{out['python']['shape'][0]} steps: growth of the peak RSS during simulate(): compiled "
+          f"{out['compiled']['peak_MB']:.1f} MB, python {out['python']['peak_MB']:.1f} MB, interpreted "
+          f"{out['interpreted']['peak_MB']:.1f} MB (the result itself {out['python']['result_MB']:.1f} MB)")
     return out
 
 
