@@ -585,15 +585,16 @@ def run_with_slaves(model: CompiledModel, diagram: Diagram, simulation: Simulati
         return None
     started = []
     try:
-        for block in externals:
-            block.start(simulation.step)
-            started.append(block)
-        handles = [block.fmi2_slave() for block in externals]
+        try:
+            for block in externals:
+                block.start(simulation.step)
+                started.append(block)
+            handles = [block.fmi2_slave() for block in externals]
+        except Exception:  # the Python master starts them again and words the error
+            return None
         if any(handle is None for handle in handles):
             return None
         return model.run(simulation, slaves=handles)
-    except Exception:  # the Python master starts them again and words the error
-        return None
     finally:
         for block in reversed(started):
             try:

@@ -15,6 +15,7 @@ pyarrow is installed) and ``OUT/summary.png`` (each metric against each swept pa
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 import sys
@@ -104,10 +105,23 @@ class SweepResult:
 
 
 def _read_rows(table: Path) -> tuple[list[str], list[dict[str, str]]]:
+    """Header and rows; a last line without its line end (a write cut short) is not a row."""
     with table.open(newline="") as f:
-        reader = csv.reader(f)
-        header = next(reader, [])
-        return header, [dict(zip(header, r)) for r in reader if len(r) == len(header)]
+        text = f.read()
+    if not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader, [])
+    return header, [dict(zip(header, r)) for r in reader if len(r) == len(header)]
+
+
+def _rewrite(table: Path, columns: list[str], rows: list[dict[str, str]]) -> None:
+    temporary = table.with_suffix(f".{os.getpid()}.tmp")
+    with temporary.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(columns)
+        writer.writerows([[r[c] for c in columns] for r in rows])
+    temporary.replace(table)
 
 
 def _client(workers: int | None, scheduler: str | None):
@@ -149,6 +163,7 @@ def sweep(spec: SweepSpec | str | Path, out: str | Path, workers: int | None = N
         if header != columns:
             raise CosimError(f"{table} has other columns than this sweep ({', '.join(header)}): not the same sweep")
         done = {r["case"]: r for r in rows}
+        _rewrite(table, columns, rows)  # without a row cut short by a crash, before appending
     todo = [c for c in cases if c.id not in done]
     folder.mkdir(parents=True, exist_ok=True)
     series = str((folder / "series").resolve()) if keep_series else None

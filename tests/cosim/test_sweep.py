@@ -129,6 +129,8 @@ def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(tmp_path,
     monkeypatch.undo()
     assert first.interrupted and len(first.rows) == 2
     before = {r["case"]: r for r in first.rows}
+    with (tmp_path / "out" / "cases.csv").open("a") as f:
+        f.write(",".join(case_row(first.rows[0], first.columns))[:-3])  # a row cut short by a crash
     with pytest.raises(cosim.CosimError, match="exists: --resume"):
         cosim.sweep(spec, tmp_path / "out", scheduler=cluster.scheduler_address)
     again = cosim.sweep(spec, tmp_path / "out", scheduler=cluster.scheduler_address, resume=True)
