@@ -143,13 +143,18 @@ def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(tmp_path,
 
 def test_a_diverging_case_and_a_bad_parameter_value_are_rows_and_the_sweep_goes_on(tmp_path, cluster):
     spec = sweep_file(tmp_path, "    controller.Kp: [20.0, 1.0e+9, fast]\n")  # 1e9: RK4 unstable at 1 ms
-    result = cosim.sweep(spec, tmp_path / "out", scheduler=cluster.scheduler_address)
+    result = cosim.sweep(spec, tmp_path / "out", scheduler=cluster.scheduler_address, keep_series=True)
     status = {r["controller.Kp"]: r for r in result.rows}
     assert status["20.0"]["status"] == "completed"
     assert status["1000000000.0"]["status"] == "diverged" and "not finite" in status["1000000000.0"]["message"]
     assert status["1000000000.0"]["final_q2"] == "nan"
     assert status["fast"]["status"] == "error" and "Kp" in status["fast"]["message"]
     assert len(result.failed()) == 2
+    series = {p.name.rsplit("_", 1)[1]: p for p in (tmp_path / "out" / "series").iterdir()}  # --keep-series
+    assert sorted(series) == sorted([status["20.0"]["case"], status["1000000000.0"]["case"]])
+    kept = cosim.read_results(series[status["20.0"]["case"]] / "results.csv")
+    assert kept["arm.q"][-1, 1] == float(status["20.0"]["final_q2"])
+    assert '"status": "diverged"' in (series[status["1000000000.0"]["case"]] / "run.json").read_text()
 
 
 def test_random_draws_are_reproducible_and_within_their_bounds(tmp_path):
