@@ -139,6 +139,27 @@ def c_assignments(targets: list[str], exprs: list[sp.Expr], names: dict[sp.Symbo
     return "\n".join(lines) if lines else empty
 
 
+def _c_string(text: str) -> str:
+    """A C string literal of ``text`` (printable ASCII kept, everything else escaped)."""
+    return '"' + "".join(ch if 32 <= ord(ch) < 127 and ch not in '"\\?' else f"\\{ord(ch) & 0xFF:03o}"
+                         for ch in text.encode("ascii", "replace").decode()) + '"'
+
+
+def _guard_checks(guards: list[tuple[sp.Expr, str]], names: dict[sp.Symbol, sp.Expr]) -> str:
+    """C for model_check: each guard (Equations.guards, e.g. the controller's singularity check)
+    evaluated from the current values; the first that is not >= 0 is logged with its block, its
+    message and its value, and fails the call (fmi2Error), as the engines stop there."""
+    if not guards:
+        return "    (void)M;"
+    body = c_assignments([f"g[{k}]" for k in range(len(guards))], [g for g, _ in guards], names)
+    log = 'log_message(M, fmi2Error, "logStatusError", "%s: %s = %g < 0 at t = %g"'
+    checks = "\n".join(
+        f"    if (!(g[{k}] >= 0.0)) {{\n        {log}, {_c_string(message)}, {_c_string(str(expr))}, g[{k}], "
+        f"M->v.time);\n        return fmi2Error;\n    }}"
+        for k, (expr, message) in enumerate(guards))
+    return f"    double g[{len(guards)}];\n{body}\n{checks}"
+
+
 def plant_spec(diagram: Diagram, names: list[str], model_name: str | None = None,
                solver_step: float | None = None) -> FmuSpec:
     """The FmuSpec of the selected blocks (see the module docstring)."""
@@ -202,6 +223,7 @@ def plant_spec(diagram: Diagram, names: list[str], model_name: str | None = None
     initial_dependencies = {v.name: initial_deps(e) for v, (_, e, _, _) in zip(output_vars, c.outputs)}
     initial_dependencies.update({v.name: initial_deps(e) for v, e in zip(derivative_vars, c.derivatives)})
     initial_dependencies.update({v.name: [st.name] for v, st in zip(state_vars, starts)})
+    guard_code = _guard_checks(c.guards, names_c)
     defaults = "\n".join(f"    M->v.r[{v.vr}] = {float(v.start)!r};" for v in variables if v.start is not None)
     init = "\n".join(f"    M->v.r[{s.vr}] = M->v.r[{st.vr}];" for s, st in zip(state_vars, starts))
     code = f"""
@@ -222,6 +244,7 @@ static void model_event_indicators(ModelInstance *M, double *z) {{ (void)M; (voi
 static void model_event(ModelInstance *M) {{ (void)M; }}
 static fmi2Status model_check(ModelInstance *M) {{
     int k;
+{guard_code}
     for (k = 0; k < N_REALS; k++) {{
         if (!isfinite(M->v.r[k])) {{
             log_message(M, fmi2Error, "logStatusError", "variable %d is not finite at t = %g", k, M->v.time);

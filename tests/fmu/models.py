@@ -1,9 +1,15 @@
-"""FMUs the tests build themselves: small models in C for fmu/c/fmi2_runtime.c."""
+"""FMUs the tests build themselves: small models in C for fmu/c/fmi2_runtime.c, and a small
+symbolic block to export."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import sympy as sp
+
+from blocks.base import Port, State
+from blocks.parameters import Parameter
+from blocks.symbolic import Equations, SymbolicBlock
 from fmu.build import FmuSpec, FmuVariable, build_fmu
 
 V = FmuVariable
@@ -207,3 +213,21 @@ def build_fmi3(folder: Path) -> dict[str, Path]:
     """FMI 3.0 builds: the array model and the mass-spring-damper."""
     return {"array3": build_fmu(ARRAY_GAIN, folder / "ArrayGain3.fmu", fmi_version=3),
             "msd3": build_fmu(MASS_SPRING_DAMPER, folder / "MassSpringDamper3.fmu", fmi_version=3)}
+
+
+class GuardedRamp(SymbolicBlock):
+    """x' = rate, y = x, and the condition x <= limit as a guard (like the controller's
+    singularity check): a run stops where x passes the limit."""
+
+    parameters = (Parameter("rate", 1.0, unit="1/s"), Parameter("limit", 1.0))
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return (Port("y", 1),)
+
+    def states(self) -> tuple[State, ...]:
+        return (State("x", 1, (0.0,)),)
+
+    def equations(self) -> Equations:
+        t, x, rate, limit = sp.symbols("t x rate limit", real=True)
+        return Equations(time=t, states=[x], inputs={}, parameters={"rate": rate, "limit": limit},
+                         outputs={"y": [x]}, derivatives=[rate], guards=[(limit - x, "x passed its limit")])

@@ -208,3 +208,22 @@ connections: [[force.y, plant.F]]
         sys = linearize(diagram, ["force.y"], ["plant.position"])
     assert sys.linearization["methods"]["plant"] == "central differences"
     assert np.max(np.abs(sys.A - [[0, 1], [-40, -0.4]])) <= 1e-6
+
+
+def test_a_guard_fails_the_exported_fmu_where_the_engines_stop_with_the_blocks_message(tmp_path):
+    text = """
+diagram: ramp
+blocks:
+  ramp: {type: "tests.fmu.models:GuardedRamp", params: {rate: 1.0, limit: 0.5}}
+simulation: {t_end: 1.0, step: 0.001}
+"""
+    native = cosim.load_text(text).simulate()
+    assert native.status == "failed" and "x passed its limit" in native.message
+    fmu = export_fmu(cosim.load_text(text), ["ramp"], tmp_path / "ramp.fmu")
+    with cosim.load_text(f"diagram: f\nblocks:\n  ramp: {{type: fmu, path: {fmu}, interface: cs}}\n"
+                         "simulation: {t_end: 1.0, step: 0.001}\n") as diagram:
+        result = diagram.simulate()
+    assert result.status == "failed" and "block 'ramp': x passed its limit: ramp.limit - ramp.x = " in result.message
+    assert abs(result.time[-1] - native.time[-1]) <= 1e-3 + 1e-12
+    with pytest.raises(Exception, match="fmi2DoStep"):  # another importer sees the failure too
+        fmpy.simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.001, fmi_type="CoSimulation")
