@@ -284,8 +284,11 @@ class CompiledModel(GeneratedModel):
     def _build(self, source: str, artefact: Path, temporary: Path) -> None:
         c_file = artefact.with_suffix(".c")
         c_file.write_text(source)
-        done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-o", str(temporary), str(c_file),
-                               "-lm"], capture_output=True, text=True)
+        try:
+            done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-o", str(temporary), str(c_file),
+                                   "-lm"], capture_output=True, text=True)
+        except FileNotFoundError:
+            raise CosimError("the compiled engine needs gcc on PATH; engine='python' runs without a compiler") from None
         if done.returncode != 0:
             raise CosimError(f"compiling diagram '{self.diagram.name}' failed:\n{done.stderr.strip()}")
 

@@ -182,14 +182,18 @@ class SweepSpec:
     def add_grid(self, text: str) -> None:
         """``block.param=v1,v2,...`` or ``block.param=a:b[:step]`` (the ``--grid`` form)."""
         key, values = parse_batch_values(text.replace("--grid ", ""))
-        self.grid[_key(key, f"--grid {text}")] = values
+        key = _key(key, f"--grid {text}")
+        self.random.pop(key, None)  # the command line replaces what the file says of this key
+        self.grid[key] = values
 
     def add_random(self, text: str) -> None:
         """``block.param=uniform_int(0,1000)`` (the ``--random`` form)."""
         key, sep, dist = text.partition("=")
         if not sep:
             raise DiagramError(f"--random {text}", "expected block.param=distribution(...)")
-        self.random[_key(key, f"--random {text}")] = parse_distribution(dist, f"--random {text}")
+        key = _key(key, f"--random {text}")
+        self.grid.pop(key, None)
+        self.random[key] = parse_distribution(dist, f"--random {text}")
 
     @classmethod
     def from_file(cls, path: str | Path) -> SweepSpec:
@@ -243,6 +247,8 @@ class SweepSpec:
                     raise DiagramError(at, f"grid {key}: {exc}") from None
         for key, text in (section.get("random") or {}).items():
             at = where.where(("sweep", "random", key))
+            if key in spec.grid:
+                raise DiagramError(at, f"'{key}' is both in grid: and in random:; sweep it one way")
             spec.random[_key(key, at)] = parse_distribution(text, at)
         for name in ("samples", "seed"):
             value = section.get(name, getattr(spec, name))

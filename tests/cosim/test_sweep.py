@@ -167,6 +167,8 @@ def test_random_draws_are_reproducible_and_within_their_bounds(tmp_path):
                for c in cases)
     spec.seed = 8
     assert [c.values for c in spec.cases()] != [c.values for c in cases]
+    spec.add_random("controller.Kd=uniform(1, 3)")  # the command line moves a grid key to the draws
+    assert "controller.Kd" not in spec.grid and len(spec.cases()) == 5
     rng = np.random.default_rng(0)
     draws = {parse_distribution("uniform_int(0, 3)", "x").draw(rng) for _ in range(200)}
     assert draws == {0, 1, 2, 3}
@@ -178,6 +180,8 @@ def test_random_draws_are_reproducible_and_within_their_bounds(tmp_path):
     ("sweep:\n  diagram: d.yaml\n  random:\n    a.b: gauss(0, 1)\n", ":4:10: error: 'gauss(0, 1)' is not a distri"),
     ("sweep: {diagram: d.yaml}\nmetrics:\n  m: {rms: a.b, window: [5, 1]}\n", ":3:25: error: metric 'm': window"),
     ("sweep: {diagram: d.yaml}\nmetrics:\n  m: {mean: a.b}\n", ":3:6: error: metric 'm' needs exactly one of"),
+    ("sweep:\n  diagram: d.yaml\n  grid: {a.b: [1, 2]}\n  random: {a.b: uniform(0, 1)}\n",
+     ":4:17: error: 'a.b' is both in grid: and in random:"),
 ])
 def test_a_bad_sweep_file_names_file_line_and_column(tmp_path, text, message):
     path = tmp_path / "bad.yaml"
