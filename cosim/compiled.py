@@ -349,12 +349,12 @@ class CompiledModel(GeneratedModel):
         are cse'd and printed exactly as ``SymbolicBlock`` lambdifies them (same temporaries,
         same term order), over a signal vector laid out as the master's, so both engines round
         alike."""
-        from cosim.lowering import CPrinter, _ref_text, lower, print_assignments
+        from cosim.lowering import CPrinter, c_reference, lower, print_assignments
 
         lowered = lower(diagram)
         functions, output_calls, derivative_calls = [], [], []
         for lb in lowered.blocks:
-            render = {symbol: _ref_text(ref) for symbol, ref in lb.refs.items()}
+            render = {symbol: c_reference(ref) for symbol, ref in lb.refs.items()}
             i = lb.index
             body = print_assignments(lb.outputs, CPrinter, render, "tmp{}", "    const double {} = {};",
                                      "    {} = {};", "S[{}]")
@@ -384,7 +384,7 @@ class CompiledModel(GeneratedModel):
     def _slave_functions(e: int, block) -> str:
         """Read the outputs of external block ``e``; set its inputs and step it (the call that
         failed in ``*call``: 1 fmi2SetReal, 2 fmi2DoStep)."""
-        from cosim.lowering import _ref_text
+        from cosim.lowering import c_reference
 
         n_in, n_out = len(block.inputs), block.n_outputs
         read = f"return s->get_real(s->component, s->out_vr, {n_out}, S + {block.first_output});" if n_out \
@@ -397,7 +397,7 @@ class CompiledModel(GeneratedModel):
                  f"static int slave_step_{e}(const Slave *s, const double *S, double t, int *call) {{",
                  f"    double u[DIM({n_in})];",
                  "    (void)S; (void)u;"]
-        lines += [f"    u[{k}] = {_ref_text(ref)};" for k, ref in enumerate(block.inputs)]
+        lines += [f"    u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs)]
         if n_in:
             lines += ["    *call = 1;",
                       f"    {{ int status = s->set_real(s->component, s->in_vr, {n_in}, u);",

@@ -16,7 +16,7 @@ from blocks.symbolic import PythonPrinter, equations_of, square_as_product
 from cosim.diagram import Diagram
 from cosim.layout import SignalLayout, signal_layout
 
-__all__ = ["CPrinter", "LoweredBlock", "NamedPythonPrinter", "lower"]
+__all__ = ["CPrinter", "LoweredBlock", "NamedPythonPrinter", "c_reference", "lower", "print_assignments"]
 
 #: A reference the printers render: ("t",), ("x", j) state, ("p", k) parameter, ("S", i) signal,
 #: ("c", value) an unconnected input's default.
@@ -75,7 +75,7 @@ class Lowered:
     guards: list[list] = field(default_factory=list)
 
 
-def _ref_text(ref: Ref) -> str:
+def c_reference(ref: Ref) -> str:
     """The C spelling of a reference, kept in the cache's layout file to word guard messages."""
     return {"t": "t", "x": "x[{}]", "p": "p[{}]", "S": "S[{}]"}.get(ref[0], "({!r})").format(*ref[1:])
 
@@ -110,7 +110,7 @@ def lower(diagram: Diagram) -> Lowered:
             i, name, type(block).__name__, refs, Assignments.of(outputs, first),
             Assignments.of([g for g, _ in eq.guards], len(out.guards)),
             Assignments.of(list(eq.derivatives), out.n_x), len(eq.states)))
-        out.guards += [[name, message, str(expr), sorted([str(v), _ref_text(refs[v])] for v in expr.free_symbols
+        out.guards += [[name, message, str(expr), sorted([str(v), c_reference(refs[v])] for v in expr.free_symbols
                                                          if v in refs)] for expr, message in eq.guards]
         out.n_x += len(eq.states)
     return out
