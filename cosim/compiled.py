@@ -167,7 +167,7 @@ class GeneratedModel:
             temporary = artefact.with_suffix(f".{os.getpid()}.tmp")
             self._build(source, artefact, temporary)
             temporary.replace(artefact)
-            layout_temporary = layout_file.with_suffix(f".{os.getpid()}.tmp")
+            layout_temporary = layout_file.with_suffix(f".layout.{os.getpid()}.tmp")
             layout_temporary.write_text(json.dumps(self.layout))
             layout_temporary.replace(layout_file)
         self.n_y = self.layout["n_y"]
@@ -190,7 +190,6 @@ class GeneratedModel:
         stopped, and where it knows why it stopped early, the status and message (else None:
         completed, or diverged when fewer rows than asked were written)."""
         raise NotImplementedError
-
 
     @staticmethod
     def _sizes(diagram: Diagram) -> tuple[int, int]:
@@ -282,7 +281,7 @@ class CompiledModel(GeneratedModel):
     suffix = ".so"
 
     def _build(self, source: str, artefact: Path, temporary: Path) -> None:
-        c_file = artefact.with_suffix(".c")
+        c_file = artefact.with_suffix(f".{os.getpid()}.c")  # processes compiling the same key (sweep workers)
         c_file.write_text(source)
         try:
             done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-o", str(temporary), str(c_file),
@@ -291,6 +290,7 @@ class CompiledModel(GeneratedModel):
             raise CosimError("the compiled engine needs gcc on PATH; engine='python' runs without a compiler") from None
         if done.returncode != 0:
             raise CosimError(f"compiling diagram '{self.diagram.name}' failed:\n{done.stderr.strip()}")
+        c_file.replace(artefact.with_suffix(".c"))  # kept beside the library, to read
 
     def _load(self, artefact: Path) -> None:
         self._lib = ctypes.CDLL(str(artefact))
