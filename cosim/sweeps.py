@@ -156,7 +156,9 @@ def sweep(spec: SweepSpec | str | Path, out: str | Path, workers: int | None = N
     table = folder / "cases.csv"
     columns = [*FIXED_COLUMNS, *spec.parameters, *OUTCOME_COLUMNS, *spec.metrics]
     done: dict[str, dict[str, str]] = {}
-    if table.exists() and table.stat().st_size:
+    if table.exists() and not _read_rows(table)[1]:
+        table.unlink()  # a header and no row (a sweep that could not start): nothing to keep
+    if table.exists():
         if not resume:
             raise CosimError(f"{table} exists: --resume to run only its missing cases, or choose another --out")
         header, rows = _read_rows(table)
@@ -167,7 +169,7 @@ def sweep(spec: SweepSpec | str | Path, out: str | Path, workers: int | None = N
     todo = [c for c in cases if c.id not in done]
     folder.mkdir(parents=True, exist_ok=True)
     series = str((folder / "series").resolve()) if keep_series else None
-    new = not table.exists() or table.stat().st_size == 0
+    new = not table.exists()
     interrupted = False
     ran = 0
     with table.open("a", newline="") as f:
@@ -198,11 +200,19 @@ def _run_on_dask(spec, todo, writer, f, columns, workers, scheduler, series, pro
         futures = [client.submit(run_case, diagram, spec.overrides, case, spec.metrics, spec.engine, series,
                                  key=f"cosim-case-{case.id}-{run}", pure=False) for case in todo]
         by_key = {future.key: case for future, case in zip(futures, todo)}
-        for future in as_completed(futures):
+        waits = {future.key: 3 for future in futures}
+        pending = as_completed(futures)
+        for future in pending:
             try:
                 row = future.result()
-            except Exception as exc:  # the task itself failed, e.g. its workers kept dying (KilledWorker)
-                case = by_key[future.key]
+            except Exception as exc:
+                if future.status != "error" and waits[future.key] > 0:
+                    # its result was lost with a worker that died after computing it (Dask
+                    # recomputes it elsewhere): wait for it again
+                    waits[future.key] -= 1
+                    pending.add(future)
+                    continue
+                case = by_key[future.key]  # the task itself failed, e.g. its workers kept dying (KilledWorker)
                 row = {"case": case.id, "index": case.index, **case.values, "status": "error",
                        "message": f"{type(exc).__name__}: {' '.join(str(exc).split())}", "wall_s": math.nan,
                        "engine": "", **{name: math.nan for name in spec.metrics}}

@@ -112,6 +112,27 @@ def test_a_worker_killed_in_the_middle_of_a_sweep_still_yields_every_row(tmp_pat
     assert table_rows(result) == one_by_one(spec)
 
 
+def test_a_result_lost_with_a_dead_worker_is_waited_for_again_not_written_as_an_error(tmp_path, cluster,
+                                                                                   monkeypatch):
+    """The race the killed-worker test can hit: a case finished on a worker that dies before
+    its result is gathered; Dask recomputes it, and the sweep must wait for it."""
+    from distributed import Future
+
+    spec = sweep_file(tmp_path, "    controller.Kp: [10.0, 20.0, 30.0]\n")
+    real, lost = Future.result, []
+
+    def first_gather_fails(self, *args, **kwargs):
+        if not lost:
+            lost.append(self.key)
+            raise RuntimeError("<asyncio.locks.Event object> is bound to a different event loop")  # as seen
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(Future, "result", first_gather_fails)
+    result = cosim.sweep(spec, tmp_path / "out", scheduler=cluster.scheduler_address)
+    assert lost and len(result.rows) == 3 and not result.failed()
+    assert table_rows(result) == one_by_one(spec)
+
+
 def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(tmp_path, cluster, monkeypatch):
     spec = sweep_file(tmp_path, "    controller.Kp: [10.0, 20.0, 30.0, 40.0, 50.0, 60.0]\n")
     import cosim.sweeps as sweeping
