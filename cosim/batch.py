@@ -136,7 +136,7 @@ def run_batch(diagram: Diagram, batch: Mapping[str, Iterable[Any]], simulation: 
     import time
 
     from cosim.compiled import CompiledModel, structure_key, why_not_compiled
-    from cosim.diagram import has_c_compiler
+    from cosim.diagram import generated_engine
     from cosim.generated import PythonModel
 
     started = time.perf_counter()
@@ -145,7 +145,7 @@ def run_batch(diagram: Diagram, batch: Mapping[str, Iterable[Any]], simulation: 
     reason = why_not_compiled(diagram) if simulation.solver == diagram.simulation.solver else \
         "another solver than the diagram's"
     if engine in ("auto", "compiled", "python") and reason is None:
-        chosen = "python" if engine == "python" or not has_c_compiler() else "compiled"
+        chosen = generated_engine(engine)
         kind = PythonModel if chosen == "python" else CompiledModel
         models: dict[str, CompiledModel] = {}
         for d in diagrams:  # one model per structure; a value batch has one

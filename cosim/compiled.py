@@ -32,7 +32,7 @@ from blocks.base import Block
 from blocks.symbolic import parameter_value
 from cosim.diagram import Diagram, Simulation
 from cosim.errors import CosimError
-from cosim.result import Result, SignalInfo
+from cosim.result import Result
 from cosim.solvers import SOLVER_TABLEAUS
 
 __all__ = ["CompiledModel", "Fmi2Slave", "GeneratedModel", "Kernel", "compile_diagram", "structure_key",
@@ -244,14 +244,7 @@ class GeneratedModel:
         steps = int(round(simulation.t_end / simulation.step))
         every = max(1, int(simulation.record_every))
         recorded = list(range(0, steps + 1, every)) + ([steps] if steps % every else [])
-        layout = signal_layout(d)
-        columns, infos = [], {}
-        for e in d.record:
-            picked = layout.columns(e.block, e.port, e.index)
-            port = d.output_port(e)
-            infos[str(e)] = SignalInfo(str(e), slice(len(columns), len(columns) + len(picked)), port.unit,
-                                       port.description)
-            columns += picked
+        columns, infos = signal_layout(d).recorded(d)
         record = np.array(columns, dtype=np.int64)
         rows = np.zeros((len(recorded), len(columns)))
         kept = np.zeros(self.layout["n_y"] + self.layout["n_x"] + len(self.layout["guards"]) + 1)

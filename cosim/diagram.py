@@ -14,7 +14,7 @@ if TYPE_CHECKING:
     from cosim.batch import BatchResult
     from cosim.result import Result
 
-__all__ = ["ENGINES", "Connection", "Diagram", "Endpoint", "Simulation", "has_c_compiler"]
+__all__ = ["ENGINES", "Connection", "Diagram", "Endpoint", "Simulation", "generated_engine", "has_c_compiler"]
 
 ENGINES = ("auto", "compiled", "python", "interpreted")
 
@@ -24,6 +24,12 @@ def has_c_compiler() -> bool:
     import shutil
 
     return shutil.which("gcc") is not None
+
+
+def generated_engine(engine: str) -> str:
+    """Which generated code runs a diagram both can run when ``engine`` (auto, compiled or
+    python) is asked for: python when asked, or for auto without gcc; else compiled."""
+    return "python" if engine == "python" or (engine == "auto" and not has_c_compiler()) else "compiled"
 
 _ENDPOINT = re.compile(r"^([A-Za-z_]\w*)\.([A-Za-z_]\w*)(?:\[(\d+)\])?$")
 
@@ -133,7 +139,7 @@ class Diagram:
         same_solver = sim.solver == self.simulation.solver
         reason = why_not_compiled(self) if same_solver else "another solver than the diagram's"
         if engine in ("compiled", "auto", "python") and reason is None:
-            chosen = "python" if engine == "python" or (engine == "auto" and not has_c_compiler()) else "compiled"
+            chosen = generated_engine(engine)
             result = self.generated_model(chosen).run(sim)
             if chosen == "python":
                 result.info["python_because"] = "engine=python" if engine == "python" else "no C compiler (gcc)"

@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from cosim.diagram import Diagram
+from cosim.result import SignalInfo
 
 __all__ = ["SignalLayout", "signal_layout"]
 
@@ -23,6 +24,18 @@ class SignalLayout:
     def columns(self, block: str, port: str, index: int | None = None) -> list[int]:
         start, size = self.signals[(block, port)]
         return list(range(start, start + size)) if index is None else [start + index]
+
+    def recorded(self, diagram: Diagram) -> tuple[list[int], dict[str, SignalInfo]]:
+        """The S indices of ``diagram.record``, in order, and each recorded signal's columns."""
+        columns: list[int] = []
+        infos: dict[str, SignalInfo] = {}
+        for e in diagram.record:
+            picked = self.columns(e.block, e.port, e.index)
+            port = diagram.output_port(e)
+            infos[str(e)] = SignalInfo(str(e), slice(len(columns), len(columns) + len(picked)), port.unit,
+                                       port.description)
+            columns += picked
+        return columns, infos
 
 
 def signal_layout(diagram: Diagram) -> SignalLayout:

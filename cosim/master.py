@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from blocks.base import Block, ModelError
-from cosim.diagram import Diagram, Endpoint, Simulation
+from cosim.diagram import Diagram, Simulation
 from cosim.layout import signal_layout
-from cosim.result import Result, SignalInfo
+from cosim.result import Result
 from cosim.solvers import SOLVER_TABLEAUS
 
 __all__ = ["Master"]
@@ -141,21 +141,8 @@ class Master:
         self.starts = starts  # (block, where its initial state goes)
         self.completions = completions
 
-        self.record_index = np.concatenate([
-            self._columns(e) for e in d.record
-        ]).astype(np.intp) if d.record else np.zeros(0, dtype=np.intp)
-        self.signal_infos: dict[str, SignalInfo] = {}
-        column = 0
-        for e in d.record:
-            port = d.output_port(e)
-            size = 1 if e.index is not None else port.size
-            key = str(e)
-            self.signal_infos[key] = SignalInfo(key, slice(column, column + size), port.unit, port.description)
-            column += size
-
-    def _columns(self, e: Endpoint) -> np.ndarray:
-        start, size = self.layout[(e.block, e.port)]
-        return np.arange(start, start + size) if e.index is None else np.array([start + e.index])
+        columns, self.signal_infos = shared.recorded(d)
+        self.record_index = np.array(columns, dtype=np.intp)
 
     # -- running ---------------------------------------------------------------------------------
     def run(self, progress: bool = False, keep_started: bool = False) -> Result:
