@@ -189,7 +189,7 @@ def paper_scenario(repeat: int) -> dict:
     """Target 1 (paper's scenario): cosim compiled vs the hand-written numba loop; the Python path."""
     import paper_reference
 
-    from cosim.metrics import windowed_rms
+    from cosim.analysis.metrics import windowed_rms
 
     path = ROOT / "diagrams" / "gierlak2019.yaml"
     steps = 50_000
@@ -253,7 +253,7 @@ def fmu_plant(repeat: int) -> dict:
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from fmu.export import export_fmu
+    from fmu.exporting.export import export_fmu
 
     out: dict = {}
     folder = Path(tempfile.mkdtemp(prefix="cosim_bench_"))
@@ -289,7 +289,7 @@ def fmu_plant(repeat: int) -> dict:
     ours_s, result = timed(diagram.simulate, repeat)
     out["cosim_us_per_step"] = 1e6 * ours_s / steps
     out["engine"] = f"{result.info.get('engine')}, FMU stepped by the {result.info.get('external_blocks_stepped_by')}"
-    from cosim.master import Master
+    from cosim.engines.interpreted import Master
 
     master_s, _ = timed(lambda: Master(diagram, diagram.simulation, kernel=diagram.generated_model("hybrid")).run(),
                         max(1, repeat // 2))

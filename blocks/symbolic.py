@@ -56,6 +56,9 @@ class Equations:
     #: Conditions the equations need, as (expression, message): the run stops with ModelError
     #: (the message and the expression's value) where an expression is negative. Modelica's assert().
     guards: list[tuple[sp.Expr, str]] = field(default_factory=list)
+    #: A held block's next state at a hit, x_d <- updates(t, x_d, u) (a unit delay: the input);
+    #: None: forward Euler on ``derivatives`` over the block's interval (``Block.update``).
+    updates: list[sp.Expr] | None = None
 
     def arguments(self) -> list[sp.Symbol]:
         """The argument order of the numeric functions: t, x, u (port by port), p."""

@@ -6,16 +6,15 @@
 >>> result["plant.y"].shape
 """
 
+from cosim.analysis.linearize import linearize, loop_transfer, to_control
+from cosim.core.result import Result, read_results
 from cosim.diagram import Diagram, Endpoint, Simulation
 from cosim.errors import CosimError, DiagramError
-from cosim.linearize import linearize, loop_transfer, to_control
-from cosim.loader import load, load_text
-from cosim.result import Result, read_results
+from cosim.load.loader import load, load_text
 from cosim.run import run
-from cosim.sweep_spec import SweepSpec
-from cosim.sweeps import SweepResult, sweep
-
-__version__ = "0.1.0"
+from cosim.sweeps.runner import SweepResult, sweep
+from cosim.sweeps.spec import SweepSpec
+from cosim.version import __version__
 
 __all__ = [
     "CosimError",

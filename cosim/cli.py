@@ -9,13 +9,28 @@ from __future__ import annotations
 import argparse
 import inspect
 import json
+import logging
 import sys
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-from cosim.diagram import ENGINES
+from blocks.library import UnknownBlockType, available_blocks, resolve
+from cosim.analysis.linearize import write_linearization
+from cosim.core.result import read_results
+from cosim.engines.batch import parse_batch_values
+from cosim.engines.choose import ENGINES
 from cosim.errors import CosimError, DiagramError
+from cosim.load.loader import _closest, load
+from cosim.load.schema import diagram_schema
+from cosim.plotting import plot_signals
+from cosim.run import run_info, simulate_and_write
+from cosim.sweeps.runner import sweep
+from cosim.sweeps.spec import SweepSpec
+from fmu.exporting.export import export_fmu
+from fmu.importing.archive import ExtractedFmu
+from fmu.importing.block import set_fmu_logging
+from fmu.importing.interface import describe, read_interface
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -129,9 +144,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _enable_fmu_log() -> None:
-    import logging
 
-    from fmu.block import set_fmu_logging
 
     logger = logging.getLogger("cosim.fmu")
     for old in [h for h in logger.handlers if getattr(h, "cosim_cli", False)]:
@@ -145,8 +158,6 @@ def _enable_fmu_log() -> None:
 
 
 def _inspect(args: argparse.Namespace) -> int:
-    from fmu.archive import ExtractedFmu
-    from fmu.interface import describe, read_interface
 
     archive = ExtractedFmu(args.fmu)
     try:
@@ -157,8 +168,6 @@ def _inspect(args: argparse.Namespace) -> int:
 
 
 def _export_fmu(args: argparse.Namespace) -> int:
-    from cosim.loader import load
-    from fmu.export import export_fmu
 
     names = [n.strip() for n in args.blocks.split(",") if n.strip()]
     interfaces = tuple(i.strip() for i in args.interface.split(",") if i.strip())
@@ -174,8 +183,6 @@ def _split(text: str | None) -> list[str]:
 
 
 def _linearize(args: argparse.Namespace) -> int:
-    from cosim.linearize import write_linearization
-    from cosim.loader import load
 
     if args.at == "initial":
         at = None
@@ -198,8 +205,6 @@ def _linearize(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cosim.loader import load
-    from cosim.run import simulate_and_write
 
     if args.batch:
         return _run_batch(args)
@@ -220,9 +225,6 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_batch(args: argparse.Namespace) -> int:
-    from cosim.batch import parse_batch_values
-    from cosim.loader import load
-    from cosim.run import run_info
 
     batch = dict(parse_batch_values(text) for text in args.batch)
     with load(args.diagram, args.overrides) as diagram:
@@ -245,8 +247,6 @@ def _run_batch(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from cosim.sweep_spec import SweepSpec
-    from cosim.sweeps import sweep
 
     spec = SweepSpec.from_file(args.diagram)
     spec.overrides += args.overrides
@@ -282,8 +282,6 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from cosim.loader import load
-    from cosim.sweep_spec import SweepSpec
 
     spec = SweepSpec.from_file(args.diagram)
     if spec.diagram != args.diagram:  # a sweep file
@@ -301,7 +299,6 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _blocks(args: argparse.Namespace) -> int:
-    from blocks.library import UnknownBlockType, available_blocks, resolve
 
     if args.name is None:
         for name, cls in available_blocks().items():
@@ -310,7 +307,6 @@ def _blocks(args: argparse.Namespace) -> int:
     try:
         cls = resolve(args.name)
     except UnknownBlockType as exc:
-        from cosim.loader import _closest
 
         hint = _closest(args.name, exc.known) if exc.known else ""
         raise CosimError(f"{exc}" + (f"; {hint}" if hint else "")) from None
@@ -374,16 +370,12 @@ def _short(value) -> str:
 
 
 def _schema(args: argparse.Namespace) -> int:
-    from blocks.library import available_blocks
-    from cosim.schema import diagram_schema
 
     print(json.dumps(diagram_schema(available_blocks()), indent=2))
     return EXIT_OK
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from cosim.plotting import plot_signals
-    from cosim.result import read_results
 
     folder = args.results if args.results.is_dir() else args.results.parent
     if not (folder / "results.csv").exists():

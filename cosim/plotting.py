@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from cosim.core.result import Result
 from cosim.errors import CosimError
-from cosim.result import Result
 
 __all__ = ["plot_signals", "write_figures"]
 

@@ -6,16 +6,18 @@ import platform
 from collections.abc import Iterable
 from pathlib import Path
 
+from cosim.core.result import Result
 from cosim.diagram import Diagram
-from cosim.loader import load
-from cosim.result import Result
+from cosim.load.loader import load
+from cosim.plotting import plot_signals, write_figures
+from cosim.version import __version__
 
 __all__ = ["run", "run_info", "simulate_and_write"]
 
 
 def run_info(diagram: Diagram, overrides: Iterable[str] = ()) -> dict:
     """What ``run.json`` says about the run besides its outcome."""
-    from cosim import __version__
+
 
     sim = diagram.simulation
     return {
@@ -46,7 +48,6 @@ def simulate_and_write(
     result.write(out, run_info(diagram, overrides))
     figures: list[Path] = []
     if len(result.time) > 1:
-        from cosim.plotting import plot_signals, write_figures
 
         figures = write_figures(result, diagram.figures, out)
         if plot:

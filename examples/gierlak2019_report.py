@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import cosim
-from cosim.metrics import max_abs_difference, windowed_rms
+from cosim.analysis.metrics import max_abs_difference, windowed_rms
 
 DIAGRAM = Path(__file__).resolve().parent.parent / "diagrams" / "gierlak2019.yaml"
 CYCLES = [(5.0, 17.0), (19.0, 31.0), (33.0, 45.0)]

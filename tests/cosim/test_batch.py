@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.batch import parse_batch_values
 from cosim.cli import main
+from cosim.engines.batch import parse_batch_values
 from tests.conftest import DIAGRAMS
 
 PAPER = DIAGRAMS / "gierlak2019.yaml"

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.compiled import CompiledModel, structure_key, why_not_compiled
+from cosim.engines.codegen.c import CompiledModel, structure_key, why_not_compiled
 from tests.conftest import DIAGRAMS
 
 

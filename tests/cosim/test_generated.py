@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.generated import PythonModel
+from cosim.engines.codegen.python import PythonModel
 from tests.conftest import DIAGRAMS
 
 
@@ -48,7 +48,7 @@ def test_a_second_load_runs_the_cached_source_without_sympy(monkeypatch):
 
 
 def test_without_a_c_compiler_auto_runs_the_python_engine_and_says_why(monkeypatch):
-    monkeypatch.setattr("cosim.diagram.has_c_compiler", lambda: False)
+    monkeypatch.setattr("cosim.engines.choose.has_c_compiler", lambda: False)
     result = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml").simulate(t_end=0.5)
     assert result.info["engine"] == "python" and result.info["python_because"] == "no C compiler (gcc)"
 

@@ -10,9 +10,9 @@ import pytest
 
 import cosim
 from blocks.robot.arm import TABLE_1
-from blocks.robot.two_link import coriolis, friction, gravity, inertia, jacobian
+from cosim.analysis.linearize import linearize, loop_transfer, perturbation_response
 from cosim.cli import main
-from cosim.linearize import linearize, loop_transfer, perturbation_response
+from tests.blocks.robot.reference.two_link import coriolis, friction, gravity, inertia, jacobian
 from tests.conftest import DIAGRAMS
 
 OMEGA = np.logspace(-2, 3, 40)

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import cosim
-from cosim.yaml_source import read_yaml
+from cosim.load.yaml_source import read_yaml
 from tests.conftest import DIAGRAMS
 
 # CI runs a fixed sequence (reproducible); COSIM_FUZZ=N explores N fresh random examples per test.

@@ -15,13 +15,13 @@ from tests.conftest import DIAGRAMS
 @pytest.fixture(scope="module")
 def schema():
     from blocks.library import available_blocks
-    from cosim.schema import diagram_schema
+    from cosim.load.schema import diagram_schema
 
     return diagram_schema(available_blocks())
 
 
 def _read(path):
-    from cosim.yaml_source import read_yaml
+    from cosim.load.yaml_source import read_yaml
 
     return read_yaml(path.read_text(), str(path))[0]
 

@@ -16,8 +16,8 @@ import pytest
 import cosim
 from cosim.cli import main
 from cosim.errors import DiagramError
-from cosim.sweep_spec import SweepSpec, parse_distribution
-from cosim.sweeps import case_row, run_case
+from cosim.sweeps.runner import case_row, run_case
+from cosim.sweeps.spec import SweepSpec, parse_distribution
 from tests.conftest import DIAGRAMS
 
 BENCHMARK = DIAGRAMS / "benchmark_arm_pd.yaml"
@@ -135,7 +135,7 @@ def test_a_result_lost_with_a_dead_worker_is_waited_for_again_not_written_as_an_
 
 def test_resume_after_an_interrupted_sweep_runs_only_the_missing_cases(tmp_path, cluster, monkeypatch):
     spec = sweep_file(tmp_path, "    controller.Kp: [10.0, 20.0, 30.0, 40.0, 50.0, 60.0]\n")
-    import cosim.sweeps as sweeping
+    import cosim.sweeps.runner as sweeping
 
     written = []
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from cosim.units import UnitError, compatible, parse_unit
+from cosim.core.units import UnitError, compatible, parse_unit
 
 
 @pytest.mark.parametrize("a, b", [("N.m", "m.N"), ("m/s2", "m/(s.s)"), ("N/s", "N.s-1"), ("kg.m2", "kg.m2"),

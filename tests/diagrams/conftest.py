@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import cosim
+from cosim.analysis.metrics import windowed_rms
 from cosim.cli import main
-from cosim.metrics import windowed_rms
 from tests.conftest import DIAGRAMS
 
 CYCLES = [(5.0, 17.0), (19.0, 31.0), (33.0, 45.0)]

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import cosim
+from cosim.analysis.metrics import max_abs_difference
 from cosim.cli import main
-from cosim.metrics import max_abs_difference
 from tests.conftest import DIAGRAMS
 from tests.diagrams.conftest import cycle_rms
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import cosim
+from cosim.analysis.metrics import max_abs_difference
 from cosim.cli import main
-from cosim.metrics import max_abs_difference
 from tests.conftest import DIAGRAMS
 from tests.diagrams.conftest import cycle_rms
 
@@ -82,7 +82,7 @@ def test_an_fmu_call_failing_inside_the_compiled_loop_stops_the_run_naming_block
     rows before, and the message names the block, the FMI call and the time."""
     import ctypes
 
-    from fmu.block import FmuBlock
+    from fmu.importing.block import FmuBlock
 
     real = FmuBlock.fmi2_slave
     prototype = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)

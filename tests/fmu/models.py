@@ -10,7 +10,7 @@ import sympy as sp
 from blocks.base import Port, State
 from blocks.parameters import Parameter
 from blocks.symbolic import Equations, SymbolicBlock
-from fmu.build import FmuSpec, FmuVariable, build_fmu
+from fmu.exporting.build import FmuSpec, FmuVariable, build_fmu
 
 V = FmuVariable
 

@@ -13,7 +13,7 @@ import pytest
 
 import cosim
 from cosim.cli import main
-from fmu.archive import ExtractedFmu, FmuError
+from fmu.importing.archive import ExtractedFmu, FmuError
 
 
 def _diagram(fmu_diagram, fmu_line: str, extra: str = "") -> str:
@@ -101,7 +101,7 @@ def test_start_values_are_typed_by_the_model_description(fmus, fmu_diagram, caps
 
 
 def test_a_missing_interface_is_named(fmus, fmu_diagram, capsys):
-    from fmu.build import build_fmu
+    from fmu.exporting.build import build_fmu
     from tests.fmu.models import LAG_WITH_FEEDTHROUGH
 
     cs_only = build_fmu(LAG_WITH_FEEDTHROUGH, Path(fmus["lag"]).parent / "LagCS.fmu", interfaces=("cs",))

@@ -14,7 +14,7 @@ from fmpy.validation import validate_fmu
 
 import cosim
 from cosim.cli import main
-from fmu.export import ExportError, export_fmu
+from fmu.exporting.export import ExportError, export_fmu
 from tests.conftest import DIAGRAMS
 
 PLANT_ALONE = """
@@ -173,7 +173,7 @@ def test_what_cannot_be_exported_says_which_block_and_why(tmp_path, capsys):
 
 
 def test_the_exported_fmu_gives_exact_directional_derivatives_that_linearize_uses(tmp_path):
-    from cosim.linearize import linearize
+    from cosim.analysis.linearize import linearize
 
     native = cosim.load_text(PLANT_ALONE.replace("FORCE", "literal").replace(
         "arm: {type: TwoLinkPlanarArm}", "arm: {type: TwoLinkPlanarArm, params: {q0: [1.0, -0.8], dq0: [0.2, 0.1]}}"))
@@ -195,7 +195,7 @@ connections: [[torque.y, plant.u]]
 
 
 def test_an_fmu_without_directional_derivatives_is_differenced(fmus):
-    from cosim.linearize import linearize
+    from cosim.analysis.linearize import linearize
 
     text = f"""
 diagram: msd

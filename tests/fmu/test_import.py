@@ -7,7 +7,7 @@ import pytest
 
 import cosim
 from cosim.cli import main
-from fmu.block import set_fmu_logging
+from fmu.importing.block import set_fmu_logging
 
 MSD_NATIVE = "native: {type: StateSpace, params: {A: [[0, 1], [-40, -0.4]], B: [[0], [1]], C: [[1, 0]], x0: [0.1, 0]}}"
 

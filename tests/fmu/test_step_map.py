@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from cosim.errors import CosimError
-from fmu.block import FmuBlock
-from fmu.step_map import step_map_linearization
+from fmu.importing.block import FmuBlock
+from fmu.importing.step_map import step_map_linearization
 
 NATIVE = control.ss([[0, 1], [-40, -0.4]], [[0], [1]], [[1, 0], [0, 1]], [[0], [0]])
 
@@ -41,7 +41,7 @@ def test_direct_feedthrough_of_a_cs_fmu_is_its_d_matrix(fmus):
 def test_a_model_exchange_fmu_is_sent_to_linearize(fmus):
     block = FmuBlock("plant", fmus["msd"], interface="me")
     try:
-        with pytest.raises(CosimError, match="model-exchange FMU: use cosim.linearize"):
+        with pytest.raises(CosimError, match="model-exchange FMU: use cosim.analysis.linearize"):
             step_map_linearization(block, [0.0], step=0.01)
     finally:
         block.close()

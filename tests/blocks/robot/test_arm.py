@@ -8,7 +8,7 @@ import pytest
 import cosim
 from blocks.robot import TwoLinkPlanarArm
 from blocks.robot.arm import TABLE_1
-from blocks.robot.two_link import (
+from tests.blocks.robot.reference.two_link import (
     coriolis,
     end_point,
     friction,

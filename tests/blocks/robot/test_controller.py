@@ -8,7 +8,7 @@ import pytest
 from blocks import ModelError
 from blocks.robot import NeuralForcePositionController
 from blocks.robot.neural import draw_input_weights
-from blocks.robot.two_link import jacobian
+from tests.blocks.robot.reference.two_link import jacobian
 
 rng = np.random.default_rng(3)
 

@@ -7,7 +7,7 @@ import pytest
 
 from blocks.robot import TwoLinkPlanarArm
 from blocks.robot.arm import TABLE_1
-from blocks.robot.task_space import (
+from tests.blocks.robot.reference.task_space import (
     A_closed_form,
     B_closed_form,
     H_closed_form,
@@ -15,7 +15,7 @@ from blocks.robot.task_space import (
     U_closed_form,
     task_space_terms,
 )
-from blocks.robot.two_link import jacobian, jacobian_rate
+from tests.blocks.robot.reference.two_link import jacobian, jacobian_rate
 
 A_TABLE = np.array([TABLE_1[f"a{i}"] for i in range(1, 10)])
 L1, L2 = 0.22, 0.25  # unequal lengths catch an l1/l2 mix-up

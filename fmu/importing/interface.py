@@ -25,7 +25,7 @@ from typing import Any
 import fmpy
 from fmpy.model_description import read_model_description
 
-from fmu.archive import ExtractedFmu, FmuError
+from fmu.importing.archive import ExtractedFmu, FmuError
 
 __all__ = ["FmuInterface", "FmuPort", "read_interface"]
 

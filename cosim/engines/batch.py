@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import os
+import time
 from collections.abc import Iterable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -22,9 +23,13 @@ from typing import Any
 import numpy as np
 
 from blocks.parameters import ParameterError
-from cosim.diagram import Diagram, Simulation
+from cosim.core.diagram import BlockDiagram, Simulation
+from cosim.core.result import Result
+from cosim.engines.codegen.c import CompiledModel
+from cosim.engines.codegen.model import GeneratedModel, structure_key
+from cosim.engines.codegen.python import PythonModel
+from cosim.engines.interpreted import Master
 from cosim.errors import CosimError
-from cosim.result import Result
 
 __all__ = ["BatchResult", "parse_batch_values", "run_batch", "variant"]
 
@@ -92,7 +97,7 @@ def parse_batch_values(text: str) -> tuple[str, list[Any]]:
     return key.strip(), out
 
 
-def variant(diagram: Diagram, values: Mapping[str, Any]) -> Diagram:
+def variant(diagram: BlockDiagram, values: Mapping[str, Any]) -> BlockDiagram:
     """A copy of ``diagram`` whose blocks named in ``values`` (``block.param``) are rebuilt with
     those parameter values; every other block is shared."""
     blocks = dict(diagram.blocks)
@@ -116,7 +121,7 @@ def variant(diagram: Diagram, values: Mapping[str, Any]) -> Diagram:
                 [p.size for p in rebuilt.input_ports()] != [p.size for p in block.input_ports()]:
             raise CosimError(f"batch: block '{name}': {params} changes its port sizes; a batch varies values only")
         blocks[name] = rebuilt
-    return dataclasses.replace(diagram, blocks=blocks, _models={})
+    return dataclasses.replace(diagram, blocks=blocks, artefacts={})
 
 
 def _variants(batch: Mapping[str, Iterable[Any]]) -> list[dict[str, Any]]:
@@ -129,46 +134,36 @@ def _variants(batch: Mapping[str, Iterable[Any]]) -> list[dict[str, Any]]:
     return [{key: columns[key][k] for key in columns} for k in range(n)]
 
 
-def run_batch(diagram: Diagram, batch: Mapping[str, Iterable[Any]], simulation: Simulation,
-              engine: str = "auto", workers: int | None = None) -> BatchResult:
-    """Run every variant of ``batch`` (see the module docstring); ``workers`` threads for the
-    compiled engine (default: one per core)."""
-    import time
-
-    from cosim.compiled import CompiledModel, structure_key, why_not_compiled
-    from cosim.diagram import generated_engine
-    from cosim.generated import PythonModel
-
+def run_batch(diagram: BlockDiagram, batch: Mapping[str, Iterable[Any]], simulation: Simulation, engine: str,
+              why_not_generated: str | None, generated: str, workers: int | None = None) -> BatchResult:
+    """Run every variant of ``batch`` (see the module docstring) on ``engine``: on the
+    ``generated`` engine (compiled or python) where ``why_not_generated`` is None, else
+    interpreted; ``workers`` threads for the compiled engine (default: one per core)."""
     started = time.perf_counter()
     values = _variants(batch)
     diagrams = [variant(diagram, v) for v in values]
-    reason = why_not_compiled(diagram) if simulation.solver == diagram.simulation.solver else \
-        "another solver than the diagram's"
-    if engine in ("auto", "compiled", "python") and reason is None:
-        chosen = generated_engine(engine)
-        kind = PythonModel if chosen == "python" else CompiledModel
-        models: dict[str, CompiledModel] = {}
+    if engine in ("auto", "compiled", "python") and why_not_generated is None:
+        kind = PythonModel if generated == "python" else CompiledModel
+        models: dict[str, GeneratedModel] = {}
         for d in diagrams:  # one model per structure; a value batch has one
             key = structure_key(d)
             if key not in models:
                 models[key] = kind(d)
 
-        def one(d: Diagram) -> Result:
+        def one(d: BlockDiagram) -> Result:
             return models[structure_key(d)].run(simulation, d)
 
-        if chosen == "python":  # holds the GIL: threads would not help
+        if generated == "python":  # holds the GIL: threads would not help
             results = [one(d) for d in diagrams]
         else:
             with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
                 results = list(pool.map(one, diagrams))
-        return BatchResult(values, results, chosen, time.perf_counter() - started)
+        return BatchResult(values, results, generated, time.perf_counter() - started)
     if engine == "compiled":
-        raise ValueError(f"the compiled engine cannot run diagram '{diagram.name}': {reason}")
-    from cosim.master import Master
-
+        raise ValueError(f"the compiled engine cannot run diagram '{diagram.name}': {why_not_generated}")
     results = []
     for d in diagrams:
         result = Master(d, simulation).run()
-        result.info.update(engine="interpreted", python_because=reason or f"engine={engine}")
+        result.info.update(engine="interpreted", python_because=why_not_generated or f"engine={engine}")
         results.append(result)
     return BatchResult(values, results, "interpreted", time.perf_counter() - started)

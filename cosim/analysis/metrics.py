@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.diagram import Endpoint
+from cosim.core.diagram import Endpoint
 from cosim.errors import DiagramError
 
 __all__ = ["Metric", "max_abs_difference", "parse_metrics", "windowed_rms"]
@@ -79,7 +79,7 @@ class Metric:
 
 def parse_metrics(section: Mapping[str, Any], where) -> dict[str, Metric]:
     """The ``metrics:`` section: ``name: {rms|max_abs|final: SIGNAL or [A, B], window: [t0, t1]}``
-    (``where`` is the file's ``cosim.yaml_source.Locations``)."""
+    (``where`` is the file's ``cosim.load.yaml_source.Locations``)."""
     if not isinstance(section, dict):
         raise DiagramError(where.where(("metrics",)), "metrics: is a mapping of names to {rms|max_abs|final: ...}")
     out = {}

@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
+from cosim.core.units import UnitError, parse_unit
 from cosim.errors import CosimError
-from cosim.units import UnitError, parse_unit
 
 __all__ = ["FmuSpec", "FmuVariable", "build_fmu"]
 

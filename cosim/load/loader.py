@@ -12,12 +12,15 @@ from typing import Any
 from blocks.base import Block, Port, SampleTimeError
 from blocks.library import UnknownBlockType, resolve
 from blocks.parameters import ParameterError
-from cosim.diagram import Connection, Diagram, Endpoint, Simulation
+from cosim.core.diagram import Connection, Endpoint, Simulation
+from cosim.core.graph import AlgebraicLoop, FeedthroughEdge, evaluation_order
+from cosim.core.units import compatible
+from cosim.diagram import Diagram
 from cosim.errors import DiagramError
-from cosim.graph import AlgebraicLoop, FeedthroughEdge, evaluation_order
-from cosim.schema import SOLVERS, validate_structure
-from cosim.units import compatible
-from cosim.yaml_source import Locations, read_yaml
+from cosim.load.schema import SOLVERS, validate_structure
+from cosim.load.yaml_source import Locations, read_yaml
+from fmu.importing.archive import FmuError
+from fmu.importing.block import FmuBlock
 
 __all__ = ["load", "load_text"]
 
@@ -236,8 +239,6 @@ class _Builder:
             raise DiagramError(self.where(at), f"block '{name}' ({type_name}): {exc}") from exc
 
     def _fmu_block(self, name: str, spec: dict[str, Any]) -> Block:
-        from fmu.archive import FmuError
-        from fmu.block import FmuBlock
 
         path = ("blocks", name)
         if "path" not in spec:

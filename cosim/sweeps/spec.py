@@ -36,10 +36,12 @@ from typing import Any
 
 import numpy as np
 
-from cosim.batch import parse_batch_values
+from cosim.analysis.metrics import Metric, parse_metrics
+from cosim.engines.batch import parse_batch_values
+from cosim.engines.choose import ENGINES
 from cosim.errors import CosimError, DiagramError
-from cosim.metrics import Metric, parse_metrics
-from cosim.yaml_source import Locations, read_yaml
+from cosim.load.loader import load
+from cosim.load.yaml_source import Locations, read_yaml
 
 __all__ = ["Case", "Distribution", "SweepSpec", "parse_distribution"]
 
@@ -172,7 +174,6 @@ class SweepSpec:
     def check(self) -> int:
         """Load the diagram (with ``overrides``) and check the metrics' signals in it; the number
         of cases. Bad input raises here, before anything runs."""
-        from cosim.loader import load
 
         with load(self.diagram, self.overrides) as base:
             for metric in self.metrics.values():
@@ -256,7 +257,6 @@ class SweepSpec:
                 raise DiagramError(where.where(("sweep", name)), f"{name}: is a non-negative integer, got {value!r}")
             setattr(spec, name, value)
         spec.engine = str(section.get("engine", "auto"))
-        from cosim.diagram import ENGINES
 
         if spec.engine not in ENGINES:
             raise DiagramError(where.where(("sweep", "engine")), f"engine: is one of {', '.join(ENGINES)}")

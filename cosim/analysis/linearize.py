@@ -16,15 +16,18 @@ result (``sys.linearization["methods"]``).
 
 from __future__ import annotations
 
+import json
+import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import control
 import numpy as np
 
-from cosim.diagram import Diagram, Endpoint, Simulation
+from cosim.core.diagram import BlockDiagram, Endpoint, Simulation
+from cosim.engines.interpreted import Master
 from cosim.errors import CosimError
-from cosim.master import Master
 
 __all__ = ["OperatingPoint", "control_label", "linearize", "loop_transfer", "operating_point",
            "perturbation_response", "to_control"]
@@ -50,7 +53,7 @@ class OperatingPoint:
         self.master.stop_blocks()
 
 
-def operating_point(diagram: Diagram, at: Any = None) -> OperatingPoint:
+def operating_point(diagram: BlockDiagram, at: Any = None) -> OperatingPoint:
     """``at``: None (the initial state), a time t in s (the state and signals of a simulation
     run to t), a dict ``{"x": [...]}`` (an explicit continuous state; held signals as at t=0),
     or ``{"trim": {...}}``: an equilibrium found by ``control.find_operating_point`` from the
@@ -184,7 +187,7 @@ def _local_jacobians(block, t, x, u) -> tuple[tuple[np.ndarray, ...], str]:
     return (A, B, C, D), "central differences"
 
 
-def linearize(diagram: Diagram, inputs: list[str], outputs: list[str], at: Any = None,
+def linearize(diagram: BlockDiagram, inputs: list[str], outputs: list[str], at: Any = None,
               open_loops: list[str] | None = None) -> control.StateSpace:
     """The linearisation between ``inputs`` (perturbations added to these signals where they
     leave their blocks) and ``outputs`` (signals measured), named as in results.csv
@@ -273,7 +276,7 @@ def _linearize(op: OperatingPoint, inputs: list[str], outputs: list[str], open_l
     return sys
 
 
-def loop_transfer(diagram: Diagram, signal: str, at: Any = None) -> control.StateSpace:
+def loop_transfer(diagram: BlockDiagram, signal: str, at: Any = None) -> control.StateSpace:
     """The loop gain L at ``signal`` for negative feedback, 1 + L = 0 on the closed loop (the
     form python-control's margins and Bode plots expect): the loop cut at ``signal``."""
     sys = linearize(diagram, [signal], [signal], at=at, open_loops=[signal])
@@ -282,7 +285,7 @@ def loop_transfer(diagram: Diagram, signal: str, at: Any = None) -> control.Stat
     return loop
 
 
-def perturbation_response(diagram: Diagram, inputs: list[str], outputs: list[str], at: Any = None,
+def perturbation_response(diagram: BlockDiagram, inputs: list[str], outputs: list[str], at: Any = None,
                           amplitude: float = 1e-4, t_end: float = 1.0) -> dict[str, np.ndarray]:
     """A step of ``amplitude`` added to every input signal, simulated nonlinearly (fixed-step
     RK4 at the diagram's step, held signals frozen, as the linearisation has them) and by the
@@ -324,7 +327,7 @@ def perturbation_response(diagram: Diagram, inputs: list[str], outputs: list[str
             op.close()
 
 
-def to_control(diagram: Diagram, inputs: list[str] | None = None, at: Any = None) -> control.NonlinearIOSystem:
+def to_control(diagram: BlockDiagram, inputs: list[str] | None = None, at: Any = None) -> control.NonlinearIOSystem:
     """The continuous part of the diagram as a python-control ``NonlinearIOSystem`` (states named
     ``arm.q[0]``...). Its inputs are perturbations added to the signals ``inputs`` (default: none;
     held signals stay at their values at ``at``); its outputs are every signal, named as in
@@ -359,13 +362,10 @@ def _fmt(values) -> str:
     return ", ".join(f"{v.real:.6g}" + (f"{v.imag:+.6g}j" if abs(v.imag) > 0 else "") for v in values)
 
 
-def write_linearization(diagram: Diagram, inputs: list[str], outputs: list[str], at: Any, out,
+def write_linearization(diagram: BlockDiagram, inputs: list[str], outputs: list[str], at: Any, out,
                         open_loops: list[str] | None = None, loop: bool = False, bode: bool = False,
                         step: bool = False, amplitude: float = 1e-4) -> str:
     """What ``cosim linearize`` does: ``out/linear.json`` (and plots); returns the printed report."""
-    import json
-    import warnings
-    from pathlib import Path
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

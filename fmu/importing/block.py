@@ -17,14 +17,18 @@ from __future__ import annotations
 import collections
 import logging
 import math
+from ctypes import POINTER, byref, c_double, c_uint, c_void_p, cast
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from fmpy import fmi2, fmi3
+from fmpy.logging import addLoggerProxy
 
 from blocks.base import Block, ModelError, Params, Port, SampleTime, SampleTimeError, State
-from fmu.archive import ExtractedFmu, FmuError
-from fmu.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface
+from fmu.importing.archive import ExtractedFmu, FmuError
+from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface
+from fmu.importing.slave import Fmi2Slave
 
 __all__ = ["FmuBlock", "set_fmu_logging"]
 
@@ -190,7 +194,6 @@ class FmuBlock(Block):
         log.log(logging.ERROR if status >= 3 else logging.WARNING if status in (1, 2) else logging.INFO, line)
 
     def _instantiate(self):
-        from fmpy import fmi2, fmi3
 
         iface = self.fmu_interface
         md = iface.description
@@ -205,9 +208,7 @@ class FmuBlock(Block):
             callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
             callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
             try:
-                from ctypes import byref
 
-                from fmpy.logging import addLoggerProxy
 
                 addLoggerProxy(byref(callbacks))
             except Exception:  # without the proxy, messages arrive unformatted
@@ -289,7 +290,6 @@ class FmuBlock(Block):
         if v2 and all(p.type in _REAL_TYPES for p in (*ins, *outs)):
             # all Real (the usual plant): one fmi2SetReal and one fmi2GetReal per call, on
             # preallocated C arrays, instead of one fmpy call (and array build) per port
-            from ctypes import c_double, c_uint
 
             in_vrs = [vr for p in ins for vr in p.value_references]
             out_vrs = [vr for p in outs for vr in p.value_references]
@@ -299,13 +299,11 @@ class FmuBlock(Block):
 
     def fmi2_slave(self):
         """Once started: the FMI 2.0 co-simulation entry points and value references of this
-        instance, for a compiled loop to call directly (``cosim.compiled.Fmi2Slave``); None
+        instance, for a compiled loop to call directly (``cosim.engines.codegen.c.Fmi2Slave``); None
         where that does not apply (FMI 3.0, model exchange, non-Real ports, feedthrough)."""
         if self._instance is None or self._bulk is None or self.kind != "cs" or self._feeds_through:
             return None
-        from ctypes import c_void_p, cast
 
-        from cosim.compiled import Fmi2Slave
 
         dll, bulk = self._instance.dll, self._bulk
         every = 1 if self.sample_time.kind != "discrete" else int(round(self.update_interval / self.communication_step))
@@ -379,18 +377,15 @@ class FmuBlock(Block):
         return [[float(v) for v in getter(vrs)] for getter, vrs in self._getters]
 
     def _get_states(self, out: np.ndarray) -> None:
-        from ctypes import POINTER, c_double
 
         self._instance.getContinuousStates(out.ctypes.data_as(POINTER(c_double)), out.size)
 
     def _set_states(self, x: np.ndarray) -> None:
-        from ctypes import POINTER, c_double
 
         x = np.ascontiguousarray(x, dtype=float)
         self._instance.setContinuousStates(x.ctypes.data_as(POINTER(c_double)), x.size)
 
     def _event_indicators(self) -> np.ndarray:
-        from ctypes import POINTER, c_double
 
         z = np.zeros(self.fmu_interface.n_event_indicators)
         if z.size:
@@ -417,7 +412,6 @@ class FmuBlock(Block):
             raise self._error("reading outputs", t, exc) from exc
 
     def derivatives(self, t, x, u):
-        from ctypes import POINTER, c_double
 
         try:
             self._sync(t, x, u)

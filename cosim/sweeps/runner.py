@@ -25,9 +25,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.analysis.metrics import Metric
+from cosim.core.diagram import Endpoint
 from cosim.errors import CosimError
-from cosim.metrics import Metric
-from cosim.sweep_spec import Case, SweepSpec
+from cosim.load.loader import load
+from cosim.run import run_info
+from cosim.sweeps.spec import Case, SweepSpec
 
 __all__ = ["SweepResult", "case_row", "run_case", "sweep"]
 
@@ -39,9 +42,6 @@ def run_case(diagram: str, overrides: list[str], case: Case, metrics: dict[str, 
              series: str | None = None) -> dict[str, Any]:
     """Run one case (on a worker); its row, whatever happened. ``series``: a folder for the
     case's results.csv and run.json."""
-    from cosim.diagram import Endpoint
-    from cosim.loader import load
-    from cosim.run import run_info
 
     started = time.perf_counter()
     row: dict[str, Any] = {"case": case.id, "index": case.index, **case.values}

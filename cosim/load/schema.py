@@ -9,7 +9,7 @@ from typing import Any
 import jsonschema
 
 from cosim.errors import DiagramError
-from cosim.yaml_source import Locations
+from cosim.load.yaml_source import Locations
 
 __all__ = ["IDENTIFIER", "RESERVED_NAMES", "SOLVERS", "diagram_schema", "validate_structure"]
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from blocks.robot.two_link import coriolis, friction, gravity, inertia, jacobian, jacobian_rate
+from tests.blocks.robot.reference.two_link import coriolis, friction, gravity, inertia, jacobian, jacobian_rate
 
 __all__ = [
     "A_closed_form",

@@ -1,7 +1,8 @@
 """From a diagram to the code generators' input: each symbolic block's expressions, cse'd once,
-over references into the signal layout every engine shares (``cosim.layout``). Generated
-code (C in ``cosim.compiled``, Python in ``cosim.generated``) prints the same cse'd expressions
-in the same term order as ``SymbolicBlock`` lambdifies them, so all engines round alike.
+over references into the signal layout every engine shares (``cosim.core.layout``) and into the
+continuous state x and the discrete state d (laid out as the interpreted master lays them out).
+Generated code (C in ``c``, Python in ``python``) prints the same cse'd expressions in the same
+term order as ``SymbolicBlock`` lambdifies them, so all engines round alike.
 """
 
 from __future__ import annotations
@@ -13,13 +14,14 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
 from blocks.symbolic import PythonPrinter, equations_of, square_as_product
-from cosim.diagram import Diagram
-from cosim.layout import SignalLayout, signal_layout
+from cosim.core.diagram import BlockDiagram, Simulation
+from cosim.core.layout import SignalLayout, signal_layout
+from cosim.engines.step import StepPlan, Timing, plan_step
 
 __all__ = ["CPrinter", "LoweredBlock", "NamedPythonPrinter", "c_reference", "lower", "print_assignments"]
 
-#: A reference the printers render: ("t",), ("x", j) state, ("p", k) parameter, ("S", i) signal,
-#: ("c", value) an unconnected input's default.
+#: A reference the printers render: ("t",), ("x", j) continuous state, ("d", j) discrete state,
+#: ("p", k) parameter, ("S", i) signal, ("c", value) an unconnected input's default.
 Ref = tuple
 
 
@@ -41,16 +43,24 @@ class Assignments:
 
 @dataclass
 class LoweredBlock:
-    """One symbolic block: its symbols' references and its assignments."""
+    """One symbolic block: when it runs, its symbols' references and its assignments.
+
+    A held block (``timing.minor`` false) with states updates them at its hits: to ``updates``
+    (first = its first element of d), or, without them, by forward Euler over ``interval`` s on
+    ``derivatives`` (first = 0, a scratch vector), as ``Block.update`` does."""
 
     index: int  # position in diagram order
     name: str
     type_name: str
+    timing: Timing
     refs: dict[sp.Symbol, Ref]
     outputs: Assignments
     guards: Assignments
     derivatives: Assignments
+    updates: Assignments | None
     n_states: int
+    first_state: int  # in x (continuous) or d (held)
+    interval: float  # s between two updates (held blocks)
 
 
 @dataclass
@@ -68,24 +78,44 @@ class ExternalBlock:
 class Lowered:
     blocks: list[LoweredBlock]
     layout: SignalLayout
-    n_x: int
+    plan: StepPlan
+    n_x: int = 0
+    n_d: int = 0
     externals: list[ExternalBlock] = field(default_factory=list)
     parameters: list[list[str]] = field(default_factory=list)  # [block, parameter symbol] per p[k]
     #: per guard: [block, message, expression text, [[symbol, reference text], ...]]
     guards: list[list] = field(default_factory=list)
 
+    def held(self) -> list[str]:
+        """The held blocks evaluated at hits (their every-value a run-time argument), in order."""
+        return [lb.name for lb in self.blocks if not lb.timing.minor and lb.timing.every]
+
+    def artefact_layout(self) -> dict:
+        """What a cached artefact needs besides itself (JSON): sizes, parameter names, guards,
+        the held blocks, the external blocks."""
+        return {"n_x": self.n_x, "n_d": self.n_d, "n_y": self.layout.size, "parameters": self.parameters,
+                "guards": self.guards, "held": self.held(), "externals": [block.name for block in self.externals]}
+
 
 def c_reference(ref: Ref) -> str:
     """The C spelling of a reference, kept in the cache's layout file to word guard messages."""
-    return {"t": "t", "x": "x[{}]", "p": "p[{}]", "S": "S[{}]"}.get(ref[0], "({!r})").format(*ref[1:])
+    return {"t": "t", "x": "x[{}]", "d": "d[{}]", "p": "p[{}]", "S": "S[{}]"}.get(ref[0], "({!r})").format(*ref[1:])
 
 
-def lower(diagram: Diagram) -> Lowered:
+def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowered:
     """Every symbolic block of ``diagram`` (the others are left to the master: hybrid runs)."""
     layout = signal_layout(diagram)
-    out = Lowered([], layout, 0)
-    for i, name in enumerate(diagram.order):
+    plan = plan_step(diagram, simulation or diagram.simulation)
+    out = Lowered([], layout, plan)
+    for i, timing in enumerate(plan.outputs):
+        name = timing.name
         block = diagram.blocks[name]
+        n_states = block.initial_state().size
+        first_state = out.n_x if timing.minor else out.n_d
+        if timing.minor:
+            out.n_x += n_states
+        else:
+            out.n_d += n_states
         eq = equations_of(block)
         defaults = {port.name: np.broadcast_to(np.asarray(0.0 if port.default is None else port.default, float),
                                                (port.size,)) for port in block.input_ports()}
@@ -95,8 +125,9 @@ def lower(diagram: Diagram) -> Lowered:
             first = layout.signals[(name, block.output_ports()[0].name)][0] if block.output_ports() else 0
             out.externals.append(ExternalBlock(name, first, sum(p.size for p in block.output_ports()), inputs))
             continue
+        kind = "x" if timing.minor else "d"
         refs: dict[sp.Symbol, Ref] = {eq.time: ("t",)}
-        refs.update({s: ("x", out.n_x + k) for k, s in enumerate(eq.states)})
+        refs.update({s: (kind, first_state + k) for k, s in enumerate(eq.states)})
         for pname, symbol in eq.parameters.items():
             refs[symbol] = ("p", len(out.parameters))
             out.parameters.append([name, pname])
@@ -106,13 +137,18 @@ def lower(diagram: Diagram) -> Lowered:
                 refs[symbol] = ("S", slot) if slot is not None else ("c", float(value))
         outputs = [e for port in eq.outputs.values() for e in port]
         first = layout.signals[(name, block.output_ports()[0].name)][0] if block.output_ports() else 0
+        held_update = not timing.minor and timing.every and eq.states and name in {t.name for t in plan.updates}
+        explicit = held_update and eq.updates is not None
+        derivatives = [] if explicit or (not timing.minor and not held_update) else list(eq.derivatives)
         out.blocks.append(LoweredBlock(
-            i, name, type(block).__name__, refs, Assignments.of(outputs, first),
+            i, name, type(block).__name__, timing, refs, Assignments.of(outputs, first),
             Assignments.of([g for g, _ in eq.guards], len(out.guards)),
-            Assignments.of(list(eq.derivatives), out.n_x), len(eq.states)))
+            Assignments.of(derivatives, first_state if timing.minor else 0),
+            Assignments.of(list(eq.updates), first_state) if explicit else None,
+            n_states, first_state,
+            block.sample_time.period if block.sample_time.kind == "discrete" else float(plan.h)))
         out.guards += [[name, message, str(expr), sorted([str(v), c_reference(refs[v])] for v in expr.free_symbols
                                                          if v in refs)] for expr, message in eq.guards]
-        out.n_x += len(eq.states)
     return out
 
 

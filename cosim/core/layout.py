@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cosim.diagram import Diagram
-from cosim.result import SignalInfo
+from cosim.core.diagram import BlockDiagram
+from cosim.core.result import SignalInfo
 
 __all__ = ["SignalLayout", "signal_layout"]
 
@@ -25,7 +25,7 @@ class SignalLayout:
         start, size = self.signals[(block, port)]
         return list(range(start, start + size)) if index is None else [start + index]
 
-    def recorded(self, diagram: Diagram) -> tuple[list[int], dict[str, SignalInfo]]:
+    def recorded(self, diagram: BlockDiagram) -> tuple[list[int], dict[str, SignalInfo]]:
         """The S indices of ``diagram.record``, in order, and each recorded signal's columns."""
         columns: list[int] = []
         infos: dict[str, SignalInfo] = {}
@@ -38,7 +38,7 @@ class SignalLayout:
         return columns, infos
 
 
-def signal_layout(diagram: Diagram) -> SignalLayout:
+def signal_layout(diagram: BlockDiagram) -> SignalLayout:
     signals: dict[tuple[str, str], tuple[int, int]] = {}
     n = 0
     for name in diagram.order:

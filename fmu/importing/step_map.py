@@ -16,7 +16,7 @@ import control
 import numpy as np
 
 from cosim.errors import CosimError
-from fmu.block import FmuBlock
+from fmu.importing.block import FmuBlock
 
 __all__ = ["step_map_linearization"]
 
@@ -41,7 +41,7 @@ def step_map_linearization(block: FmuBlock, u0: Sequence[float], step: float, at
     fixes the realisation's order; by default the singular values above ``tolerance`` times the
     largest decide. Returns a discrete ``control.StateSpace`` (dt = ``step``)."""
     if block.kind != "cs":
-        raise CosimError(f"block '{block.name}' is a model-exchange FMU: use cosim.linearize")
+        raise CosimError(f"block '{block.name}' is a model-exchange FMU: use cosim.analysis.linearize")
     md = block.fmu_interface.description
     if not (md.coSimulation and md.coSimulation.canGetAndSetFMUstate):
         raise CosimError(f"block '{block.name}': the FMU cannot get and set its state (canGetAndSetFMUstate)")

@@ -16,9 +16,9 @@ from pathlib import Path
 import sympy as sp
 
 from blocks.symbolic import equations_of, parameter_value, symbolic_jacobian
-from cosim.diagram import Diagram
+from cosim.core.diagram import BlockDiagram
 from cosim.errors import CosimError
-from fmu.build import FmuSpec, FmuVariable, build_fmu
+from fmu.exporting.build import FmuSpec, FmuVariable, build_fmu
 
 __all__ = ["ExportError", "c_assignments", "export_fmu", "plant_spec"]
 
@@ -42,7 +42,7 @@ def _element_names(name: str, size: int) -> list[str]:
     return [name] if size == 1 else [f"{name}[{i + 1}]" for i in range(size)]
 
 
-def _compose(diagram: Diagram, names: list[str]) -> _Composed:
+def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
     selected = [n for n in diagram.order if n in names]
     for name in names:
         if name not in diagram.blocks:
@@ -160,7 +160,7 @@ def _guard_checks(guards: list[tuple[sp.Expr, str]], names: dict[sp.Symbol, sp.E
     return f"    double g[{len(guards)}];\n{body}\n{checks}"
 
 
-def plant_spec(diagram: Diagram, names: list[str], model_name: str | None = None,
+def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None = None,
                solver_step: float | None = None) -> FmuSpec:
     """The FmuSpec of the selected blocks (see the module docstring)."""
     c = _compose(diagram, names)
@@ -268,10 +268,10 @@ static fmi2Status model_check(ModelInstance *M) {{
     return FmuSpec(model_name=model_name, variables=variables, c_code=code, states=[v.name for v in state_vars],
                    dependencies=dependencies, initial_dependencies=initial_dependencies, cs_substep=step.name,
                    description=description, jacobian=jacobian_names,
-                   generation_tool="robot-cosim fmu.export")
+                   generation_tool="robot-cosim fmu.exporting.export")
 
 
-def export_fmu(diagram: Diagram, names: list[str], out: str | Path, fmi_version: int = 2,
+def export_fmu(diagram: BlockDiagram, names: list[str], out: str | Path, fmi_version: int = 2,
                interfaces: tuple[str, ...] = ("cs", "me"), solver_step: float | None = None) -> Path:
     """Write ``out`` (.fmu): the selected blocks as one FMU, compiled for this platform, with
     its C sources inside. Raises ExportError naming the block that cannot be exported."""

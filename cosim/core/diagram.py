@@ -1,0 +1,101 @@
+"""A built block diagram as data: blocks, connections, evaluation order, simulation settings.
+
+Every layer reads it; nothing here knows about files (beyond where the diagram came from) or
+engines. ``cosim.Diagram`` (``cosim/diagram.py``) is this plus the user's verbs (simulate,
+linearise)."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+from blocks.base import Block, Port
+
+__all__ = ["BlockDiagram", "Connection", "Endpoint", "Simulation"]
+
+_ENDPOINT = re.compile(r"^([A-Za-z_]\w*)\.([A-Za-z_]\w*)(?:\[(\d+)\])?$")
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """``block.port`` or, with ``index``, the element ``block.port[index]`` (0-based)."""
+
+    block: str
+    port: str
+    index: int | None = None
+
+    @classmethod
+    def parse(cls, text: str) -> Endpoint:
+        match = _ENDPOINT.match(text)
+        if not match:
+            raise ValueError(f"'{text}' is not 'block.port' or 'block.port[i]'")
+        block, port, index = match.groups()
+        return cls(block, port, None if index is None else int(index))
+
+    @property
+    def port_name(self) -> str:
+        return f"{self.block}.{self.port}"
+
+    def __str__(self) -> str:
+        return self.port_name + ("" if self.index is None else f"[{self.index}]")
+
+
+@dataclass(frozen=True)
+class Connection:
+    source: Endpoint
+    target: Endpoint
+
+
+@dataclass
+class Simulation:
+    """Master settings: end time and communication step in s, fixed-step solver name."""
+
+    t_end: float = 10.0
+    step: float = 1e-3
+    solver: str = "rk4"
+    record_every: int = 1  # record every k-th communication point (and the last)
+
+
+@dataclass
+class BlockDiagram:
+    """A checked diagram: its blocks, their connections and the order of evaluation (the
+    direct-feedthrough graph's topological order), ready for any engine."""
+
+    name: str
+    blocks: dict[str, Block]
+    connections: list[Connection]
+    simulation: Simulation
+    order: list[str]
+    record: list[Endpoint]
+    description: str = ""
+    source: str = "<string>"
+    sha256: str = ""
+    parameters: dict[str, Any] = field(default_factory=dict)
+    figures: dict[str, Any] = field(default_factory=dict)
+    block_types: dict[str, str] = field(default_factory=dict)
+    #: what engines built for this diagram (generated code), kept with it; never compared
+    artefacts: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def output_port(self, endpoint: Endpoint) -> Port:
+        return next(p for p in self.blocks[endpoint.block].output_ports() if p.name == endpoint.port)
+
+    def close(self) -> None:
+        """Release what blocks hold outside Python (FMU instances, extracted FMU files)."""
+        for block in self.blocks.values():
+            close = getattr(block, "close", None)
+            if close is not None:
+                close()
+
+    def __enter__(self) -> BlockDiagram:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def block_parameters(self) -> dict[str, dict[str, Any]]:
+        """Every block's parameter values (after overrides), as plain JSON-able data."""
+        out = {}
+        for name, block in self.blocks.items():
+            out[name] = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in block.params.items()}
+        return out

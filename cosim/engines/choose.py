@@ -1,0 +1,81 @@
+"""The one place that chooses an engine for a diagram, and says why (``result.info``).
+
+* ``compiled``: every block has a symbolic form (``equations()``); one generated C loop (gcc);
+* ``python``: the same loop generated as Python (no compiler needed);
+* ``interpreted``: the reference master, block by block (any block: FMUs, plain Python blocks);
+* ``auto``: compiled (python without gcc), else hybrid (the blocks without a symbolic form are
+  held, non-feedthrough blocks such as co-simulation FMUs: stepped by the compiled loop or by the
+  interpreted master around a compiled kernel), else interpreted.
+
+Every engine gives the same numbers, bit for bit, where it can run a diagram.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from cosim.core.diagram import BlockDiagram, Simulation
+from cosim.core.result import Result
+from cosim.engines.batch import BatchResult, run_batch
+from cosim.engines.codegen.c import CompiledModel
+from cosim.engines.codegen.model import GeneratedModel, compiled_blocks, why_not_compiled, why_not_hybrid
+from cosim.engines.codegen.python import PythonModel
+from cosim.engines.hybrid import run_with_slaves
+from cosim.engines.interpreted import Master
+
+__all__ = ["ENGINES", "generated_engine", "generated_model", "has_c_compiler", "simulate"]
+
+ENGINES = ("auto", "compiled", "python", "interpreted")
+
+
+def has_c_compiler() -> bool:
+    """Whether gcc is on PATH (the compiled and hybrid engines need it)."""
+    return shutil.which("gcc") is not None
+
+
+def generated_engine(engine: str) -> str:
+    """Which generated code runs a diagram both can run when ``engine`` (auto, compiled or
+    python) is asked for: python when asked, or for auto without gcc; else compiled."""
+    return "python" if engine == "python" or (engine == "auto" and not has_c_compiler()) else "compiled"
+
+
+def generated_model(diagram: BlockDiagram, engine: str) -> GeneratedModel:
+    """The generated code of ``diagram`` for ``engine`` (compiled, python or hybrid), built (or
+    loaded from the disk cache) once and kept with the diagram."""
+    if engine not in diagram.artefacts:
+        diagram.artefacts[engine] = PythonModel(diagram) if engine == "python" else \
+            CompiledModel(diagram, hybrid=engine == "hybrid")
+    return diagram.artefacts[engine]
+
+
+def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = False, engine: str = "auto",
+             batch: Mapping[str, Iterable[Any]] | None = None) -> Result | BatchResult:
+    """Run ``diagram`` under ``simulation`` on ``engine`` (see the module docstring)."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    same_solver = simulation.solver == diagram.simulation.solver
+    reason = why_not_compiled(diagram) if same_solver else "another solver than the diagram's"
+    if batch is not None:
+        return run_batch(diagram, batch, simulation, engine, reason, generated_engine(engine))
+    if engine in ("compiled", "auto", "python") and reason is None:
+        chosen = generated_engine(engine)
+        result = generated_model(diagram, chosen).run(simulation)
+        if chosen == "python":
+            result.info["python_because"] = "engine=python" if engine == "python" else "no C compiler (gcc)"
+        return result
+    if engine == "compiled":
+        raise ValueError(f"the compiled engine cannot run diagram '{diagram.name}': {reason}")
+    if engine == "auto" and same_solver and why_not_hybrid(diagram) is None and has_c_compiler():
+        model = generated_model(diagram, "hybrid")
+        result = run_with_slaves(model, diagram, simulation)
+        stepped_by = "compiled loop"
+        if result is None:
+            result, stepped_by = Master(diagram, simulation, kernel=model).run(progress=progress), "Python master"
+        result.info.update(engine="hybrid", python_because=reason, compiled_blocks=sorted(compiled_blocks(diagram)),
+                           external_blocks_stepped_by=stepped_by)
+        return result
+    result = Master(diagram, simulation).run(progress=progress)
+    result.info.update(engine="interpreted", python_because=reason or f"engine={engine}")
+    return result

@@ -1,0 +1,103 @@
+"""The compiled engine: a diagram whose blocks all have a symbolic form (``equations()``) as one
+C loop (``c_source``), compiled with gcc -O2 and called through ctypes, 20,000 communication
+points a call so that Ctrl-C stops it between calls with the rows kept."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from cosim.core.diagram import BlockDiagram
+from cosim.engines.codegen.c_source import c_source
+from cosim.engines.codegen.lowering import lower
+from cosim.engines.codegen.model import GeneratedModel, Outcome, Values
+from cosim.engines.step import failed_message
+from cosim.errors import CosimError
+from fmu.importing.slave import Fmi2Slave
+
+__all__ = ["CompiledModel"]
+
+
+class CompiledModel(GeneratedModel):
+    """A diagram's structure compiled to one shared library (C, gcc)."""
+
+    engine = "compiled"
+    suffix = ".so"
+    #: communication points per call into the library: Ctrl-C is honoured between calls
+    CHUNK = 20_000
+
+    def _generate(self, diagram: BlockDiagram) -> tuple[str, dict]:
+        lowered = lower(diagram)
+        return c_source(diagram.name, lowered, lowered.held()), lowered.artefact_layout()
+
+    def _build(self, source: str, artefact: Path, temporary: Path) -> None:
+        c_file = artefact.with_suffix(f".{os.getpid()}.c")  # processes compiling the same key (sweep workers)
+        c_file.write_text(source)
+        try:
+            done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-o", str(temporary), str(c_file),
+                                   "-lm"], capture_output=True, text=True)
+        except FileNotFoundError:
+            raise CosimError("the compiled engine needs gcc on PATH; engine='python' runs without a compiler") from None
+        if done.returncode != 0:
+            raise CosimError(f"compiling diagram '{self.diagram.name}' failed:\n{done.stderr.strip()}")
+        c_file.replace(artefact.with_suffix(".c"))  # kept beside the library, to read
+
+    def _load(self, artefact: Path) -> None:
+        lib = self._lib = ctypes.CDLL(str(artefact))
+        real = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+        index = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
+        long, double, address = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
+        lib.cosim_run.argtypes = [real, real, real, index, long, long, long, double, long, index, long, real, long,
+                                  real, ctypes.POINTER(long), ctypes.POINTER(double), real]
+        lib.cosim_constants.argtypes = [address, address, address, address]
+        lib.cosim_outputs.argtypes = [long, double, address, address, address, address, address, address]
+        lib.cosim_step.argtypes = [long, double, address, address, address, address, address, double, address,
+                                   ctypes.POINTER(double)]
+        for entry in (lib.cosim_run, lib.cosim_constants, lib.cosim_outputs, lib.cosim_step):
+            entry.restype = long
+        if hasattr(lib, "cosim_run_slaves"):
+            lib.cosim_run_slaves.argtypes = [*lib.cosim_run.argtypes, ctypes.POINTER(Fmi2Slave), index]
+            lib.cosim_run_slaves.restype = long
+
+    def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves) -> Outcome:
+        failure, t_failure = ctypes.c_long(-1), ctypes.c_double(0.0)
+        x, d, p, ev = values.x, values.d, values.p, values.every
+        S = np.zeros(max(1, self.layout["n_y"]))  # kept across chunks: held outputs live here
+        common = (h, record_every, record, len(record), rows)
+        if slaves is not None:
+            handles = (Fmi2Slave * max(1, len(slaves)))(*slaves)
+            slave_failure = np.full(3, -1, dtype=np.int64)  # which slave, which call, the status
+        pointer = ctypes.c_void_p
+        constants = self._lib.cosim_constants(pointer(d.ctypes.data), pointer(p.ctypes.data), pointer(S.ctypes.data),
+                                              pointer(kept.ctypes.data))
+        if constants >= 0:
+            return Outcome(0, constants, 0.0)
+        row, first = 0, 0
+        try:
+            while first <= steps:
+                last = min(steps, first + self.CHUNK - 1)
+                due = last // record_every + 1 + (1 if last == steps and steps % record_every else 0)
+                if slaves is None:
+                    row = self._lib.cosim_run(x, d, p, ev, first, last, steps, *common, row, S, ctypes.byref(failure),
+                                              ctypes.byref(t_failure), kept)
+                else:
+                    row = self._lib.cosim_run_slaves(x, d, p, ev, first, last, steps, *common, row, S,
+                                                     ctypes.byref(failure), ctypes.byref(t_failure), kept, handles,
+                                                     slave_failure)
+                    if slave_failure[0] >= 0:
+                        which, call, status = (int(v) for v in slave_failure)
+                        name = self.layout["externals"][which]
+                        what = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")[call]
+                        error = self.diagram.blocks[name].slave_error(what, t_failure.value, status)
+                        return Outcome(row, -1, t_failure.value, "failed", failed_message(name, t_failure.value,
+                                                                                          str(error)))
+                if failure.value != -1 or row < due:
+                    break
+                first = last + 1
+        except KeyboardInterrupt:
+            return Outcome(row, -1, first * h, "interrupted")
+        return Outcome(row, failure.value, t_failure.value)

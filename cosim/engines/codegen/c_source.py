@@ -1,0 +1,291 @@
+"""The C text of a diagram: the step of ``cosim.engines.step`` printed over the lowered block
+equations (``lowering``), operation by operation as the interpreted engine performs it, so both
+round alike.
+
+Entry points of the library: ``cosim_run`` (communication points first..last, recording rows),
+``cosim_run_slaves`` (the same with FMI 2.0 co-simulation slaves stepped inside the loop),
+``cosim_constants`` (constant blocks, once before a run), and for a hybrid run under the Python
+master ``cosim_outputs`` (outputs at t_k) and ``cosim_step`` (updates and one Runge-Kutta step).
+"""
+
+from __future__ import annotations
+
+from cosim.engines.codegen.lowering import (
+    CPrinter,
+    ExternalBlock,
+    Lowered,
+    LoweredBlock,
+    c_reference,
+    print_assignments,
+)
+from cosim.engines.codegen.model import DIVERGED, GENERATOR
+from cosim.engines.step import StepPlan
+
+__all__ = ["c_source"]
+
+_ARGS = "double t, const double *x, const double *d, const double *p"
+
+
+def _assign(block_assignments, render, temporary: str, target: str) -> list[str]:
+    return print_assignments(block_assignments, CPrinter, render, temporary, "    const double {} = {};",
+                             "    {} = {};", target)
+
+
+def _block_functions(lb: LoweredBlock) -> str:
+    render = {symbol: c_reference(ref) for symbol, ref in lb.refs.items()}
+    i = lb.index
+    body = _assign(lb.outputs, render, "tmp{}", "S[{}]") + _assign(lb.guards, render, "gtmp{}", "g[{}]")
+    text = (f"/* block {i}: {lb.name} ({lb.type_name}) */\n"
+            f"static void outputs_{i}({_ARGS}, double *S, double *g) {{\n"
+            "    (void)t; (void)x; (void)d; (void)p; (void)S; (void)g;\n" + "\n".join(body) + "\n}\n")
+    if lb.timing.minor and lb.derivatives.reduced:
+        body = _assign(lb.derivatives, render, "tmp{}", "dx[{}]")
+        text += (f"static void derivatives_{i}({_ARGS}, const double *S, double *dx) {{\n"
+                 "    (void)t; (void)x; (void)d; (void)p; (void)S;\n" + "\n".join(body) + "\n}\n")
+    elif lb.updates is not None or lb.derivatives.reduced:
+        n, first = lb.n_states, lb.first_state
+        if lb.updates is not None:  # the block's own next state, all elements from the old state
+            body = _assign(lb.updates, render, "tmp{}", "next[{}]")
+            body += [f"    d[{first + k}] = next[{first + k}];" for k in range(n)]
+            scratch = f"next[{first + n}]"
+        else:  # forward Euler over the block's interval, as Block.update
+            body = _assign(lb.derivatives, render, "tmp{}", "rate[{}]")
+            body += [f"    d[{first + k}] = d[{first + k}] + {lb.interval!r} * rate[{k}];" for k in range(n)]
+            scratch = f"rate[{n}]"
+        text += (f"static void update_{i}(double t, const double *x, double *d, const double *p, const double *S) "
+                 f"{{\n    double {scratch};\n    (void)t; (void)x; (void)p; (void)S;\n" + "\n".join(body) + "\n}\n")
+    return text
+
+
+def _slave_functions(e: int, block: ExternalBlock) -> str:
+    """Read the outputs of external block ``e``; set its inputs and step it (the call that
+    failed in ``*call``: 1 fmi2SetReal, 2 fmi2DoStep)."""
+    n_in, n_out = len(block.inputs), block.n_outputs
+    read = f"return s->get_real(s->component, s->out_vr, {n_out}, S + {block.first_output});" if n_out \
+        else "return 0;"
+    lines = [f"/* external block {e}: {block.name}, {n_in} inputs, {n_out} outputs */",
+             f"static int slave_outputs_{e}(const Slave *s, double *S) {{", "    (void)s; (void)S;", f"    {read}", "}",
+             f"static int slave_step_{e}(const Slave *s, const double *S, double t, int *call) {{",
+             f"    double u[DIM({n_in})];", "    (void)S; (void)u;"]
+    lines += [f"    u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs)]
+    if n_in:
+        lines += ["    *call = 1;", f"    {{ int status = s->set_real(s->component, s->in_vr, {n_in}, u);",
+                  "      if (status > 1) return status; }"]
+    lines += ["    *call = 2;", "    return s->do_step(s->component, t, s->interval, 1);", "}", ""]
+    return "\n".join(lines)
+
+
+def _hit(lb: LoweredBlock, held: list[str]) -> str:
+    """The C condition of a held block's hit at point n (its every-value a run-time argument)."""
+    return f"n % ev[{held.index(lb.name)}] == 0"
+
+
+def _step_text(plan: StepPlan, indent: str) -> tuple[str, str]:
+    """The Runge-Kutta stages (after stage 0's derivatives) and the final update, as C."""
+    stages = [f"{indent}derivatives(t, x, d, p, S, k[0]);"]
+    for stage in plan.stages[1:]:
+        increments = "".join(f" xs[i] += (h * {a!r}) * k[{j}][i];" for j, a in stage.increments)
+        stages.append(
+            f"{indent}for (i = 0; i < NX; i++) {{ xs[i] = x[i];{increments} }}\n"
+            f"{indent}ti = t + {stage.c!r} * h;\n"
+            f"{indent}stage_outputs(ti, xs, d, p, S, g);\n"
+            f"{indent}if ((*failure = failed(g)) >= 0) {{ *t_failure = ti; keep(kept, S, xs, d, g); return row; }}\n"
+            f"{indent}derivatives(ti, xs, d, p, S, k[{stage.index}]);")
+    advance = "".join(f" x[i] += (h * {b!r}) * k[{j}][i];" for j, b in enumerate(plan.weights))
+    return "\n".join(stages), f"{indent}for (i = 0; i < NX; i++) {{{advance} }}"
+
+
+def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
+    """The whole C file of a diagram called ``name``; ``held`` names the blocks whose hits
+    depend on the run-time ``ev`` array, in its order."""
+    plan = lowered.plan
+    blocks = {lb.name: lb for lb in lowered.blocks}
+    functions = [_block_functions(lb) for lb in lowered.blocks]
+    functions += [_slave_functions(e, block) for e, block in enumerate(lowered.externals)]
+    call = "    outputs_{0}(t, x, d, p, S, g);"
+    constants = [call.format(blocks[t.name].index) for t in plan.constants if t.name in blocks]
+    outputs = []
+    for timing in plan.outputs:
+        lb = blocks.get(timing.name)
+        if lb is None or timing.every == 0:
+            continue
+        line = call.format(lb.index)
+        outputs.append(line if timing.minor else f"    if ({_hit(lb, held)}) {line.strip()}")
+    stage_outputs = [call.format(blocks[t.name].index) for t in plan.minor if t.name in blocks]
+    derivatives = [f"    derivatives_{lb.index}(t, x, d, p, S, dx);" for lb in lowered.blocks
+                   if lb.timing.minor and lb.derivatives.reduced]
+    updates = [f"    if ({_hit(blocks[t.name], held)}) update_{blocks[t.name].index}(t, x, d, p, S);"
+               for t in plan.updates if t.name in blocks
+               and (blocks[t.name].updates is not None or blocks[t.name].derivatives.reduced)]
+    stages, advance = _step_text(plan, "        ")
+    kernel_stages, kernel_advance = _step_text(plan, "    ")
+    n_slaves = len(lowered.externals)
+    text = f"""/* diagram {name}: generated by {GENERATOR}; {plan.tableau.name} */
+#include <math.h>
+#include <stddef.h>
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+#define NX {lowered.n_x}
+#define ND {lowered.n_d}
+#define NS {lowered.layout.size}
+#define NG {len(lowered.guards)}
+#define DIM(n) ((n) > 0 ? (n) : 1)
+
+/* an external block stepped through the FMI 2.0 co-simulation API (fmu.importing.slave.Fmi2Slave) */
+typedef int (*fmi2_set_real)(void *, const unsigned int *, size_t, const double *);
+typedef int (*fmi2_get_real)(void *, const unsigned int *, size_t, double *);
+typedef int (*fmi2_do_step)(void *, double, double, int);
+typedef struct {{
+    void *component;
+    fmi2_set_real set_real;
+    fmi2_get_real get_real;
+    fmi2_do_step do_step;
+    const unsigned int *in_vr, *out_vr;
+    long every;
+    double interval;
+}} Slave;
+
+{chr(10).join(functions)}
+/* 1. outputs at communication point n, in evaluation order (held blocks at their hits) */
+static void outputs(long n, double t, const double *x, const double *d, const double *p, double *S, double *g,
+                    const long *ev) {{
+    (void)n; (void)ev;
+{chr(10).join(outputs)}
+}}
+
+/* outputs of the continuous blocks at a Runge-Kutta stage */
+static void stage_outputs({_ARGS}, double *S, double *g) {{
+    (void)t; (void)x; (void)d; (void)p; (void)S; (void)g;
+{chr(10).join(stage_outputs)}
+}}
+
+/* 3. discrete updates at their hits */
+static void updates(long n, double t, const double *x, double *d, const double *p, const double *S,
+                    const long *ev) {{
+    (void)n; (void)t; (void)x; (void)d; (void)p; (void)S; (void)ev;
+{chr(10).join(updates)}
+}}
+
+static void derivatives({_ARGS}, const double *S, double *dx) {{
+    (void)t; (void)x; (void)d; (void)p; (void)S; (void)dx;
+{chr(10).join(derivatives)}
+}}
+
+/* the first guard that is not >= 0, or -1 */
+static long failed(const double *g) {{
+    long i;
+    (void)g;
+    for (i = 0; i < NG; i++) if (!(g[i] >= 0.0)) return i;
+    return -1;
+}}
+
+static int finite(const double *S, const double *x, const double *d) {{
+    int i;
+    for (i = 0; i < NS; i++) if (!isfinite(S[i])) return 0;
+    for (i = 0; i < NX; i++) if (!isfinite(x[i])) return 0;
+    for (i = 0; i < ND; i++) if (!isfinite(d[i])) return 0;
+    return 1;
+}}
+
+/* where a run stopped: the signals, the states and the guards, for the message */
+static void keep(double *kept, const double *S, const double *x, const double *d, const double *g) {{
+    int i;
+    for (i = 0; i < NS; i++) kept[i] = S[i];
+    for (i = 0; i < NX; i++) kept[NS + i] = x[i];
+    for (i = 0; i < ND; i++) kept[NS + NX + i] = d[i];
+    for (i = 0; i < NG; i++) kept[NS + NX + ND + i] = g[i];
+}}
+
+/* constant blocks, once before a run (t = 0); -1 or the failed guard */
+long cosim_constants(const double *d, const double *p, double *S, double *kept) {{
+    double g[DIM(NG)], x[DIM(NX)], t = 0.0;
+    long failure;
+    int i;
+    for (i = 0; i < NG; i++) g[i] = 0.0;
+    for (i = 0; i < NX; i++) x[i] = 0.0;
+{chr(10).join(constants)}
+    if ((failure = failed(g)) >= 0) keep(kept, S, x, d, g);
+    return failure;
+}}
+
+/* Kernel entry points for a hybrid run (the Python master steps the other blocks and owns S,
+   x and d): outputs at point n, then updates and one step from t = n h; both return -1 or the
+   failed guard, and keep the signals, states and guards where it failed. */
+long cosim_outputs(long n, double t, const double *x, const double *d, const double *p, double *S,
+                   const long *ev, double *kept) {{
+    double g[DIM(NG)];
+    long failure;
+    int i;
+    for (i = 0; i < NG; i++) g[i] = 0.0;
+    outputs(n, t, x, d, p, S, g, ev);
+    if ((failure = failed(g)) >= 0) keep(kept, S, x, d, g);
+    return failure;
+}}
+
+long cosim_step(long n, double t, double *x, double *d, const double *p, double *S, const long *ev, double h,
+                double *kept, double *t_failure) {{
+    double xs[DIM(NX)], k[{len(plan.weights)}][DIM(NX)], g[DIM(NG)], ti;
+    long row = -1, *failure = &row;
+    int i;
+    (void)ti;
+    for (i = 0; i < NG; i++) g[i] = 0.0;
+    updates(n, t, x, d, p, S, ev);
+{kernel_stages}
+{kernel_advance}
+    return -1;
+}}
+"""
+    n_stages = len(plan.weights)
+    return text + _run_loop("cosim_run", "", "", "", "", stages, advance, n_stages) + \
+        (_slave_loop(n_slaves, stages, advance, n_stages) if n_slaves else "")
+
+
+def _slave_loop(n_slaves: int, stages: str, advance: str, n_stages: int) -> str:
+    fail = "{{ slave_failure[0] = {e}; slave_failure[1] = call; slave_failure[2] = status; *t_failure = t; " \
+           "return row; }}"
+    outputs = "".join(f"\n        call = 0;\n        if (n % slaves[{e}].every == 0 && "
+                      f"(status = slave_outputs_{e}(&slaves[{e}], S)) > 1) " + fail.format(e=e)
+                      for e in range(n_slaves))
+    steps = "".join(f"\n        if (n % slaves[{e}].every == 0 && "
+                    f"(status = slave_step_{e}(&slaves[{e}], S, t, &call)) > 1) " + fail.format(e=e)
+                    for e in range(n_slaves))
+    return _run_loop("cosim_run_slaves", ", const Slave *slaves, long *slave_failure", outputs, steps,
+                     "\n    int status = 0, call = 0;", stages, advance, n_stages)
+
+
+def _run_loop(name: str, extra: str, before_outputs: str, before_stages: str, locals_: str, stages: str,
+              advance: str, n_stages: int) -> str:
+    """cosim_run and, with external blocks, cosim_run_slaves: the same loop, where the external
+    blocks are stepped through their Slave handles as the master steps them."""
+    return f"""
+/* Communication points first..last of 0..steps, from x and d (advanced in place) and S (the
+   signals, kept by the caller between calls). rows: the signals S[record[j]] at t_k = k h for
+   k a multiple of every, and the last; returns the rows written so far, from row.
+   failure: -1, {DIVERGED} (a value not finite at t_failure), or the guard that failed there. */
+long {name}(double *x, double *d, const double *p, const long *ev, long first, long last, long steps, double h,
+               long every, const long *record, long n_record, double *rows, long row, double *S, long *failure,
+               double *t_failure, double *kept{extra}) {{
+    double xs[DIM(NX)], k[{n_stages}][DIM(NX)], g[DIM(NG)];
+    long n, j;
+    int i;{locals_}
+    *failure = -1;
+    for (i = 0; i < NG; i++) g[i] = 0.0;
+    for (n = first; n <= last; n++) {{
+        double t = n * h, ti;
+        (void)ti;{before_outputs}
+        outputs(n, t, x, d, p, S, g, ev);
+        if ((*failure = failed(g)) >= 0) {{ *t_failure = t; keep(kept, S, x, d, g); return row; }}
+        if (!finite(S, x, d)) {{ *failure = {DIVERGED}; *t_failure = t; keep(kept, S, x, d, g); return row; }}
+        if (n % every == 0 || n == steps) {{
+            for (j = 0; j < n_record; j++) rows[row * n_record + j] = S[record[j]];
+            row++;
+        }}
+        if (n == steps) break;
+        updates(n, t, x, d, p, S, ev);{before_stages}
+{stages}
+{advance}
+    }}
+    return row;
+}}
+"""

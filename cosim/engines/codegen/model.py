@@ -1,0 +1,279 @@
+"""A diagram's structure as generated code, cached on disk: what the C and the Python engines
+share (which diagrams they run, the cache and its key, the run-time values, the Result).
+
+Parameter values, start states and how often each held block is hit are run-time arguments, so
+variants of one diagram (other gains, other seeds, another step) share one artefact. The cache
+(``$COSIM_CACHE`` or ``~/.cache/cosim``) is keyed by the diagram's structure: block types and
+the source of their classes, structural parameters (``Parameter.is_structural``), array shapes,
+sample times, feedthrough, connections, solver, and the generators' own source files. A second
+run with the same structure loads it without sympy or a compiler.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import json
+import os
+import time as clock
+from dataclasses import dataclass
+from functools import cache
+from importlib.metadata import version
+from pathlib import Path
+
+import numpy as np
+
+from blocks.base import Block
+from blocks.symbolic import parameter_value
+from cosim.core.diagram import BlockDiagram, Simulation
+from cosim.core.layout import signal_layout
+from cosim.core.result import Result
+from cosim.engines.step import failed_message, interrupted_message, plan_step, where_not_finite
+from cosim.errors import CosimError
+
+__all__ = ["GENERATOR", "GeneratedModel", "Outcome", "compiled_blocks", "has_symbolic_form", "structure_key",
+           "why_not_compiled", "why_not_hybrid"]
+
+GENERATOR = "cosim.engines.codegen/4"
+
+#: a stop the generated code reports: no failure, a guard (>= 0), a non-finite value
+NO_FAILURE, DIVERGED = -1, -2
+
+
+def has_symbolic_form(block: Block) -> bool:
+    """Whether the block implements ``equations()`` (checked on the class: building the
+    equations is not needed, and a cache hit needs none)."""
+    return type(block).equations is not Block.equations
+
+
+def compiled_blocks(diagram: BlockDiagram) -> list[str]:
+    """The blocks generated code evaluates (those with a symbolic form), in diagram order."""
+    return [name for name in diagram.order if has_symbolic_form(diagram.blocks[name])]
+
+
+def why_not_compiled(diagram: BlockDiagram) -> str | None:
+    """None when the generated engines can run the whole diagram, else the reason (run.json)."""
+    for name in diagram.order:
+        block = diagram.blocks[name]
+        if not has_symbolic_form(block):
+            return f"block '{name}' ({type(block).__name__}) has no symbolic equations"
+    return None
+
+
+def why_not_hybrid(diagram: BlockDiagram) -> str | None:
+    """None when the diagram can run hybrid: the blocks with a symbolic form compiled (one
+    kernel), the others stepped by the master; these must be held between communication points
+    (co-simulation FMUs, sampled blocks), have no continuous state and no direct feedthrough."""
+    external = [n for n in diagram.order if not has_symbolic_form(diagram.blocks[n])]
+    if not external or len(external) == len(diagram.blocks):
+        return "nothing to compile" if external else "every block compiles: use the compiled engine"
+    for name in external:
+        block = diagram.blocks[name]
+        if block.sample_time.kind not in ("fixed_in_minor_step", "discrete") or any(block.feedthrough().values()):
+            return f"block '{name}' ({type(block).__name__}) runs {block.sample_time} or has direct feedthrough"
+    return None
+
+
+@cache
+def _class_source_digest(cls: type) -> str:
+    """Digest of the source files of a block class and its bases: code changes invalidate."""
+    digest = hashlib.sha256()
+    for klass in cls.__mro__:
+        try:
+            digest.update(Path(inspect.getsourcefile(klass)).read_bytes())
+        except (TypeError, OSError):
+            digest.update(klass.__qualname__.encode())
+    return digest.hexdigest()
+
+
+@cache
+def _generator_digest() -> str:
+    """Every source file of the engines package (the step, lowering, printers, models), of the
+    shared core and of ``blocks/symbolic.py``, and sympy's version (its cse and printers), read
+    as files: a cache hit needs no sympy import, and moving or adding a file changes the key."""
+    engines = Path(__file__).resolve().parents[1]
+    files = sorted([*engines.rglob("*.py"), *(engines.parent / "core").rglob("*.py"),
+                    engines.parents[1] / "blocks" / "symbolic.py"])
+    digest = hashlib.sha256(f"{GENERATOR} sympy {version('sympy')}".encode())
+    for source in files:
+        digest.update(source.name.encode())
+        digest.update(source.read_bytes())
+    return digest.hexdigest()
+
+
+def structure_key(diagram: BlockDiagram) -> str:
+    """What the generated code depends on; parameter values and start states are not in it."""
+    parts: list[object] = [_generator_digest(), diagram.simulation.solver]
+    for name in diagram.order:
+        block = diagram.blocks[name]
+        structural = []
+        for p in block.parameters:
+            value = block.params[p.name]
+            if p.is_structural:
+                structural.append((p.name, repr(value.tolist() if hasattr(value, "tolist") else value)))
+            elif hasattr(value, "shape"):
+                structural.append((p.name, tuple(value.shape)))
+        parts.append((name, type(block).__module__, type(block).__qualname__, _class_source_digest(type(block)),
+                      block.width, structural, str(block.sample_time), sorted(block.feedthrough().items()),
+                      [(p.name, p.size, repr(p.default)) for p in block.input_ports()],
+                      [(p.name, p.size) for p in block.output_ports()]))
+    parts.append(sorted((str(c.source), str(c.target)) for c in diagram.connections))
+    return hashlib.sha256(repr(parts).encode()).hexdigest()[:32]
+
+
+def cache_dir() -> Path:
+    folder = Path(os.environ.get("COSIM_CACHE", Path.home() / ".cache" / "cosim"))
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+@dataclass
+class Values:
+    """What a run of one diagram of a model's structure passes in: parameters ``p``, the
+    continuous start state ``x``, the discrete one ``d``, every how many communication points
+    each held block with a hit condition is evaluated (``every``, layout's ``held`` order)."""
+
+    p: np.ndarray
+    x: np.ndarray
+    d: np.ndarray
+    every: np.ndarray
+
+
+@dataclass
+class Outcome:
+    """How generated code stopped: rows written, ``failure`` (NO_FAILURE, DIVERGED or the
+    failed guard), the time, and ``status`` where it knows better (interrupted, a slave's error)."""
+
+    rows: int
+    failure: int
+    t: float
+    status: str | None = None
+    message: str = ""
+
+
+class GeneratedModel:
+    """A diagram's structure as generated code; subclasses say which language.
+
+    ``run(simulation)`` runs the diagram it was built from; ``run(simulation, variant)`` runs
+    another diagram of the same structure (its parameter values and start states)."""
+
+    engine = ""
+    suffix = ""  # of the cached artefact
+
+    def __init__(self, diagram: BlockDiagram, hybrid: bool = False) -> None:
+        reason = why_not_hybrid(diagram) if hybrid else why_not_compiled(diagram)
+        if reason:
+            raise CosimError(f"cannot compile diagram '{diagram.name}': {reason}")
+        self.diagram = diagram
+        started = clock.perf_counter()
+        self.key = structure_key(diagram)
+        artefact = cache_dir() / f"cosim_{self.key}{self.suffix}"
+        layout_file = cache_dir() / f"cosim_{self.key}.json"
+        self.layout = json.loads(layout_file.read_text()) if artefact.exists() and layout_file.exists() else None
+        self.cached = self.layout is not None and self.layout.get("generator") == GENERATOR
+        if not self.cached:
+            source, self.layout = self._generate(diagram)
+            self.layout["generator"] = GENERATOR
+            temporary = artefact.with_suffix(f".{os.getpid()}.tmp")
+            self._build(source, artefact, temporary)
+            temporary.replace(artefact)
+            layout_temporary = layout_file.with_suffix(f".layout.{os.getpid()}.tmp")
+            layout_temporary.write_text(json.dumps(self.layout))
+            layout_temporary.replace(layout_file)
+        self._load(artefact)
+        self.compile_time = clock.perf_counter() - started
+
+    # -- the language's part ---------------------------------------------------------------------
+    def _generate(self, diagram: BlockDiagram) -> tuple[str, dict]:
+        raise NotImplementedError
+
+    def _build(self, source: str, artefact: Path, temporary: Path) -> None:
+        """Write what ``_load`` loads to ``temporary`` (moved to ``artefact`` afterwards)."""
+        raise NotImplementedError
+
+    def _load(self, artefact: Path) -> None:
+        raise NotImplementedError
+
+    def _execute(self, values: Values, steps: int, h: float, record_every: int, record: np.ndarray,
+                 rows: np.ndarray, kept: np.ndarray, slaves) -> Outcome:
+        """Run from ``values``, writing ``rows``; where it stopped early, ``kept`` holds the
+        signals, the states and the guards there (``kept_size``)."""
+        raise NotImplementedError
+
+    # -- shared ---------------------------------------------------------------------------------
+    def kept_size(self) -> int:
+        layout = self.layout
+        return layout["n_y"] + layout["n_x"] + layout["n_d"] + len(layout["guards"]) + 1
+
+    def values(self, diagram: BlockDiagram, simulation: Simulation | None = None) -> Values:
+        """The run-time values of ``diagram`` (of this model's structure)."""
+        plan = plan_step(diagram, simulation or diagram.simulation)
+        p = np.array([parameter_value(diagram.blocks[block], name) for block, name in self.layout["parameters"]],
+                     dtype=float)
+        starts = [diagram.blocks[name].initial_state() for name in plan.continuous]
+        held = [diagram.blocks[t.name].initial_state() for t in plan.outputs if not t.minor]
+        every = {t.name: t.every for t in plan.outputs}
+        return Values(p, np.ascontiguousarray(np.concatenate(starts) if starts else np.zeros(0), dtype=float),
+                      np.ascontiguousarray(np.concatenate(held) if held else np.zeros(0), dtype=float),
+                      np.array([every[name] for name in self.layout["held"]] or [1], dtype=np.int64))
+
+    def _guard_failure(self, index: int, t: float, kept: np.ndarray, p: np.ndarray) -> tuple[str, str]:
+        """(block, text) of a failed guard, worded as SymbolicBlock words it: the guard's value
+        and the values of its symbols."""
+        block, what, expr, symbols = self.layout["guards"][index]
+        offsets = {"S": 0, "x": self.layout["n_y"], "d": self.layout["n_y"] + self.layout["n_x"]}
+
+        def value(c_name: str) -> float:
+            if c_name == "t":
+                return t
+            kind, _, position = c_name.partition("[")
+            if kind in offsets:
+                return float(kept[offsets[kind] + int(position[:-1])])
+            if kind == "p":
+                return float(p[int(position[:-1])])
+            return float(c_name.strip("()"))  # an unconnected input's default
+
+        where = ", ".join(f"{name} = {value(c):.6g}" for name, c in symbols)
+        guard = kept[offsets["d"] + self.layout["n_d"] + index]
+        return block, f"{what}: {expr} = {guard:.4g} < 0 at {where}"
+
+    def _diverged(self, diagram: BlockDiagram, t: float, kept: np.ndarray) -> str:
+        """Worded as the interpreted engine words it, from the values kept where it stopped."""
+        plan = plan_step(diagram, diagram.simulation)
+        n_y, n_x, n_d = self.layout["n_y"], self.layout["n_x"], self.layout["n_d"]
+        continuous = [(n, s) for n in plan.continuous for s in diagram.blocks[n].state_names()]
+        held = [(t_.name, s) for t_ in plan.outputs if not t_.minor for s in diagram.blocks[t_.name].state_names()]
+        return where_not_finite(signal_layout(diagram).signals, kept[:n_y],
+                                [(continuous, kept[n_y:n_y + n_x]), (held, kept[n_y + n_x:n_y + n_x + n_d])], t)
+
+    def run(self, simulation: Simulation, variant: BlockDiagram | None = None, slaves=None) -> Result:
+        """Run ``variant`` (default: the diagram it was built from); ``slaves`` (compiled,
+        hybrid) are the started external blocks' ``Fmi2Slave`` handles, in diagram order."""
+        d = variant if variant is not None else self.diagram
+        if simulation.solver != self.diagram.simulation.solver:
+            raise CosimError("the compiled model was generated for another solver")
+        if variant is not None and structure_key(variant) != self.key:
+            raise CosimError(f"diagram '{variant.name}' does not have the structure this model was compiled for")
+        values = self.values(d, simulation)
+        plan = plan_step(d, simulation)
+        points = plan.recorded_points()
+        columns, infos = signal_layout(d).recorded(d)
+        record = np.array(columns, dtype=np.int64)
+        rows = np.zeros((len(points), len(columns)))
+        kept = np.zeros(self.kept_size())
+        started = clock.perf_counter()
+        outcome = self._execute(values, plan.steps, plan.h, plan.record_every, record, rows, kept, slaves)
+        wall = clock.perf_counter() - started
+        times = np.array(points, dtype=float) * plan.h
+        status, message = outcome.status, outcome.message
+        if outcome.failure >= 0:
+            status = "failed"
+            block, text = self._guard_failure(outcome.failure, outcome.t, kept, values.p)
+            message = failed_message(block, outcome.t, text)
+        elif outcome.failure == DIVERGED:
+            status, message = "diverged", self._diverged(d, outcome.t, kept)
+        elif status == "interrupted":
+            message = interrupted_message(outcome.t)
+        return Result(times[:outcome.rows], rows[:outcome.rows], infos, status=status or "completed",
+                      message=message, wall_time=wall,
+                      info={"engine": self.engine, "compile_s": self.compile_time, "cached": self.cached})

@@ -1,0 +1,178 @@
+"""The Python engine: the step of ``cosim.engines.step`` generated as one Python function over
+the lowered block equations, for machines without a C compiler and for reading.
+
+Every signal, state, stage value and parameter is a local float, every block's cse'd
+expressions are inlined (printed as ``SymbolicBlock`` lambdifies them), the Runge-Kutta stages
+are unrolled from the tableau. Same semantics and same rounding as the interpreted engine and
+the C loop: results are bit-identical. The source is cached on disk beside the C library
+(``cosim_<structure key>.py``); a second load compiles it without sympy. It is our own text
+from our own block equations; no user input is ever part of it other than as float literals.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from pathlib import Path
+
+from blocks.symbolic import MATH
+from cosim.core.diagram import BlockDiagram
+from cosim.engines.codegen.lowering import Lowered, LoweredBlock, NamedPythonPrinter, Ref, lower, print_assignments
+from cosim.engines.codegen.model import DIVERGED, GENERATOR, GeneratedModel, Outcome, Values
+
+__all__ = ["PythonModel"]
+
+
+def _names(prefix: str, n: int) -> list[str]:
+    return [f"{prefix}{i}" for i in range(n)]
+
+
+def _tuple(items: list[str]) -> str:
+    return "(" + "".join(f"{item}, " for item in items) + ")"
+
+
+class _Printer:
+    """The lines of one generated function, for one lowered diagram."""
+
+    def __init__(self, lowered: Lowered, held: list[str]) -> None:
+        self.lowered, self.held = lowered, held
+        self.blocks = {lb.name: lb for lb in lowered.blocks}
+        n_s, n_x, n_d, n_g = lowered.layout.size, lowered.n_x, lowered.n_d, len(lowered.guards)
+        self.signals, self.guards = _names("S", n_s), _names("g", n_g)
+        self.x, self.xs, self.d = _names("x", n_x), _names("xs", n_x), _names("d", n_d)
+
+    @staticmethod
+    def spell(ref: Ref, stage: int) -> str:
+        kind = ref[0]
+        if kind == "t":
+            return "t" if stage == 0 else "ti"
+        if kind == "x":
+            return f"{'x' if stage == 0 else 'xs'}{ref[1]}"
+        if kind == "c":
+            if not math.isfinite(ref[1]):
+                raise ValueError(f"an unconnected input's default is {ref[1]}")
+            return f"({ref[1]!r})"
+        return f"{kind}{ref[1]}"
+
+    def assign(self, lb: LoweredBlock, what, stage: int, temporary: str, target: str) -> list[str]:
+        render = {symbol: self.spell(ref, stage) for symbol, ref in lb.refs.items()}
+        return print_assignments(what, NamedPythonPrinter, render, temporary, "{} = {}", "{} = {}", target)
+
+    def block_outputs(self, lb: LoweredBlock, stage: int) -> list[str]:
+        return (self.assign(lb, lb.outputs, stage, f"_b{lb.index}o{{}}", "S{}")
+                + self.assign(lb, lb.guards, stage, f"_b{lb.index}g{{}}", "g{}"))
+
+    def block_update(self, lb: LoweredBlock) -> list[str]:
+        n, first = lb.n_states, lb.first_state
+        if lb.updates is not None:  # all elements from the old state, then assigned
+            lines = self.assign(lb, lb.updates, 0, f"_b{lb.index}u{{}}", f"_b{lb.index}n{{}}")
+            return lines + [f"d{first + k} = _b{lb.index}n{first + k}" for k in range(n)]
+        lines = self.assign(lb, lb.derivatives, 0, f"_b{lb.index}u{{}}", f"_b{lb.index}r{{}}")
+        return lines + [f"d{first + k} = d{first + k} + {lb.interval!r} * _b{lb.index}r{k}" for k in range(n)]
+
+    def when(self, lb: LoweredBlock, lines: list[str], indent: str) -> list[str]:
+        if lb.timing.minor:
+            return [indent + line for line in lines]
+        return [f"{indent}if n % ev{self.held.index(lb.name)} == 0:"] + [f"{indent}    {line}" for line in lines] \
+            + ([f"{indent}    pass"] if not lines else [])
+
+    def checks(self, stage: int, indent: str) -> list[str]:
+        """The guards (the first failing one stops the run, keeping signals, states, guards)."""
+        time, state = ("t", self.x) if stage == 0 else ("ti", self.xs)
+        kept = _tuple(self.signals + state + self.d + self.guards)
+        return [f"{indent}if not g{k} >= 0.0:\n{indent}    return row, {k}, {time}, {kept}, ''"
+                for k in range(len(self.guards))]
+
+    def function(self) -> list[str]:
+        lowered, plan, blocks = self.lowered, self.lowered.plan, self.blocks
+        every_value = " + ".join(self.signals + self.x + self.d) or "0.0"
+        kept = _tuple(self.signals + self.x + self.d + self.guards)
+        body = ["def cosim_run(x_in, d_in, p_in, ev_in, steps, h, every, pick, rows):",
+                f"    {_tuple(self.x)} = x_in" if self.x else "",
+                f"    {_tuple(self.d)} = d_in" if self.d else "",
+                f"    {_tuple(_names('p', len(lowered.parameters)))} = p_in" if lowered.parameters else "",
+                f"    {_tuple(_names('ev', len(self.held)))} = ev_in" if self.held else "",
+                *(f"    {v} = 0.0" for v in self.signals + self.guards + self.xs),
+                "    row = 0",
+                "    t = 0.0",
+                "    try:"]
+        for timing in plan.constants:
+            if timing.name in blocks:
+                body += ["        " + line for line in self.block_outputs(blocks[timing.name], 0)]
+        body += self.checks(0, "        ")
+        body += ["        for n in range(steps + 1):", "            t = n * h"]
+        indent = "            "
+        for timing in plan.outputs:  # 1. outputs
+            if timing.every and timing.name in blocks:
+                lb = blocks[timing.name]
+                body += self.when(lb, self.block_outputs(lb, 0), indent)
+        body += self.checks(0, indent)
+        body += [f"{indent}if not isfinite({every_value}) and not all(map(isfinite, "
+                 f"{_tuple(self.signals + self.x + self.d)})):",
+                 f"{indent}    return row, {DIVERGED}, t, {kept}, ''",
+                 f"{indent}if n % every == 0 or n == steps:",  # 2. record
+                 f"{indent}    if pick is not None: rows[row] = pick({_tuple(self.signals)})",
+                 f"{indent}    row += 1",
+                 f"{indent}if n == steps:",
+                 f"{indent}    break"]
+        for timing in plan.updates:  # 3. discrete updates
+            lb = blocks.get(timing.name)
+            if lb is not None and (lb.updates is not None or lb.derivatives.reduced):
+                body += self.when(lb, self.block_update(lb), indent)
+        continuous = [lb for lb in lowered.blocks if lb.timing.minor]
+        for stage in plan.stages:  # 4. one Runge-Kutta step
+            i = stage.index
+            if i:
+                for j in range(lowered.n_x):
+                    increments = "".join(f" + (h * {a!r}) * k{m}_{j}" for m, a in stage.increments)
+                    body.append(f"{indent}xs{j} = x{j}{increments}")
+                body.append(f"{indent}ti = t + {stage.c!r} * h")
+                for lb in continuous:
+                    body += [indent + line for line in self.block_outputs(lb, i)]
+                body += self.checks(i, indent)
+            for lb in continuous:
+                body += [indent + line for line in self.assign(lb, lb.derivatives, i, f"_b{lb.index}d{{}}",
+                                                              f"k{i}_{{}}")]
+        for j in range(lowered.n_x):
+            body.append(f"{indent}x{j} = x{j}" + "".join(f" + (h * {b!r}) * k{i}_{j}"
+                                                        for i, b in enumerate(plan.weights)))
+        body += ["    except KeyboardInterrupt:",
+                 "        return row, -1, t, None, 'interrupted'",
+                 "    except (OverflowError, ZeroDivisionError, ValueError) as exc:",
+                 "        return row, -1, t, None, f'{type(exc).__name__} ({exc}) at t = {t:.6g} s'",
+                 "    return row, -1, t, None, ''"]
+        return [line for line in body if line]
+
+
+class PythonModel(GeneratedModel):
+    """A diagram's structure as one generated Python function."""
+
+    engine = "python"
+    suffix = ".py"
+
+    def _generate(self, diagram: BlockDiagram) -> tuple[str, dict]:
+        lowered = lower(diagram)
+        lines = _Printer(lowered, lowered.held()).function()
+        source = f"# diagram {diagram.name!r}: generated by {GENERATOR} (Python); {lowered.plan.tableau.name}\n" \
+            + "\n".join(lines) + "\n"
+        return source, lowered.artefact_layout()
+
+    def _build(self, source: str, artefact: Path, temporary: Path) -> None:
+        temporary.write_text(source)
+
+    def _load(self, artefact: Path) -> None:
+        namespace = {**vars(math), **MATH}  # what lambdify's namespace has: math, then sign
+        exec(compile(artefact.read_text(), str(artefact), "exec"), namespace)  # noqa: S102 - our generated code
+        self._run = namespace["cosim_run"]
+
+    def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves) -> Outcome:
+        if slaves is not None:
+            raise ValueError("the python engine has no hybrid mode")
+        pick = operator.itemgetter(*record.tolist()) if record.size else None
+        done, failure, t_stop, stopped_at, text = self._run(values.x.tolist(), values.d.tolist(), values.p.tolist(),
+                                                            values.every.tolist(), steps, h, record_every, pick, rows)
+        if stopped_at is not None:
+            kept[:len(stopped_at)] = stopped_at
+        if text == "interrupted":
+            return Outcome(done, failure, t_stop, "interrupted")
+        return Outcome(done, failure, t_stop, "diverged" if text else None, text)

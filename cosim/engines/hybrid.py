@@ -1,0 +1,81 @@
+"""Hybrid runs: the blocks with a symbolic form compiled into one kernel, the other (held,
+non-feedthrough) blocks stepped by the interpreted master around it (``Kernel``) or, where they
+are FMI 2.0 co-simulation FMUs with Real ports, by the compiled loop itself
+(``run_with_slaves``), in both cases exactly where the interpreted engine steps them."""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from cosim.core.diagram import BlockDiagram, Simulation
+from cosim.core.result import Result
+from cosim.engines.codegen.c import CompiledModel
+from cosim.engines.codegen.model import compiled_blocks
+
+__all__ = ["Kernel", "run_with_slaves"]
+
+
+class Kernel:
+    """The compiled blocks of a hybrid run, working in place on the interpreted master's signal
+    vector S, continuous state X and discrete state D (laid out alike)."""
+
+    def __init__(self, model: CompiledModel, diagram: BlockDiagram, S: np.ndarray, X: np.ndarray,
+                 D: np.ndarray) -> None:
+        self.model, self.names = model, set(compiled_blocks(diagram))
+        values = model.values(diagram)
+        self.p, self.every = values.p, values.every
+        self.kept = np.zeros(model.kept_size())
+        self._arrays = (X, D, self.p, S, self.every, self.kept)  # kept alive: the pointers point into them
+        self._x, self._d, self._p, self._S, self._ev, self._kept = (
+            ctypes.c_void_p(a.ctypes.data) for a in self._arrays)
+        self._t_failure = ctypes.c_double(0.0)
+
+    def constants(self) -> tuple[str, float, str] | None:
+        """The compiled constant blocks' outputs, once before the run."""
+        failure = self.model._lib.cosim_constants(self._d, self._p, self._S, self._kept)
+        return None if failure < 0 else self._failure(failure, 0.0)
+
+    def outputs(self, k: int, t: float) -> tuple[str, float, str] | None:
+        """The compiled blocks' outputs at t_k; (block, t, message) where a guard failed."""
+        failure = self.model._lib.cosim_outputs(k, t, self._x, self._d, self._p, self._S, self._ev, self._kept)
+        return None if failure < 0 else self._failure(failure, t)
+
+    def step(self, k: int, t: float, h: float) -> tuple[str, float, str] | None:
+        """The compiled blocks' updates at t_k, then X from t_k to t_k + h (the others held in S)."""
+        failure = self.model._lib.cosim_step(k, t, self._x, self._d, self._p, self._S, self._ev, h, self._kept,
+                                             ctypes.byref(self._t_failure))
+        return None if failure < 0 else self._failure(failure, self._t_failure.value)
+
+    def _failure(self, index: int, t: float) -> tuple[str, float, str]:
+        block, text = self.model._guard_failure(index, t, self.kept, self.p)
+        return block, t, text
+
+
+def run_with_slaves(model: CompiledModel, diagram: BlockDiagram, simulation: Simulation) -> Result | None:
+    """A hybrid run in one C loop: the external blocks (all of them FMI 2.0 co-simulation FMUs
+    with Real ports and no feedthrough) started here and stepped by the compiled code through
+    their ``fmi2_slave()`` handles. None when some external block cannot be stepped so (the
+    caller runs the interpreted master around the kernel instead)."""
+    externals = [diagram.blocks[name] for name in model.layout.get("externals", [])]
+    if not externals or not all(hasattr(block, "fmi2_slave") for block in externals):
+        return None
+    started = []
+    try:
+        try:
+            for block in externals:
+                block.start(simulation.step)
+                started.append(block)
+            handles = [block.fmi2_slave() for block in externals]
+        except Exception:  # the interpreted master starts them again and words the error
+            return None
+        if any(handle is None for handle in handles):
+            return None
+        return model.run(simulation, slaves=handles)
+    finally:
+        for block in reversed(started):
+            try:
+                block.stop()
+            except Exception:  # noqa: S110 - a failing clean-up must not hide the run's outcome
+                pass

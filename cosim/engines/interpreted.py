@@ -1,0 +1,294 @@
+"""The interpreted engine: the reference semantics. It executes the step of
+``cosim.engines.step`` block by block, calling each block's ``outputs``, ``update`` and
+``derivatives`` on pre-allocated views (ports are slices of one signal vector; inputs are views
+of their sources or gathered by precomputed index arrays), so any block runs here: FMUs, plain
+Python blocks. Build time does the planning; ``run`` only executes it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as clock
+from dataclasses import dataclass
+
+import numpy as np
+
+from blocks.base import Block, ModelError
+from cosim.core.diagram import BlockDiagram, Simulation
+from cosim.core.layout import signal_layout
+from cosim.core.result import Result
+from cosim.engines.hybrid import Kernel
+from cosim.engines.step import failed_message, interrupted_message, plan_step, progress_bar, where_not_finite
+
+__all__ = ["Master"]
+
+
+@dataclass
+class _Eval:
+    """One block's evaluation: its equations, state view, input views and output views."""
+
+    name: str
+    block: Block
+    x: np.ndarray
+    u: tuple[np.ndarray, ...]
+    y: tuple[np.ndarray, ...]
+    gathers: tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]
+    every: int  # evaluate at steps k with k % every == 0 (1: every step, 0: never after start)
+    minor: bool  # also evaluated at the solver's stages
+
+
+class _Stop(Exception):
+    def __init__(self, status: str, message: str) -> None:
+        self.status = status
+        self.message = message
+
+
+class Master:
+    """Plans a diagram once, then runs it with ``run()``."""
+
+    def __init__(self, diagram: BlockDiagram, simulation: Simulation, kernel=None) -> None:
+        """``kernel``: a ``cosim.engines.codegen.c.CompiledModel`` built with ``hybrid=True``;
+        the blocks it compiles then run in it (outputs and updates at t_k and whole RK steps),
+        in place on this master's signals and states, and the master steps only the others."""
+        self.diagram = diagram
+        self.sim = simulation
+        self.plan = plan_step(diagram, simulation)
+        self.h = self.plan.h
+        self.steps = self.plan.steps
+        self._build()
+        self.kernel = None
+        if kernel is not None:
+            self.kernel = Kernel(kernel, diagram, self.S, self.X, self.D)
+            inside = self.kernel.names
+            self.evals = [e for e in self.evals if e.name not in inside]
+            self.constant_evals = [e for e in self.constant_evals if e.name not in inside]
+            self.minor_evals = [e for e in self.minor_evals if e.name not in inside]
+            self.derivs = [d for d in self.derivs if d[0].name not in inside]
+            self.updates = [u for u in self.updates if u[0].name not in inside]
+            self.completions = [c for c in self.completions if c[0].name not in inside]
+
+    # -- planning --------------------------------------------------------------------------------
+    def _build(self) -> None:
+        """Views of the signal vector S, the continuous state X (its stage copy Xs, the stage
+        derivatives K) and the discrete state D for every block, in the plan's order."""
+        d, plan = self.diagram, self.plan
+        shared = signal_layout(d)
+        self.layout = shared.signals
+        self.input_slots = shared.slots  # input element -> signal index
+        self.S = np.zeros(shared.size)
+        n_x = sum(d.blocks[name].initial_state().size for name in plan.continuous)
+        n_d = sum(d.blocks[t.name].initial_state().size for t in plan.outputs if not t.minor)
+        self.X, self.D = np.zeros(n_x), np.zeros(n_d)
+        self.Xs = self.X.copy()
+        self.K = [np.zeros_like(self.X) for _ in plan.weights]
+        self.state_names: list[tuple[str, str]] = []
+        self.discrete_state_names: list[tuple[str, str]] = []
+        evals, derivs, starts, completions = [], [], [], []
+        updates: dict[str, tuple] = {}
+        due = {t.name: t for t in plan.updates}
+        x_at = d_at = 0
+        for timing in plan.outputs:
+            name = timing.name
+            block = d.blocks[name]
+            inputs, gathers = self._inputs(name, block, shared.slots)
+            outputs = tuple(self.S[a:a + s] for a, s in (self.layout[(name, p.name)] for p in block.output_ports()))
+            n = block.initial_state().size
+            if timing.minor:
+                x, x_at = self.Xs[x_at:x_at + n], x_at + n
+                starts.append((block, self.X[x_at - n:x_at]))
+                if n:
+                    derivs.append((block, x, inputs, gathers, [k[x_at - n:x_at] for k in self.K]))
+                if type(block).on_step_completed is not Block.on_step_completed:
+                    completions.append((block, self.X[x_at - n:x_at]))
+                self.state_names += [(name, s) for s in block.state_names()]
+            else:
+                x, d_at = self.D[d_at:d_at + n], d_at + n
+                starts.append((block, x))
+                self.discrete_state_names += [(name, s) for s in block.state_names()]
+                if name in due:
+                    updates[name] = (block, x, inputs, gathers, due[name])
+            evals.append(_Eval(name, block, x, inputs, outputs, gathers, timing.every, timing.minor))
+        self.evals = evals
+        self.constant_evals = [e for e in evals if e.every == 0]
+        self.minor_evals = [e for e in evals if e.minor]
+        self.derivs = derivs
+        self.updates = [updates[t.name] for t in plan.updates]
+        self.starts = starts  # (block, where its initial state goes)
+        self.completions = completions
+        columns, self.signal_infos = shared.recorded(d)
+        self.record_index = np.array(columns, dtype=np.intp)
+
+    def _inputs(self, name: str, block: Block, slots: dict) -> tuple[tuple, tuple]:
+        """Each input port as a view of S where its elements are contiguous there, else a
+        buffer (filled with the port's default) and a gather (buffer, positions, S indices)."""
+        inputs, gathers = [], []
+        for port in block.input_ports():
+            where = slots[(name, port.name)]
+            first = where[0]
+            if first is not None and where == list(range(first, first + port.size)):
+                inputs.append(self.S[first:first + port.size])
+                continue
+            buffer = np.broadcast_to(np.asarray(port.default if port.default is not None else 0.0, dtype=float),
+                                     (port.size,)).copy()
+            pos = np.array([i for i, s in enumerate(where) if s is not None], dtype=np.intp)
+            idx = np.array([s for s in where if s is not None], dtype=np.intp)
+            if pos.size:
+                gathers.append((buffer, pos, idx))
+            inputs.append(buffer)
+        return tuple(inputs), tuple(gathers)
+
+    # -- running ---------------------------------------------------------------------------------
+    def run(self, progress: bool = False, keep_started: bool = False) -> Result:
+        """Simulate; always returns a Result, with status and message when it stopped early.
+
+        ``keep_started`` leaves the blocks started (FMU instances alive) at the final state, for
+        analysis at that point (``cosim.analysis.linearize``); call ``stop_blocks()`` afterwards."""
+        plan = dataclasses.replace(self.plan, steps=self.steps)  # callers may run to another point
+        S, X, Xs, K, h = self.S, self.X, self.Xs, self.K, self.h
+        points = plan.recorded_points()
+        rows = np.zeros((len(points), self.record_index.size))
+        times = np.zeros(len(points))
+        row = 0
+        ridx = self.record_index
+        evals, minor, derivs, updates = self.evals, self.minor_evals, self.derivs, self.updates
+        completions, kernel = self.completions, self.kernel
+        stages = plan.stages[1:] if kernel is None else ()
+        status, message, error = "completed", "", None
+        bar = progress_bar(self.steps + 1, progress)
+        chunk = max(1, self.steps // 200)
+        current, now = "?", 0.0
+        done = 0
+        started = clock.perf_counter()
+        k = 0
+        started_blocks: list[Block] = []
+        errstate = np.errstate(over="ignore", invalid="ignore", divide="ignore")  # divergence is checked
+        errstate.__enter__()
+        try:
+            for block, x0 in self.starts:
+                current = block.name
+                block.start(h)
+                started_blocks.append(block)
+                x0[:] = block.initial_state()
+            Xs[:] = X
+            for e in self.constant_evals:
+                current = e.name
+                self._gather(e.gathers)
+                for view, value in zip(e.y, e.block.outputs(0.0, e.x, e.u)):
+                    view[:] = value
+            if kernel is not None and (failure := kernel.constants()) is not None:
+                current, now, text = failure
+                raise ModelError(text)
+            for k in range(self.steps + 1):
+                t = now = k * h
+                Xs[:] = X
+                for e in evals:  # 1. outputs
+                    if e.every == 1 or (e.every and k % e.every == 0):
+                        current = e.name
+                        for buffer, pos, idx in e.gathers:
+                            buffer[pos] = S[idx]
+                        for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
+                            view[:] = value
+                if kernel is not None and (failure := kernel.outputs(k, t)) is not None:
+                    current, now, text = failure
+                    raise ModelError(text)
+                if not math.isfinite(S.sum() + X.sum() + self.D.sum()) and not self._finite():
+                    raise _Stop("diverged", self._where_not_finite(t))
+                if plan.recorded(k):  # 2. record
+                    np.take(S, ridx, out=rows[row])
+                    times[row] = t
+                    row += 1
+                done = row
+                if k == self.steps:
+                    break
+                for block, x, u, gathers, timing in updates:  # 3. discrete updates at hits
+                    if timing.due(k):
+                        current = block.name
+                        self._gather(gathers)
+                        x[:] = block.update(t, x, u)
+                if kernel is not None:
+                    if (failure := kernel.step(k, t, h)) is not None:
+                        current, now, text = failure
+                        raise ModelError(text)
+                else:  # 4. one Runge-Kutta step
+                    now = t
+                    for block, x, u, gathers, dxs in derivs:
+                        current = block.name
+                        for buffer, pos, idx in gathers:
+                            buffer[pos] = S[idx]
+                        dxs[0][:] = block.derivatives(t, x, u)
+                for stage in stages:
+                    i = stage.index
+                    Xs[:] = X
+                    for j, aij in stage.increments:
+                        Xs += (h * aij) * K[j]
+                    ti = now = t + stage.c * h
+                    for e in minor:
+                        current = e.name
+                        for buffer, pos, idx in e.gathers:
+                            buffer[pos] = S[idx]
+                        for view, value in zip(e.y, e.block.outputs(ti, e.x, e.u)):
+                            view[:] = value
+                    for block, x, u, gathers, dxs in derivs:
+                        current = block.name
+                        for buffer, pos, idx in gathers:
+                            buffer[pos] = S[idx]
+                        dxs[i][:] = block.derivatives(ti, x, u)
+                if kernel is None:
+                    for bi, ki in zip(plan.weights, K):
+                        X += (h * bi) * ki
+                if completions:
+                    now = t + h
+                    for block, x in completions:
+                        current = block.name
+                        reset = block.on_step_completed(now, x)
+                        if reset is not None:
+                            x[:] = reset
+                if bar is not None and k % chunk == 0:
+                    bar.update(k + 1 - bar.n)
+        except _Stop as stop:
+            status, message = stop.status, stop.message
+        except KeyboardInterrupt:
+            status, message = "interrupted", interrupted_message(now)
+        except ModelError as exc:
+            status, message, error = "failed", failed_message(current, now, str(exc)), exc
+        except OverflowError as exc:  # Python float arithmetic raising where numpy would give inf
+            status, message, error = "diverged", f"block '{current}' overflowed at t = {now:.6g} s: {exc}", exc
+        except Exception as exc:
+            status = "failed"
+            message = f"block '{current}' raised {type(exc).__name__} at t = {now:.6g} s: {exc}"
+            error = exc
+        finally:
+            errstate.__exit__(None, None, None)
+            to_stop = started_blocks if not keep_started or status != "completed" else []
+            self.started_blocks = [] if to_stop else started_blocks
+            for block in reversed(to_stop):
+                try:
+                    block.stop()
+                except Exception as exc:  # a failing clean-up must not hide the run's outcome
+                    if status == "completed":
+                        status, message, error = "failed", f"block '{block.name}' failed to stop: {exc}", exc
+            if bar is not None:
+                bar.update((bar.total if status == "completed" else k) - bar.n)
+                bar.close()
+        wall = clock.perf_counter() - started
+        return Result(times[:done], rows[:done], self.signal_infos, status=status, message=message,
+                      wall_time=wall, error=error)
+
+    def stop_blocks(self) -> None:
+        """Stop blocks left started by ``run(keep_started=True)``."""
+        for block in reversed(getattr(self, "started_blocks", [])):
+            block.stop()
+        self.started_blocks = []
+
+    def _gather(self, gathers) -> None:
+        for buffer, pos, idx in gathers:
+            buffer[pos] = self.S[idx]
+
+    def _finite(self) -> bool:  # the sums above can overflow where every value is finite
+        return bool(np.isfinite(self.S).all() and np.isfinite(self.X).all() and np.isfinite(self.D).all())
+
+    def _where_not_finite(self, t: float) -> str:
+        return where_not_finite(self.layout, self.S, [(self.state_names, self.X),
+                                                      (self.discrete_state_names, self.D)], t)
+
