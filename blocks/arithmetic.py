@@ -2,29 +2,26 @@
 
 from __future__ import annotations
 
-import numpy as np
 import sympy as sp
 
-from blocks.base import Block, Port
+from blocks.base import Port
 from blocks.parameters import Parameter, ParameterError
-from blocks.symbolic import Equations, element_symbols
+from blocks.symbolic import Equations, SymbolicBlock, element_symbols, port_symbols
 
 __all__ = ["Gain", "Product", "Saturation", "Sum"]
 
 _ELEMENTWISE = frozenset({"continuous", "discrete"})
+TIME = sp.Symbol("t", real=True)
 
 
-def _memoryless(block: Block, outputs: list[sp.Expr], inputs: dict[str, list[sp.Symbol]],
-                parameters: dict[str, sp.Symbol]) -> Equations:
-    return Equations(time=sp.Symbol("t", real=True), states=[], inputs=inputs, parameters=parameters,
-                     outputs={"y": outputs})
+def memoryless(block: SymbolicBlock, outputs: dict[str, list[sp.Expr]],
+               parameters: dict[str, sp.Symbol] | None = None) -> Equations:
+    """Equations without states: ``outputs`` of the block's input-port symbols."""
+    return Equations(time=TIME, states=[], inputs=port_symbols(block.input_ports()), parameters=parameters or {},
+                     outputs=outputs)
 
 
-def _input_symbols(block: Block) -> dict[str, list[sp.Symbol]]:
-    return {p.name: list(sp.symbols(f"{p.name}_0:{p.size}", real=True)) for p in block.input_ports()}
-
-
-class Gain(Block):
+class Gain(SymbolicBlock):
     """Gain.
 
     y = k u        (k scalar: elementwise, any width; k vector: elementwise, width len(k);
@@ -34,39 +31,26 @@ class Gain(Block):
     parameters = (Parameter("k", 1.0, "array", description="gain: scalar, vector or matrix"),)
     sample_times = _ELEMENTWISE
 
-    def setup(self) -> None:
-        self._k = self.params.k
-
     def input_ports(self) -> tuple[Port, ...]:
-        k = self._k
+        k = self.params.k
         return (Port("u", k.shape[1] if k.ndim == 2 else (k.size if k.ndim == 1 else self.width)),)
 
     def output_ports(self) -> tuple[Port, ...]:
-        k = self._k
+        k = self.params.k
         return (Port("y", k.shape[0] if k.ndim == 2 else (k.size if k.ndim == 1 else self.width)),)
 
-    def outputs(self, t, x, u):
-        return (self._k @ u[0] if self._k.ndim == 2 else self._k * u[0],)
-
     def equations(self) -> Equations:
-        inputs = _input_symbols(self)
-        u = inputs["u"]
-        if self._k.ndim == 0:
+        u = port_symbols(self.input_ports())["u"]
+        if self.params.k.ndim == 0:
             k = sp.Symbol("k", real=True)
-            return _memoryless(self, [k * v for v in u], inputs, {"k": k})
-        k = element_symbols("k", self._k.shape)
+            return memoryless(self, {"y": [k * v for v in u]}, {"k": k})
+        k = element_symbols("k", self.params.k.shape)
         y = [k[i] * v for i, v in enumerate(u)] if k.ndim == 1 else \
             [sum(k[i, j] * u[j] for j in range(len(u))) for i in range(k.shape[0])]
-        return _memoryless(self, y, inputs, {str(s): s for s in k.flat})
-
-    def jacobians(self, t, x, u):
-        n = u[0].size
-        D = self._k if self._k.ndim == 2 else np.diag(np.broadcast_to(self._k, (n,)).astype(float))
-        m = D.shape[0]
-        return np.zeros((0, 0)), np.zeros((0, n)), np.zeros((m, 0)), D
+        return memoryless(self, {"y": y}, {str(s): s for s in k.flat})
 
 
-class Sum(Block):
+class Sum(SymbolicBlock):
     """Sum of the inputs u1, u2, ... with signs.
 
     y = s1 u1 + s2 u2 + ...   (signs "+-" gives y = u1 - u2)
@@ -81,7 +65,7 @@ class Sum(Block):
         signs = self.params.signs
         if not signs or set(signs) - {"+", "-"}:
             raise ParameterError("signs", f"expected a string of '+' and '-', got {signs!r}")
-        self._signs = tuple(1.0 if s == "+" else -1.0 for s in signs)
+        self._signs = tuple(1 if s == "+" else -1 for s in signs)
 
     def input_ports(self) -> tuple[Port, ...]:
         return tuple(Port(f"u{i + 1}", self.width) for i in range(len(self._signs)))
@@ -89,25 +73,12 @@ class Sum(Block):
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.width),)
 
-    def jacobians(self, t, x, u):
-        n = u[0].size
-        D = np.hstack([sign * np.eye(n) for sign in self._signs])
-        return np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((n, 0)), D
-
-    def outputs(self, t, x, u):
-        y = self._signs[0] * u[0]
-        for sign, term in zip(self._signs[1:], u[1:]):
-            y = y + sign * term
-        return (y,)
-
     def equations(self) -> Equations:
-        inputs = _input_symbols(self)
-        columns = list(zip(*inputs.values()))
-        y = [sum(sign * v for sign, v in zip(self._signs, column)) for column in columns]
-        return _memoryless(self, y, inputs, {})
+        columns = zip(*port_symbols(self.input_ports()).values())
+        return memoryless(self, {"y": [sum(sign * v for sign, v in zip(self._signs, column)) for column in columns]})
 
 
-class Product(Block):
+class Product(SymbolicBlock):
     """Elementwise product (and quotient) of the inputs u1, u2, ...
 
     y = u1 * u2 ...   (ops "*/" gives y = u1 / u2)
@@ -129,24 +100,17 @@ class Product(Block):
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.width),)
 
-    def outputs(self, t, x, u):
-        y = np.ones_like(u[0])
-        for op, term in zip(self.params.ops, u):
-            y = y * term if op == "*" else y / term
-        return (y,)
-
     def equations(self) -> Equations:
-        inputs = _input_symbols(self)
         y = []
-        for column in zip(*inputs.values()):
+        for column in zip(*port_symbols(self.input_ports()).values()):
             value = sp.S.One
             for op, v in zip(self.params.ops, column):
                 value = value * v if op == "*" else value / v
             y.append(value)
-        return _memoryless(self, y, inputs, {})
+        return memoryless(self, {"y": y})
 
 
-class Saturation(Block):
+class Saturation(SymbolicBlock):
     """Saturation.
 
     y = min(max(u, lower), upper)
@@ -168,11 +132,7 @@ class Saturation(Block):
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.width),)
 
-    def outputs(self, t, x, u):
-        return (np.clip(u[0], self.params.lower, self.params.upper),)
-
     def equations(self) -> Equations:
-        inputs = _input_symbols(self)
         lower, upper = sp.symbols("lower upper", real=True)
-        return _memoryless(self, [sp.Min(sp.Max(v, lower), upper) for v in inputs["u"]], inputs,
-                           {"lower": lower, "upper": upper})
+        u = port_symbols(self.input_ports())["u"]
+        return memoryless(self, {"y": [sp.Min(sp.Max(v, lower), upper) for v in u]}, {"lower": lower, "upper": upper})

@@ -222,6 +222,11 @@ class Block:
         over one period, as a digital implementation of the block would do."""
         return x + self.update_interval * np.asarray(self.derivatives(t, x, u), dtype=float)
 
+    def has_update(self) -> bool:
+        """Whether a held run calls ``update`` at the hits: with states, or an ``update`` of its
+        own (a co-simulation FMU's doStep)."""
+        return bool(self.initial_state().size) or type(self).update is not Block.update
+
     def jacobians(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...] | None:
         """Exact local Jacobians at (t, x, u), or None (then analysis uses central differences):
         (A, B, C, D) = (d derivatives/dx, d derivatives/du, d outputs/dx, d outputs/du), with u

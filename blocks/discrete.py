@@ -3,22 +3,25 @@
 from __future__ import annotations
 
 import numpy as np
+import sympy as sp
 
-from blocks.base import Block, Port, SampleTime, State
+from blocks.arithmetic import TIME, memoryless
+from blocks.base import Port, SampleTime, State
 from blocks.parameters import Parameter
+from blocks.symbolic import Equations, SymbolicBlock, port_symbols
 
 __all__ = ["UnitDelay", "ZeroOrderHold"]
 
+_PERIOD = Parameter("period", 0.01, unit="s", minimum=0.0, exclusive_minimum=True, description="sample period")
 
-class ZeroOrderHold(Block):
+
+class ZeroOrderHold(SymbolicBlock):
     """Zero-order hold: samples u at the hits t = k * period and holds it.
 
     y(t) = u(t_k)  for t_k <= t < t_k + period
     """
 
-    parameters = (
-        Parameter("period", 0.01, unit="s", minimum=0.0, exclusive_minimum=True, description="sample period"),
-    )
+    parameters = (_PERIOD,)
     sample_times = frozenset({"discrete"})
 
     def default_sample_time(self) -> SampleTime:
@@ -30,20 +33,17 @@ class ZeroOrderHold(Block):
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.width),)
 
-    def outputs(self, t, x, u):
-        return (u[0],)
+    def equations(self) -> Equations:
+        return memoryless(self, {"y": port_symbols(self.input_ports())["u"]})
 
 
-class UnitDelay(Block):
+class UnitDelay(SymbolicBlock):
     """Unit delay: the input of the previous hit.
 
     y[k] = x[k],  x[k+1] = u[k],  x[0] = x0
     """
 
-    parameters = (
-        Parameter("period", 0.01, unit="s", minimum=0.0, exclusive_minimum=True, description="sample period"),
-        Parameter("x0", 0.0, "vector", description="output before the first update"),
-    )
+    parameters = (_PERIOD, Parameter("x0", 0.0, "vector", description="output before the first update"))
     sample_times = frozenset({"discrete"})
 
     def default_sample_time(self) -> SampleTime:
@@ -62,11 +62,7 @@ class UnitDelay(Block):
         n = self._size() or 1
         return (State("x", n, tuple(np.broadcast_to(self.params.x0, (n,)))),)
 
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return {"y": ()}
-
-    def outputs(self, t, x, u):
-        return (x,)
-
-    def update(self, t, x, u):
-        return u[0]
+    def equations(self) -> Equations:
+        u = port_symbols(self.input_ports())["u"]
+        x = list(sp.symbols(f"x_0:{len(u)}", real=True))
+        return Equations(time=TIME, states=x, inputs={"u": u}, parameters={}, outputs={"y": x}, updates=list(u))

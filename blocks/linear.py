@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import numpy as np
+import sympy as sp
 from scipy import signal
 
-from blocks.base import Block, Port, State
+from blocks.arithmetic import TIME
+from blocks.base import Port, State
 from blocks.parameters import Parameter, ParameterError
+from blocks.symbolic import Equations, SymbolicBlock, element_symbols, port_symbols
 
 __all__ = ["Integrator", "StateSpace", "TransferFunction"]
 
 
-class Integrator(Block):
+class Integrator(SymbolicBlock):
     """Integrator.
 
     dx/dt = u,  y = x,  x(0) = x0   (a scalar x0 applies to every element)
@@ -33,22 +36,13 @@ class Integrator(Block):
         n = self._size() or 1
         return (State("x", n, tuple(np.broadcast_to(self.params.x0, (n,)))),)
 
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return {"y": ()}
-
-    def outputs(self, t, x, u):
-        return (x,)
-
-    def derivatives(self, t, x, u):
-        return u[0]
-
-    def jacobians(self, t, x, u):
-        n = x.size
-        eye, zero = np.eye(n), np.zeros((n, n))
-        return zero, eye, eye, zero
+    def equations(self) -> Equations:
+        u = port_symbols(self.input_ports())["u"]
+        x = list(sp.symbols(f"x_0:{len(u)}", real=True))
+        return Equations(time=TIME, states=x, inputs={"u": u}, parameters={}, outputs={"y": x}, derivatives=list(u))
 
 
-class StateSpace(Block):
+class StateSpace(SymbolicBlock):
     """Linear state-space model.
 
     dx/dt = A x + B u,  y = C x + D u,  x(0) = x0
@@ -84,9 +78,12 @@ class StateSpace(Block):
         self._set_matrices(A, B, C, D, np.broadcast_to(p.x0, (n,)))
 
     def _set_matrices(self, A, B, C, D, x0) -> None:
-        self.A, self.B, self.C, self.D = A, B, C, D
+        self.A, self.B, self.C, self.D = (np.array(m, dtype=float) for m in (A, B, C, D))
         self.x0 = x0
-        self._direct = bool(np.any(D != 0))
+        self._direct = bool(np.any(self.D != 0))  # structural: a zero D is left out (no feedthrough)
+
+    def derived_parameters(self) -> dict[str, np.ndarray]:
+        return {"A": self.A, "B": self.B, "C": self.C, "D": self.D}
 
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("u", self.B.shape[1]),)
@@ -97,17 +94,21 @@ class StateSpace(Block):
     def states(self) -> tuple[State, ...]:
         return (State("x", self.A.shape[0], tuple(self.x0)),)
 
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return {"y": ("u",) if self._direct else ()}
+    def equations(self) -> Equations:
+        u = port_symbols(self.input_ports())["u"]
+        x = list(sp.symbols(f"x_0:{self.A.shape[0]}", real=True))
+        A, B, C, D = (element_symbols(name, m.shape) for name, m in zip("ABCD", (self.A, self.B, self.C, self.D)))
 
-    def outputs(self, t, x, u):
-        return (self.C @ x + self.D @ u[0] if self._direct else self.C @ x,)
+        def product(M, v):
+            return [sum(M[i, j] * v[j] for j in range(len(v))) for i in range(M.shape[0])]
 
-    def jacobians(self, t, x, u):
-        return self.A, self.B, self.C, np.asarray(self.D)
-
-    def derivatives(self, t, x, u):
-        return self.A @ x + self.B @ u[0]
+        y = product(C, x)
+        if self._direct:
+            y = [a + b for a, b in zip(y, product(D, u))]
+        dx = [a + b for a, b in zip(product(A, x), product(B, u))]
+        used = [*A.flat, *B.flat, *C.flat, *(D.flat if self._direct else ())]
+        return Equations(time=TIME, states=x, inputs={"u": u}, parameters={str(s): s for s in used},
+                         outputs={"y": y}, derivatives=dx)
 
 
 class TransferFunction(StateSpace):

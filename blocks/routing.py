@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from blocks.base import Block, Port
+from blocks.arithmetic import memoryless
+from blocks.base import Port
 from blocks.parameters import Parameter, ParameterError
+from blocks.symbolic import Equations, SymbolicBlock, port_symbols
 
 __all__ = ["Demux", "Mux"]
 
@@ -21,7 +23,7 @@ def _check_sizes(sizes: np.ndarray) -> tuple[int, ...]:
     return tuple(int(s) for s in sizes)
 
 
-class Mux(Block):
+class Mux(SymbolicBlock):
     """Concatenate u1, u2, ... into one vector.
 
     y = [u1; u2; ...]
@@ -39,11 +41,11 @@ class Mux(Block):
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", sum(self._sizes)),)
 
-    def outputs(self, t, x, u):
-        return (np.concatenate(u),)
+    def equations(self) -> Equations:
+        return memoryless(self, {"y": [v for port in port_symbols(self.input_ports()).values() for v in port]})
 
 
-class Demux(Block):
+class Demux(SymbolicBlock):
     """Split u into y1, y2, ... of the given sizes.
 
     [y1; y2; ...] = u
@@ -54,7 +56,6 @@ class Demux(Block):
 
     def setup(self) -> None:
         self._sizes = _check_sizes(self.params.sizes)
-        self._splits = np.cumsum(self._sizes)[:-1]
 
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("u", sum(self._sizes)),)
@@ -62,5 +63,7 @@ class Demux(Block):
     def output_ports(self) -> tuple[Port, ...]:
         return tuple(Port(f"y{i + 1}", n) for i, n in enumerate(self._sizes))
 
-    def outputs(self, t, x, u):
-        return np.split(u[0], self._splits)
+    def equations(self) -> Equations:
+        u = port_symbols(self.input_ports())["u"]
+        starts = np.cumsum((0, *self._sizes)).tolist()
+        return memoryless(self, {f"y{i + 1}": u[a:b] for i, (a, b) in enumerate(zip(starts, starts[1:]))})

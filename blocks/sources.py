@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
-import numpy as np
+import sympy as sp
 
-from blocks.base import Block, Port, SampleTime
+from blocks.arithmetic import memoryless
+from blocks.base import Port, SampleTime
 from blocks.parameters import Parameter, ParameterError
+from blocks.symbolic import Equations, SymbolicBlock, element_symbols
 
 __all__ = ["Constant", "Sine", "Step"]
 
 
-class Constant(Block):
+def _scalars(*names: str) -> dict[str, sp.Symbol]:
+    return {name: sp.Symbol(name, real=True) for name in names}
+
+
+class Constant(SymbolicBlock):
     """Constant value.
 
     y = value
@@ -26,14 +32,12 @@ class Constant(Block):
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.params.value.size, description="the constant value"),)
 
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return {"y": ()}
-
-    def outputs(self, t, x, u):
-        return (self.params.value,)
+    def equations(self) -> Equations:
+        value = element_symbols("value", (self.params.value.size,))
+        return memoryless(self, {"y": list(value)}, {str(s): s for s in value})
 
 
-class Step(Block):
+class Step(SymbolicBlock):
     """Step at t_step.
 
     y = initial  for t < t_step
@@ -53,18 +57,17 @@ class Step(Block):
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", 1, description="step signal"),)
 
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return {"y": ()}
-
     def default_sample_time(self) -> SampleTime:
         return SampleTime("fixed_in_minor_step")
 
-    def outputs(self, t, x, u):
-        p = self.params
-        return (p.initial if t < p.t_step else p.final,)
+    def equations(self) -> Equations:
+        p = _scalars("t_step", "initial", "final")
+        t = sp.Symbol("t", real=True)
+        y = sp.Piecewise((p["initial"], t < p["t_step"]), (p["final"], True))
+        return Equations(time=t, states=[], inputs={}, parameters=p, outputs={"y": [y]})
 
 
-class Sine(Block):
+class Sine(SymbolicBlock):
     """Sine wave.
 
     y = amplitude * sin(2 pi frequency_hz t + phase) + offset
@@ -81,9 +84,8 @@ class Sine(Block):
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", 1, description="sine signal"),)
 
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return {"y": ()}
-
-    def outputs(self, t, x, u):
-        p = self.params
-        return (p.amplitude * np.sin(2.0 * np.pi * p.frequency_hz * t + p.phase) + p.offset,)
+    def equations(self) -> Equations:
+        p = _scalars("amplitude", "frequency_hz", "phase", "offset")
+        t = sp.Symbol("t", real=True)
+        y = p["amplitude"] * sp.sin(2 * sp.pi * p["frequency_hz"] * t + p["phase"]) + p["offset"]
+        return Equations(time=t, states=[], inputs={}, parameters=p, outputs={"y": [y]})

@@ -10,6 +10,7 @@ exported FMU keeps them tunable.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -20,7 +21,8 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from blocks.base import Block, ModelError
 
-__all__ = ["MATH", "Equations", "PythonPrinter", "SymbolicBlock", "element_symbols", "equations_of",
+__all__ = ["MATH", "Equations", "EquationsError", "PythonPrinter", "SymbolicBlock", "check_equations",
+           "derived_feedthrough", "element_symbols", "equations_of", "port_symbols",
            "parameter_value", "smooth_sign", "square_as_product", "symbolic_jacobian"]
 
 
@@ -100,6 +102,11 @@ def element_symbols(name: str, shape: tuple[int, ...]) -> np.ndarray:
     return out
 
 
+def port_symbols(ports) -> dict[str, list[sp.Symbol]]:
+    """Real symbols ``u_0``, ``u_1``, ... for each port's elements."""
+    return {p.name: list(sp.symbols(f"{p.name}_0:{p.size}", real=True)) for p in ports}
+
+
 def parameter_value(block: Block, name: str) -> float:
     """The value of the parameter symbol ``name`` of ``block.equations()``: a declared scalar
     (``Ke``), or an element (``segments_1_2``, see ``element_symbols``) of a declared array or
@@ -117,30 +124,100 @@ def parameter_value(block: Block, name: str) -> float:
     raise KeyError(f"block '{block.name}' has no parameter '{name}'")
 
 
+class EquationsError(ValueError):
+    """A block's ``equations()`` that do not fit its declared ports or states."""
+
+
 def equations_of(block: Block) -> Equations | None:
-    """``block.equations()``, built once per block; None for a block without a symbolic form."""
-    if isinstance(block, SymbolicBlock):
-        return block.symbolic
-    if "_symbolic_form" not in block.__dict__:
-        block.__dict__["_symbolic_form"] = block.equations()
-    return block.__dict__["_symbolic_form"]
+    """``block.equations()``, built once per block (and again if its inherited width changes),
+    checked against the block's ports and states; None for a block without a symbolic form."""
+    cached = block.__dict__.get("_symbolic_form")
+    if cached is None or cached[0] != block.width:
+        if block.width is None and block.inherits_width:
+            raise EquationsError(f"block '{block.name}' ({type(block).__name__}) takes its port sizes from its "
+                                 "connections: wire it in a diagram (or set its width) first")
+        eq = block.equations()
+        if eq is not None:
+            check_equations(block, eq)
+        cached = block.__dict__["_symbolic_form"] = (block.width, eq)
+    return cached[1]
+
+
+def check_equations(block: Block, eq: Equations) -> None:
+    """Every port and state of ``block`` has its symbols/expressions in ``eq``, of its size;
+    derivatives for continuous states, and every symbol used is declared in ``eq``."""
+    who = f"block '{block.name}' ({type(block).__name__})"
+    for what, ports, given in (("input", block.input_ports(), eq.inputs), ("output", block.output_ports(), eq.outputs)):
+        names = [p.name for p in ports]
+        for name in set(given) - set(names):
+            raise EquationsError(f"{who}: its equations have {what} '{name}', which is not one of its {what} "
+                                 f"ports ({', '.join(names) or 'none'})")
+        for port in ports:
+            if port.name not in given:
+                raise EquationsError(f"{who}: its equations give nothing for {what} port '{port.name}'")
+            if len(given[port.name]) != port.size:
+                raise EquationsError(f"{who}: {what} port '{port.name}' has size {port.size}, its equations "
+                                     f"{len(given[port.name])} elements")
+    n = block.initial_state().size
+    if len(eq.states) != n:
+        raise EquationsError(f"{who}: declares {n} states, its equations {len(eq.states)}")
+    if eq.derivatives and len(eq.derivatives) != n:
+        raise EquationsError(f"{who}: {n} states but {len(eq.derivatives)} derivatives")
+    if eq.updates is not None and len(eq.updates) != n:
+        raise EquationsError(f"{who}: {n} states but {len(eq.updates)} updates")
+    if n and not eq.derivatives and eq.updates is None:
+        raise EquationsError(f"{who}: its states have neither derivatives nor updates")
+    known = set(eq.arguments())
+    for expr in (*(e for port in eq.outputs.values() for e in port), *eq.derivatives, *(eq.updates or ()),
+                 *(g for g, _ in eq.guards)):
+        unknown = sorted(str(v) for v in sp.sympify(expr).free_symbols - known)
+        if unknown:
+            raise EquationsError(f"{who}: its equations use {', '.join(unknown)}, which is not a declared time, "
+                                 "state, input or parameter symbol")
+
+
+def derived_feedthrough(block: Block, eq: Equations) -> dict[str, tuple[str, ...]]:
+    """Output port -> the input ports whose symbols its expressions contain."""
+    out = {}
+    for name, exprs in eq.outputs.items():
+        used = set().union(*(sp.sympify(e).free_symbols for e in exprs)) if exprs else set()
+        out[name] = tuple(port for port, symbols in eq.inputs.items() if used & set(symbols))
+    return out
 
 
 class SymbolicBlock(Block):
-    """A continuous block defined by ``equations()``; ``outputs``/``derivatives`` are derived."""
+    """A block defined by ``equations()``: ``outputs``, ``derivatives``, ``update``,
+    ``jacobians`` and ``feedthrough`` are all derived from it (the equations are checked
+    against the declared ports and states when first built)."""
 
     def equations(self) -> Equations:
         raise NotImplementedError
 
-    @cached_property
+    @property
     def symbolic(self) -> Equations:
-        return self.equations()
+        return equations_of(self)
 
-    @cached_property
+    def feedthrough(self) -> dict[str, tuple[str, ...]]:
+        """Derived from the expressions: an output depends directly on the inputs it contains."""
+        if self.width is None and self.inherits_width:  # not wired yet: elementwise, so width 1 tells
+            probe = copy.copy(self)
+            probe.__dict__ = {k: v for k, v in self.__dict__.items() if k not in _DERIVED}
+            probe.width = 1
+            return derived_feedthrough(probe, equations_of(probe))
+        return derived_feedthrough(self, self.symbolic)
+
+    @property
     def _numeric(self):
-        eq = self.symbolic
+        cached = self.__dict__.get("_numeric_form")
+        if cached is None or cached[0] is not self.symbolic:
+            cached = self.__dict__["_numeric_form"] = (self.symbolic, self._compile_numeric(self.symbolic))
+        return cached[1]
+
+    @staticmethod
+    def _compile_numeric(eq: Equations):
         args = eq.arguments()
         flat_outputs = [e for port in eq.outputs.values() for e in port]
+
         def compile_(exprs):
             return sp.lambdify(args, exprs, modules=[MATH, "math"], cse=True, printer=PythonPrinter())
 
@@ -148,7 +225,8 @@ class SymbolicBlock(Block):
         derivatives = compile_(eq.derivatives) if eq.derivatives else None
         splits = np.cumsum([len(port) for port in eq.outputs.values()])[:-1].tolist()
         guards = compile_([g for g, _ in eq.guards]) if eq.guards else None
-        return outputs, derivatives, splits, guards
+        updates = compile_(eq.updates) if eq.updates else None
+        return outputs, derivatives, splits, guards, updates
 
     @cached_property
     def _jacobian_functions(self):
@@ -194,7 +272,7 @@ class SymbolicBlock(Block):
         return [t, *(x.tolist() if x is not None else ()), *flat_u, *self._parameter_values]
 
     def outputs(self, t, x, u):
-        function, _, splits, guards = self._numeric
+        function, _, splits, guards, _ = self._numeric
         args = self._args(t, x, u)
         if guards is not None:
             for value, guard in zip(guards(*args), self.symbolic.guards):
@@ -210,3 +288,17 @@ class SymbolicBlock(Block):
     def derivatives(self, t, x, u):
         function = self._numeric[1]
         return np.array(function(*self._args(t, x, u)), dtype=float)
+
+    def has_update(self) -> bool:
+        return bool(self.initial_state().size)
+
+    def update(self, t, x, u):
+        """The equations' ``updates``, else forward Euler over the interval (``Block.update``)."""
+        updates = self._numeric[4]
+        if updates is None:
+            return super().update(t, x, u)
+        return np.array(updates(*self._args(t, x, u)), dtype=float)
+
+
+#: per-instance caches of what is derived from the equations (a probe copy must not share them)
+_DERIVED = ("_symbolic_form", "_numeric_form", "_jacobian_functions", "_parameter_values")

@@ -17,13 +17,13 @@ from pathlib import Path
 
 from blocks.library import UnknownBlockType, available_blocks, resolve
 from cosim.analysis.linearize import write_linearization
+from cosim.analysis.plotting import plot_signals
 from cosim.core.result import read_results
 from cosim.engines.batch import parse_batch_values
 from cosim.engines.choose import ENGINES
 from cosim.errors import CosimError, DiagramError
 from cosim.load.loader import _closest, load
 from cosim.load.schema import diagram_schema
-from cosim.plotting import plot_signals
 from cosim.run import run_info, simulate_and_write
 from cosim.sweeps.runner import sweep
 from cosim.sweeps.spec import SweepSpec

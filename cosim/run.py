@@ -6,10 +6,10 @@ import platform
 from collections.abc import Iterable
 from pathlib import Path
 
+from cosim.analysis.plotting import plot_signals, write_figures
 from cosim.core.result import Result
 from cosim.diagram import Diagram
 from cosim.load.loader import load
-from cosim.plotting import plot_signals, write_figures
 from cosim.version import __version__
 
 __all__ = ["run", "run_info", "simulate_and_write"]

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -18,11 +19,20 @@ simulation: {t_end: 1.0, step: 0.001}
 """
 
 
+#: the mass-spring-damper driven by a force written in plain Python (no symbolic form)
+PYTHON_BLOCK_DIAGRAM = """
+diagram: python_force
+blocks:
+  force: {type: "tests.cosim.plugin_blocks:ForceSource", params: {force: 2.0}}
+  plant: {type: StateSpace, params: {A: [[0, 1], [-40.0, -0.4]], B: [[0], [1]], C: [[1, 0]], x0: [0.1, 0]}}
+connections: [[force.f, plant.u]]
+simulation: {t_end: 2.0, step: 0.001}
+"""
+
+
 @pytest.fixture(autouse=True, scope="session")
 def compiled_cache(tmp_path_factory):
     """Compiled diagrams go to a fresh cache: the tests build them, and leave ~/.cache alone."""
-    import os
-
     previous = os.environ.get("COSIM_CACHE")
     os.environ["COSIM_CACHE"] = str(tmp_path_factory.mktemp("cosim_cache"))
     yield
@@ -30,6 +40,14 @@ def compiled_cache(tmp_path_factory):
         os.environ.pop("COSIM_CACHE", None)
     else:
         os.environ["COSIM_CACHE"] = previous
+
+
+@pytest.fixture
+def fresh_cache(tmp_path, monkeypatch) -> Path:
+    """A cache of generated code of this test's own: what it compiles, it compiles itself."""
+    folder = tmp_path / "cosim_cache"
+    monkeypatch.setenv("COSIM_CACHE", str(folder))
+    return folder
 
 
 @pytest.fixture

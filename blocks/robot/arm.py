@@ -7,7 +7,7 @@ import math
 import sympy as sp
 
 from blocks.base import Port, State
-from blocks.parameters import Parameter
+from blocks.parameters import Parameter, ParameterError
 from blocks.symbolic import Equations, SymbolicBlock, smooth_sign
 
 __all__ = ["TABLE_1", "TwoLinkPlanarArm"]
@@ -60,7 +60,6 @@ class TwoLinkPlanarArm(SymbolicBlock):
     )
 
     def setup(self) -> None:
-        from blocks.parameters import ParameterError
 
         for name in ("q0", "dq0"):
             if self.params[name].size != 2:
@@ -85,9 +84,6 @@ class TwoLinkPlanarArm(SymbolicBlock):
             State("q", 2, tuple(self.params.q0), "rad", "joint angles"),
             State("dq", 2, tuple(self.params.dq0), "rad/s", "joint velocities"),
         )
-
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return {name: () for name in ("q", "dq", "c", "dc")}
 
     def equations(self) -> Equations:
         t = sp.Symbol("t", real=True)

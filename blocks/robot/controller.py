@@ -115,10 +115,6 @@ class NeuralForcePositionController(SymbolicBlock):
             return (*weights, State("F_filter", 1, (0.0,), "N", "low-passed F_n of the dirty derivative"))
         return weights
 
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        every = tuple(name for name, *_ in self._INPUTS)
-        return {p.name: (() if p.name == "W_norm" else every) for p in self.output_ports()}
-
     def derived_parameters(self) -> dict[str, np.ndarray]:
         return {"V_tau": self.V_tau, "V_n": self.V_n}
 

@@ -28,9 +28,6 @@ class JointSineReference(SymbolicBlock):
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("q_d", 2, "rad", "desired joint angles"), Port("dq_d", 2, "rad/s", "their rates"))
 
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return {"q_d": (), "dq_d": ()}
-
     def equations(self) -> Equations:
         t = sp.Symbol("t", real=True)
         p = {p.name: sp.Symbol(p.name, real=True) for p in self.parameters}

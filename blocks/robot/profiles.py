@@ -58,9 +58,6 @@ class SigmoidMotionProfile(SymbolicBlock):
             Port("ddc_d", 1, "m/s2", "its second derivative"),
         )
 
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return {"c_d": (), "dc_d": (), "ddc_d": ()}
-
     def equations(self) -> Equations:
         t = sp.Symbol("t", real=True)
         p = {name: sp.Symbol(name, real=True) for name in ("c0", "v_max", "w")}
@@ -109,9 +106,6 @@ class SigmoidForceProfile(SymbolicBlock):
             Port("dF_d", 1, "N/s", "its first derivative"),
             Port("ddF_d", 1, "N/s2", "its second derivative"),
         )
-
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return {"F_d": (), "dF_d": (), "ddF_d": ()}
 
     def equations(self) -> Equations:
         t = sp.Symbol("t", real=True)

@@ -25,6 +25,7 @@ from typing import Any
 import control
 import numpy as np
 
+from cosim.analysis.plotting import pyplot
 from cosim.core.diagram import BlockDiagram, Endpoint, Simulation
 from cosim.engines.interpreted import Master
 from cosim.errors import CosimError
@@ -407,10 +408,7 @@ def write_linearization(diagram: BlockDiagram, inputs: list[str], outputs: list[
         (out / "linear.json").write_text(json.dumps(record, indent=2, default=float) + "\n")
         lines.append(f"wrote {out / 'linear.json'}")
         if bode or step:
-            import matplotlib
-
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
+            plt = pyplot()
         if bode:
             size = (4.5 * max(1, sys.ninputs) + 1.5, 3.0 * sys.noutputs + 1.0)
             with warnings.catch_warnings(), plt.rc_context({"figure.figsize": size}):

@@ -88,11 +88,6 @@ class StepPlan:
         return list(range(0, self.steps + 1, every)) + ([self.steps] if self.steps % every else [])
 
 
-def has_discrete_update(block: Block) -> bool:
-    """A held block updates at its hits when it has states or its own ``update`` (an FMU's doStep)."""
-    return bool(block.initial_state().size) or type(block).update is not Block.update
-
-
 def timing(name: str, block: Block, h: float) -> Timing:
     """The timing of ``block``, called ``name`` in its diagram, at communication step ``h``."""
     kind = block.sample_time.kind
@@ -106,7 +101,7 @@ def plan_step(diagram: BlockDiagram, simulation: Simulation) -> StepPlan:
     h = float(simulation.step)
     tableau = SOLVER_TABLEAUS[simulation.solver]
     outputs = tuple(timing(name, diagram.blocks[name], h) for name in diagram.order)
-    updates = tuple(t for t in outputs if not t.minor and t.every and has_discrete_update(diagram.blocks[t.name]))
+    updates = tuple(t for t in outputs if not t.minor and t.every and diagram.blocks[t.name].has_update())
     continuous = tuple(t.name for t in outputs if t.minor)
     stages = tuple(Stage(i, tableau.c[i], tuple((j, a) for j, a in enumerate(tableau.a[i]) if a))
                    for i in range(len(tableau.b)))

@@ -18,7 +18,6 @@ import csv
 import io
 import math
 import os
-import sys
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -26,7 +25,9 @@ from pathlib import Path
 from typing import Any
 
 from cosim.analysis.metrics import Metric
+from cosim.analysis.plotting import pyplot
 from cosim.core.diagram import Endpoint
+from cosim.engines.step import progress_bar
 from cosim.errors import CosimError
 from cosim.load.loader import load
 from cosim.run import run_info
@@ -127,7 +128,7 @@ def _rewrite(table: Path, columns: list[str], rows: list[dict[str, str]]) -> Non
 def _client(workers: int | None, scheduler: str | None):
     """A dask.distributed Client: of the scheduler at ``scheduler``, or of a new LocalCluster."""
     try:
-        from distributed import Client, LocalCluster
+        from distributed import Client, LocalCluster  # lazy: about 1 s to import, for sweeps only
     except ImportError:
         raise CosimError("sweeps run on dask.distributed: pip install 'dask[distributed]'") from None
     if scheduler:
@@ -188,10 +189,10 @@ def sweep(spec: SweepSpec | str | Path, out: str | Path, workers: int | None = N
 
 
 def _run_on_dask(spec, todo, writer, f, columns, workers, scheduler, series, progress, total, already):
-    from distributed import as_completed
+    from distributed import as_completed  # lazy: see _client
 
     client, cluster = _client(workers, scheduler)
-    bar = _progress_bar(total, already, progress)
+    bar = progress_bar(total, progress, unit="case", initial=already, desc="sweep")
     ran, failed, interrupted = 0, 0, False  # this run's cases: done, not completed; Ctrl-C
     futures = []
     try:
@@ -236,19 +237,11 @@ def _run_on_dask(spec, todo, writer, f, columns, workers, scheduler, series, pro
     return ran, interrupted
 
 
-def _progress_bar(total: int, already: int, wanted: bool):
-    if not wanted or not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, initial=already, unit="case", file=sys.stderr, desc="sweep")
-
-
 def _write_parquet(table: Path) -> Path | None:
     """cases.parquet beside cases.csv, where pyarrow is installed (typed columns)."""
     try:
-        import pyarrow.csv as pacsv
-        import pyarrow.parquet as pq
+        import pyarrow.csv as pacsv  # optional (the test extra): cases.parquet only where installed
+        import pyarrow.parquet as pq  # optional, as above
     except ImportError:
         return None
     path = table.with_suffix(".parquet")
@@ -264,11 +257,7 @@ def _summary_plot(result: SweepResult, spec: SweepSpec) -> list[Path]:
     rows = [r for r in result.rows if r["status"] == "completed"]
     if not parameters or not rows:
         return []
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(len(measures), len(parameters), squeeze=False,
                              figsize=(3.2 * len(parameters) + 1, 2.4 * len(measures) + 0.6))
     for j, parameter in enumerate(parameters):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import difflib
 import re
+import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -156,7 +157,6 @@ def _ports(variables: list[Any], version: str, by_vr: dict[int, Any], causality:
 
 def _fmi_version(xml: Path, fmu: Path) -> str:
     """The root element's fmiVersion, read before anything else (fmpy needs the version right)."""
-    import xml.etree.ElementTree as ElementTree
 
     try:
         with open(xml, "rb") as stream:  # iterparse left unfinished would keep its own file open

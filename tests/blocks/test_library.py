@@ -10,6 +10,7 @@ import pytest
 import blocks.library as library
 import cosim
 from blocks import BUILTIN_BLOCKS, ParameterError, resolve
+from blocks.symbolic import EquationsError
 
 a = np.array
 
@@ -37,12 +38,21 @@ def test_gain_scalar_vector_and_matrix():
     assert out(scalar, 0, None, [1, 2, 3])[0].tolist() == [2.5, 5, 7.5]
 
 
+def wired(block, width: int):
+    """As the loader leaves a block whose port sizes come from its connections."""
+    block.width = width
+    return block
+
+
 def test_sum_product_saturation():
-    s = resolve("Sum")(signs="+-+")
+    s = wired(resolve("Sum")(signs="+-+"), 2)
     assert [p.name for p in s.input_ports()] == ["u1", "u2", "u3"]
     assert out(s, 0, None, [1, 1], [3, 1], [10, 0])[0].tolist() == [8, 0]
-    assert out(resolve("Product")(ops="*/"), 0, None, [6], [4])[0].tolist() == [1.5]
-    assert out(resolve("Saturation")(lower=-1, upper=2), 0, None, [-3, 0.5, 9])[0].tolist() == [-1, 0.5, 2]
+    assert out(wired(resolve("Product")(ops="*/"), 1), 0, None, [6], [4])[0].tolist() == [1.5]
+    saturation = wired(resolve("Saturation")(lower=-1, upper=2), 3)
+    assert out(saturation, 0, None, [-3, 0.5, 9])[0].tolist() == [-1, 0.5, 2]
+    with pytest.raises(EquationsError, match="'Sum' .* takes its port sizes from its connections"):
+        resolve("Sum")(signs="+-").outputs(0.0, None, (a([1.0]), a([2.0])))
     with pytest.raises(ParameterError, match="signs"):
         resolve("Sum")(signs="+*")
     with pytest.raises(ParameterError, match="lower"):

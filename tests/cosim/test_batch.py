@@ -10,7 +10,7 @@ import pytest
 import cosim
 from cosim.cli import main
 from cosim.engines.batch import parse_batch_values
-from tests.conftest import DIAGRAMS
+from tests.conftest import DIAGRAMS, PYTHON_BLOCK_DIAGRAM
 
 PAPER = DIAGRAMS / "gierlak2019.yaml"
 
@@ -41,11 +41,11 @@ def test_keys_are_zipped_and_a_structural_change_compiles_its_own_library():
 
 
 def test_a_diagram_the_compiled_engine_cannot_run_batches_on_the_python_master():
-    diagram = cosim.load(DIAGRAMS / "spring_mass.yaml", overrides=["simulation.t_end=2"])
-    batch = diagram.simulate(batch={"force.final": [1.0, 3.0]})
+    diagram = cosim.load_text(PYTHON_BLOCK_DIAGRAM)
+    batch = diagram.simulate(batch={"force.force": [1.0, 3.0]})
     assert batch.engine == "interpreted"
-    for final, result in zip([1.0, 3.0], batch):
-        alone = cosim.load(DIAGRAMS / "spring_mass.yaml", overrides=["simulation.t_end=2", f"force.final={final}"])
+    for force, result in zip([1.0, 3.0], batch):
+        alone = cosim.load_text(PYTHON_BLOCK_DIAGRAM, overrides=[f"force.force={force}"])
         assert np.array_equal(result.data, alone.simulate().data)
 
 

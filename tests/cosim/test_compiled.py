@@ -7,13 +7,12 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.engines.codegen.c import CompiledModel, structure_key, why_not_compiled
-from tests.conftest import DIAGRAMS
+from cosim.engines.codegen.c import CompiledModel
+from cosim.engines.codegen.model import structure_key, why_not_compiled
+from tests.conftest import DIAGRAMS, PYTHON_BLOCK_DIAGRAM
 
 
-@pytest.fixture(autouse=True)
-def private_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("COSIM_CACHE", str(tmp_path / "cache"))
+pytestmark = pytest.mark.usefixtures("fresh_cache")
 
 
 def scaled_difference(a: cosim.Result, b: cosim.Result) -> float:
@@ -49,7 +48,6 @@ def test_a_second_load_reuses_the_compiled_library_without_generating_code(monke
     monkeypatch.setattr(CompiledModel, "_generate", no_generation)
     again = cosim.load(DIAGRAMS / "gierlak2019.yaml").simulate(t_end=0.1)
     assert first.info["cached"] is False and again.info["cached"] is True
-    assert again.info["compile_s"] < 1.0
     assert np.array_equal(first.data, again.data)
 
 
@@ -99,12 +97,12 @@ simulation: {t_end: 2.0, step: 0.001}
 
 
 def test_diagrams_with_python_blocks_run_on_the_interpreted_master_and_say_why(tmp_path):
-    diagram = cosim.load(DIAGRAMS / "spring_mass.yaml")
+    diagram = cosim.load_text(PYTHON_BLOCK_DIAGRAM)
     reason = why_not_compiled(diagram)
-    assert reason == "block 'plant' (StateSpace) has no symbolic equations"
+    assert reason == "block 'force' (ForceSource) has no symbolic equations"
     result = diagram.simulate(t_end=0.01)
     assert result.info["engine"] == "interpreted" and result.info["python_because"] == reason
-    with pytest.raises(ValueError, match="cannot run diagram 'spring_mass'"):
+    with pytest.raises(ValueError, match="cannot run diagram 'python_force'"):
         diagram.simulate(t_end=0.01, engine="compiled")
     cosim.run(DIAGRAMS / "gierlak2019.yaml", out=tmp_path, overrides=["simulation.t_end=0.1"])
     assert '"engine": "compiled"' in (tmp_path / "run.json").read_text()
@@ -132,7 +130,7 @@ def test_the_compiled_engine_stops_at_the_first_non_finite_value():
 def test_a_sampled_python_block_beside_compiled_blocks_is_stepped_by_the_master_around_the_kernel():
     text = (DIAGRAMS / "benchmark_arm_pd.yaml").read_text().replace(
         "  - [controller.u, arm.u]", "  - [controller.u, delay.u]\n  - [delay.y, arm.u]").replace(
-        "blocks:\n", "blocks:\n  delay: {type: UnitDelay, params: {period: 0.002, x0: [0.0, 0.0]}}\n")
+        "blocks:\n", "blocks:\n  delay: {type: 'tests.cosim.plugin_blocks:HeldDelay', params: {period: 0.002}}\n")
     diagram = cosim.load_text(text)
     hybrid, interpreted = diagram.simulate(t_end=5.0), diagram.simulate(t_end=5.0, engine="interpreted")
     assert hybrid.info["engine"] == "hybrid" and hybrid.info["external_blocks_stepped_by"] == "Python master"

@@ -13,9 +13,7 @@ from cosim.engines.codegen.python import PythonModel
 from tests.conftest import DIAGRAMS
 
 
-@pytest.fixture(autouse=True)
-def private_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("COSIM_CACHE", str(tmp_path / "cache"))
+pytestmark = pytest.mark.usefixtures("fresh_cache")
 
 
 def test_the_benchmark_model_on_the_python_engine_is_bit_identical_to_compiled_and_interpreted():

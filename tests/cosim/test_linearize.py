@@ -29,7 +29,7 @@ def test_a_state_space_block_gives_back_its_matrices():
     assert np.max(np.abs(sys.D)) <= 1e-9
     assert sys.input_labels == ["force_y"] and sys.output_labels == ["plant_y"]
     assert sys.state_labels == ["plant_x[0]", "plant_x[1]"]
-    assert sys.linearization["methods"]["plant"] == "analytic"
+    assert sys.linearization["methods"]["plant"] == "symbolic"  # its Jacobians from its equations
 
 
 def test_a_loop_of_integrators_gains_and_a_sum_gives_the_same_transfer_function():
@@ -152,7 +152,7 @@ def test_cli_writes_linear_json_and_margins_equal_python_controls(tmp_path, caps
     assert record["margins"]["gain_crossover_rad_s"] == pytest.approx(wgc, rel=1e-12)
     s = 1j * OMEGA
     assert np.max(np.abs(frequency_response(sys).ravel() - 40 / (s * s + 0.4 * s))) <= 1e-9 * 40 / 1e-4
-    assert record["methods"]["spring"] == "analytic" and record["operating_point"]["source"] == "initial state"
+    assert record["methods"]["spring"] == "symbolic" and record["operating_point"]["source"] == "initial state"
     for name in ("bode.png", "step.png"):
         assert (out / name).stat().st_size > 10_000
 

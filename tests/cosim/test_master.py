@@ -169,8 +169,7 @@ def test_results_round_trip_through_csv_exactly(tmp_path):
 
 
 @pytest.mark.parametrize("engine", ["interpreted", "python", "compiled"])
-def test_record_every_keeps_every_kth_sample_and_the_last(engine, tmp_path, monkeypatch):
-    monkeypatch.setenv("COSIM_CACHE", str(tmp_path))
+def test_record_every_keeps_every_kth_sample_and_the_last(engine, fresh_cache):
     overrides = ["simulation.t_end=1", "simulation.record_every=7"]
     sparse = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", overrides).simulate(engine=engine)
     full = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", ["simulation.t_end=1"]).simulate(engine=engine)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+import re
 import signal
 import threading
 import time
@@ -167,7 +168,9 @@ def test_a_diverging_case_and_a_bad_parameter_value_are_rows_and_the_sweep_goes_
     result = cosim.sweep(spec, tmp_path / "out", scheduler=cluster.scheduler_address, keep_series=True)
     status = {r["controller.Kp"]: r for r in result.rows}
     assert status["20.0"]["status"] == "completed"
-    assert status["1000000000.0"]["status"] == "diverged" and "not finite" in status["1000000000.0"]["message"]
+    assert status["1000000000.0"]["status"] == "diverged"  # worded as every engine words it: what, where, when
+    assert re.fullmatch(r"(signal|state) arm\.\w+(\[\d\])? is (-?inf|nan) at t = [\d.]+ s",
+                        status["1000000000.0"]["message"])
     assert status["1000000000.0"]["final_q2"] == "nan"
     assert status["fast"]["status"] == "error" and "Kp" in status["fast"]["message"]
     assert len(result.failed()) == 2

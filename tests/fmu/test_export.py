@@ -15,7 +15,7 @@ from fmpy.validation import validate_fmu
 import cosim
 from cosim.cli import main
 from fmu.exporting.export import ExportError, export_fmu
-from tests.conftest import DIAGRAMS
+from tests.conftest import DIAGRAMS, PYTHON_BLOCK_DIAGRAM
 
 PLANT_ALONE = """
 diagram: plant_alone
@@ -160,10 +160,11 @@ def test_fmu_state_can_be_saved_serialised_and_restored(plant_fmu, tmp_path):
 
 def test_what_cannot_be_exported_says_which_block_and_why(tmp_path, capsys):
     path = str(DIAGRAMS / "gierlak2019.yaml")
-    spring_mass = str(DIAGRAMS / "spring_mass.yaml")
-    assert main(["export-fmu", spring_mass, "--blocks", "plant,scale", "-o", str(tmp_path / "x.fmu")]) == 2
+    python_force = tmp_path / "python_force.yaml"
+    python_force.write_text(PYTHON_BLOCK_DIAGRAM)
+    assert main(["export-fmu", str(python_force), "--blocks", "force,plant", "-o", str(tmp_path / "x.fmu")]) == 2
     err = capsys.readouterr().err
-    assert "block 'plant' (StateSpace) has no exportable form" in err
+    assert "block 'force' (ForceSource) has no exportable form" in err
     assert main(["export-fmu", path, "--blocks", "arm,wheel", "-o", str(tmp_path / "x.fmu")]) == 2
     assert "no block 'wheel'" in capsys.readouterr().err
     sampled = cosim.load(DIAGRAMS / "sampled_pi_motor.yaml")

@@ -11,14 +11,15 @@ import numpy as np
 from cosim.core.result import Result
 from cosim.errors import CosimError
 
-__all__ = ["plot_signals", "write_figures"]
+__all__ = ["plot_signals", "pyplot", "write_figures"]
 
 
-def _pyplot():
-    import matplotlib
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (files only, no display)."""
+    import matplotlib  # lazy: about 0.3 s to import, needed only when a figure is drawn
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy, as above
 
     return plt
 
@@ -37,7 +38,7 @@ def _check(result: Result, names: list[str]) -> None:
 def plot_signals(result: Result, signals: list[str], path: str | Path) -> Path:
     """One panel per signal (a port's elements share a panel) against time."""
     _check(result, signals)
-    plt = _pyplot()
+    plt = pyplot()
     n = len(signals)
     fig, axes = plt.subplots(n, 1, figsize=(8, 2.2 * n + 0.6), sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], signals):
@@ -65,7 +66,7 @@ def _x_signals(panel: dict[str, Any]) -> list[str]:
 
 def write_figures(result: Result, figures: dict[str, Any], out: str | Path) -> list[Path]:
     """The figures a diagram declares under ``figures:`` (file name -> panels), into ``out``."""
-    plt = _pyplot()
+    plt = pyplot()
     written = []
     for filename, spec in figures.items():
         panels = spec["panels"]

@@ -1,0 +1,111 @@
+"""The package's layers, read from the sources' imports (as python-control's meta-tests read its
+sources): every import points down or sideways, never up, and no modules import each other in
+a circle. Imports stand at module top; a lazy one is a third-party module that says why."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("blocks", "cosim", "fmu")
+
+#: lowest first; a module belongs to the longest prefix that names it
+LAYERS = [
+    ("blocks", "cosim.errors", "cosim.version", "fmu"),  # fmu: the package's docstring alone
+    ("fmu.importing",),
+    ("cosim.core",),
+    ("cosim.engines",),
+    ("cosim.analysis", "fmu.exporting"),
+    ("cosim.diagram",),
+    ("cosim.load",),
+    ("cosim.sweeps", "cosim.run"),
+    ("cosim.cli",),
+    ("cosim",),
+]
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {module_name(p): p for package in PACKAGES for p in (ROOT / package).rglob("*.py")}
+
+
+def layer(module: str) -> int:
+    best = max((prefix for names in LAYERS for prefix in names
+                if module == prefix or module.startswith(prefix + ".")), key=len)
+    return next(i for i, names in enumerate(LAYERS) if best in names)
+
+
+def project_imports(module: str) -> list[tuple[str, int, bool]]:
+    """(imported project module, line, inside a function) of every import in ``module``."""
+    tree = ast.parse(MODULES[module].read_text())
+    nested = {id(n) for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+              for n in ast.walk(f) if isinstance(n, (ast.Import, ast.ImportFrom))}
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+        else:
+            continue
+        for name in names:
+            target = max((m for m in MODULES if name == m or name.startswith(m + ".")), key=len, default=None)
+            if target and target != module:
+                found.append((target, node.lineno, id(node) in nested))
+    return found
+
+
+GRAPH = {m: sorted({t for t, _, _ in project_imports(m)}) for m in MODULES}
+
+
+def test_every_module_belongs_to_a_layer():
+    for module in MODULES:
+        layer(module)  # raises where no prefix names it
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_imports_point_down_or_sideways(module):
+    upward = [f"{t} (line {line})" for t, line, _ in project_imports(module) if layer(t) > layer(module)]
+    assert not upward, f"{module} (layer {layer(module)}) imports a higher layer: {', '.join(upward)}"
+
+
+def test_no_import_cycle():
+    state: dict[str, int] = {}
+    path: list[str] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        path.append(m)
+        for t in GRAPH[m]:
+            if state.get(t) == 1:
+                raise AssertionError("import cycle: " + " -> ".join(path[path.index(t):] + [t]))
+            if t not in state:
+                visit(t)
+        path.pop()
+        state[m] = 2
+
+    for module in sorted(GRAPH):
+        if module not in state:
+            visit(module)
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_imports_at_module_top_unless_a_lazy_third_party_one_says_why(module):
+    tree = ast.parse(MODULES[module].read_text())
+    lines = MODULES[module].read_text().splitlines()
+    for function in (f for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))):
+        for node in (n for n in ast.walk(function) if isinstance(n, (ast.Import, ast.ImportFrom))):
+            name = node.module if isinstance(node, ast.ImportFrom) else node.names[0].name
+            assert name.split(".")[0] not in PACKAGES, f"{module}:{node.lineno}: project import inside a function"
+            assert "#" in lines[node.lineno - 1], f"{module}:{node.lineno}: a lazy import without the reason"
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_module_over_500_lines(module):
+    assert len(MODULES[module].read_text().splitlines()) <= 500
