@@ -246,6 +246,43 @@ def paper_scenario(repeat: int) -> dict:
     return out
 
 
+def sampled_paper(repeat: int) -> dict:
+    """Issue #13: the paper with the controller sampled at 1 ms (a held block) on the compiled
+    engine against a hand-written sampled-data numba loop, and against the interpreted engine."""
+    import paper_reference
+
+    from cosim.analysis.metrics import windowed_rms
+
+    path, steps, period = ROOT / "diagrams" / "gierlak2019.yaml", 50_000, 1e-3
+    text = path.read_text().split("\nfigures:")[0] + "\nrecord: [arm.c, surface.F_n, controller.e]\n"
+    diagram = cosim.load_text(text, str(path), [f"controller.sample_time={period}"])  # records what numba does
+    diagram.simulate(t_end=0.001)
+    compiled_s, compiled = timed(diagram.simulate, repeat)
+    out = {"cosim_compiled_us_per_step": 1e6 * compiled_s / steps, "engine": compiled.info["engine"]}
+    interpreted_s, interpreted = timed(lambda: diagram.simulate(engine="interpreted"), 1)
+    out["cosim_interpreted_us_per_step"] = 1e6 * interpreted_s / steps
+    out["compiled_equals_interpreted"] = bool(np.array_equal(compiled.data, interpreted.data))
+    loop, loop_args = paper_reference.make_sampled_loop(steps, 1e-3, period)
+    loop(*loop_args)
+    numba_s, rows = timed(lambda: loop(*loop_args), repeat)
+    out["numba_us_per_step"] = 1e6 * numba_s / steps
+    out["ratio_compiled_to_numba"] = out["cosim_compiled_us_per_step"] / out["numba_us_per_step"]
+    until = 3001
+    out["first_3s_max_diff_c_m"] = float(np.max(np.abs(compiled["arm.c"][:until] - rows[:until, :2])))
+    cycles = [(5.0, 17.0), (19.0, 31.0), (33.0, 45.0)]
+    out["cycle_rms_cosim"] = windowed_rms(compiled.time, compiled["controller.e"], cycles).tolist()
+    out["cycle_rms_numba"] = windowed_rms(compiled.time, rows[:, 3:5], cycles).tolist()
+    print(f"\n[2b] paper scenario, controller sampled at {period * 1e3:g} ms: {steps} steps")
+    print(f"numba sampled-data loop (reference) {out['numba_us_per_step']:.2f} us/step, cosim {out['engine']} "
+          f"{out['cosim_compiled_us_per_step']:.2f} ({out['ratio_compiled_to_numba']:.2f}x), interpreted engine "
+          f"{out['cosim_interpreted_us_per_step']:.1f} us/step; compiled == interpreted bit for bit: "
+          f"{out['compiled_equals_interpreted']}")
+    print(f"cosim vs numba over the first 3 s: c {out['first_3s_max_diff_c_m']:.2e} m; per-cycle RMS [pos m, "
+          f"force N] cosim {np.round(out['cycle_rms_cosim'], 5).tolist()} numba "
+          f"{np.round(out['cycle_rms_numba'], 5).tolist()}")
+    return out
+
+
 def fmu_plant(repeat: int) -> dict:
     """Target 3: the FMU-plant scenario (plant FMU as co-simulation) against fmpy's raw loop cost."""
     import tempfile
@@ -380,6 +417,7 @@ def main() -> None:
     args = parser.parse_args()
     model = benchmark_model(args.repeat)
     paper = paper_scenario(args.repeat)
+    sampled = sampled_paper(args.repeat)
     plant = fmu_plant(args.repeat)
     batch = batch_runs(args.batch, paper["cosim_python_us_per_step"])
     mem = memory()
@@ -406,8 +444,12 @@ def main() -> None:
          batch["throughput_ratio"] >= 20 and batch["seed1_vs_python_first_3s_scaled"] <= 1e-12),
         ("5  memory, every signal recorded: under 100 MB peak", max(m["peak_MB"] for m in mem.values()), "MB",
          max(m["peak_MB"] for m in mem.values()) < 100),
+        ("13a paper, controller sampled: compiled within 1.5x of numba", sampled["ratio_compiled_to_numba"], "x",
+         sampled["ratio_compiled_to_numba"] <= 1.5 and sampled["compiled_equals_interpreted"]),
+        ("13b paper, continuous controller: compiled within 2x of numba", paper["ratio_compiled_to_numba"], "x",
+         paper["ratio_compiled_to_numba"] <= 2),
     ]
-    print("\ntargets (issue #7), measured in this run:")
+    print("\ntargets (issues #7 and #13), measured in this run:")
     for name, value, unit, ok in targets:
         print(f"  {name:66} {value:10.3g} {unit:9} {verdict(ok)}")
     if pathsim:
@@ -415,7 +457,8 @@ def main() -> None:
               f"{pathsim['us_per_step'] / interpreted['us_per_step']:.2f}x faster than PathSim)")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({
-        "benchmark_model": model, "paper": paper, "fmu_plant": plant, "batch": batch, "memory": mem,
+        "benchmark_model": model, "paper": paper, "sampled_paper": sampled, "fmu_plant": plant, "batch": batch,
+        "memory": mem,
         "targets": [{"target": n, "value": v, "unit": u, "pass": ok} for n, v, u, ok in targets],
         "repeat": args.repeat}, indent=2) + "\n")
     print(f"wrote {args.json}")

@@ -94,11 +94,11 @@ def _evaluate(master: Master, t: float, X: np.ndarray, inject: dict[int, float] 
     master.Xs[:] = X
     S = master.S
     if inject:  # held signals are not recomputed: perturb them once (callers reset S first)
-        minor = [_span(master, e.name) for e in master.minor_evals]
+        minor = [_span(master, e.name) for e in master.continuous_evals]
         for index, value in inject.items():
             if not any(a <= index < b for a, b in minor):
                 S[index] += value
-    for e in master.minor_evals:
+    for e in master.continuous_evals:
         for buffer, pos, idx in e.gathers:
             buffer[pos] = S[idx]
         for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
@@ -235,7 +235,7 @@ def _linearize(op: OperatingPoint, inputs: list[str], outputs: list[str], open_l
     Ab, Bb = np.zeros((n_x, n_x)), np.zeros((n_x, n_u))
     Cb, Db = np.zeros((n_s, n_x)), np.zeros((n_s, n_u))
     methods = {}
-    for e in master.minor_evals:
+    for e in master.continuous_evals:
         for buffer, pos, idx in e.gathers:
             buffer[pos] = master.S[idx]
         (A, B, C, D), methods[e.name] = _local_jacobians(e.block, t, e.x, e.u)
@@ -249,7 +249,7 @@ def _linearize(op: OperatingPoint, inputs: list[str], outputs: list[str], open_l
             Cb[s0:s1, xs:xs + nx] = C
         Db[s0:s1, u0:u1] = D
     for e in master.evals:
-        if not e.minor:
+        if not e.continuous:
             methods[e.name] = f"held ({e.block.sample_time})"
     cut, _ = _signal_indices(master, open_loops)
     Cb0, Db0 = Cb.copy(), Db.copy()

@@ -35,7 +35,8 @@ class _Eval:
     y: tuple[np.ndarray, ...]
     gathers: tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]
     every: int  # evaluate at steps k with k % every == 0 (1: every step, 0: never after start)
-    minor: bool  # also evaluated at the solver's stages
+    continuous: bool  # its states join the ODE
+    at_stages: bool  # also evaluated at the solver's stages
 
 
 class _Stop(Exception):
@@ -64,6 +65,7 @@ class Master:
             self.evals = [e for e in self.evals if e.name not in inside]
             self.constant_evals = [e for e in self.constant_evals if e.name not in inside]
             self.minor_evals = [e for e in self.minor_evals if e.name not in inside]
+            self.continuous_evals = [e for e in self.continuous_evals if e.name not in inside]
             self.derivs = [d for d in self.derivs if d[0].name not in inside]
             self.updates = [u for u in self.updates if u[0].name not in inside]
             self.completions = [c for c in self.completions if c[0].name not in inside]
@@ -78,7 +80,7 @@ class Master:
         self.input_slots = shared.slots  # input element -> signal index
         self.S = np.zeros(shared.size)
         n_x = sum(d.blocks[name].initial_state().size for name in plan.continuous)
-        n_d = sum(d.blocks[t.name].initial_state().size for t in plan.outputs if not t.minor)
+        n_d = sum(d.blocks[t.name].initial_state().size for t in plan.outputs if not t.continuous)
         self.X, self.D = np.zeros(n_x), np.zeros(n_d)
         self.Xs = self.X.copy()
         self.K = [np.zeros_like(self.X) for _ in plan.weights]
@@ -94,7 +96,7 @@ class Master:
             inputs, gathers = self._inputs(name, block, shared.slots)
             outputs = tuple(self.S[a:a + s] for a, s in (self.layout[(name, p.name)] for p in block.output_ports()))
             n = block.initial_state().size
-            if timing.minor:
+            if timing.continuous:
                 x, x_at = self.Xs[x_at:x_at + n], x_at + n
                 starts.append((block, self.X[x_at - n:x_at]))
                 if n:
@@ -108,10 +110,12 @@ class Master:
                 self.discrete_state_names += [(name, s) for s in block.state_names()]
                 if name in due:
                     updates[name] = (block, x, inputs, gathers, due[name])
-            evals.append(_Eval(name, block, x, inputs, outputs, gathers, timing.every, timing.minor))
+            evals.append(_Eval(name, block, x, inputs, outputs, gathers, timing.every, timing.continuous,
+                               timing.at_stages))
         self.evals = evals
         self.constant_evals = [e for e in evals if e.every == 0]
-        self.minor_evals = [e for e in evals if e.minor]
+        self.minor_evals = [e for e in evals if e.at_stages]
+        self.continuous_evals = [e for e in evals if e.continuous]
         self.derivs = derivs
         self.updates = [updates[t.name] for t in plan.updates]
         self.starts = starts  # (block, where its initial state goes)

@@ -11,15 +11,19 @@ point t_k = k h:
 2. the recorded signals are stored (``recorded(k)``);
 3. blocks with a discrete update (``updates``) at their hits: x_d <- update(t_k, x_d, u);
 4. one Runge-Kutta step of all continuous states together; stage i > 0 starts from
-   x_k + h sum_j a_ij k_j at t_k + c_i h, re-evaluates the outputs of the ``minor`` blocks
-   (continuous ones; the others stay held) and checks their guards; every stage ends with the
-   derivatives of the ``continuous`` blocks; x_{k+1} = x_k + h sum_i b_i k_i.
+   x_k + h sum_j a_ij k_j at t_k + c_i h, re-evaluates the outputs of the ``minor`` blocks and
+   checks their guards: the continuous blocks with continuous states and those whose outputs
+   feed another minor block (a continuous block that feeds only held blocks or nothing, such as
+   a reference profile read by a sampled controller, cannot change any derivative: it is
+   evaluated at t_k only); the others stay held. Every stage ends with the derivatives of the
+   ``continuous`` blocks; x_{k+1} = x_k + h sum_i b_i k_i.
 
 The stop messages every engine writes into ``run.json`` are worded here too.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from dataclasses import dataclass
 
@@ -36,11 +40,13 @@ __all__ = ["Stage", "StepPlan", "Timing", "diverged_message", "failed_message", 
 @dataclass(frozen=True)
 class Timing:
     """When one block is evaluated: ``every`` communication points (1 each, m > 1 at hits,
-    0 once before the run) and, ``minor``, at every Runge-Kutta stage too."""
+    0 once before the run); a ``continuous`` block's states join the ODE, and ``at_stages`` its
+    outputs are evaluated at every Runge-Kutta stage too."""
 
     name: str
     every: int
-    minor: bool
+    continuous: bool
+    at_stages: bool = False
 
     def due(self, k: int) -> bool:
         """Whether the block's outputs (or its update) are computed at t_k."""
@@ -73,7 +79,7 @@ class StepPlan:
 
     @property
     def minor(self) -> tuple[Timing, ...]:
-        return tuple(t for t in self.outputs if t.minor)
+        return tuple(t for t in self.outputs if t.at_stages)
 
     @property
     def constants(self) -> tuple[Timing, ...]:
@@ -100,13 +106,32 @@ def timing(name: str, block: Block, h: float) -> Timing:
 def plan_step(diagram: BlockDiagram, simulation: Simulation) -> StepPlan:
     h = float(simulation.step)
     tableau = SOLVER_TABLEAUS[simulation.solver]
-    outputs = tuple(timing(name, diagram.blocks[name], h) for name in diagram.order)
-    updates = tuple(t for t in outputs if not t.minor and t.every and diagram.blocks[t.name].has_update())
-    continuous = tuple(t.name for t in outputs if t.minor)
+    at_stages = _needed_at_stages(diagram)
+    outputs = tuple(dataclasses.replace(t, at_stages=t.name in at_stages)
+                    for t in (timing(name, diagram.blocks[name], h) for name in diagram.order))
+    updates = tuple(t for t in outputs if not t.continuous and t.every and diagram.blocks[t.name].has_update())
+    continuous = tuple(t.name for t in outputs if t.continuous)
     stages = tuple(Stage(i, tableau.c[i], tuple((j, a) for j, a in enumerate(tableau.a[i]) if a))
                    for i in range(len(tableau.b)))
     return StepPlan(h, int(round(simulation.t_end / h)), max(1, int(simulation.record_every)), outputs, updates,
                     continuous, stages, tableau.b, tableau)
+
+
+def _needed_at_stages(diagram: BlockDiagram) -> set[str]:
+    """Continuous blocks with continuous states, and continuous blocks feeding one of these
+    (through continuous blocks): the blocks whose stage outputs can reach a derivative."""
+    continuous = {n for n, b in diagram.blocks.items() if b.sample_time.kind == "continuous"}
+    needed = {n for n in continuous if diagram.blocks[n].initial_state().size}
+    feeds: dict[str, set[str]] = {}
+    for c in diagram.connections:
+        feeds.setdefault(c.target.block, set()).add(c.source.block)
+    todo = list(needed)
+    while todo:
+        for source in feeds.get(todo.pop(), ()):
+            if source in continuous and source not in needed:
+                needed.add(source)
+                todo.append(source)
+    return needed
 
 
 # -- how a run stops: the words every engine writes ------------------------------------------------

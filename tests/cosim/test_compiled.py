@@ -11,7 +11,6 @@ from cosim.engines.codegen.c import CompiledModel
 from cosim.engines.codegen.model import structure_key, why_not_compiled
 from tests.conftest import DIAGRAMS, PYTHON_BLOCK_DIAGRAM
 
-
 pytestmark = pytest.mark.usefixtures("fresh_cache")
 
 

@@ -12,7 +12,6 @@ import cosim
 from cosim.engines.codegen.python import PythonModel
 from tests.conftest import DIAGRAMS
 
-
 pytestmark = pytest.mark.usefixtures("fresh_cache")
 
 

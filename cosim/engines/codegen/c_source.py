@@ -38,7 +38,7 @@ def _block_functions(lb: LoweredBlock) -> str:
     text = (f"/* block {i}: {lb.name} ({lb.type_name}) */\n"
             f"static void outputs_{i}({_ARGS}, double *S, double *g) {{\n"
             "    (void)t; (void)x; (void)d; (void)p; (void)S; (void)g;\n" + "\n".join(body) + "\n}\n")
-    if lb.timing.minor and lb.derivatives.reduced:
+    if lb.timing.continuous and lb.derivatives.reduced:
         body = _assign(lb.derivatives, render, "tmp{}", "dx[{}]")
         text += (f"static void derivatives_{i}({_ARGS}, const double *S, double *dx) {{\n"
                  "    (void)t; (void)x; (void)d; (void)p; (void)S;\n" + "\n".join(body) + "\n}\n")
@@ -110,10 +110,10 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
         if lb is None or timing.every == 0:
             continue
         line = call.format(lb.index)
-        outputs.append(line if timing.minor else f"    if ({_hit(lb, held)}) {line.strip()}")
+        outputs.append(line if timing.continuous else f"    if ({_hit(lb, held)}) {line.strip()}")
     stage_outputs = [call.format(blocks[t.name].index) for t in plan.minor if t.name in blocks]
     derivatives = [f"    derivatives_{lb.index}(t, x, d, p, S, dx);" for lb in lowered.blocks
-                   if lb.timing.minor and lb.derivatives.reduced]
+                   if lb.timing.continuous and lb.derivatives.reduced]
     updates = [f"    if ({_hit(blocks[t.name], held)}) update_{blocks[t.name].index}(t, x, d, p, S);"
                for t in plan.updates if t.name in blocks
                and (blocks[t.name].updates is not None or blocks[t.name].derivatives.reduced)]

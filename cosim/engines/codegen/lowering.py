@@ -45,7 +45,7 @@ class Assignments:
 class LoweredBlock:
     """One symbolic block: when it runs, its symbols' references and its assignments.
 
-    A held block (``timing.minor`` false) with states updates them at its hits: to ``updates``
+    A held block (``timing.continuous`` false) with states updates them at its hits: to ``updates``
     (first = its first element of d), or, without them, by forward Euler over ``interval`` s on
     ``derivatives`` (first = 0, a scratch vector), as ``Block.update`` does."""
 
@@ -88,7 +88,7 @@ class Lowered:
 
     def held(self) -> list[str]:
         """The held blocks evaluated at hits (their every-value a run-time argument), in order."""
-        return [lb.name for lb in self.blocks if not lb.timing.minor and lb.timing.every]
+        return [lb.name for lb in self.blocks if not lb.timing.continuous and lb.timing.every]
 
     def artefact_layout(self) -> dict:
         """What a cached artefact needs besides itself (JSON): sizes, parameter names, guards,
@@ -111,8 +111,8 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
         name = timing.name
         block = diagram.blocks[name]
         n_states = block.initial_state().size
-        first_state = out.n_x if timing.minor else out.n_d
-        if timing.minor:
+        first_state = out.n_x if timing.continuous else out.n_d
+        if timing.continuous:
             out.n_x += n_states
         else:
             out.n_d += n_states
@@ -125,7 +125,7 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
             first = layout.signals[(name, block.output_ports()[0].name)][0] if block.output_ports() else 0
             out.externals.append(ExternalBlock(name, first, sum(p.size for p in block.output_ports()), inputs))
             continue
-        kind = "x" if timing.minor else "d"
+        kind = "x" if timing.continuous else "d"
         refs: dict[sp.Symbol, Ref] = {eq.time: ("t",)}
         refs.update({s: (kind, first_state + k) for k, s in enumerate(eq.states)})
         for pname, symbol in eq.parameters.items():
@@ -137,13 +137,13 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
                 refs[symbol] = ("S", slot) if slot is not None else ("c", float(value))
         outputs = [e for port in eq.outputs.values() for e in port]
         first = layout.signals[(name, block.output_ports()[0].name)][0] if block.output_ports() else 0
-        held_update = not timing.minor and timing.every and eq.states and name in {t.name for t in plan.updates}
+        held_update = not timing.continuous and timing.every and eq.states and name in {t.name for t in plan.updates}
         explicit = held_update and eq.updates is not None
-        derivatives = [] if explicit or (not timing.minor and not held_update) else list(eq.derivatives)
+        derivatives = [] if explicit or (not timing.continuous and not held_update) else list(eq.derivatives)
         out.blocks.append(LoweredBlock(
             i, name, type(block).__name__, timing, refs, Assignments.of(outputs, first),
             Assignments.of([g for g, _ in eq.guards], len(out.guards)),
-            Assignments.of(derivatives, first_state if timing.minor else 0),
+            Assignments.of(derivatives, first_state if timing.continuous else 0),
             Assignments.of(list(eq.updates), first_state) if explicit else None,
             n_states, first_state,
             block.sample_time.period if block.sample_time.kind == "discrete" else float(plan.h)))

@@ -211,7 +211,7 @@ class GeneratedModel:
         p = np.array([parameter_value(diagram.blocks[block], name) for block, name in self.layout["parameters"]],
                      dtype=float)
         starts = [diagram.blocks[name].initial_state() for name in plan.continuous]
-        held = [diagram.blocks[t.name].initial_state() for t in plan.outputs if not t.minor]
+        held = [diagram.blocks[t.name].initial_state() for t in plan.outputs if not t.continuous]
         every = {t.name: t.every for t in plan.outputs}
         return Values(p, np.ascontiguousarray(np.concatenate(starts) if starts else np.zeros(0), dtype=float),
                       np.ascontiguousarray(np.concatenate(held) if held else np.zeros(0), dtype=float),
@@ -242,7 +242,7 @@ class GeneratedModel:
         plan = plan_step(diagram, diagram.simulation)
         n_y, n_x, n_d = self.layout["n_y"], self.layout["n_x"], self.layout["n_d"]
         continuous = [(n, s) for n in plan.continuous for s in diagram.blocks[n].state_names()]
-        held = [(t_.name, s) for t_ in plan.outputs if not t_.minor for s in diagram.blocks[t_.name].state_names()]
+        held = [(t_.name, s) for t_ in plan.outputs if not t_.continuous for s in diagram.blocks[t_.name].state_names()]
         return where_not_finite(signal_layout(diagram).signals, kept[:n_y],
                                 [(continuous, kept[n_y:n_y + n_x]), (held, kept[n_y + n_x:n_y + n_x + n_d])], t)
 

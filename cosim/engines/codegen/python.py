@@ -71,7 +71,7 @@ class _Printer:
         return lines + [f"d{first + k} = d{first + k} + {lb.interval!r} * _b{lb.index}r{k}" for k in range(n)]
 
     def when(self, lb: LoweredBlock, lines: list[str], indent: str) -> list[str]:
-        if lb.timing.minor:
+        if lb.timing.continuous:
             return [indent + line for line in lines]
         return [f"{indent}if n % ev{self.held.index(lb.name)} == 0:"] + [f"{indent}    {line}" for line in lines] \
             + ([f"{indent}    pass"] if not lines else [])
@@ -119,7 +119,8 @@ class _Printer:
             lb = blocks.get(timing.name)
             if lb is not None and (lb.updates is not None or lb.derivatives.reduced):
                 body += self.when(lb, self.block_update(lb), indent)
-        continuous = [lb for lb in lowered.blocks if lb.timing.minor]
+        continuous = [lb for lb in lowered.blocks if lb.timing.continuous]
+        at_stages = [lb for lb in lowered.blocks if lb.timing.at_stages]
         for stage in plan.stages:  # 4. one Runge-Kutta step
             i = stage.index
             if i:
@@ -127,7 +128,7 @@ class _Printer:
                     increments = "".join(f" + (h * {a!r}) * k{m}_{j}" for m, a in stage.increments)
                     body.append(f"{indent}xs{j} = x{j}{increments}")
                 body.append(f"{indent}ti = t + {stage.c!r} * h")
-                for lb in continuous:
+                for lb in at_stages:
                     body += [indent + line for line in self.block_outputs(lb, i)]
                 body += self.checks(i, indent)
             for lb in continuous:

@@ -95,7 +95,8 @@ def test_every_listed_block_is_covered():
 @pytest.mark.parametrize(("name", "sample_time"), cases())
 def test_the_block_gives_the_interpreted_engines_numbers_on_the_generated_engines(name, sample_time):
     text = small_diagram(name, sample_time)
-    results = {engine: cosim.load_text(text).simulate(engine=engine) for engine in ("interpreted", "compiled", "python")}
+    results = {engine: cosim.load_text(text).simulate(engine=engine)
+               for engine in ("interpreted", "compiled", "python")}
     reference = results["interpreted"]
     assert reference.status == "completed", reference.message
     assert len(reference.time) == 501
