@@ -160,20 +160,23 @@ class Block:
 
     def __init__(self, name: str = "", sample_time: Any = None, **params: Any) -> None:
         self.name = name or type(self).__name__
-        declared = {p.name: p for p in self.parameters}
-        unknown = sorted(set(params) - set(declared))
-        if unknown:
-            raise ParameterError(unknown[0], f"{type(self).__name__} has no such parameter")
-        values = {}
-        for p in self.parameters:
-            values[p.name] = p.coerce(params[p.name]) if p.name in params else p.default_value()
-        self.params = Params(values)
+        self.params = Params(self.check_parameters(params))
         #: Size of the ports declared with ``size=None``; set by the loader from the connections.
         self.width: int | None = None
         self.setup()
         self.sample_time = self._check_sample_time(
             self.default_sample_time() if sample_time is None else SampleTime.parse(sample_time)
         )
+
+    def check_parameters(self, values: dict[str, Any]) -> dict[str, Any]:
+        """The checked, converted values of the declared ``parameters`` (defaults filled in);
+        ParameterError names the first bad one. A block whose parameters are not declared in
+        Python (an FMU's) checks them its own way."""
+        declared = {p.name: p for p in self.parameters}
+        unknown = sorted(set(values) - set(declared))
+        if unknown:
+            raise ParameterError(unknown[0], f"{type(self).__name__} has no such parameter")
+        return {p.name: p.coerce(values[p.name]) if p.name in values else p.default_value() for p in self.parameters}
 
     # -- declarations (override) -------------------------------------------------------------
     def setup(self) -> None:

@@ -118,7 +118,7 @@ def _evaluate(master: Master, t: float, X: np.ndarray, inject: dict[int, float] 
 
 
 def _span(master: Master, block: str) -> tuple[int, int]:
-    spans = [(a, a + s) for (b, _), (a, s) in master.layout.items() if b == block]
+    spans = [(a, a + s) for (b, _), (a, s) in master.signals.items() if b == block]
     return (min(a for a, _ in spans), max(b for _, b in spans)) if spans else (0, 0)
 
 
@@ -129,10 +129,10 @@ def _signal_indices(master: Master, names: list[str]) -> tuple[list[int], list[s
             end = Endpoint.parse(name)
         except ValueError as exc:
             raise CosimError(str(exc)) from None
-        if (end.block, end.port) not in master.layout:
-            known = sorted({f"{b}.{p}" for b, p in master.layout})
+        if (end.block, end.port) not in master.signals:
+            known = sorted({f"{b}.{p}" for b, p in master.signals})
             raise CosimError(f"no signal '{name}' (signals are block outputs: {', '.join(known[:12])}, ...)")
-        start, size = master.layout[(end.block, end.port)]
+        start, size = master.signals[(end.block, end.port)]
         if end.index is not None:
             if end.index >= size:
                 raise CosimError(f"index {end.index} out of range: '{end.port_name}' has size {size}")
@@ -336,7 +336,7 @@ def to_control(diagram: BlockDiagram, inputs: list[str] | None = None, at: Any =
     op = at if isinstance(at, OperatingPoint) else operating_point(diagram, at)
     master = op.master
     w_index, w_names = _signal_indices(master, inputs or [])
-    all_names = [f"{b}.{p}" if s == 1 else f"{b}.{p}[{i}]" for (b, p), (_, s) in master.layout.items()
+    all_names = [f"{b}.{p}" if s == 1 else f"{b}.{p}[{i}]" for (b, p), (_, s) in master.signals.items()
                  for i in range(s)]
     held = op.signals.copy()
 

@@ -58,7 +58,7 @@ def run_with_slaves(model: CompiledModel, diagram: BlockDiagram, simulation: Sim
     with Real ports and no feedthrough) started here and stepped by the compiled code through
     their ``fmi2_slave()`` handles. None when some external block cannot be stepped so (the
     caller runs the interpreted master around the kernel instead)."""
-    externals = [diagram.blocks[name] for name in model.layout.get("externals", [])]
+    externals = [diagram.blocks[name] for name in model.manifest.get("externals", [])]
     if not externals or not all(hasattr(block, "fmi2_slave") for block in externals):
         return None
     started = []

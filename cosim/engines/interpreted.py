@@ -76,7 +76,7 @@ class Master:
         derivatives K) and the discrete state D for every block, in the plan's order."""
         d, plan = self.diagram, self.plan
         shared = signal_layout(d)
-        self.layout = shared.signals
+        self.signals = shared.signals
         self.input_slots = shared.slots  # input element -> signal index
         self.S = np.zeros(shared.size)
         n_x = sum(d.blocks[name].initial_state().size for name in plan.continuous)
@@ -94,7 +94,7 @@ class Master:
             name = timing.name
             block = d.blocks[name]
             inputs, gathers = self._inputs(name, block, shared.slots)
-            outputs = tuple(self.S[a:a + s] for a, s in (self.layout[(name, p.name)] for p in block.output_ports()))
+            outputs = tuple(self.S[a:a + s] for a, s in (self.signals[(name, p.name)] for p in block.output_ports()))
             n = block.initial_state().size
             if timing.continuous:
                 x, x_at = self.Xs[x_at:x_at + n], x_at + n
@@ -293,6 +293,6 @@ class Master:
         return bool(np.isfinite(self.S).all() and np.isfinite(self.X).all() and np.isfinite(self.D).all())
 
     def _where_not_finite(self, t: float) -> str:
-        return where_not_finite(self.layout, self.S, [(self.state_names, self.X),
+        return where_not_finite(self.signals, self.S, [(self.state_names, self.X),
                                                       (self.discrete_state_names, self.D)], t)
 

@@ -25,7 +25,7 @@ import numpy as np
 from fmpy import fmi2, fmi3
 from fmpy.logging import addLoggerProxy
 
-from blocks.base import Block, ModelError, Params, Port, SampleTime, SampleTimeError, State
+from blocks.base import Block, ModelError, Port, SampleTime, SampleTimeError, State
 from fmu.importing.archive import ExtractedFmu, FmuError
 from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface
 from fmu.importing.slave import Fmi2Slave
@@ -56,13 +56,11 @@ class FmuBlock(Block):
     def __init__(self, name: str, path: str | Path, interface: str | None = None,
                  params: dict[str, Any] | None = None, instance_name: str | None = None,
                  sample_time: Any = None) -> None:
-        self.name = name
-        self.width = None
         self.archive = ExtractedFmu(path)
         try:
             self.fmu_interface: FmuInterface = read_interface(self.archive)
             self._choose_interface(interface)
-            self.params = Params(self._check_start_values(params or {}))
+            super().__init__(name, sample_time, **(params or {}))
         except BaseException:
             self.archive.close()
             raise
@@ -70,12 +68,16 @@ class FmuBlock(Block):
         self._instance = None
         self._log_lines: collections.deque[str] = collections.deque(maxlen=20)
         self._initialized = False
-        st = SampleTime.parse(sample_time) if sample_time is not None else self.default_sample_time()
+
+    def check_parameters(self, values: dict[str, Any]) -> dict[str, Any]:
+        """Start values, typed and checked by the model description (see _check_start_values)."""
+        return self._check_start_values(values)
+
+    def _check_sample_time(self, st: SampleTime) -> SampleTime:
         if (st.kind == "continuous") != (self.kind == "me") or st.kind == "constant":
-            self.archive.close()
             raise SampleTimeError(f"a {'model-exchange' if self.kind == 'me' else 'co-simulation'} FMU cannot "
                                   f"run {st.kind}")
-        self.sample_time = st
+        return st
 
     # -- configuration ---------------------------------------------------------------------
     def _choose_interface(self, interface: str | None) -> None:

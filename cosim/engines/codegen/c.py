@@ -32,7 +32,7 @@ class CompiledModel(GeneratedModel):
 
     def _generate(self, diagram: BlockDiagram) -> tuple[str, dict]:
         lowered = lower(diagram)
-        return c_source(diagram.name, lowered, lowered.held()), lowered.artefact_layout()
+        return c_source(diagram.name, lowered, lowered.held()), lowered.manifest()
 
     def _build(self, source: str, artefact: Path, temporary: Path) -> None:
         c_file = artefact.with_suffix(f".{os.getpid()}.c")  # processes compiling the same key (sweep workers)
@@ -66,7 +66,7 @@ class CompiledModel(GeneratedModel):
     def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves) -> Outcome:
         failure, t_failure = ctypes.c_long(-1), ctypes.c_double(0.0)
         x, d, p, ev = values.x, values.d, values.p, values.every
-        S = np.zeros(max(1, self.layout["n_y"]))  # kept across chunks: held outputs live here
+        S = np.zeros(max(1, self.manifest["n_y"]))  # kept across chunks: held outputs live here
         common = (h, record_every, record, len(record), rows)
         if slaves is not None:
             handles = (Fmi2Slave * max(1, len(slaves)))(*slaves)
@@ -90,7 +90,7 @@ class CompiledModel(GeneratedModel):
                                                      slave_failure)
                     if slave_failure[0] >= 0:
                         which, call, status = (int(v) for v in slave_failure)
-                        name = self.layout["externals"][which]
+                        name = self.manifest["externals"][which]
                         what = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")[call]
                         error = self.diagram.blocks[name].slave_error(what, t_failure.value, status)
                         return Outcome(row, -1, t_failure.value, "failed", failed_message(name, t_failure.value,

@@ -128,7 +128,7 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
 #endif
 #define NX {lowered.n_x}
 #define ND {lowered.n_d}
-#define NS {lowered.layout.size}
+#define NS {lowered.signals.size}
 #define NG {len(lowered.guards)}
 #define DIM(n) ((n) > 0 ? (n) : 1)
 

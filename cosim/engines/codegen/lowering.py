@@ -77,7 +77,7 @@ class ExternalBlock:
 @dataclass
 class Lowered:
     blocks: list[LoweredBlock]
-    layout: SignalLayout
+    signals: SignalLayout
     plan: StepPlan
     n_x: int = 0
     n_d: int = 0
@@ -90,15 +90,15 @@ class Lowered:
         """The held blocks evaluated at hits (their every-value a run-time argument), in order."""
         return [lb.name for lb in self.blocks if not lb.timing.continuous and lb.timing.every]
 
-    def artefact_layout(self) -> dict:
+    def manifest(self) -> dict:
         """What a cached artefact needs besides itself (JSON): sizes, parameter names, guards,
         the held blocks, the external blocks."""
-        return {"n_x": self.n_x, "n_d": self.n_d, "n_y": self.layout.size, "parameters": self.parameters,
+        return {"n_x": self.n_x, "n_d": self.n_d, "n_y": self.signals.size, "parameters": self.parameters,
                 "guards": self.guards, "held": self.held(), "externals": [block.name for block in self.externals]}
 
 
 def c_reference(ref: Ref) -> str:
-    """The C spelling of a reference, kept in the cache's layout file to word guard messages."""
+    """The C spelling of a reference, kept in the cache's manifest to word guard messages."""
     return {"t": "t", "x": "x[{}]", "d": "d[{}]", "p": "p[{}]", "S": "S[{}]"}.get(ref[0], "({!r})").format(*ref[1:])
 
 

@@ -131,7 +131,7 @@ def cache_dir() -> Path:
 class Values:
     """What a run of one diagram of a model's structure passes in: parameters ``p``, the
     continuous start state ``x``, the discrete one ``d``, every how many communication points
-    each held block with a hit condition is evaluated (``every``, layout's ``held`` order)."""
+    each held block with a hit condition is evaluated (``every``, in the manifest's ``held`` order)."""
 
     p: np.ndarray
     x: np.ndarray
@@ -168,18 +168,18 @@ class GeneratedModel:
         started = clock.perf_counter()
         self.key = structure_key(diagram)
         artefact = cache_dir() / f"cosim_{self.key}{self.suffix}"
-        layout_file = cache_dir() / f"cosim_{self.key}.json"
-        self.layout = json.loads(layout_file.read_text()) if artefact.exists() and layout_file.exists() else None
-        self.cached = self.layout is not None and self.layout.get("generator") == GENERATOR
+        manifest_file = cache_dir() / f"cosim_{self.key}.json"
+        self.manifest = json.loads(manifest_file.read_text()) if artefact.exists() and manifest_file.exists() else None
+        self.cached = self.manifest is not None and self.manifest.get("generator") == GENERATOR
         if not self.cached:
-            source, self.layout = self._generate(diagram)
-            self.layout["generator"] = GENERATOR
+            source, self.manifest = self._generate(diagram)
+            self.manifest["generator"] = GENERATOR
             temporary = artefact.with_suffix(f".{os.getpid()}.tmp")
             self._build(source, artefact, temporary)
             temporary.replace(artefact)
-            layout_temporary = layout_file.with_suffix(f".layout.{os.getpid()}.tmp")
-            layout_temporary.write_text(json.dumps(self.layout))
-            layout_temporary.replace(layout_file)
+            manifest_temporary = manifest_file.with_suffix(f".manifest.{os.getpid()}.tmp")
+            manifest_temporary.write_text(json.dumps(self.manifest))
+            manifest_temporary.replace(manifest_file)
         self._load(artefact)
         self.compile_time = clock.perf_counter() - started
 
@@ -202,26 +202,26 @@ class GeneratedModel:
 
     # -- shared ---------------------------------------------------------------------------------
     def kept_size(self) -> int:
-        layout = self.layout
-        return layout["n_y"] + layout["n_x"] + layout["n_d"] + len(layout["guards"]) + 1
+        manifest = self.manifest
+        return manifest["n_y"] + manifest["n_x"] + manifest["n_d"] + len(manifest["guards"]) + 1
 
     def values(self, diagram: BlockDiagram, simulation: Simulation | None = None) -> Values:
         """The run-time values of ``diagram`` (of this model's structure)."""
         plan = plan_step(diagram, simulation or diagram.simulation)
-        p = np.array([parameter_value(diagram.blocks[block], name) for block, name in self.layout["parameters"]],
+        p = np.array([parameter_value(diagram.blocks[block], name) for block, name in self.manifest["parameters"]],
                      dtype=float)
         starts = [diagram.blocks[name].initial_state() for name in plan.continuous]
         held = [diagram.blocks[t.name].initial_state() for t in plan.outputs if not t.continuous]
         every = {t.name: t.every for t in plan.outputs}
         return Values(p, np.ascontiguousarray(np.concatenate(starts) if starts else np.zeros(0), dtype=float),
                       np.ascontiguousarray(np.concatenate(held) if held else np.zeros(0), dtype=float),
-                      np.array([every[name] for name in self.layout["held"]] or [1], dtype=np.int64))
+                      np.array([every[name] for name in self.manifest["held"]] or [1], dtype=np.int64))
 
     def _guard_failure(self, index: int, t: float, kept: np.ndarray, p: np.ndarray) -> tuple[str, str]:
         """(block, text) of a failed guard, worded as SymbolicBlock words it: the guard's value
         and the values of its symbols."""
-        block, what, expr, symbols = self.layout["guards"][index]
-        offsets = {"S": 0, "x": self.layout["n_y"], "d": self.layout["n_y"] + self.layout["n_x"]}
+        block, what, expr, symbols = self.manifest["guards"][index]
+        offsets = {"S": 0, "x": self.manifest["n_y"], "d": self.manifest["n_y"] + self.manifest["n_x"]}
 
         def value(c_name: str) -> float:
             if c_name == "t":
@@ -234,13 +234,13 @@ class GeneratedModel:
             return float(c_name.strip("()"))  # an unconnected input's default
 
         where = ", ".join(f"{name} = {value(c):.6g}" for name, c in symbols)
-        guard = kept[offsets["d"] + self.layout["n_d"] + index]
+        guard = kept[offsets["d"] + self.manifest["n_d"] + index]
         return block, f"{what}: {expr} = {guard:.4g} < 0 at {where}"
 
     def _diverged(self, diagram: BlockDiagram, t: float, kept: np.ndarray) -> str:
         """Worded as the interpreted engine words it, from the values kept where it stopped."""
         plan = plan_step(diagram, diagram.simulation)
-        n_y, n_x, n_d = self.layout["n_y"], self.layout["n_x"], self.layout["n_d"]
+        n_y, n_x, n_d = self.manifest["n_y"], self.manifest["n_x"], self.manifest["n_d"]
         continuous = [(n, s) for n in plan.continuous for s in diagram.blocks[n].state_names()]
         held = [(t_.name, s) for t_ in plan.outputs if not t_.continuous for s in diagram.blocks[t_.name].state_names()]
         return where_not_finite(signal_layout(diagram).signals, kept[:n_y],
