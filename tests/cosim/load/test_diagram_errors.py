@@ -11,7 +11,7 @@ import pytest
 import cosim
 from cosim.cli import main
 
-BROKEN = Path(__file__).parent / "broken"
+BROKEN = Path(__file__).parents[1] / "broken"
 
 # file, line of the offending text, a fragment the message must contain
 CASES = [

@@ -135,3 +135,26 @@ def test_a_sampled_python_block_beside_compiled_blocks_is_stepped_by_the_master_
     assert hybrid.info["engine"] == "hybrid" and hybrid.info["external_blocks_stepped_by"] == "Python master"
     assert hybrid.info["compiled_blocks"] == ["arm", "controller", "reference"]
     assert np.array_equal(hybrid.data, interpreted.data)
+
+
+def test_compiled_held_blocks_update_inside_the_kernel_around_which_the_master_steps_a_python_block():
+    text = (DIAGRAMS / "benchmark_arm_pd.yaml").read_text().replace(
+        "  - [controller.u, arm.u]", "  - [controller.u, delay.u]\n  - [delay.y, hold.u]\n  - [hold.y, arm.u]").replace(
+        "blocks:\n", "blocks:\n  delay: {type: 'tests.cosim.plugin_blocks:HeldDelay', params: {period: 0.004}}\n"
+        "  hold: {type: UnitDelay, params: {period: 0.002, x0: [0.01, -0.01]}}\n")
+    diagram = cosim.load_text(text.replace("record: [", "record: [hold.y, "))
+    hybrid, interpreted = diagram.simulate(t_end=3.0), diagram.simulate(t_end=3.0, engine="interpreted")
+    assert hybrid.info["engine"] == "hybrid" and hybrid.info["compiled_blocks"] == ["arm", "controller", "hold",
+                                                                                     "reference"]
+    assert hybrid.status == "completed" and np.array_equal(hybrid.data, interpreted.data)
+    u = interpreted["hold.y"]
+    assert np.array_equal(u[0], [0.01, -0.01]) and len(np.unique(u[:, 0])) > 100  # held, then following
+
+
+def test_the_sampled_paper_runs_compiled_and_equals_the_interpreted_engine():
+    diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml", ["controller.sample_time=0.001", "simulation.t_end=3"])
+    compiled, interpreted = diagram.simulate(), diagram.simulate(engine="interpreted")
+    assert compiled.info["engine"] == "compiled"
+    assert np.array_equal(compiled.data, interpreted.data)
+    continuous = cosim.load(DIAGRAMS / "gierlak2019.yaml", ["simulation.t_end=3"]).simulate()
+    assert 0 < np.max(np.abs(compiled["controller.u"] - continuous["controller.u"]))  # really sampled
