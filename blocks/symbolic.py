@@ -22,7 +22,7 @@ from sympy.printing.pycode import PythonCodePrinter
 from blocks.base import Block, ModelError
 
 __all__ = ["MATH", "Equations", "EquationsError", "PythonPrinter", "SymbolicBlock", "check_equations",
-           "derived_feedthrough", "element_symbols", "equations_of", "port_symbols",
+           "derived_feedthrough", "element_symbols", "equations_of", "guard_message", "port_symbols",
            "parameter_value", "smooth_sign", "square_as_product", "symbolic_jacobian"]
 
 
@@ -122,6 +122,13 @@ def parameter_value(block: Block, name: str) -> float:
             position = tuple(int(i) for i in index)
             return float((array.reshape(-1) if len(position) == 1 else array)[position])
     raise KeyError(f"block '{block.name}' has no parameter '{name}'")
+
+
+def guard_message(message: str, expression: str, value: float, symbols: list[tuple[str, float]]) -> str:
+    """How a failed guard is worded by every engine: its message, expression and value, and the
+    values of the expression's symbols (sorted by name)."""
+    where = ", ".join(f"{name} = {v:.6g}" for name, v in symbols)
+    return f"{message}: {expression} = {value:.4g} < 0 at {where}"
 
 
 class EquationsError(ValueError):
@@ -260,8 +267,8 @@ class SymbolicBlock(Block):
     def _guard_message(self, guard: tuple[sp.Expr, str], value: float, args: list[float]) -> str:
         expr, message = guard
         named = dict(zip(self.symbolic.arguments(), args))
-        where = ", ".join(f"{s} = {named[s]:.6g}" for s in sorted(expr.free_symbols, key=str) if s in named)
-        return f"{message}: {expr} = {value:.4g} < 0 at {where}"
+        return guard_message(message, str(expr), value,
+                             [(str(s), named[s]) for s in sorted(expr.free_symbols, key=str) if s in named])
 
     @cached_property
     def _parameter_values(self) -> list[float]:

@@ -3,8 +3,8 @@ python-control ``StateSpace`` between any two sets of its signals (Simulink's li
 points), and the whole continuous part as a python-control ``NonlinearIOSystem``.
 
 How: every continuous block is linearised on its own, exactly where it can say how
-(``Block.jacobians``: StateSpace, TransferFunction, Integrator, Gain, Sum and every
-SymbolicBlock, by sympy), otherwise by central differences with a per-variable step
+(``Block.jacobians``: every SymbolicBlock, i.e. every library block, by sympy), otherwise by
+central differences with a per-variable step
 (6e-6 max(1, |v|)); the blocks are then connected by the diagram's wiring. With S the signals,
 u the stacked block inputs (u = G S) and w perturbations added to chosen signals where they leave
 their blocks:  dS = Cb dx + Db G dS + E dw,  dx' = Ab dx + Bb G dS, so with

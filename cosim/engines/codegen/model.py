@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from blocks.base import Block
-from blocks.symbolic import parameter_value
+from blocks.symbolic import guard_message, parameter_value
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout
 from cosim.core.result import Result
@@ -233,9 +233,8 @@ class GeneratedModel:
                 return float(p[int(position[:-1])])
             return float(c_name.strip("()"))  # an unconnected input's default
 
-        where = ", ".join(f"{name} = {value(c):.6g}" for name, c in symbols)
         guard = kept[offsets["d"] + self.manifest["n_d"] + index]
-        return block, f"{what}: {expr} = {guard:.4g} < 0 at {where}"
+        return block, guard_message(what, expr, guard, [(name, value(c)) for name, c in symbols])
 
     def _diverged(self, diagram: BlockDiagram, t: float, kept: np.ndarray) -> str:
         """Worded as the interpreted engine words it, from the values kept where it stopped."""
