@@ -23,6 +23,7 @@ from blocks.base import Block, ModelError
 
 __all__ = ["MATH", "Equations", "EquationsError", "PythonPrinter", "SymbolicBlock", "check_equations",
            "derived_feedthrough", "element_symbols", "equations_of", "guard_message", "port_symbols",
+           "rates_with_outputs",
            "parameter_value", "smooth_sign", "square_as_product", "symbolic_jacobian"]
 
 
@@ -183,6 +184,22 @@ def check_equations(block: Block, eq: Equations) -> None:
                                  "state, input or parameter symbol")
 
 
+def rates_with_outputs(block: Block, eq: Equations) -> bool:
+    """Whether a held block (run sampled, stepping by forward Euler on its ``derivatives``)
+    computes its rates together with its outputs, one cse over both, instead of evaluating its
+    equations a second time at the update: where the rates read no input its outputs do not
+    read (so every input they read is computed before the block's outputs are)."""
+    if block.sample_time.kind not in ("discrete", "fixed_in_minor_step") or not eq.states \
+            or eq.updates is not None or not eq.derivatives:
+        return False
+    inputs = {v for port in eq.inputs.values() for v in port}
+
+    def read(exprs) -> set:
+        return set().union(*(sp.sympify(e).free_symbols for e in exprs)) & inputs
+
+    return read(eq.derivatives) <= read([e for port in eq.outputs.values() for e in port])
+
+
 def derived_feedthrough(block: Block, eq: Equations) -> dict[str, tuple[str, ...]]:
     """Output port -> the input ports whose symbols its expressions contain."""
     out = {}
@@ -220,15 +237,15 @@ class SymbolicBlock(Block):
             cached = self.__dict__["_numeric_form"] = (self.symbolic, self._compile_numeric(self.symbolic))
         return cached[1]
 
-    @staticmethod
-    def _compile_numeric(eq: Equations):
+    def _compile_numeric(self, eq: Equations):
         args = eq.arguments()
         flat_outputs = [e for port in eq.outputs.values() for e in port]
 
         def compile_(exprs):
             return sp.lambdify(args, exprs, modules=[MATH, "math"], cse=True, printer=PythonPrinter())
 
-        outputs = compile_(flat_outputs)
+        # a held block's Euler rates in the outputs' function: one cse, as the generated engines do
+        outputs = compile_(flat_outputs + (list(eq.derivatives) if rates_with_outputs(self, eq) else []))
         derivatives = compile_(eq.derivatives) if eq.derivatives else None
         splits = np.cumsum([len(port) for port in eq.outputs.values()])[:-1].tolist()
         guards = compile_([g for g, _ in eq.guards]) if eq.guards else None
@@ -286,6 +303,10 @@ class SymbolicBlock(Block):
                 if not value >= 0.0:
                     raise ModelError(self._guard_message(guard, value, args))
         values = function(*args)
+        n = sum(len(port) for port in self.symbolic.outputs.values())
+        if len(values) > n:  # the rates of the update at this very point (rates_with_outputs)
+            self.__dict__["_rates"] = (args, values[n:])
+            values = values[:n]
         out, start = [], 0
         for stop in [*splits, len(values)]:
             out.append(values[start:stop])
@@ -302,10 +323,13 @@ class SymbolicBlock(Block):
     def update(self, t, x, u):
         """The equations' ``updates``, else forward Euler over the interval (``Block.update``)."""
         updates = self._numeric[4]
-        if updates is None:
-            return super().update(t, x, u)
-        return np.array(updates(*self._args(t, x, u)), dtype=float)
+        if updates is not None:
+            return np.array(updates(*self._args(t, x, u)), dtype=float)
+        args, rates = self.__dict__.get("_rates", (None, None))
+        if rates is not None and args == self._args(t, x, u):
+            return x + self.update_interval * np.asarray(rates, dtype=float)
+        return super().update(t, x, u)
 
 
 #: per-instance caches of what is derived from the equations (a probe copy must not share them)
-_DERIVED = ("_symbolic_form", "_numeric_form", "_jacobian_functions", "_parameter_values")
+_DERIVED = ("_symbolic_form", "_numeric_form", "_jacobian_functions", "_parameter_values", "_rates")

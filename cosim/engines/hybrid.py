@@ -27,25 +27,26 @@ class Kernel:
         values = model.values(diagram)
         self.p, self.every = values.p, values.every
         self.kept = np.zeros(model.kept_size())
-        self._arrays = (X, D, self.p, S, self.every, self.kept)  # kept alive: the pointers point into them
-        self._x, self._d, self._p, self._S, self._ev, self._kept = (
+        self._arrays = (X, D, self.p, values.r, S, self.every, self.kept)  # kept alive: pointed into below
+        self._x, self._d, self._p, self._r, self._S, self._ev, self._kept = (
             ctypes.c_void_p(a.ctypes.data) for a in self._arrays)
         self._t_failure = ctypes.c_double(0.0)
 
     def constants(self) -> tuple[str, float, str] | None:
         """The compiled constant blocks' outputs, once before the run."""
-        failure = self.model._lib.cosim_constants(self._d, self._p, self._S, self._kept)
+        failure = self.model._lib.cosim_constants(self._d, self._p, self._r, self._S, self._kept)
         return None if failure < 0 else self._failure(failure, 0.0)
 
     def outputs(self, k: int, t: float) -> tuple[str, float, str] | None:
         """The compiled blocks' outputs at t_k; (block, t, message) where a guard failed."""
-        failure = self.model._lib.cosim_outputs(k, t, self._x, self._d, self._p, self._S, self._ev, self._kept)
+        failure = self.model._lib.cosim_outputs(k, t, self._x, self._d, self._p, self._r, self._S, self._ev,
+                                                self._kept)
         return None if failure < 0 else self._failure(failure, t)
 
     def step(self, k: int, t: float, h: float) -> tuple[str, float, str] | None:
         """The compiled blocks' updates at t_k, then X from t_k to t_k + h (the others held in S)."""
-        failure = self.model._lib.cosim_step(k, t, self._x, self._d, self._p, self._S, self._ev, h, self._kept,
-                                             ctypes.byref(self._t_failure))
+        failure = self.model._lib.cosim_step(k, t, self._x, self._d, self._p, self._r, self._S, self._ev, h,
+                                             self._kept, ctypes.byref(self._t_failure))
         return None if failure < 0 else self._failure(failure, self._t_failure.value)
 
     def _failure(self, index: int, t: float) -> tuple[str, float, str]:

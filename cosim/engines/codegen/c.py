@@ -51,12 +51,11 @@ class CompiledModel(GeneratedModel):
         real = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
         index = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
         long, double, address = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
-        lib.cosim_run.argtypes = [real, real, real, index, long, long, long, double, long, index, long, real, long,
-                                  real, ctypes.POINTER(long), ctypes.POINTER(double), real]
-        lib.cosim_constants.argtypes = [address, address, address, address]
-        lib.cosim_outputs.argtypes = [long, double, address, address, address, address, address, address]
-        lib.cosim_step.argtypes = [long, double, address, address, address, address, address, double, address,
-                                   ctypes.POINTER(double)]
+        lib.cosim_run.argtypes = [real, real, real, index, real, long, long, long, double, long, index, long, real,
+                                  long, real, ctypes.POINTER(long), ctypes.POINTER(double), real]
+        lib.cosim_constants.argtypes = [address] * 5
+        lib.cosim_outputs.argtypes = [long, double, *[address] * 7]
+        lib.cosim_step.argtypes = [long, double, *[address] * 6, double, address, ctypes.POINTER(double)]
         for entry in (lib.cosim_run, lib.cosim_constants, lib.cosim_outputs, lib.cosim_step):
             entry.restype = long
         if hasattr(lib, "cosim_run_slaves"):
@@ -65,15 +64,14 @@ class CompiledModel(GeneratedModel):
 
     def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves) -> Outcome:
         failure, t_failure = ctypes.c_long(-1), ctypes.c_double(0.0)
-        x, d, p, ev = values.x, values.d, values.p, values.every
+        x, d, p, ev, r = values.x, values.d, values.p, values.every, values.r
         S = np.zeros(max(1, self.manifest["n_y"]))  # kept across chunks: held outputs live here
         common = (h, record_every, record, len(record), rows)
         if slaves is not None:
             handles = (Fmi2Slave * max(1, len(slaves)))(*slaves)
             slave_failure = np.full(3, -1, dtype=np.int64)  # which slave, which call, the status
         pointer = ctypes.c_void_p
-        constants = self._lib.cosim_constants(pointer(d.ctypes.data), pointer(p.ctypes.data), pointer(S.ctypes.data),
-                                              pointer(kept.ctypes.data))
+        constants = self._lib.cosim_constants(*(pointer(a.ctypes.data) for a in (d, p, r, S, kept)))
         if constants >= 0:
             return Outcome(0, constants, 0.0)
         row, first = 0, 0
@@ -82,10 +80,10 @@ class CompiledModel(GeneratedModel):
                 last = min(steps, first + self.CHUNK - 1)
                 due = last // record_every + 1 + (1 if last == steps and steps % record_every else 0)
                 if slaves is None:
-                    row = self._lib.cosim_run(x, d, p, ev, first, last, steps, *common, row, S, ctypes.byref(failure),
-                                              ctypes.byref(t_failure), kept)
+                    row = self._lib.cosim_run(x, d, p, ev, r, first, last, steps, *common, row, S,
+                                              ctypes.byref(failure), ctypes.byref(t_failure), kept)
                 else:
-                    row = self._lib.cosim_run_slaves(x, d, p, ev, first, last, steps, *common, row, S,
+                    row = self._lib.cosim_run_slaves(x, d, p, ev, r, first, last, steps, *common, row, S,
                                                      ctypes.byref(failure), ctypes.byref(t_failure), kept, handles,
                                                      slave_failure)
                     if slave_failure[0] >= 0:

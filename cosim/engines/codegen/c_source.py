@@ -23,28 +23,33 @@ from cosim.engines.step import StepPlan
 
 __all__ = ["c_source"]
 
-_ARGS = "double t, const double *x, const double *d, const double *p"
+_ARGS = "double t, const double *x, const double *d, const double *p, double *r"
 
 
-def _assign(block_assignments, render, temporary: str, target: str) -> list[str]:
+def _assign(block_assignments, render, temporary: str, target: str, rest=None) -> list[str]:
     return print_assignments(block_assignments, CPrinter, render, temporary, "    const double {} = {};",
-                             "    {} = {};", target)
+                             "    {} = {};", target, rest)
 
 
 def _block_functions(lb: LoweredBlock) -> str:
     render = {symbol: c_reference(ref) for symbol, ref in lb.refs.items()}
     i = lb.index
-    body = _assign(lb.outputs, render, "tmp{}", "S[{}]") + _assign(lb.guards, render, "gtmp{}", "g[{}]")
+    rates = None if lb.rates_first is None else (lb.n_outputs, "r[{}]", lb.rates_first)
+    body = _assign(lb.outputs, render, "tmp{}", "S[{}]", rates) + _assign(lb.guards, render, "gtmp{}", "g[{}]")
     text = (f"/* block {i}: {lb.name} ({lb.type_name}) */\n"
             f"static void outputs_{i}({_ARGS}, double *S, double *g) {{\n"
-            "    (void)t; (void)x; (void)d; (void)p; (void)S; (void)g;\n" + "\n".join(body) + "\n}\n")
+            "    (void)t; (void)x; (void)d; (void)p; (void)r; (void)S; (void)g;\n" + "\n".join(body) + "\n}\n")
     if lb.timing.continuous and lb.derivatives.reduced:
         body = _assign(lb.derivatives, render, "tmp{}", "dx[{}]")
         text += (f"static void derivatives_{i}({_ARGS}, const double *S, double *dx) {{\n"
-                 "    (void)t; (void)x; (void)d; (void)p; (void)S;\n" + "\n".join(body) + "\n}\n")
-    elif lb.updates is not None or lb.derivatives.reduced:
+                 "    (void)t; (void)x; (void)d; (void)p; (void)r; (void)S;\n" + "\n".join(body) + "\n}\n")
+    elif _updates(lb):
         n, first = lb.n_states, lb.first_state
-        if lb.updates is not None:  # the block's own next state, all elements from the old state
+        if lb.rates_first is not None:  # forward Euler on the rates its outputs computed
+            body = [f"    d[{first + k}] = d[{first + k}] + {lb.interval!r} * r[{lb.rates_first + k}];"
+                    for k in range(n)]
+            scratch = "unused"
+        elif lb.updates is not None:  # the block's own next state, all elements from the old state
             body = _assign(lb.updates, render, "tmp{}", "next[{}]")
             body += [f"    d[{first + k}] = next[{first + k}];" for k in range(n)]
             scratch = f"next[{first + n}]"
@@ -52,9 +57,16 @@ def _block_functions(lb: LoweredBlock) -> str:
             body = _assign(lb.derivatives, render, "tmp{}", "rate[{}]")
             body += [f"    d[{first + k}] = d[{first + k}] + {lb.interval!r} * rate[{k}];" for k in range(n)]
             scratch = f"rate[{n}]"
-        text += (f"static void update_{i}(double t, const double *x, double *d, const double *p, const double *S) "
-                 f"{{\n    double {scratch};\n    (void)t; (void)x; (void)p; (void)S;\n" + "\n".join(body) + "\n}\n")
+        text += (f"static void update_{i}(double t, const double *x, double *d, const double *p, double *r, "
+                 f"const double *S) {{\n    double {scratch};\n    (void)t; (void)x; (void)p; (void)r; (void)S;"
+                 f" (void){scratch.split('[')[0]};\n" + "\n".join(body) + "\n}\n")
     return text
+
+
+def _updates(lb: LoweredBlock) -> bool:
+    """Whether a held block has an update function."""
+    return not lb.timing.continuous and (lb.updates is not None or lb.rates_first is not None
+                                         or bool(lb.derivatives.reduced))
 
 
 def _slave_functions(e: int, block: ExternalBlock) -> str:
@@ -82,15 +94,15 @@ def _hit(lb: LoweredBlock, held: list[str]) -> str:
 
 def _step_text(plan: StepPlan, indent: str) -> tuple[str, str]:
     """The Runge-Kutta stages (after stage 0's derivatives) and the final update, as C."""
-    stages = [f"{indent}derivatives(t, x, d, p, S, k[0]);"]
+    stages = [f"{indent}derivatives(t, x, d, p, r, S, k[0]);"]
     for stage in plan.stages[1:]:
         increments = "".join(f" xs[i] += (h * {a!r}) * k[{j}][i];" for j, a in stage.increments)
         stages.append(
             f"{indent}for (i = 0; i < NX; i++) {{ xs[i] = x[i];{increments} }}\n"
             f"{indent}ti = t + {stage.c!r} * h;\n"
-            f"{indent}stage_outputs(ti, xs, d, p, S, g);\n"
+            f"{indent}stage_outputs(ti, xs, d, p, r, S, g);\n"
             f"{indent}if ((*failure = failed(g)) >= 0) {{ *t_failure = ti; keep(kept, S, xs, d, g); return row; }}\n"
-            f"{indent}derivatives(ti, xs, d, p, S, k[{stage.index}]);")
+            f"{indent}derivatives(ti, xs, d, p, r, S, k[{stage.index}]);")
     advance = "".join(f" x[i] += (h * {b!r}) * k[{j}][i];" for j, b in enumerate(plan.weights))
     return "\n".join(stages), f"{indent}for (i = 0; i < NX; i++) {{{advance} }}"
 
@@ -102,7 +114,7 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
     blocks = {lb.name: lb for lb in lowered.blocks}
     functions = [_block_functions(lb) for lb in lowered.blocks]
     functions += [_slave_functions(e, block) for e, block in enumerate(lowered.externals)]
-    call = "    outputs_{0}(t, x, d, p, S, g);"
+    call = "    outputs_{0}(t, x, d, p, r, S, g);"
     constants = [call.format(blocks[t.name].index) for t in plan.constants if t.name in blocks]
     outputs = []
     for timing in plan.outputs:
@@ -112,11 +124,10 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
         line = call.format(lb.index)
         outputs.append(line if timing.continuous else f"    if ({_hit(lb, held)}) {line.strip()}")
     stage_outputs = [call.format(blocks[t.name].index) for t in plan.minor if t.name in blocks]
-    derivatives = [f"    derivatives_{lb.index}(t, x, d, p, S, dx);" for lb in lowered.blocks
+    derivatives = [f"    derivatives_{lb.index}(t, x, d, p, r, S, dx);" for lb in lowered.blocks
                    if lb.timing.continuous and lb.derivatives.reduced]
-    updates = [f"    if ({_hit(blocks[t.name], held)}) update_{blocks[t.name].index}(t, x, d, p, S);"
-               for t in plan.updates if t.name in blocks
-               and (blocks[t.name].updates is not None or blocks[t.name].derivatives.reduced)]
+    updates = [f"    if ({_hit(blocks[t.name], held)}) update_{blocks[t.name].index}(t, x, d, p, r, S);"
+               for t in plan.updates if t.name in blocks and _updates(blocks[t.name])]
     stages, advance = _step_text(plan, "        ")
     kernel_stages, kernel_advance = _step_text(plan, "    ")
     n_slaves = len(lowered.externals)
@@ -128,6 +139,7 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
 #endif
 #define NX {lowered.n_x}
 #define ND {lowered.n_d}
+#define NR {lowered.n_r}
 #define NS {lowered.signals.size}
 #define NG {len(lowered.guards)}
 #define DIM(n) ((n) > 0 ? (n) : 1)
@@ -148,27 +160,27 @@ typedef struct {{
 
 {chr(10).join(functions)}
 /* 1. outputs at communication point n, in evaluation order (held blocks at their hits) */
-static void outputs(long n, double t, const double *x, const double *d, const double *p, double *S, double *g,
-                    const long *ev) {{
+static void outputs(long n, double t, const double *x, const double *d, const double *p, double *r, double *S,
+                    double *g, const long *ev) {{
     (void)n; (void)ev;
 {chr(10).join(outputs)}
 }}
 
 /* outputs of the continuous blocks at a Runge-Kutta stage */
 static void stage_outputs({_ARGS}, double *S, double *g) {{
-    (void)t; (void)x; (void)d; (void)p; (void)S; (void)g;
+    (void)t; (void)x; (void)d; (void)p; (void)r; (void)S; (void)g;
 {chr(10).join(stage_outputs)}
 }}
 
 /* 3. discrete updates at their hits */
-static void updates(long n, double t, const double *x, double *d, const double *p, const double *S,
+static void updates(long n, double t, const double *x, double *d, const double *p, double *r, const double *S,
                     const long *ev) {{
-    (void)n; (void)t; (void)x; (void)d; (void)p; (void)S; (void)ev;
+    (void)n; (void)t; (void)x; (void)d; (void)p; (void)r; (void)S; (void)ev;
 {chr(10).join(updates)}
 }}
 
 static void derivatives({_ARGS}, const double *S, double *dx) {{
-    (void)t; (void)x; (void)d; (void)p; (void)S; (void)dx;
+    (void)t; (void)x; (void)d; (void)p; (void)r; (void)S; (void)dx;
 {chr(10).join(derivatives)}
 }}
 
@@ -198,7 +210,7 @@ static void keep(double *kept, const double *S, const double *x, const double *d
 }}
 
 /* constant blocks, once before a run (t = 0); -1 or the failed guard */
-long cosim_constants(const double *d, const double *p, double *S, double *kept) {{
+long cosim_constants(const double *d, const double *p, double *r, double *S, double *kept) {{
     double g[DIM(NG)], x[DIM(NX)], t = 0.0;
     long failure;
     int i;
@@ -212,25 +224,25 @@ long cosim_constants(const double *d, const double *p, double *S, double *kept) 
 /* Kernel entry points for a hybrid run (the Python master steps the other blocks and owns S,
    x and d): outputs at point n, then updates and one step from t = n h; both return -1 or the
    failed guard, and keep the signals, states and guards where it failed. */
-long cosim_outputs(long n, double t, const double *x, const double *d, const double *p, double *S,
+long cosim_outputs(long n, double t, const double *x, const double *d, const double *p, double *r, double *S,
                    const long *ev, double *kept) {{
     double g[DIM(NG)];
     long failure;
     int i;
     for (i = 0; i < NG; i++) g[i] = 0.0;
-    outputs(n, t, x, d, p, S, g, ev);
+    outputs(n, t, x, d, p, r, S, g, ev);
     if ((failure = failed(g)) >= 0) keep(kept, S, x, d, g);
     return failure;
 }}
 
-long cosim_step(long n, double t, double *x, double *d, const double *p, double *S, const long *ev, double h,
-                double *kept, double *t_failure) {{
+long cosim_step(long n, double t, double *x, double *d, const double *p, double *r, double *S, const long *ev,
+                double h, double *kept, double *t_failure) {{
     double xs[DIM(NX)], k[{len(plan.weights)}][DIM(NX)], g[DIM(NG)], ti;
     long row = -1, *failure = &row;
     int i;
     (void)ti;
     for (i = 0; i < NG; i++) g[i] = 0.0;
-    updates(n, t, x, d, p, S, ev);
+    updates(n, t, x, d, p, r, S, ev);
 {kernel_stages}
 {kernel_advance}
     return -1;
@@ -263,7 +275,8 @@ def _run_loop(name: str, extra: str, before_outputs: str, before_stages: str, lo
    signals, kept by the caller between calls). rows: the signals S[record[j]] at t_k = k h for
    k a multiple of every, and the last; returns the rows written so far, from row.
    failure: -1, {DIVERGED} (a value not finite at t_failure), or the guard that failed there. */
-long {name}(double *x, double *d, const double *p, const long *ev, long first, long last, long steps, double h,
+long {name}(double *x, double *d, const double *p, const long *ev, double *r, long first, long last, long steps,
+               double h,
                long every, const long *record, long n_record, double *rows, long row, double *S, long *failure,
                double *t_failure, double *kept{extra}) {{
     double xs[DIM(NX)], k[{n_stages}][DIM(NX)], g[DIM(NG)];
@@ -274,7 +287,7 @@ long {name}(double *x, double *d, const double *p, const long *ev, long first, l
     for (n = first; n <= last; n++) {{
         double t = n * h, ti;
         (void)ti;{before_outputs}
-        outputs(n, t, x, d, p, S, g, ev);
+        outputs(n, t, x, d, p, r, S, g, ev);
         if ((*failure = failed(g)) >= 0) {{ *t_failure = t; keep(kept, S, x, d, g); return row; }}
         if (!finite(S, x, d)) {{ *failure = {DIVERGED}; *t_failure = t; keep(kept, S, x, d, g); return row; }}
         if (n % every == 0 || n == steps) {{
@@ -282,7 +295,7 @@ long {name}(double *x, double *d, const double *p, const long *ev, long first, l
             row++;
         }}
         if (n == steps) break;
-        updates(n, t, x, d, p, S, ev);{before_stages}
+        updates(n, t, x, d, p, r, S, ev);{before_stages}
 {stages}
 {advance}
     }}

@@ -13,7 +13,7 @@ import numpy as np
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
-from blocks.symbolic import PythonPrinter, equations_of, square_as_product
+from blocks.symbolic import PythonPrinter, equations_of, rates_with_outputs, square_as_product
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import SignalLayout, signal_layout
 from cosim.engines.step import StepPlan, Timing, plan_step
@@ -47,7 +47,9 @@ class LoweredBlock:
 
     A held block (``timing.continuous`` false) with states updates them at its hits: to ``updates``
     (first = its first element of d), or, without them, by forward Euler over ``interval`` s on
-    ``derivatives`` (first = 0, a scratch vector), as ``Block.update`` does."""
+    its rates, as ``Block.update`` does: ``derivatives`` (first = 0, a scratch vector), or, where
+    ``rates_first`` is set, the rates its ``outputs`` computed into r[rates_first:] (one cse over
+    outputs and rates, ``blocks.symbolic.rates_with_outputs``)."""
 
     index: int  # position in diagram order
     name: str
@@ -61,6 +63,8 @@ class LoweredBlock:
     n_states: int
     first_state: int  # in x (continuous) or d (held)
     interval: float  # s between two updates (held blocks)
+    n_outputs: int = 0
+    rates_first: int | None = None  # in r
 
 
 @dataclass
@@ -81,6 +85,7 @@ class Lowered:
     plan: StepPlan
     n_x: int = 0
     n_d: int = 0
+    n_r: int = 0  # rates held blocks compute with their outputs
     externals: list[ExternalBlock] = field(default_factory=list)
     parameters: list[list[str]] = field(default_factory=list)  # [block, parameter symbol] per p[k]
     #: per guard: [block, message, expression text, [[symbol, reference text], ...]]
@@ -93,7 +98,8 @@ class Lowered:
     def manifest(self) -> dict:
         """What a cached artefact needs besides itself (JSON): sizes, parameter names, guards,
         the held blocks, the external blocks."""
-        return {"n_x": self.n_x, "n_d": self.n_d, "n_y": self.signals.size, "parameters": self.parameters,
+        return {"n_x": self.n_x, "n_d": self.n_d, "n_r": self.n_r, "n_y": self.signals.size,
+                "parameters": self.parameters,
                 "guards": self.guards, "held": self.held(), "externals": [block.name for block in self.externals]}
 
 
@@ -139,32 +145,43 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
         first = layout.signals[(name, block.output_ports()[0].name)][0] if block.output_ports() else 0
         held_update = not timing.continuous and timing.every and eq.states and name in {t.name for t in plan.updates}
         explicit = held_update and eq.updates is not None
-        derivatives = [] if explicit or (not timing.continuous and not held_update) else list(eq.derivatives)
+        with_outputs = held_update and rates_with_outputs(block, eq)
+        derivatives = [] if explicit or with_outputs or (not timing.continuous and not held_update) \
+            else list(eq.derivatives)
         out.blocks.append(LoweredBlock(
-            i, name, type(block).__name__, timing, refs, Assignments.of(outputs, first),
+            i, name, type(block).__name__, timing, refs,
+            Assignments.of(outputs + (list(eq.derivatives) if with_outputs else []), first),
             Assignments.of([g for g, _ in eq.guards], len(out.guards)),
             Assignments.of(derivatives, first_state if timing.continuous else 0),
             Assignments.of(list(eq.updates), first_state) if explicit else None,
             n_states, first_state,
-            block.sample_time.period if block.sample_time.kind == "discrete" else float(plan.h)))
+            block.sample_time.period if block.sample_time.kind == "discrete" else float(plan.h),
+            len(outputs), out.n_r if with_outputs else None))
+        out.n_r += n_states if with_outputs else 0
         out.guards += [[name, message, str(expr), sorted([str(v), c_reference(refs[v])] for v in expr.free_symbols
                                                          if v in refs)] for expr, message in eq.guards]
     return out
 
 
 def print_assignments(assignments: Assignments, printer_class: type, render: dict, temporary: str,
-                      declare: str, assign: str, target: str) -> list[str]:
+                      declare: str, assign: str, target: str, rest: tuple[int, str, int] | None = None) -> list[str]:
     """Lines of code: ``declare.format(name, expr)`` per temporary (named ``temporary.format(k)``),
-    then ``assign.format(target.format(first + k), expr)`` per target. ``render`` maps symbols to
-    their spelling in this language; ``printer_class(render)`` prints."""
+    then ``assign.format(target.format(first + k), expr)`` per target; with ``rest = (n, other,
+    other_first)`` the targets from the n-th on are ``other.format(other_first + k - n)``.
+    ``render`` maps symbols to their spelling in this language; ``printer_class(render)`` prints."""
     local = dict(render)
     lines = []
     for k, (symbol, expr) in enumerate(assignments.common):
         lines.append(declare.format(temporary.format(k), printer_class(local).doprint(expr)))
         local[symbol] = temporary.format(k)
     printer = printer_class(local)
-    return lines + [assign.format(target.format(assignments.first + k), printer.doprint(expr))
-                    for k, expr in enumerate(assignments.reduced)]
+
+    def where(k: int) -> str:
+        if rest is not None and k >= rest[0]:
+            return rest[1].format(rest[2] + k - rest[0])
+        return target.format(assignments.first + k)
+
+    return lines + [assign.format(where(k), printer.doprint(expr)) for k, expr in enumerate(assignments.reduced)]
 
 
 class CPrinter(C99CodePrinter):

@@ -131,12 +131,14 @@ def cache_dir() -> Path:
 class Values:
     """What a run of one diagram of a model's structure passes in: parameters ``p``, the
     continuous start state ``x``, the discrete one ``d``, every how many communication points
-    each held block with a hit condition is evaluated (``every``, in the manifest's ``held`` order)."""
+    each held block with a hit condition is evaluated (``every``, in the manifest's ``held`` order),
+    and room for the rates held blocks compute with their outputs (``r``)."""
 
     p: np.ndarray
     x: np.ndarray
     d: np.ndarray
     every: np.ndarray
+    r: np.ndarray
 
 
 @dataclass
@@ -215,7 +217,8 @@ class GeneratedModel:
         every = {t.name: t.every for t in plan.outputs}
         return Values(p, np.ascontiguousarray(np.concatenate(starts) if starts else np.zeros(0), dtype=float),
                       np.ascontiguousarray(np.concatenate(held) if held else np.zeros(0), dtype=float),
-                      np.array([every[name] for name in self.manifest["held"]] or [1], dtype=np.int64))
+                      np.array([every[name] for name in self.manifest["held"]] or [1], dtype=np.int64),
+                      np.zeros(max(1, self.manifest["n_r"])))
 
     def _guard_failure(self, index: int, t: float, kept: np.ndarray, p: np.ndarray) -> tuple[str, str]:
         """(block, text) of a failed guard, worded as SymbolicBlock words it: the guard's value

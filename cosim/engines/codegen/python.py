@@ -54,16 +54,23 @@ class _Printer:
             return f"({ref[1]!r})"
         return f"{kind}{ref[1]}"
 
-    def assign(self, lb: LoweredBlock, what, stage: int, temporary: str, target: str) -> list[str]:
+    def assign(self, lb: LoweredBlock, what, stage: int, temporary: str, target: str, rest=None) -> list[str]:
         render = {symbol: self.spell(ref, stage) for symbol, ref in lb.refs.items()}
-        return print_assignments(what, NamedPythonPrinter, render, temporary, "{} = {}", "{} = {}", target)
+        return print_assignments(what, NamedPythonPrinter, render, temporary, "{} = {}", "{} = {}", target, rest)
 
     def block_outputs(self, lb: LoweredBlock, stage: int) -> list[str]:
-        return (self.assign(lb, lb.outputs, stage, f"_b{lb.index}o{{}}", "S{}")
+        rates = None if lb.rates_first is None else (lb.n_outputs, "r{}", lb.rates_first)
+        return (self.assign(lb, lb.outputs, stage, f"_b{lb.index}o{{}}", "S{}", rates)
                 + self.assign(lb, lb.guards, stage, f"_b{lb.index}g{{}}", "g{}"))
+
+    @staticmethod
+    def has_update(lb: LoweredBlock) -> bool:
+        return lb.updates is not None or lb.rates_first is not None or bool(lb.derivatives.reduced)
 
     def block_update(self, lb: LoweredBlock) -> list[str]:
         n, first = lb.n_states, lb.first_state
+        if lb.rates_first is not None:  # forward Euler on the rates its outputs computed
+            return [f"d{first + k} = d{first + k} + {lb.interval!r} * r{lb.rates_first + k}" for k in range(n)]
         if lb.updates is not None:  # all elements from the old state, then assigned
             lines = self.assign(lb, lb.updates, 0, f"_b{lb.index}u{{}}", f"_b{lb.index}n{{}}")
             return lines + [f"d{first + k} = _b{lb.index}n{first + k}" for k in range(n)]
@@ -92,7 +99,7 @@ class _Printer:
                 f"    {_tuple(self.d)} = d_in" if self.d else "",
                 f"    {_tuple(_names('p', len(lowered.parameters)))} = p_in" if lowered.parameters else "",
                 f"    {_tuple(_names('ev', len(self.held)))} = ev_in" if self.held else "",
-                *(f"    {v} = 0.0" for v in self.signals + self.guards + self.xs),
+                *(f"    {v} = 0.0" for v in self.signals + self.guards + self.xs + _names("r", lowered.n_r)),
                 "    row = 0",
                 "    t = 0.0",
                 "    try:"]
@@ -117,7 +124,7 @@ class _Printer:
                  f"{indent}    break"]
         for timing in plan.updates:  # 3. discrete updates
             lb = blocks.get(timing.name)
-            if lb is not None and (lb.updates is not None or lb.derivatives.reduced):
+            if lb is not None and self.has_update(lb):
                 body += self.when(lb, self.block_update(lb), indent)
         continuous = [lb for lb in lowered.blocks if lb.timing.continuous]
         at_stages = [lb for lb in lowered.blocks if lb.timing.at_stages]

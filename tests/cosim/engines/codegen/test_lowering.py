@@ -3,6 +3,7 @@ continuous and the discrete state, the parameters; held blocks with their update
 
 from __future__ import annotations
 
+import numpy as np
 import sympy as sp
 
 import cosim
@@ -22,7 +23,9 @@ def test_states_are_continuous_or_discrete_as_the_interpreted_master_lays_them_o
     motor, controller = blocks["motor"], blocks["controller"]
     assert set(motor.refs.values()) >= {("x", 0), ("t",)}
     assert ("d", 0) in controller.refs.values() and ("x", 0) not in controller.refs.values()
-    assert controller.updates is None and controller.derivatives.reduced  # forward Euler over its period
+    assert controller.updates is None and controller.interval == 0.01  # forward Euler over its period,
+    assert controller.rates_first == 0 and not controller.derivatives.reduced  # on rates its outputs compute
+    assert len(controller.outputs.reduced) == controller.n_outputs + 1 and lowered.n_r == 1
     assert controller.interval == 0.01 and motor.interval == 0.002
     assert lowered.held() == ["reference", "sampler", "controller"]  # hits every 1, 5, 5 points
 
@@ -56,3 +59,14 @@ def test_an_unconnected_input_reads_its_default_and_guards_name_their_symbols():
     assert block == "controller" and "singularity" in message
     assert {name for name, _ in symbols} <= {str(s) for s in sp.sympify(expression).free_symbols}
     assert all(ref.startswith("S[") or ref.startswith("p[") for _, ref in symbols)
+
+
+def test_a_held_block_whose_rates_read_an_input_its_outputs_do_not_computes_them_at_its_update():
+    text = MIXED.replace("controller: {type: TransferFunction, sample_time: 0.01, params: {num: [2.0, 8.0], "
+                         "den: [1.0, 0.0]}}", "controller: {type: Integrator, sample_time: 0.01}")
+    diagram = cosim.load_text(text)
+    controller = by_name(lower(diagram))["controller"]  # y = x reads no input; x' = u does
+    assert controller.rates_first is None and controller.derivatives.reduced
+    results = [diagram.simulate(engine=e) for e in ("interpreted", "compiled", "python")]
+    assert all(np.array_equal(r.data, results[0].data) for r in results)
+    assert results[0]["controller.y"][-1, 0] != 0.0
