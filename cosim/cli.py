@@ -22,11 +22,12 @@ from cosim.core.result import read_results
 from cosim.engines.batch import parse_batch_values
 from cosim.engines.choose import ENGINES
 from cosim.errors import CosimError, DiagramError
+from cosim.load.format import format_file
 from cosim.load.loader import _closest, load
 from cosim.load.schema import diagram_schema
 from cosim.run import run_info, simulate_and_write
 from cosim.sweeps.runner import sweep
-from cosim.sweeps.spec import SweepSpec
+from cosim.sweeps.spec import SweepSpec, sweep_schema
 from fmu.exporting.export import export_fmu
 from fmu.importing.archive import ExtractedFmu
 from fmu.importing.block import set_fmu_logging
@@ -86,7 +87,14 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("blocks", help="list the block library, or show one block")
     p.add_argument("name", nargs="?")
 
-    sub.add_parser("schema", help="print the diagram JSON Schema")
+    p = sub.add_parser("schema", help="print the diagram JSON Schema (or the sweep file's)")
+    p.add_argument("--sweep", action="store_true", help="the schema of sweep files instead")
+
+    p = sub.add_parser("format", help="rewrite diagrams or sweep files as canonical standard YAML")
+    p.add_argument("files", nargs="+", type=Path)
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--check", action="store_true", help="only say which files are not canonical (exit 1)")
+    mode.add_argument("--in-place", action="store_true", help="rewrite the files (default: print one to stdout)")
 
     p = sub.add_parser("export-fmu", help="export continuous blocks of a diagram as one FMU")
     p.add_argument("diagram", type=Path)
@@ -370,9 +378,27 @@ def _short(value) -> str:
 
 
 def _schema(args: argparse.Namespace) -> int:
-
-    print(json.dumps(diagram_schema(available_blocks()), indent=2))
+    print(json.dumps(sweep_schema() if args.sweep else diagram_schema(available_blocks()), indent=2))
     return EXIT_OK
+
+
+def _format(args: argparse.Namespace) -> int:
+    if not (args.check or args.in_place) and len(args.files) > 1:
+        raise CosimError("cosim format prints one file; for several use --check or --in-place")
+    pending = []
+    for path in args.files:
+        changed, text = format_file(path, in_place=args.in_place)
+        if args.check:
+            if changed:
+                pending.append(path)
+                print(f"would reformat {path}", file=sys.stderr)
+        elif args.in_place:
+            print(f"{'formatted' if changed else 'unchanged'} {path}")
+        else:
+            sys.stdout.write(text)
+    if args.check:
+        print(f"{len(pending)} of {len(args.files)} files would be reformatted", file=sys.stderr)
+    return EXIT_RUN_FAILED if pending else EXIT_OK
 
 
 def _plot(args: argparse.Namespace) -> int:
@@ -387,7 +413,7 @@ def _plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "plot": _plot,
+_COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "format": _format, "plot": _plot,
              "inspect": _inspect, "export-fmu": _export_fmu, "linearize": _linearize, "sweep": _sweep}
 
 

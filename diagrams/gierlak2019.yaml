@@ -50,12 +50,17 @@ figures:
     title: "Fig. 3: control purposes"
     columns: 3
     panels:
-      - {title: "a) motion path", x: [motion.c_d, arm.c[0]], y: [desired_depth.y, arm.c[1]],
-         labels: [desired, actual], xlabel: "c_tau [m]", ylabel: "c_n [m]"}
-      - {title: "b) displacement on the tangent direction", y: [motion.c_d, arm.c[0]],
-         labels: [desired c_tau_d, actual c_tau], ylabel: "c_tau [m]"}
-      - {title: "c) pressure force", y: [force.F_d, surface.F_n], labels: [desired F_d, actual F_n],
-         ylabel: "F_n [N]"}
+      - title: "a) motion path"
+        x: [motion.c_d, "arm.c[0]"]
+        y: [desired_depth.y, "arm.c[1]"]
+        labels: [desired, actual]
+        xlabel: "c_tau [m]"
+        ylabel: "c_n [m]"
+      - title: "b) displacement on the tangent direction"
+        y: [motion.c_d, "arm.c[0]"]
+        labels: [desired c_tau_d, actual c_tau]
+        ylabel: "c_tau [m]"
+      - {title: "c) pressure force", y: [force.F_d, surface.F_n], labels: [desired F_d, actual F_n], ylabel: "F_n [N]"}
   fig4_controls.png:
     title: "Fig. 4: control signals (task space: [tangent, normal])"
     columns: 2
@@ -70,6 +75,8 @@ figures:
     title: "Fig. 5: tracking errors"
     columns: 2
     panels:
-      - {title: "a) position error on the tangent direction", y: [controller.e[0]], labels: [c_tau_d - c_tau],
-         ylabel: "error [m]"}
-      - {title: "b) pressure force error", y: [controller.e[1]], labels: [F_d - F_n], ylabel: "error [N]"}
+      - title: "a) position error on the tangent direction"
+        y: ["controller.e[0]"]
+        labels: [c_tau_d - c_tau]
+        ylabel: "error [m]"
+      - {title: "b) pressure force error", y: ["controller.e[1]"], labels: [F_d - F_n], ylabel: "error [N]"}

@@ -43,6 +43,8 @@ figures:
     title: "Fig. 5 with the FMU plant: tracking errors"
     columns: 2
     panels:
-      - {title: "a) position error on the tangent direction", y: [controller.e[0]], labels: [c_tau_d - c_tau],
-         ylabel: "error [m]"}
-      - {title: "b) pressure force error", y: [controller.e[1]], labels: [F_d - F_n], ylabel: "error [N]"}
+      - title: "a) position error on the tangent direction"
+        y: ["controller.e[0]"]
+        labels: [c_tau_d - c_tau]
+        ylabel: "error [m]"
+      - {title: "b) pressure force error", y: ["controller.e[1]"], labels: [F_d - F_n], ylabel: "error [N]"}

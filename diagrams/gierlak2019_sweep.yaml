@@ -8,12 +8,12 @@ sweep:
   diagram: gierlak2019.yaml
   grid:
     surface.Ke: [800, 1333, 2000]     # N/m; Table 1 has 1333
-    controller.seed: 0:10
+    controller.seed: "0:10"
 metrics:
-  position_rms_cycle_1: {rms: controller.e[0], window: [5, 17]}
-  position_rms_cycle_2: {rms: controller.e[0], window: [19, 31]}
-  position_rms_cycle_3: {rms: controller.e[0], window: [33, 45]}
-  force_rms_cycle_1: {rms: controller.e[1], window: [5, 17]}
-  force_rms_cycle_2: {rms: controller.e[1], window: [19, 31]}
-  force_rms_cycle_3: {rms: controller.e[1], window: [33, 45]}
+  position_rms_cycle_1: {rms: "controller.e[0]", window: [5, 17]}
+  position_rms_cycle_2: {rms: "controller.e[0]", window: [19, 31]}
+  position_rms_cycle_3: {rms: "controller.e[0]", window: [33, 45]}
+  force_rms_cycle_1: {rms: "controller.e[1]", window: [5, 17]}
+  force_rms_cycle_2: {rms: "controller.e[1]", window: [19, 31]}
+  force_rms_cycle_3: {rms: "controller.e[1]", window: [33, 45]}
   max_normal_force: {max_abs: surface.F_n}

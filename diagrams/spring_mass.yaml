@@ -7,7 +7,7 @@ parameters:
 blocks:
   plant:
     type: StateSpace
-    params: {A: [[0, 1], [-${k}, -0.4]], B: [[0], [1]], C: [[1, 0]], D: [[0]], x0: [0.1, 0]}
+    params: {A: [[0, 1], ["-${k}", -0.4]], B: [[0], [1]], C: [[1, 0]], D: [[0]], x0: [0.1, 0]}
   force:
     type: Step
     params: {t_step: 1.0, final: 2.0}
@@ -16,7 +16,7 @@ blocks:
     params: {k: 100.0}
 connections:
   - [force.y, plant.u]
-  - [plant.y[0], scale.u]
+  - ["plant.y[0]", scale.u]
 simulation:
   t_end: 10.0
   step: 0.001

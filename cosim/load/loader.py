@@ -114,6 +114,7 @@ class _Builder:
         source = Path(where.source)
         self.base_dir = source.parent if source.is_file() else Path.cwd()
         self.where = where.where
+        self.locations = where
         self.source = where.source
         self.named: dict[str, Any] = {}
 
@@ -122,7 +123,8 @@ class _Builder:
         self._resolve_named(data.get("parameters") or {})
         simulation = self._simulation(data.get("simulation") or {})
         blocks = {name: self._block(name, spec) for name, spec in data["blocks"].items()}
-        connections = [self._connection(i, pair, blocks) for i, pair in enumerate(data.get("connections") or [])]
+        connections = [self._connection(i, self._pair(i, item), blocks)
+                       for i, item in enumerate(data.get("connections") or [])]
         self._resolve_widths(blocks, connections)
         ports = {name: (self._ports(b.input_ports()), self._ports(b.output_ports())) for name, b in blocks.items()}
         self._check_connections(blocks, ports, connections)
@@ -266,6 +268,15 @@ class _Builder:
         return {p.name: p for p in ports}
 
     # -- connections ---------------------------------------------------------------------------
+    def _pair(self, i: int, item: list[str] | dict[str, str]) -> list[str]:
+        """[from, to] of a connection written as a list or as {from: ..., to: ...} (whose
+        positions then answer for elements 0 and 1)."""
+        if isinstance(item, dict):
+            for k, key in enumerate(("from", "to")):
+                self.locations.values[("connections", i, k)] = self.locations.values[("connections", i, key)]
+            return [item["from"], item["to"]]
+        return item
+
     def _connection(self, i: int, pair: list[str], blocks: dict[str, Block]) -> Connection:
         source, target = (Endpoint.parse(text) for text in pair)
         for k, (end, direction) in enumerate(((source, "output"), (target, "input"))):

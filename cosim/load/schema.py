@@ -74,8 +74,12 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
             },
             "connections": {
                 "type": "array",
-                "items": {"type": "array", "minItems": 2, "maxItems": 2, "items": endpoint,
-                          "description": "[from output, to input]"},
+                "items": {"anyOf": [
+                    {"type": "array", "minItems": 2, "maxItems": 2, "items": endpoint,
+                     "description": "[from output, to input]"},
+                    {"type": "object", "required": ["from", "to"], "additionalProperties": False,
+                     "properties": {"from": endpoint, "to": endpoint}, "description": "{from: output, to: input}"},
+                ]},
             },
             "simulation": {
                 "type": "object",
@@ -154,6 +158,12 @@ def validate_structure(data: Any, where: Locations) -> None:
     if not errors:
         return
     error = min(errors, key=lambda e: _sort_key(e, where))
+    path = tuple(error.absolute_path)
+    if error.validator == "anyOf" and len(path) == 2 and path[0] == "connections" \
+            and isinstance(error.instance, (list, dict)):  # what is wrong within the form it is written in
+        branch = 0 if isinstance(error.instance, list) else 1
+        inner = [e for e in error.context if e.schema_path and e.schema_path[0] == branch]
+        error = min(inner, key=lambda e: _sort_key(e, where)) if inner else error
     raise _describe(error, where)
 
 
@@ -196,8 +206,9 @@ def _describe(error: jsonschema.ValidationError, where: Locations) -> DiagramErr
     if kind == "pattern" and error.schema.get("pattern") == ENDPOINT:
         return DiagramError(where.where(path), f"{name}: '{error.instance}' is not a signal",
                             "expected 'block.port' or 'block.port[i]' (0-based index)")
-    if kind in ("minItems", "maxItems") and len(path) == 2 and path[0] == "connections":
-        return DiagramError(where.where(path), f"{name}: a connection is [from output, to input]")
+    if (kind in ("minItems", "maxItems") or kind == "anyOf") and len(path) == 2 and path[0] == "connections":
+        return DiagramError(where.where(path), f"{name}: a connection is [from output, to input] or "
+                                               "{from: output, to: input}")
     if kind == "minProperties":
         return DiagramError(where.where(path), f"{name} is empty")
     if kind == "anyOf" and path and path[-1] in ("t_end", "step"):

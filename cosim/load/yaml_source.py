@@ -1,9 +1,9 @@
 """YAML reading that keeps positions: plain data plus the line and column of every value.
 
-``${name}`` references and element endpoints may stand unquoted even inside flow lists
-(``[-${k}, 0]``, ``[plant.y[0], scale.u]``), where YAML would read ``{`` and ``[`` as the start of
-a mapping or list: before parsing, those braces and brackets are swapped for private-use
-characters, one for one (so positions stay exact), and swapped back in the strings that come out.
+Standard YAML 1.2, parsed as written (no text is rewritten before the parser): inside a flow
+collection an element endpoint or a reference is quoted (``["plant.y[0]", scale.u]``,
+``["-${k}", 0]``); a file in the loader's earlier, private spelling gets an error at the item
+that shows its standard spelling (``cosim.load.spelling``; ``cosim format`` rewrites the file).
 
 Only PyYAML's safe node composition and scalar resolution are used (``yaml.safe_load`` level):
 no tags that construct Python objects. Duplicate keys are rejected, which PyYAML itself allows.
@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from cosim.errors import DiagramError
+from cosim.load.spelling import first_old_spelling
 
 __all__ = ["Locations", "read_yaml"]
 
@@ -52,21 +53,6 @@ class Locations:
         self.overridden[tuple(path)] = argument
 
 
-_OPEN, _CLOSE, _LEFT, _RIGHT = "\ue000", "\ue001", "\ue002", "\ue003"
-_REFERENCE = re.compile(r"\$\{([A-Za-z_]\w*)\}")
-_ELEMENT = re.compile(r"(?<=[A-Za-z0-9_])\[(\d+)\]")
-_BACK = str.maketrans({_OPEN: "{", _CLOSE: "}", _LEFT: "[", _RIGHT: "]"})
-
-
-def _protect(text: str) -> str:
-    text = _REFERENCE.sub(lambda m: f"${_OPEN}{m.group(1)}{_CLOSE}", text)
-    return _ELEMENT.sub(lambda m: f"{_LEFT}{m.group(1)}{_RIGHT}", text)
-
-
-def _restore(value: Any) -> Any:
-    return value.translate(_BACK) if isinstance(value, str) else value
-
-
 class _Loader(yaml.SafeLoader):
     """SafeLoader reading floats and booleans as YAML 1.2 does: ``1e-3`` is a number (YAML 1.1,
     and so plain PyYAML, reads it as a string, a trap for every ``step: 1e-3``), and only
@@ -96,13 +82,20 @@ _Loader.add_implicit_resolver(
 
 def read_yaml(text: str, source: str) -> tuple[Any, Locations]:
     """Parse ``text``; return the data and the positions. Raise DiagramError on bad YAML."""
-    loader = _Loader(_protect(text))
+    loader = _Loader(text)
     try:
         node = loader.get_single_node()
         values: dict[Path, tuple[int, int]] = {}
         keys: dict[Path, tuple[int, int]] = {}
         data = _convert(loader, node, (), values, keys, source) if node is not None else None
     except yaml.MarkedYAMLError as exc:
+        old = first_old_spelling(text)
+        if old is not None:
+            line, column, item, standard = old
+            raise DiagramError(f"{source}:{line + 1}:{column + 1}",
+                               f"{item} inside [...] or {{...}} is not standard YAML ('[' and '{{' start a list "
+                               "or a mapping there): quote it",
+                               f"write it as: {standard}   (cosim format FILE --in-place rewrites a file)") from None
         mark = exc.problem_mark or exc.context_mark
         where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark else source
         raise DiagramError(where, f"invalid YAML: {exc.problem or exc.context}") from None
@@ -119,7 +112,7 @@ def _convert(loader, node, path, values, keys, source) -> Any:
         loader.flatten_mapping(node)  # resolves YAML merge keys (<<) the safe way
         result: dict[Any, Any] = {}
         for key_node, value_node in node.value:
-            key = _restore(loader.construct_object(key_node, deep=True))
+            key = loader.construct_object(key_node, deep=True)
             where = f"{source}:{key_node.start_mark.line + 1}:{key_node.start_mark.column + 1}"
             if not isinstance(key, str):
                 raise DiagramError(where, f"expected a name as mapping key, got {key!r}")
@@ -130,4 +123,4 @@ def _convert(loader, node, path, values, keys, source) -> Any:
         return result
     if isinstance(node, yaml.SequenceNode):
         return [_convert(loader, item, (*path, i), values, keys, source) for i, item in enumerate(node.value)]
-    return _restore(loader.construct_object(node, deep=True))
+    return loader.construct_object(node, deep=True)

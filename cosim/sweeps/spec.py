@@ -41,9 +41,10 @@ from cosim.engines.batch import parse_batch_values
 from cosim.engines.choose import ENGINES
 from cosim.errors import CosimError, DiagramError
 from cosim.load.loader import load
+from cosim.load.schema import ENDPOINT
 from cosim.load.yaml_source import Locations, read_yaml
 
-__all__ = ["Case", "Distribution", "SweepSpec", "parse_distribution"]
+__all__ = ["Case", "Distribution", "SweepSpec", "parse_distribution", "sweep_schema"]
 
 _DISTRIBUTION = re.compile(r"^\s*(uniform|uniform_int|normal|loguniform|choice)\s*\((.*)\)\s*$")
 
@@ -262,3 +263,46 @@ class SweepSpec:
             raise DiagramError(where.where(("sweep", "engine")), f"engine: is one of {', '.join(ENGINES)}")
         spec.metrics = parse_metrics(data.get("metrics") or {}, where)
         return spec
+
+
+def sweep_schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of a sweep file, for editors (``cosim schema --sweep``);
+    the checks with positions and meanings are ``SweepSpec.from_file``'s."""
+    key = {"pattern": r"^[A-Za-z_]\w*\.[A-Za-z_]\w*$", "description": "block.param"}
+    signal = {"type": "string", "pattern": ENDPOINT, "description": "block.port or block.port[i]"}
+    target = {"anyOf": [signal, {"type": "array", "items": signal, "minItems": 1, "maxItems": 2,
+                                 "description": "[a, b]: the difference a - b"}]}
+    metric = {
+        "type": "object", "additionalProperties": False,
+        "properties": {"rms": target, "max_abs": target, "final": target,
+                       "window": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2,
+                                  "description": "[t0, t1] in s, t0 <= t < t1"}},
+        "oneOf": [{"required": [kind]} for kind in ("rms", "max_abs", "final")],
+    }
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": "https://cosim.invalid/sweep.schema.json",
+        "title": "cosim sweep file",
+        "type": "object", "required": ["sweep"], "additionalProperties": False,
+        "properties": {
+            "sweep": {
+                "type": "object", "required": ["diagram"], "additionalProperties": False,
+                "properties": {
+                    "diagram": {"type": "string", "description": "the diagram file, relative to this file"},
+                    "set": {"type": "array", "items": {"type": "string", "pattern": "^[^=]+=.*$"},
+                            "description": "key=value overrides for every case"},
+                    "grid": {"type": "object", "propertyNames": key, "description": "values swept as a product",
+                             "additionalProperties": {"anyOf": [
+                                 {"type": "array", "minItems": 1},
+                                 {"type": "string", "description": "start:stop[:step]"}]}},
+                    "random": {"type": "object", "propertyNames": key, "description": "drawn per case",
+                               "additionalProperties": {"type": "string", "pattern": _DISTRIBUTION.pattern}},
+                    "samples": {"type": "integer", "minimum": 0, "description": "draws per grid point"},
+                    "seed": {"type": "integer", "minimum": 0, "description": "seed of the draws"},
+                    "engine": {"enum": list(ENGINES)},
+                },
+            },
+            "metrics": {"type": "object", "additionalProperties": metric,
+                        "description": "name: {rms|max_abs|final: SIGNAL or [A, B], window: [t0, t1]}"},
+        },
+    }
