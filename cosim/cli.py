@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from blocks.library import UnknownBlockType, available_blocks, resolve
+from cosim.analysis.drawing import draw_diagram
 from cosim.analysis.linearize import write_linearization
 from cosim.analysis.plotting import plot_signals
 from cosim.core.result import read_results
@@ -89,6 +90,11 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("schema", help="print the diagram JSON Schema (or the sweep file's)")
     p.add_argument("--sweep", action="store_true", help="the schema of sweep files instead")
+
+    p = sub.add_parser("draw", help="draw a diagram: blocks, ports, connections, sample times (SVG or PNG)")
+    p.add_argument("diagram", type=Path)
+    p.add_argument("-o", "--output", type=Path, help="diagram.svg, .png or .pdf (default: DIAGRAM with .svg)")
+    _with_set(p)
 
     p = sub.add_parser("format", help="rewrite diagrams or sweep files as canonical standard YAML")
     p.add_argument("files", nargs="+", type=Path)
@@ -382,6 +388,13 @@ def _schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _draw(args: argparse.Namespace) -> int:
+    with load(args.diagram, args.overrides) as diagram:
+        path = draw_diagram(diagram, args.output or args.diagram.with_suffix(".svg"))
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
 def _format(args: argparse.Namespace) -> int:
     if not (args.check or args.in_place) and len(args.files) > 1:
         raise CosimError("cosim format prints one file; for several use --check or --in-place")
@@ -413,8 +426,8 @@ def _plot(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-_COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "format": _format, "plot": _plot,
-             "inspect": _inspect, "export-fmu": _export_fmu, "linearize": _linearize, "sweep": _sweep}
+_COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "draw": _draw, "format": _format,
+             "plot": _plot, "inspect": _inspect, "export-fmu": _export_fmu, "linearize": _linearize, "sweep": _sweep}
 
 
 if __name__ == "__main__":

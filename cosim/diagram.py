@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+from cosim.analysis.drawing import svg_text
 from cosim.analysis.linearize import to_control
 from cosim.core.diagram import BlockDiagram, Connection, Endpoint, Simulation
 from cosim.core.result import Result
@@ -54,6 +55,10 @@ class Diagram(BlockDiagram):
     def to_control(self, inputs: list[str] | None = None, at=None):
         """The continuous part as a python-control NonlinearIOSystem (see cosim.analysis.linearize)."""
         return to_control(self, inputs=inputs, at=at)
+
+    def _repr_svg_(self) -> str:
+        """The picture ``cosim draw`` writes, for Jupyter."""
+        return svg_text(self)
 
     def __enter__(self) -> Diagram:
         return self

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import html
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from cosim.errors import CosimError
 
 __all__ = ["Result", "SignalInfo", "read_results"]
 
@@ -72,6 +75,37 @@ class Result:
             names += [info.name] if info.size == 1 else [f"{info.name}[{i}]" for i in range(info.size)]
         return names
 
+    def units(self) -> dict[str, str | None]:
+        """The unit of every CSV column (``block.port[i]`` has its port's unit)."""
+        return {column: self.unit(column) for column in self.columns}
+
+    def to_pandas(self):
+        """A pandas DataFrame indexed by time (s), columns named as in results.csv; their units
+        in ``df.attrs["units"]``, the run's status, message and engine in ``df.attrs`` too.
+        Needs pandas (``pip install 'robot-cosim[notebook]'``)."""
+        try:
+            import pandas as pd  # optional (the notebook extra): only this method needs it
+        except ImportError:
+            raise CosimError("Result.to_pandas needs pandas: pip install 'robot-cosim[notebook]'") from None
+        frame = pd.DataFrame(self.data, index=pd.Index(self.time, name="time"), columns=self.columns, copy=True)
+        frame.attrs.update(units={"time": "s", **self.units()}, status=self.status, message=self.message,
+                           engine=self.info.get("engine"))
+        return frame
+
+    def _repr_html_(self) -> str:
+        """Status, engine, span and the recorded signals with their units, for Jupyter."""
+        span = (f"{self.time[0]:g} to {self.time[-1]:g} s, {len(self.time)} samples" if len(self.time)
+                else "no samples")
+        rows = "".join(f"<tr><td><code>{html.escape(s.name)}</code></td><td>{s.size}</td>"
+                       f"<td>{html.escape(s.unit or '')}</td><td>{html.escape(s.description)}</td></tr>"
+                       for s in self.signals.values())
+        message = f"<br>{html.escape(self.message)}" if self.message else ""
+        engine = html.escape(str(self.info.get("engine", "")))
+        return (f"<div><b>cosim Result</b>: <b>{html.escape(self.status)}</b>{message}<br>"
+                f"engine {engine or '?'}, {span}, wall time {self.wall_time:.3g} s"
+                f"<table><thead><tr><th>signal</th><th>size</th><th>unit</th><th>description</th></tr></thead>"
+                f"<tbody>{rows}</tbody></table></div>")
+
     def write_csv(self, path: str | Path) -> None:
         """All samples at full double precision (``%.17g`` round-trips every float64)."""
         header = ",".join(["time", *self.columns])
@@ -107,7 +141,9 @@ def _jsonable(value: Any) -> Any:
 
 
 def read_results(out: str | Path) -> Result:
-    """Read back ``results.csv`` (and units from ``run.json``) written by ``Result.write``."""
+    """Read back ``results.csv`` (and units, descriptions, status and engine from ``run.json``)
+    written by ``Result.write`` or ``cosim run``: the same values, bit for bit
+    (``read_results(DIR).to_pandas()`` gives the run's DataFrame)."""
     out = Path(out)
     csv = out / "results.csv" if out.is_dir() else out
     with open(csv) as f:
@@ -116,15 +152,16 @@ def read_results(out: str | Path) -> Result:
     meta_path = csv.parent / "run.json"
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
     units = {k: v.get("unit") for k, v in meta.get("signals", {}).items()}
+    descriptions = {k: v.get("description", "") for k, v in meta.get("signals", {}).items()}
     signals: dict[str, SignalInfo] = {}
     column = 0
     for name in header[1:]:
         base = name.partition("[")[0]
         if base in signals:
             info = signals[base]
-            signals[base] = SignalInfo(base, slice(info.columns.start, column + 1), info.unit)
+            signals[base] = SignalInfo(base, slice(info.columns.start, column + 1), info.unit, info.description)
         else:
-            signals[base] = SignalInfo(base, slice(column, column + 1), units.get(base))
+            signals[base] = SignalInfo(base, slice(column, column + 1), units.get(base), descriptions.get(base, ""))
         column += 1
     return Result(table[:, 0], table[:, 1:], signals, status=meta.get("status", "completed"),
-                  message=meta.get("message", ""), info=meta)
+                  message=meta.get("message", ""), wall_time=float(meta.get("wall_time_s", 0.0)), info=meta)

@@ -1,0 +1,44 @@
+"""Results into pandas and Jupyter: a DataFrame indexed by time with results.csv's columns and
+their units, the same read back from a results folder, a readable HTML summary."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+import cosim
+from cosim.cli import main
+from tests.conftest import DIAGRAMS
+
+
+def test_to_pandas_and_read_results_give_the_values_of_results_csv(tmp_path):
+    out = tmp_path / "paper"
+    assert main(["run", str(DIAGRAMS / "gierlak2019.yaml"), "--out", str(out), "--set", "simulation.t_end=2",
+                 "--no-progress"]) == 0
+    result = cosim.load(DIAGRAMS / "gierlak2019.yaml", ["simulation.t_end=2"]).simulate()
+    frame = result.to_pandas()
+    table = pd.read_csv(out / "results.csv", index_col="time", float_precision="round_trip")
+    assert list(frame.columns) == list(table.columns) and frame.index.name == "time"
+    assert np.array_equal(frame.index.to_numpy(), table.index.to_numpy())
+    assert np.array_equal(frame.to_numpy(), table.to_numpy())
+    assert frame.attrs["units"]["arm.c[1]"] == "m" and frame.attrs["units"]["surface.F_n"] == "N"
+    assert frame.attrs["units"]["time"] == "s" and frame.attrs["engine"] == "compiled"
+    back = cosim.read_results(out).to_pandas()
+    pd.testing.assert_frame_equal(back, frame, check_exact=True)
+    assert back.attrs["units"] == frame.attrs["units"] and back.attrs["status"] == "completed"
+    assert frame["controller.e[0]"].loc[1.0] == result["controller.e[0]"][1000]
+
+
+def test_the_html_summary_names_status_engine_span_and_signals_with_units():
+    result = cosim.load(DIAGRAMS / "spring_mass.yaml").simulate(t_end=0.5)
+    page = result._repr_html_()
+    assert "completed" in page and "engine compiled" in page and "0 to 0.5 s, 501 samples" in page
+    assert "<code>plant.y</code>" in page and "<code>scale.y</code>" in page
+
+
+def test_a_diverged_run_shows_where_it_stopped():
+    from tests.conftest import UNSTABLE_DIAGRAM
+
+    result = cosim.load_text(UNSTABLE_DIAGRAM).simulate()
+    assert result.status == "diverged"
+    assert result.message in result._repr_html_() and "diverged" in result._repr_html_()
