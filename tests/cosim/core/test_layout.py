@@ -17,7 +17,7 @@ connections:
   - [a.y, mux.u1]
   - [b.y, mux.u2]
   - [mux.y, split.u]
-  - [split.y2[1], pick.u]
+  - ["split.y2[1]", pick.u]
 record: [split.y2, pick.y]
 """
 

@@ -108,10 +108,10 @@ blocks:
   pick: {type: Gain, params: {k: [[1, 0], [0, 1]]}}
   join: {type: Mux, params: {sizes: [2, 1]}}
 connections:
-  - [a.y[2], pick.u[0]]
-  - [b.y[0], pick.u[1]]
+  - ["a.y[2]", "pick.u[0]"]
+  - ["b.y[0]", "pick.u[1]"]
   - [pick.y, join.u1]
-  - [a.y[0], join.u2]
+  - ["a.y[0]", join.u2]
 simulation: {t_end: 0.01, step: 0.001}
 """
     result = cosim.load_text(text).simulate()

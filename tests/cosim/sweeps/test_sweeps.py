@@ -24,9 +24,9 @@ from tests.conftest import DIAGRAMS
 BENCHMARK = DIAGRAMS / "benchmark_arm_pd.yaml"
 METRICS = """
 metrics:
-  tracking_rms: {rms: [arm.q[0], reference.q_d[0]], window: [1, 5]}
-  final_q2: {final: arm.q[1]}
-  peak_torque: {max_abs: controller.u[0], window: [0, 2]}
+  tracking_rms: {rms: ["arm.q[0]", "reference.q_d[0]"], window: [1, 5]}
+  final_q2: {final: "arm.q[1]"}
+  peak_torque: {max_abs: "controller.u[0]", window: [0, 2]}
 """
 
 

@@ -83,7 +83,7 @@ connections:
   - [reference.q_d, pd.q_d]
   - [reference.dq_d, pd.dq_d]
   - [arm.c, tip_height.u]
-  - [arm.q[1], second.u[0]]
+  - ["arm.q[1]", "second.u[0]"]
 simulation: {t_end: 2.0, step: 0.001}
 """
     diagram = cosim.load_text(text)
