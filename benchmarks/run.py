@@ -124,6 +124,20 @@ def timed(function, repeat):
     return statistics.median(times), value
 
 
+def timed_side_by_side(first, second, repeat: int) -> tuple[float, float, object, object]:
+    """The fastest of ``repeat`` runs of each, run alternately, so that both see the same machine
+    (on a shared 2-core machine a run only ever gets slower than its own cost)."""
+    times_a, times_b, a, b = [], [], None, None
+    for _ in range(repeat):
+        start = time.perf_counter()
+        a = first()
+        times_a.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        b = second()
+        times_b.append(time.perf_counter() - start)
+    return min(times_a), min(times_b), a, b
+
+
 def verdict(ok: bool) -> str:
     return "PASS" if ok else "FAIL"
 
@@ -203,12 +217,13 @@ def paper_scenario(repeat: int) -> dict:
     again = cosim.load(path)
     again.simulate(t_end=0.001)
     out["cosim_second_load_compile_s"] = again.generated_model("compiled").compile_time
-    compiled_s, compiled = timed(diagram.simulate, repeat)
-    out["cosim_compiled_us_per_step"] = 1e6 * compiled_s / steps
     try:
         loop, loop_args = paper_reference.make_loop(steps, 1e-3)
         loop(*loop_args)
-        numba_s, rows = timed(lambda: loop(*loop_args), repeat)
+        out["runs"] = max(7, repeat)
+        compiled_s, numba_s, compiled, rows = timed_side_by_side(diagram.simulate, lambda: loop(*loop_args),
+                                                                 out["runs"])
+        out["cosim_compiled_us_per_step"] = 1e6 * compiled_s / steps
         out["numba_us_per_step"] = 1e6 * numba_s / steps
         until = 3001
         out["first_3s_max_diff_c_m"] = float(np.max(np.abs(compiled["arm.c"][:until] - rows[:until, :2])))
@@ -217,6 +232,8 @@ def paper_scenario(repeat: int) -> dict:
         out["cycle_rms_cosim"] = windowed_rms(compiled.time, compiled["controller.e"], cycles).tolist()
         out["cycle_rms_numba"] = windowed_rms(compiled.time, rows[:, 3:5], cycles).tolist()
     except ImportError:
+        compiled_s, compiled = timed(diagram.simulate, repeat)
+        out["cosim_compiled_us_per_step"] = 1e6 * compiled_s / steps
         out["numba_us_per_step"] = None
     diagram.simulate(t_end=0.001, engine="python")
     python_s, python = timed(lambda: diagram.simulate(engine="python"), repeat)
@@ -228,7 +245,8 @@ def paper_scenario(repeat: int) -> dict:
         out[f"compiled_vs_{name}_first_3s_scaled"] = float(np.max(np.abs(compiled.data[:3001] - other.data[:3001])
                                                                   / scale))
         out[f"compiled_vs_{name}_50s_max_abs"] = float(np.max(np.abs(compiled.data - other.data)))
-    print(f"\n[2] paper scenario {path.name}: {steps} RK4 steps")
+    print(f"\n[2] paper scenario {path.name}: {steps} RK4 steps; compiled and numba: fastest of "
+          f"{out.get('runs', repeat)} runs each, alternating")
     ratio = out["cosim_compiled_us_per_step"] / out["numba_us_per_step"] if out["numba_us_per_step"] else float("nan")
     out["ratio_compiled_to_numba"] = ratio
     print(f"numba loop (reference) {out['numba_us_per_step']:.2f} us/step, cosim compiled "
@@ -257,22 +275,23 @@ def sampled_paper(repeat: int) -> dict:
     text = path.read_text().split("\nfigures:")[0] + "\nrecord: [arm.c, surface.F_n, controller.e]\n"
     diagram = cosim.load_text(text, str(path), [f"controller.sample_time={period}"])  # records what numba does
     diagram.simulate(t_end=0.001)
-    compiled_s, compiled = timed(diagram.simulate, repeat)
-    out = {"cosim_compiled_us_per_step": 1e6 * compiled_s / steps, "engine": compiled.info["engine"]}
+    loop, loop_args = paper_reference.make_sampled_loop(steps, 1e-3, period)
+    loop(*loop_args)
+    runs = max(15, repeat)
+    compiled_s, numba_s, compiled, rows = timed_side_by_side(diagram.simulate, lambda: loop(*loop_args), runs)
+    out = {"cosim_compiled_us_per_step": 1e6 * compiled_s / steps, "engine": compiled.info["engine"],
+           "runs": runs, "numba_us_per_step": 1e6 * numba_s / steps}
     interpreted_s, interpreted = timed(lambda: diagram.simulate(engine="interpreted"), 1)
     out["cosim_interpreted_us_per_step"] = 1e6 * interpreted_s / steps
     out["compiled_equals_interpreted"] = bool(np.array_equal(compiled.data, interpreted.data))
-    loop, loop_args = paper_reference.make_sampled_loop(steps, 1e-3, period)
-    loop(*loop_args)
-    numba_s, rows = timed(lambda: loop(*loop_args), repeat)
-    out["numba_us_per_step"] = 1e6 * numba_s / steps
     out["ratio_compiled_to_numba"] = out["cosim_compiled_us_per_step"] / out["numba_us_per_step"]
     until = 3001
     out["first_3s_max_diff_c_m"] = float(np.max(np.abs(compiled["arm.c"][:until] - rows[:until, :2])))
     cycles = [(5.0, 17.0), (19.0, 31.0), (33.0, 45.0)]
     out["cycle_rms_cosim"] = windowed_rms(compiled.time, compiled["controller.e"], cycles).tolist()
     out["cycle_rms_numba"] = windowed_rms(compiled.time, rows[:, 3:5], cycles).tolist()
-    print(f"\n[2b] paper scenario, controller sampled at {period * 1e3:g} ms: {steps} steps")
+    print(f"\n[2b] paper scenario, controller sampled at {period * 1e3:g} ms: {steps} steps; fastest of {runs} "
+          "runs each, cosim and numba alternating")
     print(f"numba sampled-data loop (reference) {out['numba_us_per_step']:.2f} us/step, cosim {out['engine']} "
           f"{out['cosim_compiled_us_per_step']:.2f} ({out['ratio_compiled_to_numba']:.2f}x), interpreted engine "
           f"{out['cosim_interpreted_us_per_step']:.1f} us/step; compiled == interpreted bit for bit: "

@@ -86,7 +86,7 @@ def parse_metrics(section: Mapping[str, Any], where) -> dict[str, Metric]:
     for name, spec in section.items():
         at = where.where(("metrics", name))
         if not isinstance(spec, dict):
-            raise DiagramError(at, f"metric '{name}' is a mapping like {{rms: controller.e[0], window: [5, 17]}}")
+            raise DiagramError(at, f"metric '{name}' is a mapping like {{rms: 'controller.e[0]', window: [5, 17]}}")
         kinds = [k for k in spec if k in _KINDS]
         extra = [k for k in spec if k not in (*_KINDS, "window")]
         if len(kinds) != 1 or extra:

@@ -187,7 +187,7 @@ class Master:
                 t = now = k * h
                 Xs[:] = X
                 for e in evals:  # 1. outputs
-                    if e.every == 1 or (e.every and k % e.every == 0):
+                    if e.every == 1 or (e.every and k % e.every == 0):  # Timing.due, inlined: the hot loop
                         current = e.name
                         for buffer, pos, idx in e.gathers:
                             buffer[pos] = S[idx]
@@ -214,7 +214,7 @@ class Master:
                     if (failure := kernel.step(k, t, h)) is not None:
                         current, now, text = failure
                         raise ModelError(text)
-                else:  # 4. one Runge-Kutta step
+                else:  # 4. one Runge-Kutta step: stage 0 from x_k, then the plan's stages 1...
                     now = t
                     for block, x, u, gathers, dxs in derivs:
                         current = block.name

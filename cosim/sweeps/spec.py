@@ -8,14 +8,14 @@ A sweep file (``cosim sweep FILE``)::
       set: [simulation.t_end=50]         # optional --set overrides for every case
       grid:                              # the cartesian product of these
         surface.Ke: [800, 1333, 2000]
-        controller.seed: 0:10            # integers 0..9, as --grid controller.seed=0:10
+        controller.seed: "0:10"          # integers 0..9, as --grid controller.seed=0:10
       random:                            # drawn anew for each case (samples per grid point)
         controller.mu0: uniform(0.5, 1.5)
       samples: 4
       seed: 0                            # of the random draws: the cases are reproducible
       engine: auto
     metrics:
-      position_rms_cycle_1: {rms: controller.e[0], window: [5, 17]}
+      position_rms_cycle_1: {rms: "controller.e[0]", window: [5, 17]}
       force_error_final: {final: [force.F_d, surface.F_n]}   # a difference of two signals
 
 Cases: every point of the grid, ``samples`` times over with fresh random draws (only the grid
