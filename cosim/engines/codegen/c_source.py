@@ -43,7 +43,7 @@ def _block_functions(lb: LoweredBlock) -> str:
         body = _assign(lb.derivatives, render, "tmp{}", "dx[{}]")
         text += (f"static void derivatives_{i}({_ARGS}, const double *S, double *dx) {{\n"
                  "    (void)t; (void)x; (void)d; (void)p; (void)r; (void)S;\n" + "\n".join(body) + "\n}\n")
-    elif _updates(lb):
+    elif lb.has_update:
         n, first = lb.n_states, lb.first_state
         if lb.rates_first is not None:  # forward Euler on the rates its outputs computed
             body = [f"    d[{first + k}] = d[{first + k}] + {lb.interval!r} * r[{lb.rates_first + k}];"
@@ -61,12 +61,6 @@ def _block_functions(lb: LoweredBlock) -> str:
                  f"const double *S) {{\n    double {scratch};\n    (void)t; (void)x; (void)p; (void)r; (void)S;"
                  f" (void){scratch.split('[')[0]};\n" + "\n".join(body) + "\n}\n")
     return text
-
-
-def _updates(lb: LoweredBlock) -> bool:
-    """Whether a held block has an update function."""
-    return not lb.timing.continuous and (lb.updates is not None or lb.rates_first is not None
-                                         or bool(lb.derivatives.reduced))
 
 
 def _slave_functions(e: int, block: ExternalBlock) -> str:
@@ -127,7 +121,7 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
     derivatives = [f"    derivatives_{lb.index}(t, x, d, p, r, S, dx);" for lb in lowered.blocks
                    if lb.timing.continuous and lb.derivatives.reduced]
     updates = [f"    if ({_hit(blocks[t.name], held)}) update_{blocks[t.name].index}(t, x, d, p, r, S);"
-               for t in plan.updates if t.name in blocks and _updates(blocks[t.name])]
+               for t in plan.updates if t.name in blocks and blocks[t.name].has_update]
     stages, advance = _step_text(plan, "        ")
     kernel_stages, kernel_advance = _step_text(plan, "    ")
     n_slaves = len(lowered.externals)

@@ -66,6 +66,12 @@ class LoweredBlock:
     n_outputs: int = 0
     rates_first: int | None = None  # in r
 
+    @property
+    def has_update(self) -> bool:
+        """Whether the block is held and changes its states at its hits."""
+        return not self.timing.continuous and (self.updates is not None or self.rates_first is not None
+                                               or bool(self.derivatives.reduced))
+
 
 @dataclass
 class ExternalBlock:

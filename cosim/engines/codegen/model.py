@@ -28,7 +28,7 @@ from blocks.symbolic import guard_message, parameter_value
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout
 from cosim.core.result import Result
-from cosim.engines.step import failed_message, interrupted_message, plan_step, where_not_finite
+from cosim.engines.step import StepPlan, failed_message, interrupted_message, plan_step, where_not_finite
 from cosim.errors import CosimError
 
 __all__ = ["GENERATOR", "GeneratedModel", "Outcome", "compiled_blocks", "has_symbolic_form", "structure_key",
@@ -207,9 +207,10 @@ class GeneratedModel:
         manifest = self.manifest
         return manifest["n_y"] + manifest["n_x"] + manifest["n_d"] + len(manifest["guards"]) + 1
 
-    def values(self, diagram: BlockDiagram, simulation: Simulation | None = None) -> Values:
-        """The run-time values of ``diagram`` (of this model's structure)."""
-        plan = plan_step(diagram, simulation or diagram.simulation)
+    def values(self, diagram: BlockDiagram, plan: StepPlan | None = None) -> Values:
+        """The run-time values of ``diagram`` (of this model's structure) under ``plan``
+        (default: its own simulation settings)."""
+        plan = plan or plan_step(diagram, diagram.simulation)
         p = np.array([parameter_value(diagram.blocks[block], name) for block, name in self.manifest["parameters"]],
                      dtype=float)
         starts = [diagram.blocks[name].initial_state() for name in plan.continuous]
@@ -239,9 +240,8 @@ class GeneratedModel:
         guard = kept[offsets["d"] + self.manifest["n_d"] + index]
         return block, guard_message(what, expr, guard, [(name, value(c)) for name, c in symbols])
 
-    def _diverged(self, diagram: BlockDiagram, t: float, kept: np.ndarray) -> str:
+    def _diverged(self, diagram: BlockDiagram, plan: StepPlan, t: float, kept: np.ndarray) -> str:
         """Worded as the interpreted engine words it, from the values kept where it stopped."""
-        plan = plan_step(diagram, diagram.simulation)
         n_y, n_x, n_d = self.manifest["n_y"], self.manifest["n_x"], self.manifest["n_d"]
         continuous = [(n, s) for n in plan.continuous for s in diagram.blocks[n].state_names()]
         held = [(t_.name, s) for t_ in plan.outputs if not t_.continuous for s in diagram.blocks[t_.name].state_names()]
@@ -256,8 +256,8 @@ class GeneratedModel:
             raise CosimError("the compiled model was generated for another solver")
         if variant is not None and structure_key(variant) != self.key:
             raise CosimError(f"diagram '{variant.name}' does not have the structure this model was compiled for")
-        values = self.values(d, simulation)
         plan = plan_step(d, simulation)
+        values = self.values(d, plan)
         points = plan.recorded_points()
         columns, infos = signal_layout(d).recorded(d)
         record = np.array(columns, dtype=np.int64)
@@ -273,7 +273,7 @@ class GeneratedModel:
             block, text = self._guard_failure(outcome.failure, outcome.t, kept, values.p)
             message = failed_message(block, outcome.t, text)
         elif outcome.failure == DIVERGED:
-            status, message = "diverged", self._diverged(d, outcome.t, kept)
+            status, message = "diverged", self._diverged(d, plan, outcome.t, kept)
         elif status == "interrupted":
             message = interrupted_message(outcome.t)
         return Result(times[:outcome.rows], rows[:outcome.rows], infos, status=status or "completed",

@@ -63,10 +63,6 @@ class _Printer:
         return (self.assign(lb, lb.outputs, stage, f"_b{lb.index}o{{}}", "S{}", rates)
                 + self.assign(lb, lb.guards, stage, f"_b{lb.index}g{{}}", "g{}"))
 
-    @staticmethod
-    def has_update(lb: LoweredBlock) -> bool:
-        return lb.updates is not None or lb.rates_first is not None or bool(lb.derivatives.reduced)
-
     def block_update(self, lb: LoweredBlock) -> list[str]:
         n, first = lb.n_states, lb.first_state
         if lb.rates_first is not None:  # forward Euler on the rates its outputs computed
@@ -124,7 +120,7 @@ class _Printer:
                  f"{indent}    break"]
         for timing in plan.updates:  # 3. discrete updates
             lb = blocks.get(timing.name)
-            if lb is not None and self.has_update(lb):
+            if lb is not None and lb.has_update:
                 body += self.when(lb, self.block_update(lb), indent)
         continuous = [lb for lb in lowered.blocks if lb.timing.continuous]
         at_stages = [lb for lb in lowered.blocks if lb.timing.at_stages]

@@ -17,10 +17,11 @@ def test_to_pandas_and_read_results_give_the_values_of_results_csv(tmp_path):
                  "--no-progress"]) == 0
     result = cosim.load(DIAGRAMS / "gierlak2019.yaml", ["simulation.t_end=2"]).simulate()
     frame = result.to_pandas()
-    table = pd.read_csv(out / "results.csv", index_col="time", float_precision="round_trip")
-    assert list(frame.columns) == list(table.columns) and frame.index.name == "time"
-    assert np.array_equal(frame.index.to_numpy(), table.index.to_numpy())
-    assert np.array_equal(frame.to_numpy(), table.to_numpy())
+    header = (out / "results.csv").read_text().splitlines()[0].split(",")
+    table = np.loadtxt(out / "results.csv", delimiter=",", skiprows=1)  # %.17g: exact
+    assert ["time", *frame.columns] == header and frame.index.name == "time"
+    assert np.array_equal(frame.index.to_numpy(), table[:, 0])
+    assert np.array_equal(frame.to_numpy(), table[:, 1:])
     assert frame.attrs["units"]["arm.c[1]"] == "m" and frame.attrs["units"]["surface.F_n"] == "N"
     assert frame.attrs["units"]["time"] == "s" and frame.attrs["engine"] == "compiled"
     back = cosim.read_results(out).to_pandas()
