@@ -131,3 +131,13 @@ def test_a_folder_of_old_diagrams_is_upgraded_in_one_command(tmp_path):
     assert main(["format", "--in-place", *map(str, sorted(tmp_path.glob("*.yaml")))]) == 0
     for path in SHIPPED:
         assert (tmp_path / path.name).read_text() == path.read_text()
+
+
+def test_format_names_the_file_and_position_of_bad_yaml_and_a_missing_file(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("diagram: d\nblocks: {a: [1, 2}\n")
+    assert main(["format", "--check", str(bad)]) == 2
+    assert f"{bad}:2:" in capsys.readouterr().err
+    assert main(["format", str(tmp_path / "missing.yaml")]) == 2
+    assert "missing.yaml: error: cannot read" in capsys.readouterr().err
+    assert main(["format", str(bad), str(bad)]) == 2  # several files: --check or --in-place
