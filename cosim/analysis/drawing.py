@@ -185,7 +185,7 @@ def _figure(diagram: BlockDiagram):
     ys = [b.y - b.h / 2 for b in boxes.values()] + [b.y + b.h / 2 for b in boxes.values()]
     bottom = min(ys) - 0.35
     routes = _routes(diagram, boxes, back, bottom)
-    lowest = min(y for route in routes for _, y in route) if routes else bottom
+    lowest = min([bottom, *(y for route in routes for _, y in route)])
     width, height = max(xs) - min(xs) + 1.6, max(ys) - lowest + 1.5
     fig = plt.figure(figsize=(width, height))
     ax = fig.add_axes((0, 0, 1, 1))
