@@ -18,6 +18,7 @@ files, the master's bookkeeping or the CLI.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -224,6 +225,23 @@ class Block:
         """State at the next hit. Default, for a continuous block run sampled: forward Euler
         over one period, as a digital implementation of the block would do."""
         return x + self.update_interval * np.asarray(self.derivatives(t, x, u), dtype=float)
+
+    def event_indicators(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> np.ndarray | None:
+        """Continuous blocks with state events: values whose change of sign (from > 0 to <= 0 or
+        back) is an event the master locates in time and hands to ``on_event``; None: none."""
+        return None
+
+    def has_state_events(self) -> bool:
+        """Whether the master must locate this block's events (it gives ``event_indicators``)."""
+        return type(self).event_indicators is not Block.event_indicators
+
+    def next_event_time(self) -> float:
+        """The time of the block's next time event in s (inf: none); the master steps onto it."""
+        return math.inf
+
+    def on_event(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> np.ndarray | None:
+        """At an event at time t (state x, inputs u): the discrete update; a new state or None."""
+        return None
 
     def has_update(self) -> bool:
         """Whether a held run calls ``update`` at the hits: with states, or an ``update`` of its

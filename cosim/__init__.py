@@ -15,7 +15,6 @@ from cosim.run import run
 from cosim.sweeps.runner import SweepResult, sweep
 from cosim.sweeps.spec import SweepSpec
 from cosim.version import __version__
-from fmu.exporting.export import export_fmu
 
 __all__ = [
     "CosimError",
@@ -27,7 +26,6 @@ __all__ = [
     "SweepResult",
     "SweepSpec",
     "__version__",
-    "export_fmu",
     "linearize",
     "load",
     "loop_transfer",

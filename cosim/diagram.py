@@ -45,6 +45,7 @@ class Diagram(BlockDiagram):
             step=self.simulation.step if step is None else step,
             solver=self.simulation.solver if solver is None else solver,
             record_every=self.simulation.record_every,
+            event_tolerance=self.simulation.event_tolerance,
         )
         return choose.simulate(self, sim, progress=progress, engine=engine, batch=batch)
 

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
+from blocks.errors import CosimError
+
 __all__ = ["CosimError", "DiagramError"]
-
-
-class CosimError(Exception):
-    """An error caused by the user's input (a diagram, an override, an FMU), not by a bug."""
 
 
 class DiagramError(CosimError):

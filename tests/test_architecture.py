@@ -109,3 +109,21 @@ def test_imports_at_module_top_unless_a_lazy_third_party_one_says_why(module):
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_no_module_over_500_lines(module):
     assert len(MODULES[module].read_text().splitlines()) <= 500
+
+
+LOWER = sorted(m for m in MODULES if m.split(".")[0] in ("blocks", "fmu"))
+
+
+def test_every_module_of_the_lower_packages_imports_on_its_own():
+    """A package's __init__ runs before any of its modules: a lower module that reached into
+    ``cosim`` would run cosim's initialisation, which imports it back, half built."""
+    import subprocess
+    import sys
+
+    script = "import importlib, sys\nimportlib.import_module(sys.argv[1])\n"
+    failed = []
+    for module in LOWER:
+        done = subprocess.run([sys.executable, "-c", script, module], cwd=ROOT, capture_output=True, text=True)
+        if done.returncode:
+            failed.append(f"{module}: {done.stderr.strip().splitlines()[-1]}")
+    assert not failed, "\n".join(failed)

@@ -55,6 +55,7 @@ class Simulation:
     step: float = 1e-3
     solver: str = "rk4"
     record_every: int = 1  # record every k-th communication point (and the last)
+    event_tolerance: float = 1e-10  # s: how close a located state event is to its exact time
 
 
 @dataclass

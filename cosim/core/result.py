@@ -119,7 +119,8 @@ class Result:
         self.write_csv(out / "results.csv")
         info = dict(run_info)
         info.update({k: v for k, v in self.info.items() if k in ("engine", "python_because", "compile_s", "cached",
-                                                                 "compiled_blocks", "external_blocks_stepped_by")})
+                                                                 "compiled_blocks", "external_blocks_stepped_by",
+                                                                 "events")})
         info.update(
             status=self.status,
             message=self.message,

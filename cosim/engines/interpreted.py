@@ -18,6 +18,7 @@ from blocks.base import Block, ModelError
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout
 from cosim.core.result import Result
+from cosim.engines.events import EventLocator
 from cosim.engines.hybrid import Kernel
 from cosim.engines.step import failed_message, interrupted_message, plan_step, progress_bar, where_not_finite
 
@@ -58,6 +59,8 @@ class Master:
         self.h = self.plan.h
         self.steps = self.plan.steps
         self._build()
+        self.where = ["?", 0.0]  # the block and time being evaluated, for a stop's message
+        self.events = self._event_locator()
         self.kernel = None
         if kernel is not None:
             self.kernel = Kernel(kernel, diagram, self.S, self.X, self.D)
@@ -87,6 +90,7 @@ class Master:
         self.state_names: list[tuple[str, str]] = []
         self.discrete_state_names: list[tuple[str, str]] = []
         evals, derivs, starts, completions = [], [], [], []
+        self._x_views: dict[str, np.ndarray] = {}  # each continuous block's part of X
         updates: dict[str, tuple] = {}
         due = {t.name: t for t in plan.updates}
         x_at = d_at = 0
@@ -99,6 +103,7 @@ class Master:
             if timing.continuous:
                 x, x_at = self.Xs[x_at:x_at + n], x_at + n
                 starts.append((block, self.X[x_at - n:x_at]))
+                self._x_views[name] = self.X[x_at - n:x_at]
                 if n:
                     derivs.append((block, x, inputs, gathers, [k[x_at - n:x_at] for k in self.K]))
                 if type(block).on_step_completed is not Block.on_step_completed:
@@ -122,6 +127,12 @@ class Master:
         self.completions = completions
         columns, self.signal_infos = shared.recorded(d)
         self.record_index = np.array(columns, dtype=np.intp)
+
+    def _event_locator(self) -> EventLocator | None:
+        """Event location where a continuous block can have events (a model-exchange FMU)."""
+        blocks = [(e.name, e.block, e.x, self._x_views[e.name], e.u, e.gathers) for e in self.continuous_evals
+                  if e.block.has_state_events()]
+        return EventLocator(self, blocks, self.sim.event_tolerance) if blocks else None
 
     def _inputs(self, name: str, block: Block, slots: dict) -> tuple[tuple, tuple]:
         """Each input port as a view of S where its elements are contiguous there, else a
@@ -149,15 +160,15 @@ class Master:
         ``keep_started`` leaves the blocks started (FMU instances alive) at the final state, for
         analysis at that point (``cosim.analysis.linearize``); call ``stop_blocks()`` afterwards."""
         plan = dataclasses.replace(self.plan, steps=self.steps)  # callers may run to another point
-        S, X, Xs, K, h = self.S, self.X, self.Xs, self.K, self.h
+        S, X, Xs, h = self.S, self.X, self.Xs, self.h
         points = plan.recorded_points()
         rows = np.zeros((len(points), self.record_index.size))
         times = np.zeros(len(points))
         row = 0
         ridx = self.record_index
-        evals, minor, derivs, updates = self.evals, self.minor_evals, self.derivs, self.updates
+        evals, updates = self.evals, self.updates
         completions, kernel = self.completions, self.kernel
-        stages = plan.stages[1:] if kernel is None else ()
+        events = self.events
         status, message, error = "completed", "", None
         bar = progress_bar(self.steps + 1, progress)
         chunk = max(1, self.steps // 200)
@@ -214,33 +225,16 @@ class Master:
                     if (failure := kernel.step(k, t, h)) is not None:
                         current, now, text = failure
                         raise ModelError(text)
-                else:  # 4. one Runge-Kutta step: stage 0 from x_k, then the plan's stages 1...
-                    now = t
-                    for block, x, u, gathers, dxs in derivs:
-                        current = block.name
-                        for buffer, pos, idx in gathers:
-                            buffer[pos] = S[idx]
-                        dxs[0][:] = block.derivatives(t, x, u)
-                for stage in stages:
-                    i = stage.index
-                    Xs[:] = X
-                    for j, aij in stage.increments:
-                        Xs += (h * aij) * K[j]
-                    ti = now = t + stage.c * h
-                    for e in minor:
-                        current = e.name
-                        for buffer, pos, idx in e.gathers:
-                            buffer[pos] = S[idx]
-                        for view, value in zip(e.y, e.block.outputs(ti, e.x, e.u)):
-                            view[:] = value
-                    for block, x, u, gathers, dxs in derivs:
-                        current = block.name
-                        for buffer, pos, idx in gathers:
-                            buffer[pos] = S[idx]
-                        dxs[i][:] = block.derivatives(ti, x, u)
-                if kernel is None:
-                    for bi, ki in zip(plan.weights, K):
-                        X += (h * bi) * ki
+                elif events is not None:  # 4. with located events: sub-steps between them
+                    try:
+                        events.advance(t, (k + 1) * h)
+                    finally:
+                        current, now = events.where if events.where[0] != "?" else self.where
+                else:  # 4. one Runge-Kutta step
+                    try:
+                        self.substep(t, h, outputs_ready=True)
+                    finally:
+                        current, now = self.where
                 if completions:
                     now = t + h
                     for block, x in completions:
@@ -276,8 +270,55 @@ class Master:
                 bar.update((bar.total if status == "completed" else k) - bar.n)
                 bar.close()
         wall = clock.perf_counter() - started
+        info = {} if events is None else {"events": len(events.events), "event_log": list(events.events)}
         return Result(times[:done], rows[:done], self.signal_infos, status=status, message=message,
-                      wall_time=wall, error=error)
+                      wall_time=wall, error=error, info=info)
+
+    def stage_outputs(self, t: float) -> None:
+        """The outputs of the blocks evaluated at stages, at t from the state X."""
+        S, where = self.S, self.where
+        self.Xs[:] = self.X
+        where[1] = t
+        for e in self.minor_evals:
+            where[0] = e.name
+            for buffer, pos, idx in e.gathers:
+                buffer[pos] = S[idx]
+            for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
+                view[:] = value
+
+    def substep(self, t: float, dt: float, outputs_ready: bool = False) -> None:
+        """One step of the plan's Runge-Kutta method of X from t over dt: stage 0 from the
+        outputs at (t, X) (evaluated here unless ``outputs_ready``), then the stages 1..., each
+        re-evaluating the stage outputs, then X advanced. ``where`` names the block and time
+        being evaluated (for a stop's message)."""
+        S, X, Xs, K, where = self.S, self.X, self.Xs, self.K, self.where
+        if not outputs_ready:
+            self.stage_outputs(t)
+        where[1] = t
+        for block, x, u, gathers, dxs in self.derivs:
+            where[0] = block.name
+            for buffer, pos, idx in gathers:
+                buffer[pos] = S[idx]
+            dxs[0][:] = block.derivatives(t, x, u)
+        for stage in self.plan.stages[1:]:
+            i = stage.index
+            Xs[:] = X
+            for j, aij in stage.increments:
+                Xs += (dt * aij) * K[j]
+            ti = where[1] = t + stage.c * dt
+            for e in self.minor_evals:
+                where[0] = e.name
+                for buffer, pos, idx in e.gathers:
+                    buffer[pos] = S[idx]
+                for view, value in zip(e.y, e.block.outputs(ti, e.x, e.u)):
+                    view[:] = value
+            for block, x, u, gathers, dxs in self.derivs:
+                where[0] = block.name
+                for buffer, pos, idx in gathers:
+                    buffer[pos] = S[idx]
+                dxs[i][:] = block.derivatives(ti, x, u)
+        for bi, ki in zip(self.plan.weights, K):
+            X += (dt * bi) * ki
 
     def stop_blocks(self) -> None:
         """Stop blocks left started by ``run(keep_started=True)``."""

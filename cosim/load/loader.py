@@ -179,7 +179,7 @@ class _Builder:
     def _simulation(self, section: dict[str, Any]) -> Simulation:
         values = {k: self._substitute(v, ("simulation", k)) for k, v in section.items()}
         sim = Simulation(**{k: v for k, v in values.items()})
-        for key in ("t_end", "step"):
+        for key in ("t_end", "step", "event_tolerance"):
             value = getattr(sim, key)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 or value == float("inf"):
                 raise DiagramError(self.where(("simulation", key)), f"simulation.{key} must be a number > 0 in s, "

@@ -90,6 +90,7 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
                     "solver": {"enum": list(SOLVERS), "description": "fixed-step solver"},
                     "record_every": {"anyOf": [{"type": "integer", "minimum": 1}, {"$ref": "#/$defs/reference"}],
                                      "description": "record every k-th communication point (and the last)"},
+                    "event_tolerance": dict(_POSITIVE, description="time tolerance of located state events [s]"),
                 },
             },
             "record": {"type": "array", "items": endpoint, "description": "signals to record"},
@@ -211,7 +212,7 @@ def _describe(error: jsonschema.ValidationError, where: Locations) -> DiagramErr
                                                "{from: output, to: input}")
     if kind == "minProperties":
         return DiagramError(where.where(path), f"{name} is empty")
-    if kind == "anyOf" and path and path[-1] in ("t_end", "step"):
+    if kind == "anyOf" and path and path[-1] in ("t_end", "step", "event_tolerance"):
         return DiagramError(where.where(path), f"{name} must be a number > 0, got {error.instance!r}")
     if kind == "anyOf" and path and path[-1] == "record_every":
         return DiagramError(where.where(path), f"{name} must be a whole number >= 1, got {error.instance!r}")

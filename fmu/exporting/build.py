@@ -49,6 +49,8 @@ class FmuSpec:
     c_code: str
     states: list[str] = field(default_factory=list)  # state variable names, in state order
     n_event_indicators: int = 0
+    #: FMI 3.0: the variable each event indicator is (ModelStructure's EventIndicator elements)
+    event_indicators: list[str] = field(default_factory=list)
     dependencies: dict[str, list[str] | None] = field(default_factory=dict)  # output -> inputs/states
     initial_dependencies: dict[str, list[str]] = field(default_factory=dict)  # initial unknown -> inputs/params
     cs_substep: str | None = None  # name of the Real parameter holding doStep's RK4 sub-step
@@ -175,8 +177,8 @@ def _fmi3_start(v: FmuVariable) -> str:
 
 def model_description_xml_fmi3(spec: FmuSpec, identifier: str, interfaces: tuple[str, ...]) -> str:
     """modelDescription.xml for FMI 3.0."""
-    if spec.n_event_indicators:
-        raise CosimError("FMI 3.0 builds take no event indicators (they would need indicator variables)")
+    if spec.n_event_indicators != len(spec.event_indicators):
+        raise CosimError("FMI 3.0 builds name the variable of each event indicator (FmuSpec.event_indicators)")
     vrs = _fmi3_vrs(spec)
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
@@ -228,6 +230,7 @@ def model_description_xml_fmi3(spec: FmuSpec, identifier: str, interfaces: tuple
     for v in spec.variables:
         if _is_initial_unknown(spec, v):
             lines.append(f'    <InitialUnknown valueReference="{vrs[v.name]}"/>')
+    lines += [f'    <EventIndicator valueReference="{vrs[name]}"/>' for name in spec.event_indicators]
     lines.append("  </ModelStructure>")
     lines.append("</fmiModelDescription>")
     return "\n".join(lines) + "\n"

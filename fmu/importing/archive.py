@@ -8,7 +8,7 @@ import weakref
 import zipfile
 from pathlib import Path, PurePosixPath
 
-from cosim.errors import CosimError
+from blocks.errors import CosimError
 
 __all__ = ["ExtractedFmu", "FmuError"]
 

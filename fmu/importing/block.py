@@ -27,7 +27,7 @@ from fmpy.logging import addLoggerProxy
 
 from blocks.base import Block, ModelError, Port, SampleTime, SampleTimeError, State
 from fmu.importing.archive import ExtractedFmu, FmuError
-from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface
+from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface, to_integer
 from fmu.importing.slave import Fmi2Slave
 
 __all__ = ["FmuBlock", "set_fmu_logging"]
@@ -40,12 +40,6 @@ _STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 def set_fmu_logging(on: bool) -> None:
     """Ask every FMU started from now on for debug logging (``cosim --fmu-log``)."""
     _LOG_ON["value"] = on
-
-
-def _to_integer(value: float) -> int:
-    if not math.isfinite(value):
-        raise ModelError(f"cannot pass {value} to an integer input")
-    return int(math.floor(abs(value) + 0.5)) * (1 if value >= 0 else -1)
 
 
 class FmuBlock(Block):
@@ -70,8 +64,8 @@ class FmuBlock(Block):
         self._initialized = False
 
     def check_parameters(self, values: dict[str, Any]) -> dict[str, Any]:
-        """Start values, typed and checked by the model description (see _check_start_values)."""
-        return self._check_start_values(values)
+        """Start values, typed and checked by the model description (``FmuInterface.start_values``)."""
+        return self.fmu_interface.start_values(values)
 
     def _check_sample_time(self, st: SampleTime) -> SampleTime:
         if (st.kind == "continuous") != (self.kind == "me") or st.kind == "constant":
@@ -97,44 +91,6 @@ class FmuBlock(Block):
             raise FmuError(f"{self.fmu_interface.path}: no binary '{self.identifier}' for this platform; "
                            f"the FMU has: {', '.join(self.fmu_interface.platforms)}")
 
-    def _check_start_values(self, values: dict[str, Any]) -> dict[str, Any]:
-        checked = {}
-        for name, value in values.items():
-            variable = self.fmu_interface.variable(name)
-            ok, why = self.fmu_interface.settable(variable)
-            if not ok:
-                raise FmuError(f"{self.fmu_interface.path}: cannot set '{name}': it {why}", variable=name)
-            checked[name] = self._typed(variable, value)
-        return checked
-
-    def _typed(self, variable: Any, value: Any) -> Any:
-        name, kind = variable.name, variable.type
-        if isinstance(value, list):
-            return [self._typed(variable, v) for v in value]
-        if kind in _REAL_TYPES:
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise FmuError(f"'{name}' is {kind}: expected a number, got {value!r}", variable=name)
-            return float(value)
-        if kind == "Enumeration" and isinstance(value, str):
-            items = {item.name: item.value for item in variable.declaredType.items}
-            if value not in items:
-                raise FmuError(f"'{name}' is an enumeration: expected one of {', '.join(items)}", variable=name)
-            return int(items[value])
-        if kind in _INTEGER_TYPES:
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value).is_integer():
-                raise FmuError(f"'{name}' is {kind}: expected an integer, got {value!r}", variable=name)
-            return int(value)
-        if kind == "Boolean":
-            if not isinstance(value, bool):
-                raise FmuError(f"'{name}' is Boolean: expected true or false, got {value!r}", variable=name)
-            return value
-        if kind == "String":
-            if not isinstance(value, str):
-                raise FmuError(f"'{name}' is String: expected a string, got {value!r}", variable=name)
-            return value
-        raise FmuError(f"'{name}' has type {kind}, which cannot be set from a diagram", variable=name)
-
-    # -- declarations ------------------------------------------------------------------------
     def input_ports(self) -> tuple[Port, ...]:
         return tuple(Port(p.name, p.size, p.unit, p.description, default=self._input_start(p))
                      for p in self.fmu_interface.inputs)
@@ -196,7 +152,6 @@ class FmuBlock(Block):
         log.log(logging.ERROR if status >= 3 else logging.WARNING if status in (1, 2) else logging.INFO, line)
 
     def _instantiate(self):
-
         iface = self.fmu_interface
         md = iface.description
         args = dict(guid=md.guid, unzipDirectory=str(self.archive.folder), modelIdentifier=self.identifier,
@@ -277,7 +232,7 @@ class FmuBlock(Block):
         self._setters = []
         for port in self.fmu_interface.inputs:
             setter, _ = functions(port.type)
-            convert = float if port.type in _REAL_TYPES else (_to_integer if port.type in _INTEGER_TYPES else bool)
+            convert = float if port.type in _REAL_TYPES else (to_integer if port.type in _INTEGER_TYPES else bool)
             self._setters.append((setter, port.value_references, convert))
         self._getters = []
         for port in self.fmu_interface.outputs:
@@ -379,16 +334,13 @@ class FmuBlock(Block):
         return [[float(v) for v in getter(vrs)] for getter, vrs in self._getters]
 
     def _get_states(self, out: np.ndarray) -> None:
-
         self._instance.getContinuousStates(out.ctypes.data_as(POINTER(c_double)), out.size)
 
     def _set_states(self, x: np.ndarray) -> None:
-
         x = np.ascontiguousarray(x, dtype=float)
         self._instance.setContinuousStates(x.ctypes.data_as(POINTER(c_double)), x.size)
 
     def _event_indicators(self) -> np.ndarray:
-
         z = np.zeros(self.fmu_interface.n_event_indicators)
         if z.size:
             self._instance.getEventIndicators(z.ctypes.data_as(POINTER(c_double)), z.size)
@@ -414,7 +366,6 @@ class FmuBlock(Block):
             raise self._error("reading outputs", t, exc) from exc
 
     def derivatives(self, t, x, u):
-
         try:
             self._sync(t, x, u)
             dx = np.zeros(x.size)
@@ -468,6 +419,51 @@ class FmuBlock(Block):
                 raise ModelError(f"FMU {self.fmu_interface.path.name} asked to terminate at t = {t:.6g} s")
         return x
 
+    def event_indicators(self, t, x, u) -> np.ndarray | None:
+        """A model-exchange FMU's event indicators at (t, x, u), for the master to locate their
+        sign changes in time."""
+        if self.kind != "me" or not self.fmu_interface.n_event_indicators:
+            return None
+        try:
+            self._sync(t, x, u)
+            return self._event_indicators()
+        except Exception as exc:
+            raise self._error("getEventIndicators", t, exc) from exc
+
+    def has_state_events(self) -> bool:
+        """A model-exchange FMU with event indicators (its time events are then located too;
+        one without indicators has them handled at the first step end at or after them)."""
+        return self.kind == "me" and self.fmu_interface.n_event_indicators > 0
+
+    def next_event_time(self) -> float:
+        return self._next_event if self.kind == "me" else math.inf
+
+    def on_event(self, t, x, u) -> np.ndarray | None:
+        """The event at t, located by the master: the states it changed, or None."""
+        if self.kind != "me":
+            return None
+        try:
+            self._sync(t, x, u)
+            return self._event(x)
+        except ModelError:
+            raise
+        except Exception as exc:
+            raise self._error("event handling", t, exc) from exc
+
+    def _event(self, x: np.ndarray) -> np.ndarray | None:
+        """Event mode, the discrete update until it settles, continuous-time mode again; the
+        states it changed, or None."""
+        fmu = self._instance
+        fmu.enterEventMode()
+        changed = self._event_iteration()
+        fmu.enterContinuousTimeMode()
+        self._indicators = self._event_indicators()
+        if changed and x.size:
+            new = np.zeros(x.size)
+            self._get_states(new)
+            return new
+        return None
+
     def on_step_completed(self, t: float, x: np.ndarray) -> np.ndarray | None:
         if self.kind != "me":
             return None
@@ -484,15 +480,7 @@ class FmuBlock(Block):
             if not (enter or crossed or t >= self._next_event - 1e-12 * max(1.0, abs(t))):
                 self._indicators = z
                 return None
-            fmu.enterEventMode()
-            changed = self._event_iteration()
-            fmu.enterContinuousTimeMode()
-            self._indicators = self._event_indicators()
-            if changed and x.size:
-                new = np.zeros(x.size)
-                self._get_states(new)
-                return new
-            return None
+            return self._event(x)
         except ModelError:
             raise
         except Exception as exc:

@@ -17,6 +17,7 @@ Port rules (README "FMUs"):
 from __future__ import annotations
 
 import difflib
+import math
 import re
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
@@ -26,9 +27,10 @@ from typing import Any
 import fmpy
 from fmpy.model_description import read_model_description
 
+from blocks.base import ModelError
 from fmu.importing.archive import ExtractedFmu, FmuError
 
-__all__ = ["FmuInterface", "FmuPort", "read_interface"]
+__all__ = ["FmuInterface", "FmuPort", "read_interface", "to_integer"]
 
 _REAL_TYPES = {"Real", "Float64", "Float32"}
 _INTEGER_TYPES = {"Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
@@ -74,6 +76,46 @@ class FmuInterface:
     def n_event_indicators(self) -> int:
         return int(self.description.numberOfEventIndicators or 0)
 
+    def start_values(self, values: dict[str, Any]) -> dict[str, Any]:
+        """Start values given in a diagram, checked (settable) and typed by the model description."""
+        checked = {}
+        for name, value in values.items():
+            variable = self.variable(name)
+            ok, why = self.settable(variable)
+            if not ok:
+                raise FmuError(f"{self.path}: cannot set '{name}': it {why}", variable=name)
+            checked[name] = self.typed(variable, value)
+        return checked
+
+    def typed(self, variable: Any, value: Any) -> Any:
+        """``value`` as the variable's type takes it (an enumeration's item name: its number)."""
+        name, kind = variable.name, variable.type
+        if isinstance(value, list):
+            return [self.typed(variable, v) for v in value]
+        if kind in _REAL_TYPES:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise FmuError(f"'{name}' is {kind}: expected a number, got {value!r}", variable=name)
+            return float(value)
+        if kind == "Enumeration" and isinstance(value, str):
+            items = {item.name: item.value for item in variable.declaredType.items}
+            if value not in items:
+                raise FmuError(f"'{name}' is an enumeration: expected one of {', '.join(items)}", variable=name)
+            return int(items[value])
+        if kind in _INTEGER_TYPES:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value).is_integer():
+                raise FmuError(f"'{name}' is {kind}: expected an integer, got {value!r}", variable=name)
+            return int(value)
+        if kind == "Boolean":
+            if not isinstance(value, bool):
+                raise FmuError(f"'{name}' is Boolean: expected true or false, got {value!r}", variable=name)
+            return value
+        if kind == "String":
+            if not isinstance(value, str):
+                raise FmuError(f"'{name}' is String: expected a string, got {value!r}", variable=name)
+            return value
+        raise FmuError(f"'{name}' has type {kind}, which cannot be set from a diagram", variable=name)
+
+    # -- declarations ------------------------------------------------------------------------
     def settable(self, variable: Any) -> tuple[bool, str]:
         """Whether a start value may be given before initialisation, and why not."""
         if variable.variability == "constant":
@@ -251,3 +293,10 @@ def describe(interface: FmuInterface) -> str:
     if fixed:
         lines.append(f"  not settable (calculated or constant): {', '.join(fixed)}")
     return "\n".join(lines)
+
+
+def to_integer(value: float) -> int:
+    """A signal value for an integer input: the nearest integer, halves away from zero."""
+    if not math.isfinite(value):
+        raise ModelError(f"cannot pass {value} to an integer input")
+    return int(math.floor(abs(value) + 0.5)) * (1 if value >= 0 else -1)

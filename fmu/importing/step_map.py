@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import control
 import numpy as np
 
-from cosim.errors import CosimError
+from blocks.errors import CosimError
 from fmu.importing.block import FmuBlock
 
 __all__ = ["step_map_linearization"]

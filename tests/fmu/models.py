@@ -155,6 +155,7 @@ BOUNCING_BALL = FmuSpec(
     ],
     states=["h", "v"],
     n_event_indicators=1,
+    event_indicators=["h"],
     dependencies={"h": ["h"], "v": ["v"], "der_h": ["v"], "der_v": []},
     c_code=r"""
 #define R(vr) (M->v.r[vr])
@@ -210,9 +211,10 @@ static fmi2Status model_check(ModelInstance *M) { return fmi2OK; }
 
 
 def build_fmi3(folder: Path) -> dict[str, Path]:
-    """FMI 3.0 builds: the array model and the mass-spring-damper."""
+    """FMI 3.0 builds: the array model, the mass-spring-damper, the bouncing ball."""
     return {"array3": build_fmu(ARRAY_GAIN, folder / "ArrayGain3.fmu", fmi_version=3),
-            "msd3": build_fmu(MASS_SPRING_DAMPER, folder / "MassSpringDamper3.fmu", fmi_version=3)}
+            "msd3": build_fmu(MASS_SPRING_DAMPER, folder / "MassSpringDamper3.fmu", fmi_version=3),
+            "ball3": build_fmu(BOUNCING_BALL, folder / "BouncingBall3.fmu", fmi_version=3)}
 
 
 class GuardedRamp(SymbolicBlock):

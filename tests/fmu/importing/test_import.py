@@ -180,21 +180,6 @@ simulation: {{t_end: 1.0, step: 0.001}}
     assert result["cs.count"][-1, 0] == 7.0
 
 
-def test_state_events_are_handled_at_the_end_of_the_step_they_occur_in(fmus, fmu_diagram):
-    result = cosim.run(fmu_diagram(f"""
-diagram: ball
-blocks:
-  ball: {{type: fmu, path: {fmus["ball"]}, interface: me}}
-simulation: {{t_end: 1.0, step: 0.001}}
-"""))
-    v = result["ball.v"][:, 0]
-    first = int(np.argmax(v > 0))
-    t_bounce = np.sqrt(2 * 1.0 / 9.81)
-    assert result.time[first - 1] < t_bounce <= result.time[first]
-    assert v[first] == pytest.approx(0.7 * 9.81 * result.time[first], rel=2e-3)
-    assert result["ball.h"].min() > -0.01
-
-
 def test_the_same_fmu_twice_is_two_instances(fmus, fmu_diagram):
     path = fmu_diagram(f"""
 diagram: twice

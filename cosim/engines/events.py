@@ -1,0 +1,132 @@
+"""Located events for the interpreted engine: inside a communication step, a sign change of a
+block's event indicator (``Block.event_indicators``, a model-exchange FMU's) is located in time
+by re-stepping from the step's start (Illinois' regula falsi on the sub-step length, to
+``Simulation.event_tolerance``), the state is advanced to just after the crossing, the block's
+``on_event`` updates it, and integration goes on to the communication point; time events
+(``Block.next_event_time``) are stepped onto exactly. The communication grid stays t_k = k h.
+
+Sub-steps use the plan's Runge-Kutta stages with the step they need; stage outputs, held values
+and derivatives are the master's own (``Master.substep``). A zero indicator just after an event
+is not a crossing (the ball at rest on the ground, just bounced). More than ``MAX_EVENTS`` events
+in one communication step stop the run (Zeno-like behaviour), naming the block and the time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from blocks.base import Block, ModelError
+
+__all__ = ["EventLocator", "MAX_EVENTS"]
+
+MAX_EVENTS = 1000  # in one communication step
+
+
+@dataclass
+class EventLocator:
+    """Event location over the master's continuous state. ``blocks``: (name, block, its stage
+    state view, its state view in X, inputs, gathers) of the continuous blocks that can have
+    events."""
+
+    master: object
+    blocks: list[tuple[str, Block, np.ndarray, np.ndarray, tuple, tuple]]
+    tolerance: float
+    events: list[tuple[float, str, str]] = field(default_factory=list)  # (t, block, what)
+    where: tuple[str, float] = ("?", 0.0)
+
+    def indicators(self, t: float) -> list[np.ndarray | None]:
+        """Every block's indicators at t (the stage outputs at t already evaluated)."""
+        out = []
+        for name, block, x, _, inputs, gathers in self.blocks:
+            self.where = (name, t)
+            for buffer, pos, idx in gathers:
+                buffer[pos] = self.master.S[idx]
+            z = block.event_indicators(t, x, inputs)
+            out.append(None if z is None else np.array(z, dtype=float))
+        return out
+
+    def _state_at(self, start: np.ndarray, t0: float, t: float) -> list[np.ndarray | None]:
+        """X from ``start`` at t0 advanced to t (one sub-step); the indicators there."""
+        self.master.X[:] = start
+        if t > t0:
+            self.master.substep(t0, t - t0)
+        self.master.stage_outputs(t)
+        return self.indicators(t)
+
+    @staticmethod
+    def _crossings(before: list, after: list) -> list[tuple[int, int]]:
+        found = []
+        for b, (z0, z1) in enumerate(zip(before, after)):
+            if z0 is None or z1 is None:
+                continue
+            for i in np.flatnonzero((z0 > 0) != (z1 > 0)):
+                if z0[i] != 0.0:  # a zero where the step starts is where the last event left it
+                    found.append((b, int(i)))
+        return found
+
+    def _locate(self, start: np.ndarray, t0: float, t1: float, z0: list, z1: list,
+                crossings: list[tuple[int, int]]) -> float:
+        """The earliest crossing time in (t0, t1], bracketed to ``tolerance`` (the right end:
+        the indicator has changed sign there)."""
+        earliest = t1
+        for b, i in crossings:
+            lo, hi, g_lo, g_hi, side = t0, earliest, z0[b][i], None, 0
+            z_hi = self._state_at(start, t0, hi)[b]
+            if z_hi is None or (z_hi[i] > 0) == (g_lo > 0):
+                continue  # it crosses after the earliest one found
+            g_hi = z_hi[i]
+            for _ in range(200):
+                if hi - lo <= self.tolerance:
+                    break
+                t = hi - g_hi * (hi - lo) / (g_hi - g_lo) if g_hi != g_lo else 0.5 * (lo + hi)
+                if not lo < t < hi:
+                    t = 0.5 * (lo + hi)
+                g = self._state_at(start, t0, t)[b][i]
+                if (g > 0) == (g_lo > 0):
+                    lo, g_lo = t, g
+                    g_hi = g_hi / 2 if side == -1 else g_hi  # Illinois: the stale end halved
+                    side = -1
+                else:
+                    hi, g_hi = t, g
+                    g_lo = g_lo / 2 if side == 1 else g_lo
+                    side = 1
+            earliest = hi
+        return earliest
+
+    def advance(self, t: float, t_next: float) -> None:
+        """X from t to the communication point t_next, every event on the way located and handled."""
+        master, X = self.master, self.master.X
+        start, t0, count = X.copy(), t, 0
+        self.where = ("?", t)
+        z0 = self.indicators(t0)
+        while True:
+            z1 = self._state_at(start, t0, t_next)
+            time_event = min((block.next_event_time() for _, block, *_ in self.blocks), default=math.inf)
+            crossings = self._crossings(z0, z1)
+            if not crossings and not t0 < time_event <= t_next:
+                return
+            t_event = self._locate(start, t0, t_next, z0, z1, crossings) if crossings else t_next
+            if t0 < time_event <= t_event:
+                t_event = time_event
+            self._state_at(start, t0, t_event)
+            for name, block, _, x, inputs, gathers in self.blocks:
+                self.where = (name, t_event)
+                for buffer, pos, idx in gathers:
+                    buffer[pos] = master.S[idx]
+                new = block.on_event(t_event, x, inputs)
+                if new is not None:
+                    x[:] = new
+            what = "time event" if t_event == time_event else ", ".join(
+                f"{self.blocks[b][0]} indicator {i}" for b, i in crossings)
+            self.events.append((t_event, self.blocks[crossings[0][0]][0] if crossings else "", what))
+            count += 1
+            if count > MAX_EVENTS:
+                raise ModelError(f"more than {MAX_EVENTS} events between t = {t:.6g} s and {t_next:.6g} s "
+                                 f"(Zeno-like): the last {what} at t = {t_event:.10g} s")
+            if t_event >= t_next:
+                return
+            master.stage_outputs(t_event)
+            start, t0, z0 = X.copy(), t_event, self.indicators(t_event)
