@@ -276,8 +276,31 @@ class Master:
 
     def stage_outputs(self, t: float) -> None:
         """The outputs of the blocks evaluated at stages, at t from the state X."""
-        S, where = self.S, self.where
         self.Xs[:] = self.X
+        self._outputs_at(t)
+
+    def substep(self, t: float, dt: float, outputs_ready: bool = False) -> None:
+        """One step of the plan's Runge-Kutta method of X from t over dt: stage 0 from the
+        outputs at (t, X) (evaluated here unless ``outputs_ready``), then the stages 1..., each
+        re-evaluating the stage outputs, then X advanced. ``where`` names the block and time
+        being evaluated (for a stop's message)."""
+        X, Xs, K = self.X, self.Xs, self.K
+        if not outputs_ready:
+            self.stage_outputs(t)
+        self._derivatives_at(t, 0)
+        for stage in self.plan.stages[1:]:
+            Xs[:] = X
+            for j, aij in stage.increments:
+                Xs += (dt * aij) * K[j]
+            ti = t + stage.c * dt
+            self._outputs_at(ti)
+            self._derivatives_at(ti, stage.index)
+        for bi, ki in zip(self.plan.weights, K):
+            X += (dt * bi) * ki
+
+    def _outputs_at(self, t: float) -> None:
+        """The stage blocks' outputs at t from the stage state Xs."""
+        S, where = self.S, self.where
         where[1] = t
         for e in self.minor_evals:
             where[0] = e.name
@@ -286,39 +309,15 @@ class Master:
             for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
                 view[:] = value
 
-    def substep(self, t: float, dt: float, outputs_ready: bool = False) -> None:
-        """One step of the plan's Runge-Kutta method of X from t over dt: stage 0 from the
-        outputs at (t, X) (evaluated here unless ``outputs_ready``), then the stages 1..., each
-        re-evaluating the stage outputs, then X advanced. ``where`` names the block and time
-        being evaluated (for a stop's message)."""
-        S, X, Xs, K, where = self.S, self.X, self.Xs, self.K, self.where
-        if not outputs_ready:
-            self.stage_outputs(t)
+    def _derivatives_at(self, t: float, stage: int) -> None:
+        """The continuous blocks' derivatives at t from Xs, into K[stage]."""
+        S, where = self.S, self.where
         where[1] = t
         for block, x, u, gathers, dxs in self.derivs:
             where[0] = block.name
             for buffer, pos, idx in gathers:
                 buffer[pos] = S[idx]
-            dxs[0][:] = block.derivatives(t, x, u)
-        for stage in self.plan.stages[1:]:
-            i = stage.index
-            Xs[:] = X
-            for j, aij in stage.increments:
-                Xs += (dt * aij) * K[j]
-            ti = where[1] = t + stage.c * dt
-            for e in self.minor_evals:
-                where[0] = e.name
-                for buffer, pos, idx in e.gathers:
-                    buffer[pos] = S[idx]
-                for view, value in zip(e.y, e.block.outputs(ti, e.x, e.u)):
-                    view[:] = value
-            for block, x, u, gathers, dxs in self.derivs:
-                where[0] = block.name
-                for buffer, pos, idx in gathers:
-                    buffer[pos] = S[idx]
-                dxs[i][:] = block.derivatives(ti, x, u)
-        for bi, ki in zip(self.plan.weights, K):
-            X += (dt * bi) * ki
+            dxs[stage][:] = block.derivatives(t, x, u)
 
     def stop_blocks(self) -> None:
         """Stop blocks left started by ``run(keep_started=True)``."""
