@@ -48,11 +48,12 @@ class EventLocator:
             out.append(None if z is None else np.array(z, dtype=float))
         return out
 
-    def _state_at(self, start: np.ndarray, t0: float, t: float) -> list[np.ndarray | None]:
-        """X from ``start`` at t0 advanced to t (one sub-step); the indicators there."""
+    def _state_at(self, start: np.ndarray, t0: float, t: float, fresh: bool = False) -> list[np.ndarray | None]:
+        """X from ``start`` at t0 advanced to t (one sub-step); the indicators there. ``fresh``:
+        the stage outputs at t0 are those of ``start`` still (no sub-step has run since)."""
         self.master.X[:] = start
         if t > t0:
-            self.master.substep(t0, t - t0)
+            self.master.substep(t0, t - t0, outputs_ready=fresh)
         self.master.stage_outputs(t)
         return self.indicators(t)
 
@@ -102,8 +103,10 @@ class EventLocator:
         start, t0, count = X.copy(), t, 0
         self.where = ("?", t)
         z0 = self.indicators(t0)
+        fresh = True  # the outputs at t were evaluated by the step's first phase
         while True:
-            z1 = self._state_at(start, t0, t_next)
+            z1 = self._state_at(start, t0, t_next, fresh)
+            fresh = False
             time_event = min((block.next_event_time() for _, block, *_ in self.blocks), default=math.inf)
             crossings = self._crossings(z0, z1)
             if not crossings and not t0 < time_event <= t_next:

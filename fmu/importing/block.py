@@ -476,8 +476,12 @@ class FmuBlock(Block):
             if terminate:
                 raise ModelError("the FMU asked to terminate the simulation")
             z = self._event_indicators()
-            crossed = bool(z.size) and bool(np.any((z > 0) != (self._indicators > 0)))
-            if not (enter or crossed or t >= self._next_event - 1e-12 * max(1.0, abs(t))):
+            if self.has_state_events():  # the master located and handled its state and time events
+                crossed = timed = False
+            else:
+                crossed = bool(z.size) and bool(np.any((z > 0) != (self._indicators > 0)))
+                timed = t >= self._next_event - 1e-12 * max(1.0, abs(t))
+            if not (enter or crossed or timed):
                 self._indicators = z
                 return None
             return self._event(x)
