@@ -7,8 +7,9 @@ by re-stepping from the step's start (Illinois' regula falsi on the sub-step len
 
 Sub-steps use the plan's Runge-Kutta stages with the step they need; stage outputs, held values
 and derivatives are the master's own (``Master.substep``). A zero indicator just after an event
-is not a crossing (the ball at rest on the ground, just bounced). More than ``MAX_EVENTS`` events
-in one communication step stop the run (Zeno-like behaviour), naming the block and the time.
+takes the sign it moves to (the ball on the ground, just bounced). Events that accumulate (two of
+one block closer than ``ZENO`` times the tolerance, or more than ``MAX_EVENTS`` in one
+communication step: Zeno-like behaviour) stop the run, naming the block and the time.
 """
 
 from __future__ import annotations
@@ -20,28 +21,28 @@ import numpy as np
 
 from blocks.base import Block, ModelError
 
-__all__ = ["EventLocator", "MAX_EVENTS"]
+__all__ = ["MAX_EVENTS", "ZENO", "EventLocator"]
 
 MAX_EVENTS = 1000  # in one communication step
+ZENO = 100  # two events of one block closer than ZENO x the time tolerance: they accumulate
 
 
 @dataclass
 class EventLocator:
     """Event location over the master's continuous state. ``blocks``: (name, block, its stage
     state view, its state view in X, inputs, gathers) of the continuous blocks that can have
-    events."""
+    events. The block and time being evaluated go to ``master.where`` (for a stop's message)."""
 
     master: object
     blocks: list[tuple[str, Block, np.ndarray, np.ndarray, tuple, tuple]]
     tolerance: float
     events: list[tuple[float, str, str]] = field(default_factory=list)  # (t, block, what)
-    where: tuple[str, float] = ("?", 0.0)
 
     def indicators(self, t: float) -> list[np.ndarray | None]:
         """Every block's indicators at t (the stage outputs at t already evaluated)."""
-        out = []
+        out, where = [], self.master.where
         for name, block, x, _, inputs, gathers in self.blocks:
-            self.where = (name, t)
+            where[:] = [name, t]
             for buffer, pos, idx in gathers:
                 buffer[pos] = self.master.S[idx]
             z = block.event_indicators(t, x, inputs)
@@ -63,10 +64,17 @@ class EventLocator:
         for b, (z0, z1) in enumerate(zip(before, after)):
             if z0 is None or z1 is None:
                 continue
-            for i in np.flatnonzero((z0 > 0) != (z1 > 0)):
-                if z0[i] != 0.0:  # a zero where the step starts is where the last event left it
-                    found.append((b, int(i)))
+            found += [(b, int(i)) for i in np.flatnonzero((z0 > 0) != (z1 > 0)) if z0[i] != 0.0]
         return found
+
+    def _leaving(self, start: np.ndarray, t0: float, t_next: float, z0: list) -> list:
+        """The indicators an event left at exactly zero (the ball on the ground, just bounced)
+        take the sign they move to, a tolerance later: a flight up and down again within the
+        rest of the step then shows as a crossing."""
+        if not any(z is not None and np.any(z == 0.0) for z in z0):
+            return z0
+        later = self._state_at(start, t0, min(t_next, t0 + 10 * self.tolerance))
+        return [z if z is None or w is None else np.where(z == 0.0, w, z) for z, w in zip(z0, later)]
 
     def _locate(self, start: np.ndarray, t0: float, t1: float, z0: list, z1: list,
                 crossings: list[tuple[int, int]]) -> float:
@@ -101,13 +109,13 @@ class EventLocator:
         """X from t to the communication point t_next, every event on the way located and handled."""
         master, X = self.master, self.master.X
         start, t0, count = X.copy(), t, 0
-        self.where = ("?", t)
         z0 = self.indicators(t0)
         fresh = True  # the outputs at t were evaluated by the step's first phase
         while True:
             z1 = self._state_at(start, t0, t_next, fresh)
             fresh = False
-            time_event = min((block.next_event_time() for _, block, *_ in self.blocks), default=math.inf)
+            time_event, timed = min(((block.next_event_time(), name) for name, block, *_ in self.blocks),
+                                    default=(math.inf, ""))
             crossings = self._crossings(z0, z1)
             if not crossings and not t0 < time_event <= t_next:
                 return
@@ -116,20 +124,25 @@ class EventLocator:
                 t_event = time_event
             self._state_at(start, t0, t_event)
             for name, block, _, x, inputs, gathers in self.blocks:
-                self.where = (name, t_event)
+                master.where[:] = [name, t_event]
                 for buffer, pos, idx in gathers:
                     buffer[pos] = master.S[idx]
                 new = block.on_event(t_event, x, inputs)
                 if new is not None:
                     x[:] = new
-            what = "time event" if t_event == time_event else ", ".join(
-                f"{self.blocks[b][0]} indicator {i}" for b, i in crossings)
-            self.events.append((t_event, self.blocks[crossings[0][0]][0] if crossings else "", what))
+            if t_event == time_event:
+                who, what = timed, "time event"
+            else:
+                who, what = self.blocks[crossings[0][0]][0], ", ".join(f"indicator {i}" for _, i in crossings)
+            previous = next((e for e in reversed(self.events) if e[1] == who), None)
+            self.events.append((t_event, who, what))
             count += 1
-            if count > MAX_EVENTS:
-                raise ModelError(f"more than {MAX_EVENTS} events between t = {t:.6g} s and {t_next:.6g} s "
-                                 f"(Zeno-like): the last {what} at t = {t_event:.10g} s")
+            if count > MAX_EVENTS or (previous is not None and t_event - previous[0] < ZENO * self.tolerance):
+                raise ModelError(f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t_event:.12g} s, "
+                                 f"{t_event - previous[0] if previous else 0:.3g} s after the one before "
+                                 f"({count} events since t = {t:.6g} s)")
             if t_event >= t_next:
                 return
             master.stage_outputs(t_event)
-            start, t0, z0 = X.copy(), t_event, self.indicators(t_event)
+            start, t0 = X.copy(), t_event
+            z0 = self._leaving(start, t0, t_next, self.indicators(t0))

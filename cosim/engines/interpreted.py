@@ -229,7 +229,7 @@ class Master:
                     try:
                         events.advance(t, (k + 1) * h)
                     finally:
-                        current, now = events.where if events.where[0] != "?" else self.where
+                        current, now = self.where
                 else:  # 4. one Runge-Kutta step
                     try:
                         self.substep(t, h, outputs_ready=True)

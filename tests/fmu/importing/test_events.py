@@ -63,3 +63,17 @@ def test_run_json_counts_the_events(fmus, fmu_diagram, tmp_path):
                        "simulation: {t_end: 1.0, step: 0.01}\n")
     cosim.run(path, out=tmp_path / "out")
     assert '"events": 1,' in (tmp_path / "out" / "run.json").read_text()  # bounces at 0.45 s and 1.08 s
+
+
+def test_events_that_accumulate_stop_the_run_at_the_accumulation_point(fmus, fmu_diagram):
+    path = fmu_diagram(f"diagram: ball\nblocks:\n  ball: {{type: fmu, path: {fmus['ball']}, interface: me, "
+                       "params: {e: 0.5}}\nsimulation: {t_end: 2.0, step: 0.01}\n")
+    with cosim.load(path) as diagram:
+        result = diagram.simulate()
+    first = np.sqrt(2 * H0 / G)
+    zeno = first * (1 + 2 * 0.5 / (1 - 0.5))  # the bounces' times add up to this
+    assert result.status == "failed" and "events accumulate (Zeno-like)" in result.message
+    assert "block 'ball'" in result.message
+    stopped = float(result.message.split("at t = ")[1].split(" s")[0])
+    assert abs(stopped - zeno) < 1e-4 and result.time[-1] <= zeno  # what was computed is kept
+    assert result["ball.h"].min() > -1e-6  # it never fell through the floor
