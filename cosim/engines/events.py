@@ -43,8 +43,7 @@ class EventLocator:
         out, where = [], self.master.where
         for name, block, x, _, inputs, gathers in self.blocks:
             where[:] = [name, t]
-            for buffer, pos, idx in gathers:
-                buffer[pos] = self.master.S[idx]
+            self.master.gather(gathers)
             z = block.event_indicators(t, x, inputs)
             out.append(None if z is None else np.array(z, dtype=float))
         return out
@@ -79,11 +78,11 @@ class EventLocator:
     def _locate(self, start: np.ndarray, t0: float, t1: float, z0: list, z1: list,
                 crossings: list[tuple[int, int]]) -> float:
         """The earliest crossing time in (t0, t1], bracketed to ``tolerance`` (the right end:
-        the indicator has changed sign there)."""
+        the indicator has changed sign there); ``z1``: the indicators at t1."""
         earliest = t1
         for b, i in crossings:
             lo, hi, g_lo, g_hi, side = t0, earliest, z0[b][i], None, 0
-            z_hi = self._state_at(start, t0, hi)[b]
+            z_hi = z1[b] if hi == t1 else self._state_at(start, t0, hi)[b]
             if z_hi is None or (z_hi[i] > 0) == (g_lo > 0):
                 continue  # it crosses after the earliest one found
             g_hi = z_hi[i]
@@ -125,8 +124,7 @@ class EventLocator:
             self._state_at(start, t0, t_event)
             for name, block, _, x, inputs, gathers in self.blocks:
                 master.where[:] = [name, t_event]
-                for buffer, pos, idx in gathers:
-                    buffer[pos] = master.S[idx]
+                master.gather(gathers)
                 new = block.on_event(t_event, x, inputs)
                 if new is not None:
                     x[:] = new

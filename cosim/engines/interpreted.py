@@ -188,7 +188,7 @@ class Master:
             Xs[:] = X
             for e in self.constant_evals:
                 current = e.name
-                self._gather(e.gathers)
+                self.gather(e.gathers)
                 for view, value in zip(e.y, e.block.outputs(0.0, e.x, e.u)):
                     view[:] = value
             if kernel is not None and (failure := kernel.constants()) is not None:
@@ -219,7 +219,7 @@ class Master:
                 for block, x, u, gathers, timing in updates:  # 3. discrete updates at hits
                     if timing.due(k):
                         current = block.name
-                        self._gather(gathers)
+                        self.gather(gathers)
                         x[:] = block.update(t, x, u)
                 if kernel is not None:
                     if (failure := kernel.step(k, t, h)) is not None:
@@ -325,7 +325,8 @@ class Master:
             block.stop()
         self.started_blocks = []
 
-    def _gather(self, gathers) -> None:
+    def gather(self, gathers) -> None:
+        """Fill input buffers from the signal vector (the gathers of ``_inputs``)."""
         for buffer, pos, idx in gathers:
             buffer[pos] = self.S[idx]
 

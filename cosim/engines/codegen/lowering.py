@@ -119,6 +119,7 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
     layout = signal_layout(diagram)
     plan = plan_step(diagram, simulation or diagram.simulation)
     out = Lowered([], layout, plan)
+    updating = {t.name for t in plan.updates}
     for i, timing in enumerate(plan.outputs):
         name = timing.name
         block = diagram.blocks[name]
@@ -149,7 +150,7 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
                 refs[symbol] = ("S", slot) if slot is not None else ("c", float(value))
         outputs = [e for port in eq.outputs.values() for e in port]
         first = layout.signals[(name, block.output_ports()[0].name)][0] if block.output_ports() else 0
-        held_update = not timing.continuous and timing.every and eq.states and name in {t.name for t in plan.updates}
+        held_update = not timing.continuous and timing.every and eq.states and name in updating
         explicit = held_update and eq.updates is not None
         with_outputs = held_update and rates_with_outputs(block, eq)
         derivatives = [] if explicit or with_outputs or (not timing.continuous and not held_update) \
