@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import sympy as sp
 
 from blocks.base import Port
 from blocks.parameters import Parameter, ParameterError
-from blocks.symbolic import Equations, SymbolicBlock, element_symbols, port_symbols
+from blocks.symbolic import Equations, Mode, SymbolicBlock, element_symbols, port_symbols
 
 __all__ = ["Gain", "Product", "Saturation", "Sum"]
 
@@ -114,17 +115,28 @@ class Saturation(SymbolicBlock):
     """Saturation.
 
     y = min(max(u, lower), upper)
+
+    Run continuous with ``zero_crossings`` (the default, as Simulink's), each element is in a
+    mode (-1 at the lower limit, 0 between, +1 at the upper) that changes at located events
+    (indicators u - lower and u - upper), so that between events y is smooth in u.
     """
 
     parameters = (
         Parameter("lower", -1.0, description="lower limit"),
         Parameter("upper", 1.0, description="upper limit"),
+        Parameter("zero_crossings", True, "boolean", description="run continuous: the limits switch at located events"),
     )
     sample_times = _ELEMENTWISE
 
     def setup(self) -> None:
         if self.params.lower > self.params.upper:
             raise ParameterError("lower", "must not exceed upper")
+
+    def switches_at_events(self) -> bool:
+        return self.params.zero_crossings
+
+    def mode_starts(self) -> np.ndarray:
+        return np.zeros(self.width if self.has_state_events() else 0)
 
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("u", self.width),)
@@ -135,4 +147,11 @@ class Saturation(SymbolicBlock):
     def equations(self) -> Equations:
         lower, upper = sp.symbols("lower upper", real=True)
         u = port_symbols(self.input_ports())["u"]
-        return memoryless(self, {"y": [sp.Min(sp.Max(v, lower), upper) for v in u]}, {"lower": lower, "upper": upper})
+        eq = memoryless(self, {"y": [sp.Min(sp.Max(v, lower), upper) for v in u]}, {"lower": lower, "upper": upper})
+        if self.has_state_events():
+            limits = sp.symbols(f"m_0:{len(u)}", real=True)
+            eq.outputs["y"] = [sp.Piecewise((upper, sp.Eq(m, 1)), (lower, sp.Eq(m, -1)), (v, True))
+                               for m, v in zip(limits, u)]
+            eq.modes = [Mode(m, sp.Piecewise((1, v > upper), (-1, v < lower), (0, True))) for m, v in zip(limits, u)]
+            eq.indicators = [z for v in u for z in (v - lower, v - upper)]
+        return eq

@@ -240,8 +240,18 @@ class Block:
         return math.inf
 
     def on_event(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> np.ndarray | None:
-        """At an event at time t (state x, inputs u): the discrete update; a new state or None."""
+        """At an event at time t (state x, inputs u): the discrete update; a new state or None.
+        A block whose outputs changed with it sets ``modes_changed``: the master re-evaluates the
+        outputs and calls ``on_event`` again until no block's modes change (event iteration)."""
         return None
+
+    #: Set by ``on_event``: the block's discrete modes changed (see there).
+    modes_changed: bool = False
+
+    @property
+    def modes(self) -> np.ndarray:
+        """The current values of the block's discrete modes (``blocks.symbolic.Mode``); none here."""
+        return np.zeros(0)
 
     def has_update(self) -> bool:
         """Whether a held run calls ``update`` at the hits: with states, or an ``update`` of its

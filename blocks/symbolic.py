@@ -21,7 +21,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from blocks.base import Block, ModelError
 
-__all__ = ["MATH", "Equations", "EquationsError", "PythonPrinter", "SymbolicBlock", "check_equations",
+__all__ = ["MATH", "Equations", "EquationsError", "Mode", "PythonPrinter", "SymbolicBlock", "check_equations",
            "derived_feedthrough", "element_symbols", "equations_of", "guard_message", "port_symbols",
            "rates_with_outputs",
            "parameter_value", "smooth_sign", "square_as_product", "symbolic_jacobian"]
@@ -45,6 +45,18 @@ def symbolic_jacobian(exprs: sp.Matrix, wrt: list[sp.Symbol]) -> sp.Matrix:
     return jacobian.replace(lambda e: isinstance(e, sp.Derivative) and e.expr.func == sp.sign, lambda e: sp.S.Zero)
 
 
+@dataclass(frozen=True)
+class Mode:
+    """A discrete mode variable (a float such as -1, 0, +1): the equations use ``symbol`` where
+    a switch would be (``sgn(dq)``, contact open or closed), so that between events every right-hand
+    side is smooth. It starts at ``start`` and changes only at events, to ``update``: an
+    expression of t, the states, the inputs, the parameters and the modes before the event."""
+
+    symbol: sp.Symbol
+    update: sp.Expr
+    start: float = 0.0
+
+
 @dataclass
 class Equations:
     """A block's equations: ``outputs`` and ``derivatives`` are expressions in ``time``,
@@ -62,11 +74,18 @@ class Equations:
     #: A held block's next state at a hit, x_d <- updates(t, x_d, u) (a unit delay: the input);
     #: None: forward Euler on ``derivatives`` over the block's interval (``Block.update``).
     updates: list[sp.Expr] | None = None
+    #: Discrete modes (a continuous block's switches, located as events by the master).
+    modes: list[Mode] = field(default_factory=list)
+    #: Zero-crossing functions of t, x, u, p and the modes: an event where one changes sign.
+    indicators: list[sp.Expr] = field(default_factory=list)
+    #: The states just after the modes changed at an event, in t, x, u, p and the new modes
+    #: (a joint that sticks: its velocity set to exactly 0); None: the states do not jump.
+    resets: list[sp.Expr] | None = None
 
     def arguments(self) -> list[sp.Symbol]:
-        """The argument order of the numeric functions: t, x, u (port by port), p."""
+        """The argument order of the numeric functions: t, x, u (port by port), modes, p."""
         return [self.time, *self.states, *(s for port in self.inputs.values() for s in port),
-                *self.parameters.values()]
+                *(m.symbol for m in self.modes), *self.parameters.values()]
 
 
 def square_as_product(printer, expr: sp.Pow) -> str | None:
@@ -175,9 +194,19 @@ def check_equations(block: Block, eq: Equations) -> None:
         raise EquationsError(f"{who}: {n} states but {len(eq.updates)} updates")
     if n and not eq.derivatives and eq.updates is None:
         raise EquationsError(f"{who}: its states have neither derivatives nor updates")
+    if bool(eq.modes) != block.has_state_events() or bool(eq.modes) != bool(eq.indicators):
+        raise EquationsError(f"{who}: {len(eq.modes)} modes and {len(eq.indicators)} event indicators, but "
+                             f"has_state_events() is {block.has_state_events()} (modes need indicators, and a "
+                             "continuous block that switches)")
+    if eq.modes and type(block).mode_starts is not SymbolicBlock.mode_starts and \
+            list(block.mode_starts()) != [m.start for m in eq.modes]:
+        raise EquationsError(f"{who}: mode_starts() {list(block.mode_starts())} differ from its equations' "
+                             f"{[m.start for m in eq.modes]}")
+    if eq.resets is not None and len(eq.resets) != n:
+        raise EquationsError(f"{who}: {n} states but {len(eq.resets)} resets")
     known = set(eq.arguments())
     for expr in (*(e for port in eq.outputs.values() for e in port), *eq.derivatives, *(eq.updates or ()),
-                 *(g for g, _ in eq.guards)):
+                 *(g for g, _ in eq.guards), *eq.indicators, *(m.update for m in eq.modes), *(eq.resets or ())):
         unknown = sorted(str(v) for v in sp.sympify(expr).free_symbols - known)
         if unknown:
             raise EquationsError(f"{who}: its equations use {', '.join(unknown)}, which is not a declared time, "
@@ -250,7 +279,11 @@ class SymbolicBlock(Block):
         splits = np.cumsum([len(port) for port in eq.outputs.values()])[:-1].tolist()
         guards = compile_([g for g, _ in eq.guards]) if eq.guards else None
         updates = compile_(eq.updates) if eq.updates else None
-        return outputs, derivatives, splits, guards, updates
+        events = None
+        if eq.modes:
+            events = (compile_(eq.indicators), compile_([m.update for m in eq.modes]),
+                      compile_(eq.resets) if eq.resets is not None else None)
+        return outputs, derivatives, splits, guards, updates, events
 
     @cached_property
     def _jacobian_functions(self):
@@ -293,10 +326,57 @@ class SymbolicBlock(Block):
 
     def _args(self, t, x, u) -> list[float]:
         flat_u = [v for port in u for v in port.tolist()]
-        return [t, *(x.tolist() if x is not None else ()), *flat_u, *self._parameter_values]
+        return [t, *(x.tolist() if x is not None else ()), *flat_u, *self.modes.tolist(), *self._parameter_values]
+
+    # -- located events ------------------------------------------------------------------------
+    def switches_at_events(self) -> bool:
+        """Whether ``equations()`` declares modes and event indicators (said without building
+        them: planning a cached run needs no sympy). Blocks that switch override it."""
+        return False
+
+    def has_state_events(self) -> bool:
+        """A continuous block that switches: the master locates its events."""
+        return self.sample_time.kind == "continuous" and self.switches_at_events()
+
+    @property
+    def modes(self) -> np.ndarray:
+        """The current values of the equations' modes (their starts until a run changes them)."""
+        modes = self.__dict__.get("_modes")
+        if modes is None:
+            modes = self.__dict__["_modes"] = self.mode_starts()
+        return modes
+
+    def mode_starts(self) -> np.ndarray:
+        """The modes' start values (``Mode.start``); blocks override it to say them without
+        building their equations (a cached compiled run needs no sympy)."""
+        return np.array([m.start for m in self.symbolic.modes], dtype=float) if self.has_state_events() \
+            else np.zeros(0)
+
+    def start(self, step: float) -> None:
+        super().start(step)
+        self.__dict__["_modes"] = self.mode_starts()
+        self.modes_changed = False
+
+    def event_indicators(self, t, x, u):
+        events = self._numeric[5]
+        return None if events is None else np.array(events[0](*self._args(t, x, u)), dtype=float)
+
+    def on_event(self, t, x, u):
+        """The modes' updates from the values before the event; where they changed, the states'
+        resets with the new modes. ``modes_changed`` says whether they did (event iteration)."""
+        events = self._numeric[5]
+        self.modes_changed = False
+        if events is None:
+            return None
+        new = np.array(events[1](*self._args(t, x, u)), dtype=float)
+        if np.array_equal(new, self.modes):
+            return None
+        self.modes_changed = True
+        self.modes[:] = new
+        return None if events[2] is None else np.array(events[2](*self._args(t, x, u)), dtype=float)
 
     def outputs(self, t, x, u):
-        function, _, splits, guards, _ = self._numeric
+        function, _, splits, guards, *_ = self._numeric
         args = self._args(t, x, u)
         if guards is not None:
             for value, guard in zip(guards(*args), self.symbolic.guards):
@@ -332,4 +412,4 @@ class SymbolicBlock(Block):
 
 
 #: per-instance caches of what is derived from the equations (a probe copy must not share them)
-_DERIVED = ("_symbolic_form", "_numeric_form", "_jacobian_functions", "_parameter_values", "_rates")
+_DERIVED = ("_symbolic_form", "_numeric_form", "_jacobian_functions", "_parameter_values", "_rates", "_modes")

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import sympy as sp
 
 from blocks.base import Port, State
 from blocks.parameters import Parameter, ParameterError
-from blocks.symbolic import Equations, SymbolicBlock, smooth_sign
+from blocks.symbolic import Equations, Mode, SymbolicBlock, smooth_sign
 
 __all__ = ["TABLE_1", "TwoLinkPlanarArm"]
 
@@ -44,6 +45,16 @@ class TwoLinkPlanarArm(SymbolicBlock):
     lam = [F_tau, F_n] is the task-space force on the end point, added as J^T lam exactly as
     eq. (1) writes it; which sign the surface gives it is FlexibleSurface's ``force_on_arm``.
     ``friction_width`` > 0 replaces sgn(dq) by tanh(dq / width) (0 = exact sgn, as the paper).
+
+    Exact dry friction (width 0) with ``zero_crossings`` (the default) switches at located events,
+    with stiction (README "Friction and contact as events"): each joint is in a mode m_i of
+    {-1, +1} (sliding, friction -a m_i) or 0 (stuck: ddq_i = 0, dq_i = 0, the friction holds it).
+    A sliding joint's event is dq_i crossing zero; it then sticks if the friction torque that
+    would hold it, |T_i| <= a_c (a6 or a7), else slides on with m_i = sgn(T_i). A stuck joint's
+    event is |T_i| reaching a_c (indicator a_c - |T_i|); it then slides with m_i = sgn(T_i).
+    This is the Filippov solution of eq. (1) with sgn, as Modelica's BearingFriction computes it
+    (with equal static and Coulomb friction). ``zero_crossings: false`` evaluates sgn(dq) at every
+    solver stage instead (sgn(0) = 0, the behaviour before events were located).
     """
 
     parameters = (
@@ -57,7 +68,17 @@ class TwoLinkPlanarArm(SymbolicBlock):
         Parameter("dq0", [0.0, 0.0], "vector", unit="rad/s", description="initial joint velocities"),
         Parameter("friction_width", 0.0, unit="rad/s", minimum=0.0,
                   description="dry-friction sign regularisation: 0 = exact sgn"),
+        Parameter("tip_dynamics", False, "boolean",
+                  description="also output the end point's free acceleration and mobility (a surface with stiction)"),
+        Parameter("zero_crossings", True, "boolean",
+                  description="exact dry friction: located events, with stiction (false: sgn at every stage)"),
     )
+
+    def switches_at_events(self) -> bool:
+        return self.params.friction_width == 0 and self.params.zero_crossings
+
+    def mode_starts(self) -> np.ndarray:
+        return np.sign(np.asarray(self.params.dq0, dtype=float)) if self.has_state_events() else np.zeros(0)
 
     def setup(self) -> None:
 
@@ -77,6 +98,9 @@ class TwoLinkPlanarArm(SymbolicBlock):
             Port("dq", 2, "rad/s", "joint velocities"),
             Port("c", 2, "m", "end point [c_tau, c_n] = [x, y]"),
             Port("dc", 2, "m/s", "end-point velocity"),
+            *((Port("ddc_free", 2, "m/s2", "end-point acceleration were lam zero"),
+               Port("mobility", 4, "m/(N.s2)", "d ddc / d lam = J M^-1 J^T, row-major (stuck joints do not move)"))
+              if self.params.tip_dynamics else ()),
         )
 
     def states(self) -> tuple[State, ...]:
@@ -94,13 +118,50 @@ class TwoLinkPlanarArm(SymbolicBlock):
         a1, a2, a3, a4, a5, a6, a7, a8, a9 = (p[f"a{i}"] for i in range(1, 10))
         l1, l2, xi, w = p["l1"], p["l2"], p["xi"], p["friction_width"]
         s21, c21 = sp.sin(q2 - q1), sp.cos(q2 - q1)
-        # u + J^T lam - C dq - F - G - xi, eqs. (1), (22), (25)
-        rhs1 = (u1 + (-l1 * sp.sin(q1) * lam_t + l1 * sp.cos(q1) * lam_n) + a2 * s21 * dq2**2
-                - a4 * dq1 - a6 * smooth_sign(dq1, w) - a8 * sp.cos(q1) - xi)
-        rhs2 = (u2 + (-l2 * sp.sin(q2) * lam_t + l2 * sp.cos(q2) * lam_n) - a2 * s21 * dq1**2
-                - a5 * dq2 - a7 * smooth_sign(dq2, w) - a9 * sp.cos(q2) - xi)
+        jacobian = sp.Matrix([[-l1 * sp.sin(q1), -l2 * sp.sin(q2)], [l1 * sp.cos(q1), l2 * sp.cos(q2)]])  # eq. (25)
+        # u - C dq - G - xi - viscous friction, eqs. (1), (22); with J^T lam: every torque but dry friction
+        free1 = u1 + a2 * s21 * dq2**2 - a4 * dq1 - a8 * sp.cos(q1) - xi
+        free2 = u2 - a2 * s21 * dq1**2 - a5 * dq2 - a9 * sp.cos(q2) - xi
+        drive1 = free1 + (-l1 * sp.sin(q1) * lam_t + l1 * sp.cos(q1) * lam_n)
+        drive2 = free2 + (-l2 * sp.sin(q2) * lam_t + l2 * sp.cos(q2) * lam_n)
         m12 = a2 * c21
-        det = a1 * a3 - m12**2  # M(q)^-1 written out, eq. (22)
+        modes, indicators, resets = [], [], None
+        if self.switches_at_events():
+            m1, m2 = sp.symbols("m1 m2", real=True)
+            rhs1, rhs2 = drive1 - a6 * m1, drive2 - a7 * m2
+            f1, f2 = m1 * m1, m2 * m2  # 1 sliding, 0 stuck
+            # a stuck joint's row is ddq_i = 0; a sliding one's is its row of eq. (22)
+            m11, m22, m12s = f1 * a1 + (1 - f1), f2 * a3 + (1 - f2), f1 * f2 * m12
+            det = m11 * m22 - m12s**2
+            ddq1 = (m22 * (f1 * rhs1) - m12s * (f2 * rhs2)) / det
+            ddq2 = (m11 * (f2 * rhs2) - m12s * (f1 * rhs1)) / det
+            inverse = sp.Matrix([[m22 * f1, -m12s * f2], [-m12s * f1, m11 * f2]]) / det  # M'^-1 diag(f)
+            coulomb = sp.Matrix([a6 * m1, a7 * m2])
+            # the dry-friction torque that holds joint i still (the other joint as its mode says)
+            hold1 = drive1 - f2 * m12 * rhs2 / a3
+            hold2 = drive2 - f1 * m12 * rhs1 / a1
+            for m, dq, hold, limit, v0 in ((m1, dq1, hold1, a6, self.params.dq0[0]),
+                                           (m2, dq2, hold2, a7, self.params.dq0[1])):
+                sticks = sp.Piecewise((0, sp.Abs(hold) <= limit), (sp.sign(hold), True))
+                modes.append(Mode(m, sp.Piecewise((m, sp.And(sp.Ne(m, 0), sp.Eq(sp.sign(dq), m))), (sticks, True)),
+                                  float(np.sign(v0))))
+                indicators.append(sp.Piecewise((dq, sp.Ne(m, 0)), (limit - sp.Abs(hold), True)))
+            # a joint that sticks, or whose velocity has not the sign of its mode, is at rest
+            resets = [q1, q2, *(sp.Piecewise((0, sp.Ne(sp.sign(dq), m)), (dq, True))
+                                for m, dq in ((m1, dq1), (m2, dq2)))]
+        else:
+            rhs1 = drive1 - a6 * smooth_sign(dq1, w)  # F(dq), eq. (23)
+            rhs2 = drive2 - a7 * smooth_sign(dq2, w)
+            det = a1 * a3 - m12**2  # M(q)^-1 written out, eq. (22)
+            ddq1, ddq2 = (a3 * rhs1 - m12 * rhs2) / det, (a1 * rhs2 - m12 * rhs1) / det
+            inverse = sp.Matrix([[a3, -m12], [-m12, a1]]) / det
+            coulomb = sp.Matrix([a6 * smooth_sign(dq1, w), a7 * smooth_sign(dq2, w)])
+        tip = {}
+        if self.params.tip_dynamics:  # ddc = J ddq + dJ/dt dq, ddq = M^-1 (free + J^T lam - coulomb)
+            centripetal = sp.Matrix([-l1 * sp.cos(q1) * dq1**2 - l2 * sp.cos(q2) * dq2**2,
+                                     -l1 * sp.sin(q1) * dq1**2 - l2 * sp.sin(q2) * dq2**2])
+            ddc_free = jacobian * inverse * (sp.Matrix([free1, free2]) - coulomb) + centripetal
+            tip = {"ddc_free": list(ddc_free), "mobility": list(jacobian * inverse * jacobian.T)}
         return Equations(
             time=t,
             states=[q1, q2, dq1, dq2],
@@ -112,6 +173,8 @@ class TwoLinkPlanarArm(SymbolicBlock):
                 "c": [l1 * sp.cos(q1) + l2 * sp.cos(q2), l1 * sp.sin(q1) + l2 * sp.sin(q2)],  # eq. (24)
                 "dc": [-l1 * sp.sin(q1) * dq1 - l2 * sp.sin(q2) * dq2,
                        l1 * sp.cos(q1) * dq1 + l2 * sp.cos(q2) * dq2],  # J dq, eq. (25)
+                **tip,
             },
-            derivatives=[dq1, dq2, (a3 * rhs1 - m12 * rhs2) / det, (a1 * rhs2 - m12 * rhs1) / det],
+            derivatives=[dq1, dq2, ddq1, ddq2],
+            modes=modes, indicators=indicators, resets=resets,
         )

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import sympy as sp
 
 from blocks.base import Port
 from blocks.parameters import Parameter
-from blocks.symbolic import Equations, SymbolicBlock, smooth_sign
+from blocks.symbolic import Equations, Mode, SymbolicBlock, smooth_sign
 
 __all__ = ["FlexibleSurface"]
 
@@ -29,6 +30,19 @@ class FlexibleSurface(SymbolicBlock):
     ``De`` (N.s/m) adds Kelvin-Voigt damping to F_n; dF_n stays Ke dc_n (the sensor rate of the
     elastic part: the exact rate would need the acceleration).
     ``friction_width`` > 0 replaces sgn(dc_tau) by tanh(dc_tau / width) (0 = exact sgn).
+
+    With ``zero_crossings`` (the default) the switches are located events: sgn(dc_tau) is a mode
+    m_tau = sgn(dc_tau) set at the events where dc_tau crosses or leaves zero (the surface has no
+    stiction of its own: at dc_tau = 0 its friction is 0, the arm's joints stick); unilateral
+    contact is a mode closed/open, closed while c_n <= height and F_n <= 0 (indicators
+    c_n - height and F_n). ``zero_crossings: false`` evaluates both at every solver stage.
+
+    ``stiction`` (with located events) lets the end point stick to the surface: from the arm's
+    ``ddc_free`` and ``mobility`` (TwoLinkPlanarArm ``tip_dynamics``) the surface computes the
+    tangential force that holds the end point, H = -(ddc_free_tau + W_tau,n lam_n) / W_tau,tau, and
+    m_tau is 0 (stuck, lam_tau = H) while |H| <= mu |F_n|; else the end point slides (m_tau = -sgn(H)
+    when it starts). Without it, an end point that would stick makes the friction chatter, which the
+    master stops as Zeno-like.
     """
 
     parameters = (
@@ -42,10 +56,28 @@ class FlexibleSurface(SymbolicBlock):
         Parameter("De", 0.0, unit="N.s/m", minimum=0.0, description="Kelvin-Voigt damping (0: none, as the paper)"),
         Parameter("friction_width", 0.0, unit="m/s", minimum=0.0,
                   description="friction sign regularisation: 0 = exact sgn"),
+        Parameter("zero_crossings", True, "boolean",
+                  description="friction sign and contact switch at located events (false: at every stage)"),
+        Parameter("stiction", False, "boolean",
+                  description="the end point sticks (needs the arm's ddc_free and mobility; located events)"),
     )
 
+    def switches_at_events(self) -> bool:
+        return self.params.zero_crossings and (self.params.friction_width == 0 or self.params.contact == "unilateral")
+
+    def mode_starts(self) -> np.ndarray:
+        if not self.has_state_events():
+            return np.zeros(0)
+        p = self.params
+        exact = p.friction_width == 0
+        return np.array([1.0] * (p.contact == "unilateral") + [0.0] * (exact and (p.force_on_arm == "reaction"
+                                                                                    or p.stiction)) + [0.0] * exact)
+
     def input_ports(self) -> tuple[Port, ...]:
-        return (Port("c", 2, "m", "end point [c_tau, c_n]"), Port("dc", 2, "m/s", "end-point velocity"))
+        return (Port("c", 2, "m", "end point [c_tau, c_n]"), Port("dc", 2, "m/s", "end-point velocity"),
+                *((Port("ddc_free", 2, "m/s2", "the arm's end-point acceleration were lam zero"),
+                   Port("mobility", 4, "m/(N.s2)", "the arm's d ddc / d lam, row-major"))
+                  if self.params.stiction else ()))
 
     def output_ports(self) -> tuple[Port, ...]:
         return (
@@ -60,18 +92,52 @@ class FlexibleSurface(SymbolicBlock):
         depth = c_n - p["height"]
         force = p["Ke"] * depth + p["De"] * dc_n  # eq. (6)
         rate = p["Ke"] * dc_n
+        events = self.switches_at_events()
+        modes, indicators = [], []
         if self.params.contact == "unilateral":  # no force above the surface, never a pull
-            force = sp.Piecewise((0, depth > 0), (sp.Min(force, 0), True))
-            rate = sp.Piecewise((0, depth > 0), (rate, True))
-        friction = smooth_sign(dc_tau, p["friction_width"])
+            if events:
+                closed = sp.Symbol("m_contact", real=True)
+                modes.append(Mode(closed, sp.Piecewise((1, sp.And(depth <= 0, force <= 0)), (0, True)), 1.0))
+                indicators += [depth, force]
+                force, rate = closed * force, closed * rate
+            else:
+                force = sp.Piecewise((0, depth > 0), (sp.Min(force, 0), True))
+                rate = sp.Piecewise((0, depth > 0), (rate, True))
+        exact = events and self.params.friction_width == 0
+        magnitude = sp.Abs(force)
+        if exact and (self.params.force_on_arm == "reaction" or self.params.stiction):
+            pressing = sp.Symbol("m_normal", real=True)  # sgn(F_n): |F_n| is smooth between its events
+            modes.append(Mode(pressing, sp.sign(force)))
+            indicators.append(force)
+            magnitude = pressing * force
+        friction = sp.Symbol("m_friction", real=True) if exact else smooth_sign(dc_tau, p["friction_width"])
         if self.params.force_on_arm == "literal":
             lam = [p["mu"] * force * friction, force]  # eq. (34)
         else:
-            lam = [-p["mu"] * sp.Abs(force) * friction, -force]
+            lam = [-p["mu"] * magnitude * friction, -force]
+        inputs = {"c": [c_tau, c_n], "dc": [dc_tau, dc_n]}
+        if self.params.stiction:
+            inputs["ddc_free"] = list(sp.symbols("ddc_free_tau ddc_free_n", real=True))
+            inputs["mobility"] = list(sp.symbols("W_tt W_tn W_nt W_nn", real=True))
+        if exact and self.params.stiction:
+            w_tt, w_tn = inputs["mobility"][:2]
+            # the tangential force that keeps the end point still (W_tt = 0: it cannot move that way)
+            hold = -(inputs["ddc_free"][0] + w_tn * lam[1]) / sp.Max(w_tt, sp.Float(1e-300))
+            limit = p["mu"] * magnitude
+            starts = sp.Piecewise((0, sp.Abs(hold) <= limit), (-sp.sign(hold), True))
+            update = sp.Piecewise((friction, sp.And(sp.Ne(friction, 0), sp.Eq(sp.sign(dc_tau), friction))),
+                                  (starts, True))
+            indicators.append(sp.Piecewise((dc_tau, sp.Ne(friction, 0)), (limit - sp.Abs(hold), True)))
+            lam[0] = sp.Piecewise((hold, sp.Eq(friction, 0)), (lam[0], True))
+            modes.append(Mode(friction, update))
+        elif exact:
+            modes.append(Mode(friction, sp.sign(dc_tau)))
+            indicators.append(dc_tau)
         return Equations(
             time=sp.Symbol("t", real=True),
             states=[],
-            inputs={"c": [c_tau, c_n], "dc": [dc_tau, dc_n]},
+            inputs=inputs,
             parameters=p,
             outputs={"lam": lam, "F_n": [force], "dF_n": [rate]},
+            modes=modes, indicators=indicators,
         )

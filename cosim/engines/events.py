@@ -6,10 +6,18 @@ by re-stepping from the step's start (Illinois' regula falsi on the sub-step len
 (``Block.next_event_time``) are stepped onto exactly. The communication grid stays t_k = k h.
 
 Sub-steps use the plan's Runge-Kutta stages with the step they need; stage outputs, held values
-and derivatives are the master's own (``Master.substep``). A zero indicator just after an event
-takes the sign it moves to (the ball on the ground, just bounced). Events that accumulate (two of
-one block closer than ``ZENO`` times the tolerance, or more than ``MAX_EVENTS`` in one
-communication step: Zeno-like behaviour) stop the run, naming the block and the time.
+and derivatives are the master's own (``Master.substep``). At an event every block's
+``on_event`` runs, the stage outputs are re-evaluated, and while a block's modes changed this is
+repeated (event iteration, at most ``MAX_ITERATIONS`` times). The modes of symbolic blocks are
+settled the same way once at t = 0 (``initialize``). A zero indicator just after an event takes
+the sign it moves to (the ball on the ground, just bounced); where a block with modes has one
+that leaves zero (a joint released from sticking, the end point starting to slide), its modes
+follow a step of ``LEAVE`` tolerances later. Events that accumulate (two of one block closer
+than ``ZENO`` times the tolerance, or more than ``MAX_EVENTS`` in one communication step:
+Zeno-like behaviour) stop the run, naming the block and the time.
+
+The compiled engine's C loop (``codegen.c_source``) performs the same operations in the same
+order; the Python engine runs this class over its generated functions.
 """
 
 from __future__ import annotations
@@ -21,22 +29,28 @@ import numpy as np
 
 from blocks.base import Block, ModelError
 
-__all__ = ["MAX_EVENTS", "ZENO", "EventLocator"]
+__all__ = ["LEAVE", "MAX_EVENTS", "MAX_ITERATIONS", "ZENO", "EventLocator"]
 
 MAX_EVENTS = 1000  # in one communication step
 ZENO = 100  # two events of one block closer than ZENO x the time tolerance: they accumulate
+MAX_ITERATIONS = 20  # event iterations at one event
+LEAVE = 10  # an indicator left at zero is looked at LEAVE x the time tolerance later
 
 
 @dataclass
 class EventLocator:
-    """Event location over the master's continuous state. ``blocks``: (name, block, its stage
+    """Event location over a stepper's continuous state X. ``blocks``: (name, block, its stage
     state view, its state view in X, inputs, gathers) of the continuous blocks that can have
-    events. The block and time being evaluated go to ``master.where`` (for a stop's message)."""
+    events. The stepper (the interpreted ``Master``, or the Python engine's generated model)
+    gives ``X``, ``substep``, ``stage_outputs``, ``gather`` and ``where`` (the block and time
+    being evaluated, for a stop's message)."""
 
     master: object
     blocks: list[tuple[str, Block, np.ndarray, np.ndarray, tuple, tuple]]
     tolerance: float
-    events: list[tuple[float, str, str]] = field(default_factory=list)  # (t, block, what)
+    times: list[float] = field(default_factory=list)  # of the events
+    #: per block whose modes an event changed: (t, block, cause, modes before, modes after)
+    log: list[tuple[float, str, str, tuple, tuple]] = field(default_factory=list)
 
     def indicators(self, t: float) -> list[np.ndarray | None]:
         """Every block's indicators at t (the stage outputs at t already evaluated)."""
@@ -65,15 +79,6 @@ class EventLocator:
                 continue
             found += [(b, int(i)) for i in np.flatnonzero((z0 > 0) != (z1 > 0)) if z0[i] != 0.0]
         return found
-
-    def _leaving(self, start: np.ndarray, t0: float, t_next: float, z0: list) -> list:
-        """The indicators an event left at exactly zero (the ball on the ground, just bounced)
-        take the sign they move to, a tolerance later: a flight up and down again within the
-        rest of the step then shows as a crossing."""
-        if not any(z is not None and np.any(z == 0.0) for z in z0):
-            return z0
-        later = self._state_at(start, t0, min(t_next, t0 + 10 * self.tolerance))
-        return [z if z is None or w is None else np.where(z == 0.0, w, z) for z, w in zip(z0, later)]
 
     def _locate(self, start: np.ndarray, t0: float, t1: float, z0: list, z1: list,
                 crossings: list[tuple[int, int]]) -> float:
@@ -104,13 +109,78 @@ class EventLocator:
             earliest = hi
         return earliest
 
+    def handle(self, t: float, who: str, cause: str, only_modes: bool = False) -> None:
+        """The event at t caused by block ``who`` (X at t, the stage outputs evaluated there):
+        every block's ``on_event`` (``only_modes``: the blocks with modes), the stage outputs
+        again, and again while modes changed (event iteration). Logged: a row for ``who`` and one
+        for each block whose modes changed."""
+        master = self.master
+        blocks = [b for b in self.blocks if b[1].modes.size] if only_modes else self.blocks
+        first, trigger = len(self.log), cause
+        seen = [[block.modes.copy()] for _, block, *_ in blocks]  # each block's modes in this event
+        for _ in range(MAX_ITERATIONS):
+            changed = False
+            for (name, block, _, x, inputs, gathers), history in zip(blocks, seen):
+                master.where[:] = [name, t]
+                master.gather(gathers)
+                old, before = history[-1], x.copy()
+                new = block.on_event(t, x, inputs)
+                if block.modes_changed and any(np.array_equal(block.modes, m) for m in history):
+                    # back to modes it had at this event (stick constraints that hold the same
+                    # motion twice: which one holds it is undetermined): it keeps its last ones
+                    block.modes[:] = old
+                    x[:] = before
+                    continue
+                if new is not None:
+                    x[:] = new
+                if block.modes_changed:
+                    changed = True
+                    history.append(block.modes.copy())
+                    self.log.append((t, name, cause, tuple(old.tolist()), tuple(block.modes.tolist())))
+            master.stage_outputs(t)
+            if not changed:
+                break
+            cause = "iteration"
+        else:
+            master.where[:] = [self.log[-1][1], t]
+            raise ModelError(f"the modes do not settle at t = {t:.12g} s after {MAX_ITERATIONS} event iterations "
+                             f"(block '{self.log[-1][1]}' switches {self.log[-1][3]} -> {self.log[-1][4]})")
+        if who and not any(row[1] == who for row in self.log[first:]):
+            modes = tuple(next(b for n, b, *_ in self.blocks if n == who).modes.tolist())
+            self.log.insert(first, (t, who, trigger, modes, modes))
+
+    def initialize(self, t: float) -> bool:
+        """The modes settled at the start (the stage outputs at t evaluated); whether any changed."""
+        logged = len(self.log)
+        self.handle(t, "", "start", only_modes=True)
+        if len(self.log) > logged:
+            self.times.append(t)
+            return True
+        return False
+
     def advance(self, t: float, t_next: float) -> None:
         """X from t to the communication point t_next, every event on the way located and handled."""
-        master, X = self.master, self.master.X
+        X = self.master.X
         start, t0, count = X.copy(), t, 0
         z0 = self.indicators(t0)
         fresh = True  # the outputs at t were evaluated by the step's first phase
         while True:
+            if any(z is not None and np.any(z == 0.0) for z in z0):  # the sign it takes, LEAVE tolerances on
+                t_leave = min(t_next, t0 + LEAVE * self.tolerance)
+                later = self._state_at(start, t0, t_leave, fresh)
+                fresh = False
+                if any(block.modes.size and np.any((z == 0.0) & (w != 0.0))
+                       for (_, block, *_), z, w in zip(self.blocks, z0, later) if z is not None):
+                    logged = len(self.log)
+                    self.handle(t_leave, "", "leaves zero", only_modes=True)  # the modes follow that sign
+                    if len(self.log) > logged:
+                        self.times.append(t_leave)
+                    if t_leave >= t_next:
+                        return
+                    start, t0 = X.copy(), t_leave
+                    z0 = self.indicators(t0)
+                    continue
+                z0 = [z if z is None or w is None else np.where(z == 0.0, w, z) for z, w in zip(z0, later)]
             z1 = self._state_at(start, t0, t_next, fresh)
             fresh = False
             time_event, timed = min(((block.next_event_time(), name) for name, block, *_ in self.blocks),
@@ -122,25 +192,28 @@ class EventLocator:
             if t0 < time_event <= t_event:
                 t_event = time_event
             self._state_at(start, t0, t_event)
-            for name, block, _, x, inputs, gathers in self.blocks:
-                master.where[:] = [name, t_event]
-                master.gather(gathers)
-                new = block.on_event(t_event, x, inputs)
-                if new is not None:
-                    x[:] = new
             if t_event == time_event:
                 who, what = timed, "time event"
             else:
-                who, what = self.blocks[crossings[0][0]][0], ", ".join(f"indicator {i}" for _, i in crossings)
-            previous = next((e for e in reversed(self.events) if e[1] == who), None)
-            self.events.append((t_event, who, what))
+                who = self.blocks[crossings[0][0]][0]
+                what = ", ".join(f"indicator {i}" for b, i in crossings if b == crossings[0][0])
+            previous, logged = self._last.get(who), len(self.log)
+            self.handle(t_event, who, what)
+            self.times.append(t_event)
             count += 1
-            if count > MAX_EVENTS or (previous is not None and t_event - previous[0] < ZENO * self.tolerance):
+            # an event that switched nothing (a velocity left a hair off zero, crossing back) cannot chatter
+            switched = any(row[3] != row[4] or not row[3] for row in self.log[logged:])
+            if switched:
+                self._last[who] = t_event
+            if count > MAX_EVENTS or (switched and previous is not None and t_event - previous < ZENO * self.tolerance):
+                self.master.where[:] = [who, t_event]
                 raise ModelError(f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t_event:.12g} s, "
-                                 f"{t_event - previous[0] if previous else 0:.3g} s after the one before "
+                                 f"{t_event - previous if previous is not None else 0:.3g} s after the one before "
                                  f"({count} events since t = {t:.6g} s)")
             if t_event >= t_next:
                 return
-            master.stage_outputs(t_event)
             start, t0 = X.copy(), t_event
-            z0 = self._leaving(start, t0, t_next, self.indicators(t0))
+            z0 = self.indicators(t0)
+
+    def __post_init__(self) -> None:
+        self._last: dict[str, float] = {}  # each block's last event time

@@ -131,7 +131,7 @@ class Master:
     def _event_locator(self) -> EventLocator | None:
         """Event location where a continuous block can have events (a model-exchange FMU)."""
         blocks = [(e.name, e.block, e.x, self._x_views[e.name], e.u, e.gathers) for e in self.continuous_evals
-                  if e.block.has_state_events()]
+                  if e.block.has_state_events() and e.at_stages]
         return EventLocator(self, blocks, self.sim.event_tolerance) if blocks else None
 
     def _inputs(self, name: str, block: Block, slots: dict) -> tuple[tuple, tuple]:
@@ -207,6 +207,14 @@ class Master:
                 if kernel is not None and (failure := kernel.outputs(k, t)) is not None:
                     current, now, text = failure
                     raise ModelError(text)
+                if k == 0 and events is not None and events.initialize(t):  # the modes settled: outputs again
+                    current = self.where[0]
+                    for e in evals:
+                        if e.every:
+                            current = e.name
+                            self.gather(e.gathers)
+                            for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
+                                view[:] = value
                 if not math.isfinite(S.sum() + X.sum() + self.D.sum()) and not self._finite():
                     raise _Stop("diverged", self._where_not_finite(t))
                 if plan.recorded(k):  # 2. record
@@ -270,7 +278,7 @@ class Master:
                 bar.update((bar.total if status == "completed" else k) - bar.n)
                 bar.close()
         wall = clock.perf_counter() - started
-        info = {} if events is None else {"events": len(events.events), "event_log": list(events.events)}
+        info = {} if events is None else {"events": len(events.times), "event_log": list(events.log)}
         return Result(times[:done], rows[:done], self.signal_infos, status=status, message=message,
                       wall_time=wall, error=error, info=info)
 

@@ -118,10 +118,11 @@ def plan_step(diagram: BlockDiagram, simulation: Simulation) -> StepPlan:
 
 
 def _needed_at_stages(diagram: BlockDiagram) -> set[str]:
-    """Continuous blocks with continuous states, and continuous blocks feeding one of these
-    (through continuous blocks): the blocks whose stage outputs can reach a derivative."""
+    """Continuous blocks with continuous states or state events (their indicators are watched
+    between communication points), and continuous blocks feeding one of these (through
+    continuous blocks): the blocks whose stage outputs can reach a derivative or an indicator."""
     continuous = {n for n, b in diagram.blocks.items() if b.sample_time.kind == "continuous"}
-    needed = {n for n in continuous if diagram.blocks[n].initial_state().size}
+    needed = {n for n in continuous if diagram.blocks[n].initial_state().size or diagram.blocks[n].has_state_events()}
     feeds: dict[str, set[str]] = {}
     for c in diagram.connections:
         feeds.setdefault(c.target.block, set()).add(c.source.block)

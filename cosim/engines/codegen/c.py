@@ -14,7 +14,7 @@ import numpy as np
 from cosim.core.diagram import BlockDiagram
 from cosim.engines.codegen.c_source import c_source
 from cosim.engines.codegen.lowering import lower
-from cosim.engines.codegen.model import GeneratedModel, Outcome, Values
+from cosim.engines.codegen.model import EV, FAILURES, EventState, GeneratedModel, Outcome, Values
 from cosim.engines.step import failed_message
 from cosim.errors import CosimError
 from fmu.importing.slave import Fmi2Slave
@@ -52,7 +52,7 @@ class CompiledModel(GeneratedModel):
         index = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
         long, double, address = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
         lib.cosim_run.argtypes = [real, real, real, index, real, long, long, long, double, long, index, long, real,
-                                  long, real, ctypes.POINTER(long), ctypes.POINTER(double), real]
+                                  long, real, ctypes.POINTER(long), ctypes.POINTER(double), real, real, real, real]
         lib.cosim_constants.argtypes = [address] * 5
         lib.cosim_outputs.argtypes = [long, double, *[address] * 7]
         lib.cosim_step.argtypes = [long, double, *[address] * 6, double, address, ctypes.POINTER(double)]
@@ -62,7 +62,8 @@ class CompiledModel(GeneratedModel):
             lib.cosim_run_slaves.argtypes = [*lib.cosim_run.argtypes, ctypes.POINTER(Fmi2Slave), index]
             lib.cosim_run_slaves.restype = long
 
-    def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves) -> Outcome:
+    def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves,
+                 events: EventState) -> Outcome:
         failure, t_failure = ctypes.c_long(-1), ctypes.c_double(0.0)
         x, d, p, ev, r = values.x, values.d, values.p, values.every, values.r
         S = np.zeros(max(1, self.manifest["n_y"]))  # kept across chunks: held outputs live here
@@ -79,13 +80,14 @@ class CompiledModel(GeneratedModel):
             while first <= steps:
                 last = min(steps, first + self.CHUNK - 1)
                 due = last // record_every + 1 + (1 if last == steps and steps % record_every else 0)
+                located = (events.m, events.evs, events.log)
                 if slaves is None:
                     row = self._lib.cosim_run(x, d, p, ev, r, first, last, steps, *common, row, S,
-                                              ctypes.byref(failure), ctypes.byref(t_failure), kept)
+                                              ctypes.byref(failure), ctypes.byref(t_failure), kept, *located)
                 else:
                     row = self._lib.cosim_run_slaves(x, d, p, ev, r, first, last, steps, *common, row, S,
-                                                     ctypes.byref(failure), ctypes.byref(t_failure), kept, handles,
-                                                     slave_failure)
+                                                     ctypes.byref(failure), ctypes.byref(t_failure), kept, *located,
+                                                     handles, slave_failure)
                     if slave_failure[0] >= 0:
                         which, call, status = (int(v) for v in slave_failure)
                         name = self.manifest["externals"][which]
@@ -93,6 +95,10 @@ class CompiledModel(GeneratedModel):
                         error = self.diagram.blocks[name].slave_error(what, t_failure.value, status)
                         return Outcome(row, -1, t_failure.value, "failed", failed_message(name, t_failure.value,
                                                                                           str(error)))
+                if failure.value == FAILURES["log_full"]:  # a larger log, and on from that step
+                    events.grow()
+                    first, failure.value = int(events.evs[EV["resume"]]), -1
+                    continue
                 if failure.value != -1 or row < due:
                     break
                 first = last + 1

@@ -10,6 +10,7 @@ master ``cosim_outputs`` (outputs at t_k) and ``cosim_step`` (updates and one Ru
 
 from __future__ import annotations
 
+from cosim.engines.codegen.c_events import event_functions, event_locator
 from cosim.engines.codegen.lowering import (
     CPrinter,
     ExternalBlock,
@@ -18,12 +19,14 @@ from cosim.engines.codegen.lowering import (
     c_reference,
     print_assignments,
 )
-from cosim.engines.codegen.model import DIVERGED, GENERATOR
+from cosim.engines.codegen.model import DIVERGED, EV, FAILURES, GENERATOR
 from cosim.engines.step import StepPlan
+
+EV_ROWS, EV_CAPACITY = f"evs[{EV['rows']}]", f"evs[{EV['capacity']}]"
 
 __all__ = ["c_source"]
 
-_ARGS = "double t, const double *x, const double *d, const double *p, double *r"
+_ARGS = "double t, const double *x, const double *d, const double *m, const double *p, double *r"
 
 
 def _assign(block_assignments, render, temporary: str, target: str, rest=None) -> list[str]:
@@ -38,11 +41,13 @@ def _block_functions(lb: LoweredBlock) -> str:
     body = _assign(lb.outputs, render, "tmp{}", "S[{}]", rates) + _assign(lb.guards, render, "gtmp{}", "g[{}]")
     text = (f"/* block {i}: {lb.name} ({lb.type_name}) */\n"
             f"static void outputs_{i}({_ARGS}, double *S, double *g) {{\n"
-            "    (void)t; (void)x; (void)d; (void)p; (void)r; (void)S; (void)g;\n" + "\n".join(body) + "\n}\n")
+            "    (void)t; (void)x; (void)d; (void)m; (void)p; (void)r; (void)S; (void)g;\n" + "\n".join(body) + "\n}\n")
+    if lb.events is not None:
+        text += event_functions(lb)
     if lb.timing.continuous and lb.derivatives.reduced:
         body = _assign(lb.derivatives, render, "tmp{}", "dx[{}]")
         text += (f"static void derivatives_{i}({_ARGS}, const double *S, double *dx) {{\n"
-                 "    (void)t; (void)x; (void)d; (void)p; (void)r; (void)S;\n" + "\n".join(body) + "\n}\n")
+                 "    (void)t; (void)x; (void)d; (void)m; (void)p; (void)r; (void)S;\n" + "\n".join(body) + "\n}\n")
     elif lb.has_update:
         n, first = lb.n_states, lb.first_state
         if lb.rates_first is not None:  # forward Euler on the rates its outputs computed
@@ -88,15 +93,15 @@ def _hit(lb: LoweredBlock, held: list[str]) -> str:
 
 def _step_text(plan: StepPlan, indent: str) -> tuple[str, str]:
     """The Runge-Kutta stages (after stage 0's derivatives) and the final update, as C."""
-    stages = [f"{indent}derivatives(t, x, d, p, r, S, k[0]);"]
+    stages = [f"{indent}derivatives(t, x, d, m, p, r, S, k[0]);"]
     for stage in plan.stages[1:]:
         increments = "".join(f" xs[i] += (h * {a!r}) * k[{j}][i];" for j, a in stage.increments)
         stages.append(
             f"{indent}for (i = 0; i < NX; i++) {{ xs[i] = x[i];{increments} }}\n"
             f"{indent}ti = t + {stage.c!r} * h;\n"
-            f"{indent}stage_outputs(ti, xs, d, p, r, S, g);\n"
+            f"{indent}stage_outputs(ti, xs, d, m, p, r, S, g);\n"
             f"{indent}if ((*failure = failed(g)) >= 0) {{ *t_failure = ti; keep(kept, S, xs, d, g); return row; }}\n"
-            f"{indent}derivatives(ti, xs, d, p, r, S, k[{stage.index}]);")
+            f"{indent}derivatives(ti, xs, d, m, p, r, S, k[{stage.index}]);")
     advance = "".join(f" x[i] += (h * {b!r}) * k[{j}][i];" for j, b in enumerate(plan.weights))
     return "\n".join(stages), f"{indent}for (i = 0; i < NX; i++) {{{advance} }}"
 
@@ -108,7 +113,7 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
     blocks = {lb.name: lb for lb in lowered.blocks}
     functions = [_block_functions(lb) for lb in lowered.blocks]
     functions += [_slave_functions(e, block) for e, block in enumerate(lowered.externals)]
-    call = "    outputs_{0}(t, x, d, p, r, S, g);"
+    call = "    outputs_{0}(t, x, d, m, p, r, S, g);"
     constants = [call.format(blocks[t.name].index) for t in plan.constants if t.name in blocks]
     outputs = []
     for timing in plan.outputs:
@@ -118,7 +123,7 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
         line = call.format(lb.index)
         outputs.append(line if timing.continuous else f"    if ({_hit(lb, held)}) {line.strip()}")
     stage_outputs = [call.format(blocks[t.name].index) for t in plan.minor if t.name in blocks]
-    derivatives = [f"    derivatives_{lb.index}(t, x, d, p, r, S, dx);" for lb in lowered.blocks
+    derivatives = [f"    derivatives_{lb.index}(t, x, d, m, p, r, S, dx);" for lb in lowered.blocks
                    if lb.timing.continuous and lb.derivatives.reduced]
     updates = [f"    if ({_hit(blocks[t.name], held)}) update_{blocks[t.name].index}(t, x, d, p, r, S);"
                for t in plan.updates if t.name in blocks and blocks[t.name].has_update]
@@ -136,6 +141,8 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
 #define NR {lowered.n_r}
 #define NS {lowered.signals.size}
 #define NG {len(lowered.guards)}
+#define NM {lowered.n_m}
+#define NZ {lowered.n_z}
 #define DIM(n) ((n) > 0 ? (n) : 1)
 
 /* an external block stepped through the FMI 2.0 co-simulation API (fmu.importing.slave.Fmi2Slave) */
@@ -154,15 +161,15 @@ typedef struct {{
 
 {chr(10).join(functions)}
 /* 1. outputs at communication point n, in evaluation order (held blocks at their hits) */
-static void outputs(long n, double t, const double *x, const double *d, const double *p, double *r, double *S,
-                    double *g, const long *ev) {{
+static void outputs(long n, double t, const double *x, const double *d, const double *m, const double *p, double *r,
+                    double *S, double *g, const long *ev) {{
     (void)n; (void)ev;
 {chr(10).join(outputs)}
 }}
 
 /* outputs of the continuous blocks at a Runge-Kutta stage */
 static void stage_outputs({_ARGS}, double *S, double *g) {{
-    (void)t; (void)x; (void)d; (void)p; (void)r; (void)S; (void)g;
+    (void)t; (void)x; (void)d; (void)m; (void)p; (void)r; (void)S; (void)g;
 {chr(10).join(stage_outputs)}
 }}
 
@@ -174,7 +181,7 @@ static void updates(long n, double t, const double *x, double *d, const double *
 }}
 
 static void derivatives({_ARGS}, const double *S, double *dx) {{
-    (void)t; (void)x; (void)d; (void)p; (void)r; (void)S; (void)dx;
+    (void)t; (void)x; (void)d; (void)m; (void)p; (void)r; (void)S; (void)dx;
 {chr(10).join(derivatives)}
 }}
 
@@ -205,7 +212,7 @@ static void keep(double *kept, const double *S, const double *x, const double *d
 
 /* constant blocks, once before a run (t = 0); -1 or the failed guard */
 long cosim_constants(const double *d, const double *p, double *r, double *S, double *kept) {{
-    double g[DIM(NG)], x[DIM(NX)], t = 0.0;
+    double g[DIM(NG)], x[DIM(NX)], m[DIM(NM)] = {{0.0}}, t = 0.0;
     long failure;
     int i;
     for (i = 0; i < NG; i++) g[i] = 0.0;
@@ -220,18 +227,18 @@ long cosim_constants(const double *d, const double *p, double *r, double *S, dou
    failed guard, and keep the signals, states and guards where it failed. */
 long cosim_outputs(long n, double t, const double *x, const double *d, const double *p, double *r, double *S,
                    const long *ev, double *kept) {{
-    double g[DIM(NG)];
+    double g[DIM(NG)], m[DIM(NM)] = {{0.0}};
     long failure;
     int i;
     for (i = 0; i < NG; i++) g[i] = 0.0;
-    outputs(n, t, x, d, p, r, S, g, ev);
+    outputs(n, t, x, d, m, p, r, S, g, ev);
     if ((failure = failed(g)) >= 0) keep(kept, S, x, d, g);
     return failure;
 }}
 
 long cosim_step(long n, double t, double *x, double *d, const double *p, double *r, double *S, const long *ev,
                 double h, double *kept, double *t_failure) {{
-    double xs[DIM(NX)], k[{len(plan.weights)}][DIM(NX)], g[DIM(NG)], ti;
+    double xs[DIM(NX)], k[{len(plan.weights)}][DIM(NX)], g[DIM(NG)], m[DIM(NM)] = {{0.0}}, ti;
     long row = -1, *failure = &row;
     int i;
     (void)ti;
@@ -243,11 +250,14 @@ long cosim_step(long n, double t, double *x, double *d, const double *p, double 
 }}
 """
     n_stages = len(plan.weights)
-    return text + _run_loop("cosim_run", "", "", "", "", stages, advance, n_stages) + \
-        (_slave_loop(n_slaves, stages, advance, n_stages) if n_slaves else "")
+    events = bool(lowered.n_z)
+    if events:
+        text += event_locator(lowered)
+    return text + _run_loop("cosim_run", "", "", "", "", stages, advance, n_stages, events) + \
+        (_slave_loop(n_slaves, stages, advance, n_stages, events) if n_slaves else "")
 
 
-def _slave_loop(n_slaves: int, stages: str, advance: str, n_stages: int) -> str:
+def _slave_loop(n_slaves: int, stages: str, advance: str, n_stages: int, events: bool) -> str:
     fail = "{{ slave_failure[0] = {e}; slave_failure[1] = call; slave_failure[2] = status; *t_failure = t; " \
            "return row; }}"
     outputs = "".join(f"\n        call = 0;\n        if (n % slaves[{e}].every == 0 && "
@@ -257,31 +267,53 @@ def _slave_loop(n_slaves: int, stages: str, advance: str, n_stages: int) -> str:
                     f"(status = slave_step_{e}(&slaves[{e}], S, t, &call)) > 1) " + fail.format(e=e)
                     for e in range(n_slaves))
     return _run_loop("cosim_run_slaves", ", const Slave *slaves, long *slave_failure", outputs, steps,
-                     "\n    int status = 0, call = 0;", stages, advance, n_stages)
+                     "\n    int status = 0, call = 0;", stages, advance, n_stages, events)
 
 
 def _run_loop(name: str, extra: str, before_outputs: str, before_stages: str, locals_: str, stages: str,
-              advance: str, n_stages: int) -> str:
+              advance: str, n_stages: int, events: bool) -> str:
     """cosim_run and, with external blocks, cosim_run_slaves: the same loop, where the external
-    blocks are stepped through their Slave handles as the master steps them."""
+    blocks are stepped through their Slave handles as the master steps them. With located
+    events (``events``) the modes are settled at t = 0 and each step is the locator's
+    ``advance``; the loop returns at the top of a step when the event log is half full
+    (failure ``FAILURES["log_full"]``, evs[EV["resume"]] the step to go on from, with a larger log)."""
+    if events:
+        grow = (f"\n        if ({EV_ROWS} * 2 > {EV_CAPACITY}) {{ evs[{EV['resume']}] = n; "
+                f"*failure = {FAILURES['log_full']}; return row; }}")
+        settle = ("\n        if (n == 0) {\n"
+                  "            if ((*failure = failed(g)) >= 0) "
+                  "{ *t_failure = t; keep(kept, S, x, d, g); return row; }\n"
+                  "            if ((f = initialize(t, x, d, m, p, r, S, g, evs, log, &changed, t_failure, kept)) >= 0) "
+                  "{ *failure = f; return row; }\n"
+                  "            if (changed) outputs(n, t, x, d, m, p, r, S, g, ev);\n"
+                  "        }")
+        step = ("        if ((f = advance(t, (n + 1) * h, x, d, m, p, r, S, g, evs, log, t_failure, kept)) != -1) "
+                "{ *failure = f; return row; }")
+        locals_ += "\n    long f;\n    int changed = 0;\n    (void)xs; (void)k;"
+    else:
+        grow = settle = ""
+        step = stages + "\n" + advance
     return f"""
 /* Communication points first..last of 0..steps, from x and d (advanced in place) and S (the
    signals, kept by the caller between calls). rows: the signals S[record[j]] at t_k = k h for
    k a multiple of every, and the last; returns the rows written so far, from row.
-   failure: -1, {DIVERGED} (a value not finite at t_failure), or the guard that failed there. */
+   failure: -1, {DIVERGED} (a value not finite at t_failure), the guard that failed there, or an
+   event failure (cosim.engines.codegen.c_events.FAILURES). m: the modes, evs and log: the event
+   locator's state and log. */
 long {name}(double *x, double *d, const double *p, const long *ev, double *r, long first, long last, long steps,
                double h,
                long every, const long *record, long n_record, double *rows, long row, double *S, long *failure,
-               double *t_failure, double *kept{extra}) {{
+               double *t_failure, double *kept, double *m, double *evs, double *log{extra}) {{
     double xs[DIM(NX)], k[{n_stages}][DIM(NX)], g[DIM(NG)];
     long n, j;
     int i;{locals_}
+    (void)m; (void)evs; (void)log;
     *failure = -1;
     for (i = 0; i < NG; i++) g[i] = 0.0;
     for (n = first; n <= last; n++) {{
         double t = n * h, ti;
-        (void)ti;{before_outputs}
-        outputs(n, t, x, d, p, r, S, g, ev);
+        (void)ti;{grow}{before_outputs}
+        outputs(n, t, x, d, m, p, r, S, g, ev);{settle}
         if ((*failure = failed(g)) >= 0) {{ *t_failure = t; keep(kept, S, x, d, g); return row; }}
         if (!finite(S, x, d)) {{ *failure = {DIVERGED}; *t_failure = t; keep(kept, S, x, d, g); return row; }}
         if (n % every == 0 || n == steps) {{
@@ -290,8 +322,7 @@ long {name}(double *x, double *d, const double *p, const long *ev, double *r, lo
         }}
         if (n == steps) break;
         updates(n, t, x, d, p, r, S, ev);{before_stages}
-{stages}
-{advance}
+{step}
     }}
     return row;
 }}

@@ -18,10 +18,10 @@ from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import SignalLayout, signal_layout
 from cosim.engines.step import StepPlan, Timing, plan_step
 
-__all__ = ["CPrinter", "LoweredBlock", "NamedPythonPrinter", "c_reference", "lower", "print_assignments"]
+__all__ = ["BlockEvents", "CPrinter", "LoweredBlock", "NamedPythonPrinter", "c_reference", "lower", "print_assignments"]
 
 #: A reference the printers render: ("t",), ("x", j) continuous state, ("d", j) discrete state,
-#: ("p", k) parameter, ("S", i) signal, ("c", value) an unconnected input's default.
+#: ("m", j) mode, ("p", k) parameter, ("S", i) signal, ("c", value) an unconnected input's default.
 Ref = tuple
 
 
@@ -39,6 +39,20 @@ class Assignments:
             return cls([], [], first)
         common, reduced = sp.cse(exprs, list=False)
         return cls(list(common), list(reduced), first)
+
+
+@dataclass
+class BlockEvents:
+    """A continuous block's located events: its indicators (into z[first_indicator:]), the
+    updates of its modes (m[first_mode:], into a scratch vector from 0) and, where its states
+    jump when they change, the resets of its states (into a scratch vector from 0)."""
+
+    first_mode: int
+    n_modes: int
+    first_indicator: int
+    indicators: Assignments
+    modes: Assignments
+    resets: Assignments | None
 
 
 @dataclass
@@ -65,6 +79,7 @@ class LoweredBlock:
     interval: float  # s between two updates (held blocks)
     n_outputs: int = 0
     rates_first: int | None = None  # in r
+    events: BlockEvents | None = None
 
     @property
     def has_update(self) -> bool:
@@ -92,6 +107,8 @@ class Lowered:
     n_x: int = 0
     n_d: int = 0
     n_r: int = 0  # rates held blocks compute with their outputs
+    n_m: int = 0  # modes of the blocks with located events
+    n_z: int = 0  # their event indicators
     externals: list[ExternalBlock] = field(default_factory=list)
     parameters: list[list[str]] = field(default_factory=list)  # [block, parameter symbol] per p[k]
     #: per guard: [block, message, expression text, [[symbol, reference text], ...]]
@@ -101,17 +118,24 @@ class Lowered:
         """The held blocks evaluated at hits (their every-value a run-time argument), in order."""
         return [lb.name for lb in self.blocks if not lb.timing.continuous and lb.timing.every]
 
+    def event_blocks(self) -> list[LoweredBlock]:
+        """The blocks with located events, in evaluation order (the order events are handled)."""
+        return [lb for lb in self.blocks if lb.events is not None]
+
     def manifest(self) -> dict:
         """What a cached artefact needs besides itself (JSON): sizes, parameter names, guards,
         the held blocks, the external blocks."""
         return {"n_x": self.n_x, "n_d": self.n_d, "n_r": self.n_r, "n_y": self.signals.size,
+                "n_m": self.n_m, "n_z": self.n_z,
+                "event_blocks": [[lb.name, lb.events.first_mode, lb.events.n_modes] for lb in self.event_blocks()],
                 "parameters": self.parameters,
                 "guards": self.guards, "held": self.held(), "externals": [block.name for block in self.externals]}
 
 
 def c_reference(ref: Ref) -> str:
     """The C spelling of a reference, kept in the cache's manifest to word guard messages."""
-    return {"t": "t", "x": "x[{}]", "d": "d[{}]", "p": "p[{}]", "S": "S[{}]"}.get(ref[0], "({!r})").format(*ref[1:])
+    return {"t": "t", "x": "x[{}]", "d": "d[{}]", "m": "m[{}]", "p": "p[{}]", "S": "S[{}]"}.get(
+        ref[0], "({!r})").format(*ref[1:])
 
 
 def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowered:
@@ -141,6 +165,7 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
         kind = "x" if timing.continuous else "d"
         refs: dict[sp.Symbol, Ref] = {eq.time: ("t",)}
         refs.update({s: (kind, first_state + k) for k, s in enumerate(eq.states)})
+        refs.update({mode.symbol: ("m", out.n_m + k) for k, mode in enumerate(eq.modes)})
         for pname, symbol in eq.parameters.items():
             refs[symbol] = ("p", len(out.parameters))
             out.parameters.append([name, pname])
@@ -165,6 +190,13 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
             block.sample_time.period if block.sample_time.kind == "discrete" else float(plan.h),
             len(outputs), out.n_r if with_outputs else None))
         out.n_r += n_states if with_outputs else 0
+        if eq.modes and timing.continuous:
+            out.blocks[-1].events = BlockEvents(
+                out.n_m, len(eq.modes), out.n_z, Assignments.of(list(eq.indicators), out.n_z),
+                Assignments.of([mode.update for mode in eq.modes], 0),
+                Assignments.of(list(eq.resets), 0) if eq.resets is not None else None)
+            out.n_m += len(eq.modes)
+            out.n_z += len(eq.indicators)
         out.guards += [[name, message, str(expr), sorted([str(v), c_reference(refs[v])] for v in expr.free_symbols
                                                          if v in refs)] for expr, message in eq.guards]
     return out

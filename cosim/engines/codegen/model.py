@@ -28,16 +28,24 @@ from blocks.symbolic import guard_message, parameter_value
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout
 from cosim.core.result import Result
+from cosim.engines.events import MAX_ITERATIONS
 from cosim.engines.step import StepPlan, failed_message, interrupted_message, plan_step, where_not_finite
 from cosim.errors import CosimError
 
-__all__ = ["GENERATOR", "GeneratedModel", "Outcome", "compiled_blocks", "has_symbolic_form", "structure_key",
+__all__ = ["CAUSES", "EV", "EV_HEADER", "FAILURES", "GENERATOR", "EventState", "GeneratedModel", "Outcome",
+           "compiled_blocks", "has_symbolic_form", "structure_key",
            "why_not_compiled", "why_not_hybrid"]
 
 GENERATOR = "cosim.engines.codegen/4"
 
 #: a stop the generated code reports: no failure, a guard (>= 0), a non-finite value
 NO_FAILURE, DIVERGED = -1, -2
+#: the generated event locator's state (evs) offsets, log causes and failures (``c_events``)
+EV = {"times": 0, "rows": 1, "capacity": 2, "who": 3, "t": 4, "previous": 5, "count": 6, "what": 7,
+      "tolerance": 8, "since": 9, "resume": 10}
+EV_HEADER = len(EV)
+CAUSES = {-1: "start", -2: "iteration", -3: "leaves zero"}
+FAILURES = {"zeno": -3, "unsettled": -4, "log_full": -5}
 
 
 def has_symbolic_form(block: Block) -> bool:
@@ -139,6 +147,40 @@ class Values:
     d: np.ndarray
     every: np.ndarray
     r: np.ndarray
+    m: np.ndarray  # the modes of the blocks with located events, their starts
+
+
+class EventState:
+    """What the generated event locator keeps across calls (``c_events``): the modes ``m``,
+    its state ``evs`` and the event log (rows of ``width``: t, event block, cause, modes
+    before, after), grown on request (``FAILURES["log_full"]``)."""
+
+    ROWS = 1024
+
+    def __init__(self, m: np.ndarray, n_blocks: int, width: int, tolerance: float) -> None:
+        self.m, self.width = m, width
+        self.evs = np.zeros(EV_HEADER + max(1, n_blocks))
+        self.evs[EV_HEADER:] = np.nan  # no block has switched yet
+        self.evs[EV["tolerance"]] = tolerance
+        self.log = np.zeros(self.ROWS * width)
+        self.evs[EV["capacity"]] = self.ROWS
+
+    def grow(self) -> None:
+        rows = int(self.evs[EV["capacity"]])
+        self.log = np.concatenate([self.log, np.zeros(rows * self.width)])
+        self.evs[EV["capacity"]] = 2 * rows
+
+    def rows(self, names: list[str], n_modes: list[int]) -> list[tuple]:
+        """The log as the interpreted engine's ``EventLocator.log``: (t, block, cause, before, after)."""
+        out = []
+        half = (self.width - 3) // 2
+        for row in self.log[:int(min(self.evs[EV["rows"]], self.evs[EV["capacity"]])) * self.width].reshape(
+                -1, self.width):
+            b, cause, n = int(row[1]), int(row[2]), n_modes[int(row[1])]
+            what = CAUSES.get(cause) or ", ".join(f"indicator {i}" for i in range(53) if cause >> i & 1)
+            out.append((float(row[0]), names[b], what, tuple(row[3:3 + n].tolist()),
+                        tuple(row[3 + half:3 + half + n].tolist())))
+        return out
 
 
 @dataclass
@@ -197,7 +239,7 @@ class GeneratedModel:
         raise NotImplementedError
 
     def _execute(self, values: Values, steps: int, h: float, record_every: int, record: np.ndarray,
-                 rows: np.ndarray, kept: np.ndarray, slaves) -> Outcome:
+                 rows: np.ndarray, kept: np.ndarray, slaves, events: EventState) -> Outcome:
         """Run from ``values``, writing ``rows``; where it stopped early, ``kept`` holds the
         signals, the states and the guards there (``kept_size``)."""
         raise NotImplementedError
@@ -216,10 +258,12 @@ class GeneratedModel:
         starts = [diagram.blocks[name].initial_state() for name in plan.continuous]
         held = [diagram.blocks[t.name].initial_state() for t in plan.outputs if not t.continuous]
         every = {t.name: t.every for t in plan.outputs}
+        modes = [diagram.blocks[name].mode_starts() for name, _, _ in self.manifest.get("event_blocks", [])]
         return Values(p, np.ascontiguousarray(np.concatenate(starts) if starts else np.zeros(0), dtype=float),
                       np.ascontiguousarray(np.concatenate(held) if held else np.zeros(0), dtype=float),
                       np.array([every[name] for name in self.manifest["held"]] or [1], dtype=np.int64),
-                      np.zeros(max(1, self.manifest["n_r"])))
+                      np.zeros(max(1, self.manifest["n_r"])),
+                      np.ascontiguousarray(np.concatenate(modes) if modes else np.zeros(1), dtype=float))
 
     def _guard_failure(self, index: int, t: float, kept: np.ndarray, p: np.ndarray) -> tuple[str, str]:
         """(block, text) of a failed guard, worded as SymbolicBlock words it: the guard's value
@@ -263,8 +307,11 @@ class GeneratedModel:
         record = np.array(columns, dtype=np.int64)
         rows = np.zeros((len(points), len(columns)))
         kept = np.zeros(self.kept_size())
+        blocks = self.manifest.get("event_blocks", [])
+        events = EventState(values.m, len(blocks), 3 + 2 * max([n for *_, n in blocks] or [1]),
+                            simulation.event_tolerance)
         started = clock.perf_counter()
-        outcome = self._execute(values, plan.steps, plan.h, plan.record_every, record, rows, kept, slaves)
+        outcome = self._execute(values, plan.steps, plan.h, plan.record_every, record, rows, kept, slaves, events)
         wall = clock.perf_counter() - started
         times = np.array(points, dtype=float) * plan.h
         status, message = outcome.status, outcome.message
@@ -274,8 +321,28 @@ class GeneratedModel:
             message = failed_message(block, outcome.t, text)
         elif outcome.failure == DIVERGED:
             status, message = "diverged", self._diverged(d, plan, outcome.t, kept)
+        elif outcome.failure in (FAILURES["zeno"], FAILURES["unsettled"]):
+            status, message = "failed", self._event_failure(outcome.failure, events)
         elif status == "interrupted":
             message = interrupted_message(outcome.t)
+        info = {"engine": self.engine, "compile_s": self.compile_time, "cached": self.cached}
+        if blocks:
+            info["events"] = int(events.evs[EV["times"]])
+            info["event_log"] = events.rows([name for name, *_ in blocks], [n for *_, n in blocks])
         return Result(times[:outcome.rows], rows[:outcome.rows], infos, status=status or "completed",
-                      message=message, wall_time=wall,
-                      info={"engine": self.engine, "compile_s": self.compile_time, "cached": self.cached})
+                      message=message, wall_time=wall, info=info)
+
+    def _event_failure(self, failure: int, events: EventState) -> str:
+        """Worded as ``EventLocator`` words it."""
+        evs, names = events.evs, [name for name, *_ in self.manifest["event_blocks"]]
+        if failure == FAILURES["unsettled"]:
+            t, (_, who, _, before, after) = evs[EV["t"]], events.rows(names, [n for *_, n in
+                                                                               self.manifest["event_blocks"]])[-1]
+            return failed_message(who, t, f"the modes do not settle at t = {t:.12g} s after {MAX_ITERATIONS} event "
+                                          f"iterations (block '{who}' switches {before} -> {after})")
+        who, t, previous = names[int(evs[EV["who"]])], evs[EV["t"]], evs[EV["previous"]]
+        what = ", ".join(f"indicator {i}" for i in range(53) if int(evs[EV["what"]]) >> i & 1)
+        gap = t - previous if not np.isnan(previous) else 0
+        return failed_message(who, t, f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t:.12g} s, "
+                                      f"{gap:.3g} s after the one before ({int(evs[EV['count']])} events since "
+                                      f"t = {evs[EV['since']]:.6g} s)")

@@ -42,7 +42,7 @@ def test_a_bouncing_ball_at_a_10_ms_step_follows_the_exact_solution_over_four_bo
     times, speeds = exact_bounces(5)
     assert times[3] < 2.0 < times[4]  # four bounces in the run
     assert result.status == "completed" and result.info["events"] == 4
-    located = [t for t, _, _ in result.info["event_log"]]
+    located = [row[0] for row in result.info["event_log"]]
     assert np.max(np.abs(np.array(located) - times[:4])) <= 1e-9
     height = np.array([exact_height(t, times, speeds) for t in result.time])
     assert np.max(np.abs(result["ball.h"][:, 0] - height)) <= 1e-8
