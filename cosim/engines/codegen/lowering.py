@@ -128,6 +128,8 @@ class Lowered:
         return {"n_x": self.n_x, "n_d": self.n_d, "n_r": self.n_r, "n_y": self.signals.size,
                 "n_m": self.n_m, "n_z": self.n_z,
                 "event_blocks": [[lb.name, lb.events.first_mode, lb.events.n_modes] for lb in self.event_blocks()],
+                "event_lowered": [[lb.name, lb.index, lb.events.first_mode, lb.events.n_modes, lb.first_state,
+                                   lb.n_states] for lb in self.event_blocks()],
                 "parameters": self.parameters,
                 "guards": self.guards, "held": self.held(), "externals": [block.name for block in self.externals]}
 

@@ -193,6 +193,7 @@ class Outcome:
     t: float
     status: str | None = None
     message: str = ""
+    events: tuple[int, list] | None = None  # (event count, log) where the engine kept them itself
 
 
 class GeneratedModel:
@@ -326,7 +327,9 @@ class GeneratedModel:
         elif status == "interrupted":
             message = interrupted_message(outcome.t)
         info = {"engine": self.engine, "compile_s": self.compile_time, "cached": self.cached}
-        if blocks:
+        if outcome.events is not None:
+            info["events"], info["event_log"] = outcome.events
+        elif blocks:
             info["events"] = int(events.evs[EV["times"]])
             info["event_log"] = events.rows([name for name, *_ in blocks], [n for *_, n in blocks])
         return Result(times[:outcome.rows], rows[:outcome.rows], infos, status=status or "completed",

@@ -1,0 +1,240 @@
+"""The Python engine for diagrams with located events: the step's pieces generated as Python
+functions over arrays (outputs at a point, stage outputs, derivatives, updates, and each event
+block's indicators, mode updates and resets), run by ``EventStepper`` with the interpreted
+engine's own ``EventLocator``, so that the events, the event iteration and the numbers are the
+interpreted engine's. (Without events the engine inlines the whole loop: ``python``.)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from blocks.base import ModelError
+from cosim.engines.codegen.lowering import Lowered, LoweredBlock, NamedPythonPrinter, Ref, print_assignments
+from cosim.engines.codegen.model import DIVERGED, EventState, Outcome, Values
+from cosim.engines.events import EventLocator
+from cosim.engines.step import StepPlan, failed_message
+
+__all__ = ["EventStepper", "event_module"]
+
+
+def _spell(ref: Ref) -> str:
+    kind = ref[0]
+    if kind == "t":
+        return "t"
+    if kind == "c":
+        if not math.isfinite(ref[1]):
+            raise ValueError(f"an unconnected input's default is {ref[1]}")
+        return f"({ref[1]!r})"
+    return f"{kind}[{ref[1]}]"
+
+
+def _assign(lb: LoweredBlock, what, temporary: str, target: str, rest=None) -> list[str]:
+    render = {symbol: _spell(ref) for symbol, ref in lb.refs.items()}
+    return print_assignments(what, NamedPythonPrinter, render, temporary, "{} = {}", "{} = {}", target, rest)
+
+
+def _outputs(lb: LoweredBlock) -> list[str]:
+    rates = None if lb.rates_first is None else (lb.n_outputs, "r[{}]", lb.rates_first)
+    return _assign(lb, lb.outputs, f"_b{lb.index}o{{}}", "S[{}]", rates) + \
+        _assign(lb, lb.guards, f"_b{lb.index}g{{}}", "g[{}]")
+
+
+def _update(lb: LoweredBlock) -> list[str]:
+    n, first = lb.n_states, lb.first_state
+    if lb.rates_first is not None:
+        return [f"d[{first + k}] = d[{first + k}] + {lb.interval!r} * r[{lb.rates_first + k}]" for k in range(n)]
+    if lb.updates is not None:
+        lines = _assign(lb, lb.updates, f"_b{lb.index}u{{}}", f"_b{lb.index}n{{}}")
+        return lines + [f"d[{first + k}] = _b{lb.index}n{first + k}" for k in range(n)]
+    lines = _assign(lb, lb.derivatives, f"_b{lb.index}u{{}}", f"_b{lb.index}r{{}}")
+    return lines + [f"d[{first + k}] = d[{first + k}] + {lb.interval!r} * _b{lb.index}r{k}" for k in range(n)]
+
+
+def _function(name: str, arguments: str, body: list[str]) -> list[str]:
+    return [f"def {name}({arguments}):", *(f"    {line}" for line in body or ["pass"]), ""]
+
+
+def event_module(lowered: Lowered, held: list[str]) -> list[str]:
+    """The lines of the generated module."""
+    plan, blocks = lowered.plan, {lb.name: lb for lb in lowered.blocks}
+    args = "t, x, d, m, p, r, S"
+    lines = _function("constants", args + ", g", [line for t in plan.constants if t.name in blocks
+                                                  for line in _outputs(blocks[t.name])])
+    body = []
+    for timing in plan.outputs:
+        lb = blocks.get(timing.name)
+        if lb is None or not timing.every:
+            continue
+        if timing.continuous:
+            body += _outputs(lb)
+        else:
+            body += [f"if n % ev[{held.index(lb.name)}] == 0:", *(f"    {line}" for line in _outputs(lb) or ["pass"])]
+    lines += _function("outputs", "n, " + args + ", g, ev", body)
+    lines += _function("stage_outputs", args + ", g", [line for t in plan.minor if t.name in blocks
+                                                       for line in _outputs(blocks[t.name])])
+    lines += _function("derivatives", args + ", dx",
+                       [line for lb in lowered.blocks if lb.timing.continuous and lb.derivatives.reduced
+                        for line in _assign(lb, lb.derivatives, f"_b{lb.index}d{{}}", "dx[{}]")])
+    body = []
+    for timing in plan.updates:
+        lb = blocks.get(timing.name)
+        if lb is not None and lb.has_update:
+            body += [f"if n % ev[{held.index(lb.name)}] == 0:", *(f"    {line}" for line in _update(lb) or ["pass"])]
+    lines += _function("updates", "n, " + args + ", ev", body)
+    for lb in lowered.event_blocks():
+        ev, i = lb.events, lb.index
+        z = _assign(lb, ev.indicators, f"_z{i}_{{}}", "z[{}]")
+        lines += _function(f"indicators_{i}", args, [f"z = [0.0] * {lowered.n_z}", *z,
+                                                     f"return z[{ev.first_indicator}:"
+                                                     f"{ev.first_indicator + len(ev.indicators.reduced)}]"])
+        lines += _function(f"modes_{i}", args, [f"mn = [0.0] * {ev.n_modes}",
+                                                *_assign(lb, ev.modes, f"_m{i}_{{}}", "mn[{}]"), "return mn"])
+        if ev.resets is not None:
+            lines += _function(f"resets_{i}", args, [f"xn = [0.0] * {lb.n_states}",
+                                                     *_assign(lb, ev.resets, f"_x{i}_{{}}", "xn[{}]"), "return xn"])
+    return lines
+
+
+class _GuardFailed(Exception):
+    def __init__(self, index: int, t: float, x: list) -> None:
+        self.index, self.t, self.x = index, t, list(x)
+
+
+class _View:
+    """A block's part of a list, as the locator handles a block's state view."""
+
+    def __init__(self, values: list, start: int, n: int) -> None:
+        self.values, self.start, self.n = values, start, n
+
+    def copy(self) -> list:
+        return self.values[self.start:self.start + self.n]
+
+    def __setitem__(self, key, new) -> None:
+        self.values[self.start:self.start + self.n] = [float(v) for v in new]
+
+
+class _EventBlock:
+    """An event block of the generated module, as the locator calls a block."""
+
+    def __init__(self, stepper: EventStepper, index: int, modes: np.ndarray, namespace: dict) -> None:
+        self.stepper, self.modes, self.modes_changed = stepper, modes, False
+        self._indicators, self._modes = namespace[f"indicators_{index}"], namespace[f"modes_{index}"]
+        self._resets = namespace.get(f"resets_{index}")
+
+    def _arguments(self, t: float) -> tuple:
+        s = self.stepper
+        return t, s.X, s.D, s.M.tolist(), s.P, s.R, s.S
+
+    def event_indicators(self, t, x, u) -> np.ndarray:
+        return np.array(self._indicators(*self._arguments(t)), dtype=float)
+
+    def on_event(self, t, x, u):
+        """As ``SymbolicBlock.on_event``."""
+        new = np.array(self._modes(*self._arguments(t)), dtype=float)
+        self.modes_changed = False
+        if np.array_equal(new, self.modes):
+            return None
+        self.modes_changed = True
+        self.modes[:] = new
+        return None if self._resets is None else np.array(self._resets(*self._arguments(t)), dtype=float)
+
+    @staticmethod
+    def next_event_time() -> float:
+        return math.inf
+
+
+class EventStepper:
+    """The interpreted master's loop over the generated functions (``event_module``), with its
+    ``EventLocator`` (this object gives the locator ``X``, ``substep``, ``stage_outputs``,
+    ``gather`` and ``where``)."""
+
+    def __init__(self, namespace: dict, manifest: dict, plan: StepPlan, values: Values, events: EventState,
+                 tolerance: float) -> None:
+        self.f, self.plan = namespace, plan
+        self.X, self.D, self.P, self.R = (values.x.tolist(), values.d.tolist(), values.p.tolist(),
+                                          values.r.tolist())
+        self.M, self.EV = events.m, values.every.tolist()
+        self.S, self.G = [0.0] * max(1, manifest["n_y"]), [0.0] * len(manifest["guards"])
+        self.K = [[0.0] * len(self.X) for _ in plan.weights]
+        self.where = ["?", 0.0]
+        located = []
+        for name, index, first_mode, n_modes, first_state, n_states in manifest["event_lowered"]:
+            block = _EventBlock(self, index, self.M[first_mode:first_mode + n_modes], namespace)
+            located.append((name, block, None, _View(self.X, first_state, n_states), (), ()))
+        self.locator = EventLocator(self, located, tolerance)
+
+    def gather(self, gathers) -> None:  # the generated functions read the signals themselves
+        pass
+
+    def _check(self, t: float, x: list) -> None:
+        for index, value in enumerate(self.G):
+            if not value >= 0.0:
+                raise _GuardFailed(index, t, x)
+
+    def stage_outputs(self, t: float, x: list | None = None) -> None:
+        x = self.X if x is None else x
+        self.where[1] = t
+        self.f["stage_outputs"](t, x, self.D, self.M.tolist(), self.P, self.R, self.S, self.G)
+        self._check(t, x)
+
+    def substep(self, t: float, dt: float, outputs_ready: bool = False) -> None:
+        """As ``Master.substep``: the stages' increments added one by one, in the tableau's order."""
+        X, K, m, derivatives = self.X, self.K, self.M.tolist(), self.f["derivatives"]
+        if not outputs_ready:
+            self.stage_outputs(t)
+        derivatives(t, X, self.D, m, self.P, self.R, self.S, K[0])
+        for stage in self.plan.stages[1:]:
+            xs = list(X)
+            for j, a in stage.increments:
+                step, k = dt * a, K[j]
+                xs = [v + step * kv for v, kv in zip(xs, k)]
+            ti = t + stage.c * dt
+            self.stage_outputs(ti, xs)
+            derivatives(ti, xs, self.D, m, self.P, self.R, self.S, K[stage.index])
+        for b, k in zip(self.plan.weights, K):
+            step = dt * b
+            X[:] = [v + step * kv for v, kv in zip(X, k)]
+
+    def run(self, steps: int, h: float, record_every: int, record: np.ndarray, rows: np.ndarray,
+            kept: np.ndarray) -> Outcome:
+        f, X, D, P, R, S, G = self.f, self.X, self.D, self.P, self.R, self.S, self.G
+        row, t = 0, 0.0
+        picks = record.tolist()
+        try:
+            f["constants"](0.0, X, D, self.M.tolist(), P, R, S, G)
+            self._check(0.0, X)
+            for n in range(steps + 1):
+                t = n * h
+                f["outputs"](n, t, X, D, self.M.tolist(), P, R, S, G, self.EV)
+                self._check(t, X)
+                if n == 0 and self.locator.initialize(t):
+                    f["outputs"](n, t, X, D, self.M.tolist(), P, R, S, G, self.EV)
+                    self._check(t, X)
+                if not all(map(math.isfinite, S + X + D)):
+                    kept[:len(S) + len(X) + len(D)] = S + X + D
+                    return self._outcome(row, DIVERGED, t)
+                if n % record_every == 0 or n == steps:
+                    rows[row] = [S[i] for i in picks]
+                    row += 1
+                if n == steps:
+                    break
+                f["updates"](n, t, X, D, self.M.tolist(), P, R, S, self.EV)
+                self.locator.advance(t, (n + 1) * h)
+        except _GuardFailed as failed:
+            kept[:len(S) + len(X) + len(D) + len(G)] = S + failed.x + D + G
+            return self._outcome(row, failed.index, failed.t)
+        except ModelError as exc:
+            return self._outcome(row, -1, self.where[1], "failed", failed_message(self.where[0], self.where[1],
+                                                                                  str(exc)))
+        except KeyboardInterrupt:
+            return self._outcome(row, -1, t, "interrupted")
+        except (OverflowError, ZeroDivisionError, ValueError) as exc:
+            return self._outcome(row, -1, t, "diverged", f"{type(exc).__name__} ({exc}) at t = {t:.6g} s")
+        return self._outcome(row, -1, t)
+
+    def _outcome(self, row: int, failure: int, t: float, status: str | None = None, message: str = "") -> Outcome:
+        return Outcome(row, failure, t, status, message,
+                       events=(len(self.locator.times), list(self.locator.log)))
