@@ -375,6 +375,19 @@ class SymbolicBlock(Block):
         self.modes[:] = new
         return None if events[2] is None else np.array(events[2](*self._args(t, x, u)), dtype=float)
 
+    def settle_modes(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> np.ndarray:
+        """The modes made consistent with (t, x, u) as the master settles them at an event
+        (``on_event`` until they no longer change), for calling the equations directly; the
+        state after any reset."""
+        x = np.array(x, dtype=float)
+        for _ in range(20):
+            new = self.on_event(t, x, u)
+            if new is not None:
+                x = new
+            if not self.modes_changed:
+                return x
+        raise ModelError(f"block '{self.name}': its modes do not settle at t = {t:g} s")
+
     def outputs(self, t, x, u):
         function, _, splits, guards, *_ = self._numeric
         args = self._args(t, x, u)

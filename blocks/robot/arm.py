@@ -49,7 +49,7 @@ class TwoLinkPlanarArm(SymbolicBlock):
     Exact dry friction (width 0) with ``zero_crossings`` (the default) switches at located events,
     with stiction (README "Friction and contact as events"): each joint is in a mode m_i of
     {-1, +1} (sliding, friction -a m_i) or 0 (stuck: ddq_i = 0, dq_i = 0, the friction holds it).
-    A sliding joint's event is dq_i crossing zero; it then sticks if the friction torque that
+    A sliding joint's event is dq_i crossing zero; it then sticks if the dry-friction torque that
     would hold it, |T_i| <= a_c (a6 or a7), else slides on with m_i = sgn(T_i). A stuck joint's
     event is |T_i| reaching a_c (indicator a_c - |T_i|); it then slides with m_i = sgn(T_i).
     This is the Filippov solution of eq. (1) with sgn, as Modelica's BearingFriction computes it
@@ -143,8 +143,10 @@ class TwoLinkPlanarArm(SymbolicBlock):
             for m, dq, hold, limit, v0 in ((m1, dq1, hold1, a6, self.params.dq0[0]),
                                            (m2, dq2, hold2, a7, self.params.dq0[1])):
                 sticks = sp.Piecewise((0, sp.Abs(hold) <= limit), (sp.sign(hold), True))
-                modes.append(Mode(m, sp.Piecewise((m, sp.And(sp.Ne(m, 0), sp.Eq(sp.sign(dq), m))), (sticks, True)),
-                                  float(np.sign(v0))))
+                # sliding on: as it was; stuck but moving (a state set from outside a run): that way
+                update = sp.Piecewise((m, sp.And(sp.Ne(m, 0), sp.Eq(sp.sign(dq), m))),
+                                      (sp.sign(dq), sp.And(sp.Eq(m, 0), sp.Ne(dq, 0))), (sticks, True))
+                modes.append(Mode(m, update, float(np.sign(v0))))
                 indicators.append(sp.Piecewise((dq, sp.Ne(m, 0)), (limit - sp.Abs(hold), True)))
             # a joint that sticks, or whose velocity has not the sign of its mode, is at rest
             resets = [q1, q2, *(sp.Piecewise((0, sp.Ne(sp.sign(dq), m)), (dq, True))

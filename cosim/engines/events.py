@@ -77,7 +77,8 @@ class EventLocator:
         for b, (z0, z1) in enumerate(zip(before, after)):
             if z0 is None or z1 is None:
                 continue
-            found += [(b, int(i)) for i in np.flatnonzero((z0 > 0) != (z1 > 0)) if z0[i] != 0.0]
+            # a value that is not finite is no crossing: the step's end reports the divergence
+            found += [(b, int(i)) for i in np.flatnonzero((z0 > 0) != (z1 > 0)) if z0[i] != 0.0 and np.isfinite(z1[i])]
         return found
 
     def _locate(self, start: np.ndarray, t0: float, t1: float, z0: list, z1: list,
@@ -159,7 +160,16 @@ class EventLocator:
         return False
 
     def advance(self, t: float, t_next: float) -> None:
-        """X from t to the communication point t_next, every event on the way located and handled."""
+        """X from t to the communication point t_next, every event on the way located and handled.
+        A math error on the way (sin of an overflowed angle) means the solution has left the
+        finite numbers: X becomes not finite, and the run stops as diverged at t_next (where C,
+        which raises no such error, finds it too)."""
+        try:
+            self._advance(t, t_next)
+        except (ValueError, OverflowError, ZeroDivisionError):
+            self.master.X[:] = [math.nan] * len(self.master.X)
+
+    def _advance(self, t: float, t_next: float) -> None:
         X = self.master.X
         start, t0, count = X.copy(), t, 0
         z0 = self.indicators(t0)

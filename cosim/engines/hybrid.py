@@ -12,7 +12,7 @@ import numpy as np
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.result import Result
 from cosim.engines.codegen.c import CompiledModel
-from cosim.engines.codegen.model import compiled_blocks
+from cosim.engines.codegen.model import EV, FAILURES, EventState, compiled_blocks
 
 __all__ = ["Kernel", "run_with_slaves"]
 
@@ -27,10 +27,27 @@ class Kernel:
         values = model.values(diagram)
         self.p, self.every = values.p, values.every
         self.kept = np.zeros(model.kept_size())
+        blocks = model.manifest.get("event_blocks", [])
+        self.events = EventState(values.m, len(blocks), 3 + 2 * max([n for *_, n in blocks] or [1]),
+                                 diagram.simulation.event_tolerance)
         self._arrays = (X, D, self.p, values.r, S, self.every, self.kept)  # kept alive: pointed into below
         self._x, self._d, self._p, self._r, self._S, self._ev, self._kept = (
             ctypes.c_void_p(a.ctypes.data) for a in self._arrays)
         self._t_failure = ctypes.c_double(0.0)
+        self._located()
+
+    def _located(self) -> None:
+        """Pointers to the event state (again after the log grew)."""
+        self._m, self._evs, self._log = (ctypes.c_void_p(a.ctypes.data) for a in
+                                         (self.events.m, self.events.evs, self.events.log))
+
+    def info(self) -> dict:
+        """The events the kernel located (as ``Result.info`` has them)."""
+        blocks = self.model.manifest.get("event_blocks", [])
+        if not blocks:
+            return {}
+        return {"events": int(self.events.evs[EV["times"]]),
+                "event_log": self.events.rows([name for name, *_ in blocks], [n for *_, n in blocks])}
 
     def constants(self) -> tuple[str, float, str] | None:
         """The compiled constant blocks' outputs, once before the run."""
@@ -40,16 +57,22 @@ class Kernel:
     def outputs(self, k: int, t: float) -> tuple[str, float, str] | None:
         """The compiled blocks' outputs at t_k; (block, t, message) where a guard failed."""
         failure = self.model._lib.cosim_outputs(k, t, self._x, self._d, self._p, self._r, self._S, self._ev,
-                                                self._kept)
+                                                self._kept, self._m, self._evs, self._log)
         return None if failure < 0 else self._failure(failure, t)
 
     def step(self, k: int, t: float, h: float) -> tuple[str, float, str] | None:
         """The compiled blocks' updates at t_k, then X from t_k to t_k + h (the others held in S)."""
+        evs = self.events.evs
+        if evs[EV["rows"]] * 2 > evs[EV["capacity"]]:
+            self.events.grow()
+            self._located()
         failure = self.model._lib.cosim_step(k, t, self._x, self._d, self._p, self._r, self._S, self._ev, h,
-                                             self._kept, ctypes.byref(self._t_failure))
-        return None if failure < 0 else self._failure(failure, self._t_failure.value)
+                                             self._kept, ctypes.byref(self._t_failure), self._m, self._evs, self._log)
+        return None if failure == -1 else self._failure(failure, self._t_failure.value)
 
     def _failure(self, index: int, t: float) -> tuple[str, float, str]:
+        if index in (FAILURES["zeno"], FAILURES["unsettled"]):
+            return self.model._event_failure(index, self.events)
         block, text = self.model._guard_failure(index, t, self.kept, self.p)
         return block, t, text
 

@@ -60,8 +60,8 @@ class Master:
         self.steps = self.plan.steps
         self._build()
         self.where = ["?", 0.0]  # the block and time being evaluated, for a stop's message
-        self.events = self._event_locator()
         self.kernel = None
+        inside: set[str] = set()
         if kernel is not None:
             self.kernel = Kernel(kernel, diagram, self.S, self.X, self.D)
             inside = self.kernel.names
@@ -72,6 +72,7 @@ class Master:
             self.derivs = [d for d in self.derivs if d[0].name not in inside]
             self.updates = [u for u in self.updates if u[0].name not in inside]
             self.completions = [c for c in self.completions if c[0].name not in inside]
+        self.events = self._event_locator(inside)  # the kernel locates its blocks' events itself
 
     # -- planning --------------------------------------------------------------------------------
     def _build(self) -> None:
@@ -128,10 +129,10 @@ class Master:
         columns, self.signal_infos = shared.recorded(d)
         self.record_index = np.array(columns, dtype=np.intp)
 
-    def _event_locator(self) -> EventLocator | None:
-        """Event location where a continuous block can have events (a model-exchange FMU)."""
+    def _event_locator(self, inside: set[str]) -> EventLocator | None:
+        """Event location where a continuous block can have events (modes, a model-exchange FMU)."""
         blocks = [(e.name, e.block, e.x, self._x_views[e.name], e.u, e.gathers) for e in self.continuous_evals
-                  if e.block.has_state_events() and e.at_stages]
+                  if e.block.has_state_events() and e.at_stages and e.name not in inside]
         return EventLocator(self, blocks, self.sim.event_tolerance) if blocks else None
 
     def _inputs(self, name: str, block: Block, slots: dict) -> tuple[tuple, tuple]:
@@ -279,6 +280,8 @@ class Master:
                 bar.close()
         wall = clock.perf_counter() - started
         info = {} if events is None else {"events": len(events.times), "event_log": list(events.log)}
+        if kernel is not None:
+            info.update(kernel.info())
         return Result(times[:done], rows[:done], self.signal_infos, status=status, message=message,
                       wall_time=wall, error=error, info=info)
 

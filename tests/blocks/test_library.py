@@ -50,7 +50,13 @@ def test_sum_product_saturation():
     assert out(s, 0, None, [1, 1], [3, 1], [10, 0])[0].tolist() == [8, 0]
     assert out(wired(resolve("Product")(ops="*/"), 1), 0, None, [6], [4])[0].tolist() == [1.5]
     saturation = wired(resolve("Saturation")(lower=-1, upper=2), 3)
+    saturation.settle_modes(0.0, np.zeros(0), (a([-3, 0.5, 9]),))
+    assert saturation.modes.tolist() == [-1, 0, 1]  # at the lower limit, between, at the upper
     assert out(saturation, 0, None, [-3, 0.5, 9])[0].tolist() == [-1, 0.5, 2]
+    saturation.modes[:] = 0  # the modes, not the input, choose the branch (they change only at events)
+    assert out(saturation, 0, None, [-3, 0.5, 9])[0].tolist() == [-3, 0.5, 9]
+    plain = wired(resolve("Saturation")(lower=-1, upper=2, zero_crossings=False), 3)
+    assert out(plain, 0, None, [-3, 0.5, 9])[0].tolist() == [-1, 0.5, 2]
     with pytest.raises(EquationsError, match="'Sum' .* takes its port sizes from its connections"):
         resolve("Sum")(signs="+-").outputs(0.0, None, (a([1.0]), a([2.0])))
     with pytest.raises(ParameterError, match="signs"):

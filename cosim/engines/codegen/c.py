@@ -54,8 +54,9 @@ class CompiledModel(GeneratedModel):
         lib.cosim_run.argtypes = [real, real, real, index, real, long, long, long, double, long, index, long, real,
                                   long, real, ctypes.POINTER(long), ctypes.POINTER(double), real, real, real, real]
         lib.cosim_constants.argtypes = [address] * 5
-        lib.cosim_outputs.argtypes = [long, double, *[address] * 7]
-        lib.cosim_step.argtypes = [long, double, *[address] * 6, double, address, ctypes.POINTER(double)]
+        lib.cosim_outputs.argtypes = [long, double, *[address] * 10]
+        lib.cosim_step.argtypes = [long, double, *[address] * 6, double, address, ctypes.POINTER(double),
+                                   *[address] * 3]
         for entry in (lib.cosim_run, lib.cosim_constants, lib.cosim_outputs, lib.cosim_step):
             entry.restype = long
         if hasattr(lib, "cosim_run_slaves"):

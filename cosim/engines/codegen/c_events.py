@@ -279,7 +279,8 @@ static long advance(double t, double t_next, double *x, const double *d, double 
         }}
         if ((f = state_at(start, t0, t_next, fresh, x, d, m, p, r, S, g, z1, t_failure, kept)) >= 0) return f;
         fresh = 0;
-        for (n_cross = 0, i = 0; i < NZ; i++) if ((z0[i] > 0) != (z1[i] > 0) && z0[i] != 0.0) cross[n_cross++] = i;
+        for (n_cross = 0, i = 0; i < NZ; i++)
+            if ((z0[i] > 0) != (z1[i] > 0) && z0[i] != 0.0 && isfinite(z1[i])) cross[n_cross++] = i;
         if (!n_cross) return -1;
         if ((f = locate(start, t0, t_next, z0, z1, cross, n_cross, x, d, m, p, r, S, g, evs, &t_event, t_failure,
                         kept)) >= 0) return f;

@@ -222,39 +222,56 @@ long cosim_constants(const double *d, const double *p, double *r, double *S, dou
     return failure;
 }}
 
-/* Kernel entry points for a hybrid run (the Python master steps the other blocks and owns S,
-   x and d): outputs at point n, then updates and one step from t = n h; both return -1 or the
-   failed guard, and keep the signals, states and guards where it failed. */
-long cosim_outputs(long n, double t, const double *x, const double *d, const double *p, double *r, double *S,
-                   const long *ev, double *kept) {{
-    double g[DIM(NG)], m[DIM(NM)] = {{0.0}};
-    long failure;
-    int i;
-    for (i = 0; i < NG; i++) g[i] = 0.0;
-    outputs(n, t, x, d, m, p, r, S, g, ev);
-    if ((failure = failed(g)) >= 0) keep(kept, S, x, d, g);
-    return failure;
-}}
-
-long cosim_step(long n, double t, double *x, double *d, const double *p, double *r, double *S, const long *ev,
-                double h, double *kept, double *t_failure) {{
-    double xs[DIM(NX)], k[{len(plan.weights)}][DIM(NX)], g[DIM(NG)], m[DIM(NM)] = {{0.0}}, ti;
-    long row = -1, *failure = &row;
-    int i;
-    (void)ti;
-    for (i = 0; i < NG; i++) g[i] = 0.0;
-    updates(n, t, x, d, p, r, S, ev);
-{kernel_stages}
-{kernel_advance}
-    return -1;
-}}
 """
     n_stages = len(plan.weights)
     events = bool(lowered.n_z)
     if events:
         text += event_locator(lowered)
+    text += _kernel_entries(plan, kernel_stages, kernel_advance, events)
     return text + _run_loop("cosim_run", "", "", "", "", stages, advance, n_stages, events) + \
         (_slave_loop(n_slaves, stages, advance, n_stages, events) if n_slaves else "")
+
+
+def _kernel_entries(plan: StepPlan, stages: str, advance: str, events: bool) -> str:
+    """cosim_outputs and cosim_step: a hybrid run's kernel (the Python master steps the other
+    blocks and owns S, x and d); with located events the modes are settled at t = 0 in
+    cosim_outputs and cosim_step is the locator's advance. Both return -1, a failed guard or an
+    event failure, and keep the signals, states and guards where a guard failed."""
+    settle = step = ""
+    if events:
+        settle = ("    if (n == 0) {\n"
+                  "        if ((failure = failed(g)) >= 0) { keep(kept, S, x, d, g); return failure; }\n"
+                  "        if ((failure = initialize(t, x, d, m, p, r, S, g, evs, log, &changed, &t_failure, "
+                  "kept)) >= 0) return failure;\n"
+                  "        if (changed) outputs(n, t, x, d, m, p, r, S, g, ev);\n"
+                  "    }\n")
+        step = "    return advance(t, (n + 1) * h, x, d, m, p, r, S, g, evs, log, t_failure, kept);\n"
+    else:
+        step = f"{stages}\n{advance}\n    return -1;\n"
+    return f"""
+/* Kernel entry points for a hybrid run: outputs at point n, then updates and one step from t = n h */
+long cosim_outputs(long n, double t, double *x, const double *d, const double *p, double *r, double *S,
+                   const long *ev, double *kept, double *m, double *evs, double *log) {{
+    double g[DIM(NG)], t_failure = t;
+    long failure;
+    int i, changed = 0;
+    (void)m; (void)evs; (void)log; (void)changed; (void)t_failure;
+    for (i = 0; i < NG; i++) g[i] = 0.0;
+    outputs(n, t, x, d, m, p, r, S, g, ev);
+{settle}    if ((failure = failed(g)) >= 0) keep(kept, S, x, d, g);
+    return failure;
+}}
+
+long cosim_step(long n, double t, double *x, double *d, const double *p, double *r, double *S, const long *ev,
+                double h, double *kept, double *t_failure, double *m, double *evs, double *log) {{
+    double xs[DIM(NX)], k[{len(plan.weights)}][DIM(NX)], g[DIM(NG)], ti;
+    long row = -1, *failure = &row;
+    int i;
+    (void)ti; (void)xs; (void)k; (void)failure; (void)m; (void)evs; (void)log;
+    for (i = 0; i < NG; i++) g[i] = 0.0;
+    updates(n, t, x, d, p, r, S, ev);
+{step}}}
+"""
 
 
 def _slave_loop(n_slaves: int, stages: str, advance: str, n_stages: int, events: bool) -> str:

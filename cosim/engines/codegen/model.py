@@ -323,7 +323,7 @@ class GeneratedModel:
         elif outcome.failure == DIVERGED:
             status, message = "diverged", self._diverged(d, plan, outcome.t, kept)
         elif outcome.failure in (FAILURES["zeno"], FAILURES["unsettled"]):
-            status, message = "failed", self._event_failure(outcome.failure, events)
+            status, message = "failed", failed_message(*self._event_failure(outcome.failure, events))
         elif status == "interrupted":
             message = interrupted_message(outcome.t)
         info = {"engine": self.engine, "compile_s": self.compile_time, "cached": self.cached}
@@ -335,17 +335,18 @@ class GeneratedModel:
         return Result(times[:outcome.rows], rows[:outcome.rows], infos, status=status or "completed",
                       message=message, wall_time=wall, info=info)
 
-    def _event_failure(self, failure: int, events: EventState) -> str:
-        """Worded as ``EventLocator`` words it."""
+    def _event_failure(self, failure: int, events: EventState) -> tuple[str, float, str]:
+        """(block, t, text) of a Zeno stop or of modes that did not settle, worded as
+        ``EventLocator`` words it."""
         evs, names = events.evs, [name for name, *_ in self.manifest["event_blocks"]]
         if failure == FAILURES["unsettled"]:
             t, (_, who, _, before, after) = evs[EV["t"]], events.rows(names, [n for *_, n in
                                                                                self.manifest["event_blocks"]])[-1]
-            return failed_message(who, t, f"the modes do not settle at t = {t:.12g} s after {MAX_ITERATIONS} event "
-                                          f"iterations (block '{who}' switches {before} -> {after})")
+            return who, t, (f"the modes do not settle at t = {t:.12g} s after {MAX_ITERATIONS} event iterations "
+                            f"(block '{who}' switches {before} -> {after})")
         who, t, previous = names[int(evs[EV["who"]])], evs[EV["t"]], evs[EV["previous"]]
         what = ", ".join(f"indicator {i}" for i in range(53) if int(evs[EV["what"]]) >> i & 1)
         gap = t - previous if not np.isnan(previous) else 0
-        return failed_message(who, t, f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t:.12g} s, "
-                                      f"{gap:.3g} s after the one before ({int(evs[EV['count']])} events since "
-                                      f"t = {evs[EV['since']]:.6g} s)")
+        return who, t, (f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t:.12g} s, "
+                        f"{gap:.3g} s after the one before ({int(evs[EV['count']])} events since "
+                        f"t = {evs[EV['since']]:.6g} s)")

@@ -200,9 +200,12 @@ class EventStepper:
 
     def run(self, steps: int, h: float, record_every: int, record: np.ndarray, rows: np.ndarray,
             kept: np.ndarray) -> Outcome:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # divergence is checked
+            return self._run(steps, h, record_every, record.tolist(), rows, kept)
+
+    def _run(self, steps: int, h: float, record_every: int, picks: list, rows: np.ndarray, kept: np.ndarray) -> Outcome:
         f, X, D, P, R, S, G = self.f, self.X, self.D, self.P, self.R, self.S, self.G
         row, t = 0, 0.0
-        picks = record.tolist()
         try:
             f["constants"](0.0, X, D, self.M.tolist(), P, R, S, G)
             self._check(0.0, X)

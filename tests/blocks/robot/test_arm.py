@@ -40,6 +40,8 @@ def test_defaults_are_table_1_and_the_start_is_on_the_surface():
 def test_the_block_solves_equation_1(q, dq, u, lam):
     arm = TwoLinkPlanarArm()
     x = np.concatenate((q, dq))
+    assert arm.settle_modes(0.0, x, (u, lam)).tolist() == x.tolist()  # moving joints slide: no reset
+    assert arm.modes.tolist() == np.sign(dq).tolist()
     dx = arm.derivatives(0.0, x, (u, lam))
     J = jacobian(q, L1, L2)
     rhs = u + J.T @ lam - coriolis(q, dq, A_TABLE) @ dq - friction(dq, A_TABLE) - gravity(q, A_TABLE) - 0.01
@@ -61,9 +63,17 @@ def test_kinematics_and_jacobian_agree_with_central_differences(q, dq, u, lam):
 
 def test_dry_friction_opposes_motion_and_vanishes_at_rest():
     arm = TwoLinkPlanarArm(a4=0, a5=0, a8=0, a9=0, xi=0, a2=0)
-    dx = arm.derivatives(0.0, np.array([1.0, -1.0, 0.5, -0.5]), (np.zeros(2), np.zeros(2)))
+    moving, rest, no_torque = np.array([1.0, -1.0, 0.5, -0.5]), np.array([1.0, -1.0, 0.0, 0.0]), (np.zeros(2),) * 2
+    arm.settle_modes(0.0, moving, no_torque)
+    dx = arm.derivatives(0.0, moving, no_torque)
     assert dx[2] == pytest.approx(-0.02 / 0.036) and dx[3] == pytest.approx(0.02 / 0.031)
-    assert arm.derivatives(0.0, np.array([1.0, -1.0, 0.0, 0.0]), (np.zeros(2), np.zeros(2)))[2:].tolist() == [0, 0]
+    arm.settle_modes(0.0, rest, no_torque)
+    assert arm.modes.tolist() == [0, 0]  # stuck
+    assert arm.derivatives(0.0, rest, no_torque)[2:].tolist() == [0, 0]
+    # the paper's sgn evaluated at every stage (sgn(0) = 0): the same here
+    plain = TwoLinkPlanarArm(a4=0, a5=0, a8=0, a9=0, xi=0, a2=0, zero_crossings=False)
+    assert plain.derivatives(0.0, rest, no_torque)[2:].tolist() == [0, 0]
+    assert plain.derivatives(0.0, moving, no_torque) == pytest.approx(dx, rel=1e-14)
 
 
 CONSERVATIVE = """

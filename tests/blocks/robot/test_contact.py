@@ -9,7 +9,9 @@ from blocks.robot import FlexibleSurface
 
 
 def contact(c, dc, **params):
-    lam, F_n, dF_n = FlexibleSurface(**params).outputs(0.0, np.zeros(0), (np.array(c, float), np.array(dc, float)))
+    surface, inputs = FlexibleSurface(**params), (np.array(c, float), np.array(dc, float))
+    surface.settle_modes(0.0, np.zeros(0), inputs)  # the switches as the master sets them at an event
+    lam, F_n, dF_n = surface.outputs(0.0, np.zeros(0), inputs)
     return np.array(lam, float), float(np.ravel(F_n)[0]), float(np.ravel(dF_n)[0])
 
 

@@ -59,6 +59,7 @@ def test_equation_4_holds_along_the_joint_space_model(trial):
     q, dq = random_configuration()
     u, lam = rng.uniform(-1, 1, 2), rng.uniform(-5, 5, 2)
     arm = TwoLinkPlanarArm(l1=L1, l2=L2)
+    arm.settle_modes(0.0, np.concatenate((q, dq)), (u, lam))
     ddq = arm.derivatives(0.0, np.concatenate((q, dq)), (u, lam))[2:]
     J = jacobian(q, L1, L2)
     dc = J @ dq
