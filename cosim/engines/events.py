@@ -12,7 +12,9 @@ repeated (event iteration, at most ``MAX_ITERATIONS`` times). The modes of symbo
 settled the same way once at t = 0 (``initialize``). A zero indicator just after an event takes
 the sign it moves to (the ball on the ground, just bounced); where a block with modes has one
 that leaves zero (a joint released from sticking, the end point starting to slide), its modes
-follow a step of ``LEAVE`` tolerances later. Events that accumulate (two of one block closer
+follow a step of ``LEAVE`` tolerances later. An indicator whose sign changed at a communication
+point (a held input jumped there: a sampled controller's torque) is an event at that point.
+Events that accumulate (two of one block closer
 than ``ZENO`` times the tolerance, or more than ``MAX_EVENTS`` in one communication step:
 Zeno-like behaviour) stop the run, naming the block and the time.
 
@@ -154,6 +156,7 @@ class EventLocator:
         """The modes settled at the start (the stage outputs at t evaluated); whether any changed."""
         logged = len(self.log)
         self.handle(t, "", "start", only_modes=True)
+        self._z_end = self.indicators(t)
         if len(self.log) > logged:
             self.times.append(t)
             return True
@@ -168,12 +171,51 @@ class EventLocator:
             self._advance(t, t_next)
         except (ValueError, OverflowError, ZeroDivisionError):
             self.master.X[:] = [math.nan] * len(self.master.X)
+            self._z_end = None
+            return
+        self._z_end = self.indicators(t_next)
+
+    def _event(self, t_event: float, who: str, what: str, count: int, since: float, only_modes: bool = False) -> int:
+        """The event at t_event caused by block ``who`` ("": by an indicator leaving zero; then
+        it is an event only where a mode changed, and the first block that switched is its
+        cause), X there, its stage outputs evaluated; counted: events that accumulate stop the
+        run. The count of this communication step."""
+        logged = len(self.log)
+        self.handle(t_event, who, what, only_modes)
+        rows = self.log[logged:]
+        if not who:
+            if not rows:
+                return count
+            who = rows[0][1]
+        previous = self._last.get(who)
+        self.times.append(t_event)
+        count += 1
+        # an event that switched nothing (a velocity left a hair off zero, crossing back) cannot chatter
+        switched = any(row[3] != row[4] or not row[3] for row in rows)
+        if switched:
+            self._last[who] = t_event
+        if count > MAX_EVENTS or (switched and previous is not None and t_event - previous < ZENO * self.tolerance):
+            self.master.where[:] = [who, t_event]
+            raise ModelError(f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t_event:.12g} s, "
+                             f"{t_event - previous if previous is not None else 0:.3g} s after the one before "
+                             f"({count} events since t = {since:.6g} s)")
+        return count
+
+    def _what(self, crossings: list[tuple[int, int]]) -> tuple[str, str]:
+        """The block of the first crossing, and its crossing indicators."""
+        first = crossings[0][0]
+        return self.blocks[first][0], ", ".join(f"indicator {i}" for b, i in crossings if b == first)
 
     def _advance(self, t: float, t_next: float) -> None:
         X = self.master.X
         start, t0, count = X.copy(), t, 0
         z0 = self.indicators(t0)
         fresh = True  # the outputs at t were evaluated by the step's first phase
+        jumped = self._crossings(self._z_end, z0) if self._z_end is not None else []
+        if jumped:  # held inputs (a sampled controller's torque) changed at t: an event there
+            count = self._event(t0, *self._what(jumped), count, t)
+            start = X.copy()
+            z0 = self.indicators(t0)
         while True:
             if any(z is not None and np.any(z == 0.0) for z in z0):  # the sign it takes, LEAVE tolerances on
                 t_leave = min(t_next, t0 + LEAVE * self.tolerance)
@@ -181,10 +223,7 @@ class EventLocator:
                 fresh = False
                 if any(block.modes.size and np.any((z == 0.0) & (w != 0.0))
                        for (_, block, *_), z, w in zip(self.blocks, z0, later) if z is not None):
-                    logged = len(self.log)
-                    self.handle(t_leave, "", "leaves zero", only_modes=True)  # the modes follow that sign
-                    if len(self.log) > logged:
-                        self.times.append(t_leave)
+                    count = self._event(t_leave, "", "leaves zero", count, t, only_modes=True)  # modes follow
                     if t_leave >= t_next:
                         return
                     start, t0 = X.copy(), t_leave
@@ -202,24 +241,8 @@ class EventLocator:
             if t0 < time_event <= t_event:
                 t_event = time_event
             self._state_at(start, t0, t_event)
-            if t_event == time_event:
-                who, what = timed, "time event"
-            else:
-                who = self.blocks[crossings[0][0]][0]
-                what = ", ".join(f"indicator {i}" for b, i in crossings if b == crossings[0][0])
-            previous, logged = self._last.get(who), len(self.log)
-            self.handle(t_event, who, what)
-            self.times.append(t_event)
-            count += 1
-            # an event that switched nothing (a velocity left a hair off zero, crossing back) cannot chatter
-            switched = any(row[3] != row[4] or not row[3] for row in self.log[logged:])
-            if switched:
-                self._last[who] = t_event
-            if count > MAX_EVENTS or (switched and previous is not None and t_event - previous < ZENO * self.tolerance):
-                self.master.where[:] = [who, t_event]
-                raise ModelError(f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t_event:.12g} s, "
-                                 f"{t_event - previous if previous is not None else 0:.3g} s after the one before "
-                                 f"({count} events since t = {t:.6g} s)")
+            who, what = (timed, "time event") if t_event == time_event else self._what(crossings)
+            count = self._event(t_event, who, what, count, t)
             if t_event >= t_next:
                 return
             start, t0 = X.copy(), t_event
@@ -227,3 +250,4 @@ class EventLocator:
 
     def __post_init__(self) -> None:
         self._last: dict[str, float] = {}  # each block's last event time
+        self._z_end: list | None = None  # the indicators where the last step ended

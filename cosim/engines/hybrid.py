@@ -29,7 +29,7 @@ class Kernel:
         self.kept = np.zeros(model.kept_size())
         blocks = model.manifest.get("event_blocks", [])
         self.events = EventState(values.m, len(blocks), 3 + 2 * max([n for *_, n in blocks] or [1]),
-                                 diagram.simulation.event_tolerance)
+                                 diagram.simulation.event_tolerance, model.manifest.get("n_z", 0))
         self._arrays = (X, D, self.p, values.r, S, self.every, self.kept)  # kept alive: pointed into below
         self._x, self._d, self._p, self._r, self._S, self._ev, self._kept = (
             ctypes.c_void_p(a.ctypes.data) for a in self._arrays)
@@ -58,7 +58,7 @@ class Kernel:
         """The compiled blocks' outputs at t_k; (block, t, message) where a guard failed."""
         failure = self.model._lib.cosim_outputs(k, t, self._x, self._d, self._p, self._r, self._S, self._ev,
                                                 self._kept, self._m, self._evs, self._log)
-        return None if failure < 0 else self._failure(failure, t)
+        return None if failure == -1 else self._failure(failure, t)
 
     def step(self, k: int, t: float, h: float) -> tuple[str, float, str] | None:
         """The compiled blocks' updates at t_k, then X from t_k to t_k + h (the others held in S)."""

@@ -3,8 +3,9 @@
 Illinois iteration, the same event iteration, the same Zeno rule), so that the compiled engine
 locates the same events at the same times as the interpreted one and gives the same numbers.
 
-What the locator keeps between calls lives in ``evs`` (doubles; the ``EV_*`` offsets below, then
-each event block's last switching time) and the event log in ``log`` (rows of ``log_width``
+What the locator keeps between calls lives in ``evs`` (doubles; the ``model.EV`` offsets, then
+each event block's last switching time, the indicators where the last step ended and whether
+they are set) and the event log in ``log`` (rows of ``log_width``
 doubles: t, event block, cause, the block's modes before, after). Causes: a bit mask of the
 block's crossing indicators (>= 0), or one of ``model.CAUSES``; failures: ``model.FAILURES``.
 """
@@ -155,13 +156,14 @@ static void log_row(double *evs, double *log, long at, double t, int b, double c
 /* the event at t caused by event block who (-1: none): every block's on_event, the stage
    outputs again, and again while modes changed; *switched: whether any did */
 static long handle(double t, int who, double cause, double *x, const double *d, double *m, const double *p,
-                   double *r, double *S, double *g, double *evs, double *log, int *switched, double *t_failure,
-                   double *kept) {{
+                   double *r, double *S, double *g, double *evs, double *log, int *switched, int *first_switched,
+                   double *t_failure, double *kept) {{
     double seen[NB][{MAX_ITERATIONS} + 1][MAXM];
     int n_seen[NB], b, j, k, it, changed, same, logged_who = 0;
     double before[DIM(NX)], trigger = cause;
     long first = (long){ev["rows"]}, f;
     *switched = 0;
+    *first_switched = -1;
     for (b = 0; b < NB; b++) {{
         n_seen[b] = 1;
         for (k = 0; k < EB_NM[b]; k++) seen[b][0][k] = m[EB_M[b] + k];
@@ -182,6 +184,7 @@ static long handle(double t, int who, double cause, double *x, const double *d, 
                 continue;
             }}
             changed = 1;
+            if (!*switched) *first_switched = b;
             *switched = 1;
             for (k = 0; k < EB_NM[b]; k++) seen[b][n_seen[b]][k] = m[EB_M[b] + k];
             n_seen[b]++;
@@ -205,8 +208,13 @@ static long handle(double t, int who, double cause, double *x, const double *d, 
 /* the modes settled at the start; whether any changed */
 static long initialize(double t, double *x, const double *d, double *m, const double *p, double *r, double *S,
                        double *g, double *evs, double *log, int *changed, double *t_failure, double *kept) {{
-    long f = handle(t, -1, -1.0, x, d, m, p, r, S, g, evs, log, changed, t_failure, kept);
-    if (f == -1 && *changed) {ev["times"]} += 1;
+    int first;
+    long f = handle(t, -1, -1.0, x, d, m, p, r, S, g, evs, log, changed, &first, t_failure, kept);
+    if (f == -1) {{
+        indicators(t, x, d, m, p, r, S, evs + {EV_HEADER} + NB);
+        evs[{EV_HEADER} + NB + NZ] = 1.0;
+        if (*changed) {ev["times"]} += 1;
+    }}
     return f;
 }}
 
@@ -248,14 +256,64 @@ static long locate(const double *start, double t0, double t1, const double *z0, 
     return -1;
 }}
 
+/* the event at t_event (x there, its stage outputs evaluated), counted; events that accumulate stop the run */
+static long event(double t_event, int who, double what, long *count, double since, double *x, const double *d,
+                  double *m, const double *p, double *r, double *S, double *g, double *evs, double *log,
+                  double *t_failure, double *kept) {{
+    double previous;
+    int switched, first;
+    long f;
+    if ((f = handle(t_event, who, what, x, d, m, p, r, S, g, evs, log, &switched, &first, t_failure, kept)) != -1)
+        return f;
+    if (who < 0) {{  /* an indicator left zero: an event where a mode changed, caused by the first that did */
+        if (!switched) return -1;
+        who = first;
+    }}
+    previous = evs[{EV_HEADER} + who];
+    {ev["times"]} += 1;
+    (*count)++;
+    if (switched) evs[{EV_HEADER} + who] = t_event;
+    if (*count > {MAX_EVENTS} || (switched && !isnan(previous) && t_event - previous < {ZENO} * TOL)) {{
+        {ev["who"]} = who; {ev["t"]} = t_event; {ev["previous"]} = previous; {ev["count"]} = *count;
+        {ev["what"]} = what; {ev["since"]} = since;
+        *t_failure = t_event;
+        return {FAILURES["zeno"]};
+    }}
+    return -1;
+}}
+
+/* the crossings from z0 to z1 (sign changed, z0 not zero, z1 finite), into cross; how many */
+static int crossings(const double *z0, const double *z1, int *cross) {{
+    int n = 0, i;
+    for (i = 0; i < NZ; i++) if ((z0[i] > 0) != (z1[i] > 0) && z0[i] != 0.0 && isfinite(z1[i])) cross[n++] = i;
+    return n;
+}}
+
+/* the block of the first crossing, and its crossing indicators as a bit mask */
+static double what_crossed(const int *cross, int n, int *who) {{
+    double what = 0.0;
+    int i;
+    *who = block_of(cross[0]);
+    for (i = 0; i < n; i++) if (block_of(cross[i]) == *who) what += ldexp(1.0, cross[i] - EB_Z[*who]);
+    return what;
+}}
+
 /* x from t to the communication point t_next, every event on the way located and handled */
-static long advance(double t, double t_next, double *x, const double *d, double *m, const double *p, double *r,
-                    double *S, double *g, double *evs, double *log, double *t_failure, double *kept) {{
-    double start[DIM(NX)], z0[DIM(NZ)], z1[DIM(NZ)], later[DIM(NZ)], t0 = t, t_event, t_leave, previous;
-    int cross[DIM(NZ)], n_cross, fresh = 1, zero, leaving, switched, who, i;
-    long f, count = 0, logged;
+static long advance_events(double t, double t_next, double *x, const double *d, double *m, const double *p,
+                           double *r, double *S, double *g, double *evs, double *log, double *t_failure,
+                           double *kept) {{
+    double start[DIM(NX)], z0[DIM(NZ)], z1[DIM(NZ)], later[DIM(NZ)], t0 = t, t_event, t_leave, what;
+    double *z_end = evs + {EV_HEADER} + NB;
+    int cross[DIM(NZ)], n_cross, fresh = 1, zero, leaving, who, i;
+    long f, count = 0;
     for (i = 0; i < NX; i++) start[i] = x[i];
     indicators(t0, x, d, m, p, r, S, z0);
+    if (z_end[NZ] != 0.0 && (n_cross = crossings(z_end, z0, cross)) > 0) {{  /* held inputs changed at t */
+        what = what_crossed(cross, n_cross, &who);
+        if ((f = event(t0, who, what, &count, t, x, d, m, p, r, S, g, evs, log, t_failure, kept)) != -1) return f;
+        for (i = 0; i < NX; i++) start[i] = x[i];
+        indicators(t0, x, d, m, p, r, S, z0);
+    }}
     for (;;) {{
         for (zero = 0, i = 0; i < NZ; i++) zero = zero || z0[i] == 0.0;
         if (zero) {{  /* the sign it takes, LEAVE tolerances on */
@@ -265,10 +323,8 @@ static long advance(double t, double t_next, double *x, const double *d, double 
             fresh = 0;
             for (leaving = 0, i = 0; i < NZ; i++) leaving = leaving || (z0[i] == 0.0 && later[i] != 0.0);
             if (leaving) {{  /* the modes follow that sign */
-                logged = (long){ev["rows"]};
-                if ((f = handle(t_leave, -1, -3.0, x, d, m, p, r, S, g, evs, log, &switched, t_failure, kept)) >= 0)
+                if ((f = event(t_leave, -1, -3.0, &count, t, x, d, m, p, r, S, g, evs, log, t_failure, kept)) != -1)
                     return f;
-                if ((long){ev["rows"]} > logged) {ev["times"]} += 1;
                 if (t_leave >= t_next) return -1;
                 for (i = 0; i < NX; i++) start[i] = x[i];
                 t0 = t_leave;
@@ -279,31 +335,28 @@ static long advance(double t, double t_next, double *x, const double *d, double 
         }}
         if ((f = state_at(start, t0, t_next, fresh, x, d, m, p, r, S, g, z1, t_failure, kept)) >= 0) return f;
         fresh = 0;
-        for (n_cross = 0, i = 0; i < NZ; i++)
-            if ((z0[i] > 0) != (z1[i] > 0) && z0[i] != 0.0 && isfinite(z1[i])) cross[n_cross++] = i;
-        if (!n_cross) return -1;
+        if (!(n_cross = crossings(z0, z1, cross))) return -1;
         if ((f = locate(start, t0, t_next, z0, z1, cross, n_cross, x, d, m, p, r, S, g, evs, &t_event, t_failure,
                         kept)) >= 0) return f;
         if ((f = state_at(start, t0, t_event, 0, x, d, m, p, r, S, g, later, t_failure, kept)) >= 0) return f;
-        who = block_of(cross[0]);
-        {ev["what"]} = 0.0;
-        for (i = 0; i < n_cross; i++) if (block_of(cross[i]) == who) {ev["what"]} += ldexp(1.0, cross[i] - EB_Z[who]);
-        previous = evs[{EV_HEADER} + who];
-        if ((f = handle(t_event, who, {ev["what"]}, x, d, m, p, r, S, g, evs, log, &switched, t_failure, kept)) >= 0)
-            return f;
-        {ev["times"]} += 1;
-        count++;
-        if (switched) evs[{EV_HEADER} + who] = t_event;
-        if (count > {MAX_EVENTS} || (switched && !isnan(previous) && t_event - previous < {ZENO} * TOL)) {{
-            {ev["who"]} = who; {ev["t"]} = t_event; {ev["previous"]} = previous; {ev["count"]} = count;
-            {ev["since"]} = t;
-            *t_failure = t_event;
-            return {FAILURES["zeno"]};
-        }}
+        what = what_crossed(cross, n_cross, &who);
+        if ((f = event(t_event, who, what, &count, t, x, d, m, p, r, S, g, evs, log, t_failure, kept)) != -1) return f;
         if (t_event >= t_next) return -1;
         for (i = 0; i < NX; i++) start[i] = x[i];
         t0 = t_event;
         indicators(t0, x, d, m, p, r, S, z0);
     }}
+}}
+
+/* advance_events, then the indicators where the step ended (for the next step's start) */
+static long advance(double t, double t_next, double *x, const double *d, double *m, const double *p, double *r,
+                    double *S, double *g, double *evs, double *log, double *t_failure, double *kept) {{
+    double *z_end = evs + {EV_HEADER} + NB;
+    long f = advance_events(t, t_next, x, d, m, p, r, S, g, evs, log, t_failure, kept);
+    if (f == -1) {{
+        indicators(t_next, x, d, m, p, r, S, z_end);
+        z_end[NZ] = 1.0;
+    }}
+    return f;
 }}
 """

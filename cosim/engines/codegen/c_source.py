@@ -242,7 +242,7 @@ def _kernel_entries(plan: StepPlan, stages: str, advance: str, events: bool) -> 
         settle = ("    if (n == 0) {\n"
                   "        if ((failure = failed(g)) >= 0) { keep(kept, S, x, d, g); return failure; }\n"
                   "        if ((failure = initialize(t, x, d, m, p, r, S, g, evs, log, &changed, &t_failure, "
-                  "kept)) >= 0) return failure;\n"
+                  "kept)) != -1) return failure;\n"
                   "        if (changed) outputs(n, t, x, d, m, p, r, S, g, ev);\n"
                   "    }\n")
         step = "    return advance(t, (n + 1) * h, x, d, m, p, r, S, g, evs, log, t_failure, kept);\n"
@@ -300,7 +300,7 @@ def _run_loop(name: str, extra: str, before_outputs: str, before_stages: str, lo
         settle = ("\n        if (n == 0) {\n"
                   "            if ((*failure = failed(g)) >= 0) "
                   "{ *t_failure = t; keep(kept, S, x, d, g); return row; }\n"
-                  "            if ((f = initialize(t, x, d, m, p, r, S, g, evs, log, &changed, t_failure, kept)) >= 0) "
+                  "            if ((f = initialize(t, x, d, m, p, r, S, g, evs, log, &changed, t_failure, kept)) != -1) "
                   "{ *failure = f; return row; }\n"
                   "            if (changed) outputs(n, t, x, d, m, p, r, S, g, ev);\n"
                   "        }")

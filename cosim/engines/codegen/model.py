@@ -157,10 +157,10 @@ class EventState:
 
     ROWS = 1024
 
-    def __init__(self, m: np.ndarray, n_blocks: int, width: int, tolerance: float) -> None:
+    def __init__(self, m: np.ndarray, n_blocks: int, width: int, tolerance: float, n_indicators: int) -> None:
         self.m, self.width = m, width
-        self.evs = np.zeros(EV_HEADER + max(1, n_blocks))
-        self.evs[EV_HEADER:] = np.nan  # no block has switched yet
+        self.evs = np.zeros(EV_HEADER + max(1, n_blocks) + n_indicators + 1)
+        self.evs[EV_HEADER:EV_HEADER + n_blocks] = np.nan  # no block has switched yet
         self.evs[EV["tolerance"]] = tolerance
         self.log = np.zeros(self.ROWS * width)
         self.evs[EV["capacity"]] = self.ROWS
@@ -310,7 +310,7 @@ class GeneratedModel:
         kept = np.zeros(self.kept_size())
         blocks = self.manifest.get("event_blocks", [])
         events = EventState(values.m, len(blocks), 3 + 2 * max([n for *_, n in blocks] or [1]),
-                            simulation.event_tolerance)
+                            simulation.event_tolerance, self.manifest.get("n_z", 0))
         started = clock.perf_counter()
         outcome = self._execute(values, plan.steps, plan.h, plan.record_every, record, rows, kept, slaves, events)
         wall = clock.perf_counter() - started
