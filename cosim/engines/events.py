@@ -177,13 +177,13 @@ class EventLocator:
 
     def _event(self, t_event: float, who: str, what: str, count: int, since: float, only_modes: bool = False) -> int:
         """The event at t_event caused by block ``who`` ("": by an indicator leaving zero; then
-        it is an event only where a mode changed, and the first block that switched is its
-        cause), X there, its stage outputs evaluated; counted: events that accumulate stop the
-        run. The count of this communication step."""
-        logged = len(self.log)
+        it is an event only where a mode changed, the first block that switched is its cause,
+        and only MAX_EVENTS bounds it), X there, its stage outputs evaluated; counted: events
+        that accumulate stop the run. The count of this communication step."""
+        logged, left = len(self.log), not who
         self.handle(t_event, who, what, only_modes)
         rows = self.log[logged:]
-        if not who:
+        if left:
             if not rows:
                 return count
             who = rows[0][1]
@@ -194,7 +194,9 @@ class EventLocator:
         switched = any(row[3] != row[4] or not row[3] for row in rows)
         if switched:
             self._last[who] = t_event
-        if count > MAX_EVENTS or (switched and previous is not None and t_event - previous < ZENO * self.tolerance):
+        # leaving zero follows the event that left it there (a velocity reversing through exactly 0): only counted
+        close = switched and not left and previous is not None and t_event - previous < ZENO * self.tolerance
+        if count > MAX_EVENTS or close:
             self.master.where[:] = [who, t_event]
             raise ModelError(f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t_event:.12g} s, "
                              f"{t_event - previous if previous is not None else 0:.3g} s after the one before "

@@ -53,12 +53,13 @@ def test_halving_the_step_agrees_early_sample_by_sample_and_later_per_cycle(refe
     _, coarse = reference
     fine = cosim.load(DIAGRAM, ["simulation.step=0.0005"]).simulate()
     assert fine.status == "completed"
-    # the arm's exact dry-friction sgn makes RK4 first order at every velocity reversal:
-    # measured 1.7e-5 m and 0.012 N over the first 3 s
-    for signal, bound in (("arm.c", 5e-5), ("surface.F_n", 0.03)):
+    # the plant's friction switches at located events (with stiction): measured 8.3e-8 m and 6.7e-5 N over
+    # the first 3 s (1.7e-5 m and 0.012 N with sgn evaluated at every stage); the controller's robust
+    # sgn(s) is still evaluated at every stage (README "Friction and contact as events")
+    for signal, bound in (("arm.c", 1e-7), ("surface.F_n", 1e-4)):
         assert max_abs_difference(coarse.time, coarse[signal], fine.time, fine[signal], until=3.0) < bound
     ratio = cycle_rms(fine) / cycle_rms(coarse)
-    assert np.all(np.abs(ratio - 1.0) < 0.15), ratio
+    assert np.all(np.abs(ratio - 1.0) < 1e-3), ratio  # measured: within 2e-4 (15 % before)
 
 
 def test_with_the_friction_sign_regularised_the_two_steps_agree_to_fourth_order_accuracy():
@@ -69,15 +70,27 @@ def test_with_the_friction_sign_regularised_the_two_steps_agree_to_fourth_order_
     assert max_abs_difference(coarse.time, coarse["surface.F_n"], fine.time, fine["surface.F_n"], until=3.0) < 1e-4
 
 
-def test_the_controller_can_run_sampled_at_the_communication_step(reference):
-    _, continuous = reference
-    sampled = cosim.load(DIAGRAM, ["controller.sample_time=0.001"]).simulate()
+SIGN_AT_STAGES = ["arm.zero_crossings=false", "surface.zero_crossings=false"]
+
+
+def test_the_controller_can_run_sampled_at_the_communication_step():
+    continuous = cosim.load(DIAGRAM, SIGN_AT_STAGES).simulate()
+    sampled = cosim.load(DIAGRAM, ["controller.sample_time=0.001", *SIGN_AT_STAGES]).simulate()
     assert sampled.status == "completed"
     assert cosim.load(DIAGRAM, ["controller.sample_time=0.001"]).blocks["controller"].sample_time.period == 0.001
     ratio = cycle_rms(sampled) / cycle_rms(continuous)
     assert np.all(ratio < 1.5) and np.all(ratio > 0.67), ratio
     held = sampled["controller.u"]
     assert not np.array_equal(held[1:], held[:-1])
+
+
+def test_a_sampled_controller_with_exact_friction_stops_where_the_end_point_chatters_naming_block_and_time():
+    """Its torque jumps at every sample; at 1.706 s a joint released by the jump slides the end
+    point, whose friction (no stiction of its own: FlexibleSurface) stops it again at once."""
+    for engine in ("compiled", "interpreted"):
+        result = cosim.load(DIAGRAM, ["controller.sample_time=0.001", "simulation.t_end=3"]).simulate(engine=engine)
+        assert result.status == "failed" and 1.70 < result.time[-1] < 1.71
+        assert result.message.startswith("block 'arm' at t = 1.706 s: events accumulate (Zeno-like)")
 
 
 def test_driving_into_the_singularity_stops_with_time_and_configuration(tmp_path, capsys):

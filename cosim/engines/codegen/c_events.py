@@ -261,7 +261,7 @@ static long event(double t_event, int who, double what, long *count, double sinc
                   double *m, const double *p, double *r, double *S, double *g, double *evs, double *log,
                   double *t_failure, double *kept) {{
     double previous;
-    int switched, first;
+    int switched, first, left = who < 0;
     long f;
     if ((f = handle(t_event, who, what, x, d, m, p, r, S, g, evs, log, &switched, &first, t_failure, kept)) != -1)
         return f;
@@ -273,7 +273,7 @@ static long event(double t_event, int who, double what, long *count, double sinc
     {ev["times"]} += 1;
     (*count)++;
     if (switched) evs[{EV_HEADER} + who] = t_event;
-    if (*count > {MAX_EVENTS} || (switched && !isnan(previous) && t_event - previous < {ZENO} * TOL)) {{
+    if (*count > {MAX_EVENTS} || (switched && !left && !isnan(previous) && t_event - previous < {ZENO} * TOL)) {{
         {ev["who"]} = who; {ev["t"]} = t_event; {ev["previous"]} = previous; {ev["count"]} = *count;
         {ev["what"]} = what; {ev["since"]} = since;
         *t_failure = t_event;

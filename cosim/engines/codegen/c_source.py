@@ -300,7 +300,8 @@ def _run_loop(name: str, extra: str, before_outputs: str, before_stages: str, lo
         settle = ("\n        if (n == 0) {\n"
                   "            if ((*failure = failed(g)) >= 0) "
                   "{ *t_failure = t; keep(kept, S, x, d, g); return row; }\n"
-                  "            if ((f = initialize(t, x, d, m, p, r, S, g, evs, log, &changed, t_failure, kept)) != -1) "
+                  "            if ((f = initialize(t, x, d, m, p, r, S, g, evs, log, &changed, t_failure, kept)) "
+                  "!= -1) "
                   "{ *failure = f; return row; }\n"
                   "            if (changed) outputs(n, t, x, d, m, p, r, S, g, ev);\n"
                   "        }")

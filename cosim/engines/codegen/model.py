@@ -345,7 +345,8 @@ class GeneratedModel:
             return who, t, (f"the modes do not settle at t = {t:.12g} s after {MAX_ITERATIONS} event iterations "
                             f"(block '{who}' switches {before} -> {after})")
         who, t, previous = names[int(evs[EV["who"]])], evs[EV["t"]], evs[EV["previous"]]
-        what = ", ".join(f"indicator {i}" for i in range(53) if int(evs[EV["what"]]) >> i & 1)
+        mask = int(evs[EV["what"]])
+        what = CAUSES.get(mask) or ", ".join(f"indicator {i}" for i in range(53) if mask >> i & 1)
         gap = t - previous if not np.isnan(previous) else 0
         return who, t, (f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t:.12g} s, "
                         f"{gap:.3g} s after the one before ({int(evs[EV['count']])} events since "
