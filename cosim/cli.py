@@ -54,6 +54,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("diagram", type=Path)
     p.add_argument("--out", type=Path, help="output folder (default: results/<diagram name>)")
     p.add_argument("--plot", action="store_true", help="also write plot.png of every recorded signal")
+    p.add_argument("--events-out", action="store_true",
+                   help="also write events.csv: every located event (time, block, indicator, modes before/after)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--batch", action="append", default=[], metavar="BLOCK.PARAM=VALUES",
                    help="run variants side by side: VALUES is start:stop (integers) or v1,v2,...; several "
@@ -225,11 +227,13 @@ def _run(args: argparse.Namespace) -> int:
     with load(args.diagram, args.overrides) as diagram:
         out = args.out or Path("results") / diagram.name
         result, figures = simulate_and_write(diagram, out, args.overrides, plot=args.plot,
-                                             progress=not args.no_progress, engine=args.engine)
+                                             progress=not args.no_progress, engine=args.engine,
+                                             events=args.events_out)
     t_stop = result.time[-1] if len(result.time) else 0.0
     print(f"{result.status}: {len(result.time)} samples, t = 0 .. {t_stop:.6g} s, "
           f"{result.wall_time:.2f} s wall ({result.info.get('engine')} engine); wrote {out / 'results.csv'}"
-          + (f" and {len(figures)} figure(s)" if figures else ""))
+          + (f" and {len(figures)} figure(s)" if figures else "")
+          + (f"; {result.info['events']} located events" if "events" in result.info else ""))
     if result.status != "completed":
         print(f"cosim: run {result.status}: {result.message}", file=sys.stderr)
         if args.debug and result.error is not None:

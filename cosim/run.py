@@ -38,14 +38,16 @@ def run_info(diagram: Diagram, overrides: Iterable[str] = ()) -> dict:
 
 def simulate_and_write(
     diagram: Diagram, out: str | Path, overrides: Iterable[str] = (), plot: bool = False, progress: bool = False,
-    engine: str = "auto",
+    engine: str = "auto", events: bool = False,
 ) -> tuple[Result, list[Path]]:
     """Simulate and write ``out/results.csv``, ``out/run.json``, the figures the diagram declares
-    and, with ``plot``, ``out/plot.png`` of every recorded signal, whatever the run's status.
-    ``engine``: see ``Diagram.simulate``."""
+    and, with ``plot``, ``out/plot.png`` of every recorded signal, whatever the run's status;
+    with ``events``, ``out/events.csv`` (``Result.write_events``). ``engine``: see ``Diagram.simulate``."""
     result = diagram.simulate(progress=progress, engine=engine)
     out = Path(out)
     result.write(out, run_info(diagram, overrides))
+    if events:
+        result.write_events(out / "events.csv")
     figures: list[Path] = []
     if len(result.time) > 1:
 
@@ -62,6 +64,7 @@ def run(
     plot: bool = False,
     progress: bool = False,
     engine: str = "auto",
+    events: bool = False,
 ) -> Result:
     """Load the diagram at ``path`` (with ``--set``-style ``overrides``) and simulate it; with
     ``out``, write the results there (see ``simulate_and_write``). Check ``result.status``."""
@@ -69,4 +72,5 @@ def run(
     with load(path, overrides) as diagram:
         if out is None:
             return diagram.simulate(progress=progress, engine=engine)
-        return simulate_and_write(diagram, out, overrides, plot=plot, progress=progress, engine=engine)[0]
+        return simulate_and_write(diagram, out, overrides, plot=plot, progress=progress, engine=engine,
+                                  events=events)[0]

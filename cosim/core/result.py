@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import html
 import json
 from dataclasses import dataclass, field
@@ -111,6 +112,19 @@ class Result:
         header = ",".join(["time", *self.columns])
         table = np.column_stack([self.time, self.data])
         np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.17g")
+
+    def write_events(self, path: str | Path) -> int:
+        """The located events (``info["event_log"]``) as CSV: time (s), block, indicator (what
+        caused it: its crossing indicators, ``start``, ``iteration``, ``leaves zero``, ``time
+        event``), the block's modes before and after (space-separated); the number of rows."""
+        rows = self.info.get("event_log", [])
+        with open(path, "w", newline="") as stream:
+            writer = csv.writer(stream)
+            writer.writerow(["time", "block", "indicator", "mode_before", "mode_after"])
+            for t, block, cause, before, after in rows:
+                writer.writerow([f"{float(t):.17g}", block, cause, " ".join(f"{m:g}" for m in before),
+                                 " ".join(f"{m:g}" for m in after)])
+        return len(rows)
 
     def write(self, out: str | Path, run_info: dict[str, Any]) -> None:
         """``out/results.csv`` and ``out/run.json`` (``run_info`` plus status and signals)."""

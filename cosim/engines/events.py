@@ -194,8 +194,11 @@ class EventLocator:
         switched = any(row[3] != row[4] or not row[3] for row in rows)
         if switched:
             self._last[who] = t_event
-        # leaving zero follows the event that left it there (a velocity reversing through exactly 0): only counted
-        close = switched and not left and previous is not None and t_event - previous < ZENO * self.tolerance
+        # leaving zero follows the event that left it there (a velocity reversing through exactly 0), and a
+        # time event is where the block asked for it (an FMU looking where an indicator left at zero goes):
+        # only counted
+        close = (switched and not left and what != "time event" and previous is not None
+                 and t_event - previous < ZENO * self.tolerance)
         if count > MAX_EVENTS or close:
             self.master.where[:] = [who, t_event]
             raise ModelError(f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t_event:.12g} s, "

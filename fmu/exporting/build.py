@@ -61,9 +61,16 @@ class FmuSpec:
     #: (rows, cols): the Jacobian's row variables (derivatives, outputs) and column variables
     #: (states, inputs); ``c_code`` then defines model_jacobian(M, J), row-major
     jacobian: tuple[list[str], list[str]] | None = None
+    #: DefaultExperiment's tolerance: the relative tolerance importers' variable-step solvers use by default
+    tolerance: float | None = None
 
     def variable(self, name: str) -> FmuVariable:
         return next(v for v in self.variables if v.name == name)
+
+
+def _default_experiment(spec: FmuSpec) -> str:
+    tolerance = "" if spec.tolerance is None else f' tolerance="{spec.tolerance!r}"'
+    return f'  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.001"{tolerance}/>'
 
 
 def _unit_definitions(units: set[str]) -> str:
@@ -111,7 +118,7 @@ def model_description_xml(spec: FmuSpec, identifier: str, interfaces: tuple[str,
     units = {v.unit for v in spec.variables if v.unit}
     if units:
         head.append(_unit_definitions(units))
-    head.append('  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.001"/>')
+    head.append(_default_experiment(spec))
     body = ["  <ModelVariables>"]
     for v in spec.variables:
         attrs = f"name={quoteattr(v.name)} valueReference=\"{v.vr}\" causality=\"{v.causality}\""
@@ -195,7 +202,7 @@ def model_description_xml_fmi3(spec: FmuSpec, identifier: str, interfaces: tuple
     units = {v.unit for v in spec.variables if v.unit}
     if units:
         lines.append(_unit_definitions(units))
-    lines.append('  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.001"/>')
+    lines.append(_default_experiment(spec))
     lines.append("  <ModelVariables>")
     lines.append(f'    <Float64 name="time" valueReference="{_FMI3_TIME_VR}" causality="independent"'
                  ' variability="continuous"/>')

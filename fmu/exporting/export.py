@@ -10,15 +10,18 @@ parameters ``block.param`` (initial values: fixed ones); states start from the b
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import sympy as sp
 
 from blocks.symbolic import equations_of, parameter_value, symbolic_jacobian
 from cosim.core.diagram import BlockDiagram
+from cosim.engines.events import LEAVE, MAX_ITERATIONS
 from cosim.errors import CosimError
 from fmu.exporting.build import FmuSpec, FmuVariable, build_fmu
+
+EVENT_TOLERANCE = 1e-10  # s, as the runtime's (runtime_common.c) and the master's default
 
 __all__ = ["ExportError", "c_assignments", "export_fmu", "plant_spec"]
 
@@ -36,6 +39,19 @@ class _Composed:
     parameters: list[tuple[str, sp.Symbol, float, str | None, str]]
     time: sp.Symbol
     guards: list[tuple[sp.Expr, str]]  # (expression >= 0 required, "block: message")
+    events: list[_BlockEvents] = field(default_factory=list)
+
+
+@dataclass
+class _BlockEvents:
+    """One block's located events, composed: its modes (FMU name, symbol, start), their updates,
+    its indicators, and the resets of its states (state symbol, new value) where it has them."""
+
+    block: str
+    modes: list[tuple[str, sp.Symbol, float]]
+    updates: list[sp.Expr]
+    indicators: list[sp.Expr]
+    resets: list[tuple[sp.Symbol, sp.Expr]]
 
 
 def _element_names(name: str, size: int) -> list[str]:
@@ -88,6 +104,11 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
                 subs[eq.states[k]] = fresh
                 composed.states.append((element, fresh, float(start[k]), st.unit))
                 k += 1
+        modes = []  # located events: the modes become discrete variables
+        for mode, mode_start in zip(eq.modes, block.mode_starts()):
+            fresh = sp.Symbol(f"{name}.{mode.symbol}", real=True)
+            subs[mode.symbol] = fresh
+            modes.append((f"{name}.{mode.symbol}", fresh, float(mode_start)))
         for port in block.input_ports():
             symbols = eq.inputs[port.name]
             source = feeds.get((name, port.name))
@@ -108,6 +129,12 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
             values[(name, port.name)] = exprs
             for element, expr in zip(_element_names(fmu_name(name, port.name), port.size), exprs):
                 composed.outputs.append((element, expr, port.unit, port.description))
+        if eq.modes:
+            # (xreplace substitutes simultaneously: the old modes in updates, the new ones in resets)
+            composed.events.append(_BlockEvents(
+                name, modes, [sp.sympify(m.update).xreplace(subs) for m in eq.modes],
+                [sp.sympify(z).xreplace(subs) for z in eq.indicators],
+                [(subs[x], sp.sympify(r).xreplace(subs)) for x, r in zip(eq.states, eq.resets or [])]))
         composed.derivatives += [sp.sympify(d).xreplace(subs) for d in eq.derivatives]
         composed.guards += [(sp.sympify(g).xreplace(subs), f"block '{name}': {m}") for g, m in eq.guards]
     resolved = {p: values[(b, port)][i] for p, (b, port, i) in links.items()}
@@ -122,6 +149,10 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
     composed.outputs = [(n, resolve(e), u, d) for n, e, u, d in composed.outputs]
     composed.derivatives = [resolve(e) for e in composed.derivatives]
     composed.guards = [(resolve(g), m) for g, m in composed.guards]
+    for events in composed.events:
+        events.updates = [resolve(e) for e in events.updates]
+        events.indicators = [resolve(e) for e in events.indicators]
+        events.resets = [(x, resolve(e)) for x, e in events.resets]
     return composed
 
 
@@ -160,6 +191,85 @@ def _guard_checks(guards: list[tuple[sp.Expr, str]], names: dict[sp.Symbol, sp.E
     return f"    double g[{len(guards)}];\n{body}\n{checks}"
 
 
+def _event_code(c: _Composed, names: dict[sp.Symbol, sp.Expr], indicator_vars: list[FmuVariable]) -> str:
+    """model_event_indicators and model_event of the selection: at an event each block's modes
+    are updated from the values before the pass (all blocks alike), a block whose modes return to
+    ones it had at this event keeps its last (as the master's event iteration), the states of a
+    block whose modes changed are reset, and again until no mode changes. An indicator left at
+    exactly zero schedules a time event LEAVE tolerances later, where the modes follow the sign
+    it takes (the master looks there too)."""
+    if not c.events:
+        return ("static void model_event_indicators(ModelInstance *M, double *z) { (void)M; (void)z; }\n"
+                "static void model_event(ModelInstance *M) { (void)M; }")
+    indicators = [z for events in c.events for z in events.indicators]
+    text = ("static void model_event_indicators(ModelInstance *M, double *z) {\n"
+            + c_assignments([f"z[{k}]" for k in range(len(indicators))], indicators, names) + "\n}\n")
+    width = max(len(events.modes) for events in c.events)
+    # all blocks' new modes from the values before the pass, then applied block by block
+    updates = [e for events in c.events for e in events.updates]
+    text += ("static void mode_updates(ModelInstance *M, double *mn) {\n"
+             + c_assignments([f"mn[{k}]" for k in range(len(updates))], updates, names) + "\n}\n")
+    apply, first = [], 0
+    for b, events in enumerate(c.events):
+        slots = [str(names[symbol]) for _, symbol, _ in events.modes]
+        n = len(slots)
+        resets = c_assignments([f"xn[{k}]" for k in range(len(events.resets))], [e for _, e in events.resets], names,
+                               "    (void)xn;")
+        write = "\n".join(f"    if ({names[x]} != xn[{k}]) {{ {names[x]} = xn[{k}]; "
+                          "M->v.valuesOfContinuousStatesChanged = 1; }" for k, (x, _) in enumerate(events.resets))
+        same_as = " && ".join(f"mn[{first + k}] == seen[j][{k}]" for k in range(n))
+        differs = " || ".join(f"mn[{first + k}] != {slot}" for k, slot in enumerate(slots))
+        assign = " ".join(f"{slot} = mn[{first + k}]; seen[*n_seen][{k}] = mn[{first + k}];"
+                          for k, slot in enumerate(slots))
+        text += f"""/* block {events.block}: its new modes (from mn) applied, its states reset; whether they changed */
+static int block_event_{b}(ModelInstance *M, const double *mn, double seen[][{width}], int *n_seen) {{
+    double xn[{max(1, len(events.resets))}];
+    int j;
+    if (!({differs})) return 0;
+    for (j = 0; j < *n_seen; j++) if ({same_as}) return 0;  /* back to modes it had at this event: it keeps its last */
+    {assign}
+    (*n_seen)++;
+{resets}
+{write}
+    return 1;
+}}
+"""
+        apply.append((b, slots, first))
+        first += n
+    declare = "\n".join(f"    double seen_{b}[{MAX_ITERATIONS + 1}][{width}];\n    int n_seen_{b} = 1;"
+                        for b, *_ in apply)
+    start = "\n".join(f"    {'; '.join(f'seen_{b}[0][{k}] = {slot}' for k, slot in enumerate(slots))};"
+                      for b, slots, _ in apply)
+    one_pass = "\n".join(f"        changed += block_event_{b}(M, mn, seen_{b}, &n_seen_{b});" for b, *_ in apply)
+    zeros = " || ".join(f"M->v.r[{v.vr}] == 0.0" for v in indicator_vars)
+    text += f"""static void model_event(ModelInstance *M) {{
+{declare}
+    double mn[{len(updates)}];
+    int it, changed;
+    M->v.valuesOfContinuousStatesChanged = 0;
+{start}
+    for (it = 0; it < {MAX_ITERATIONS}; it++) {{
+        changed = 0;
+        mode_updates(M, mn);
+{one_pass}
+        model_outputs(M);
+        if (!changed) break;
+    }}
+    if (it == {MAX_ITERATIONS})
+        log_message(M, fmi2Warning, "logEvents", "the modes do not settle at t = %g", M->v.time);
+    if (M->v.leavePending && M->v.time >= M->v.nextEventTime) {{  /* this was the look */
+        M->v.leavePending = 0;
+        M->v.nextEventTimeDefined = 0;
+    }} else if (!M->v.leavePending && ({zeros})) {{  /* where the zero goes: a look a little later */
+        M->v.leavePending = 1;
+        M->v.nextEventTimeDefined = 1;
+        M->v.nextEventTime = M->v.time + {LEAVE} * {EVENT_TOLERANCE!r};
+    }}
+}}
+"""
+    return text
+
+
 def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None = None,
                solver_step: float | None = None) -> FmuSpec:
     """The FmuSpec of the selected blocks (see the module docstring)."""
@@ -194,6 +304,15 @@ def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None =
                        for v in state_vars]
     output_vars = [add(FmuVariable(name, 0, causality="output", initial="calculated", unit=unit,
                                    description=description)) for name, _, unit, description in c.outputs]
+    mode_vars, indicator_vars = [], []
+    for events in c.events:
+        for name, symbol, value in events.modes:
+            mode_vars.append(add(FmuVariable(name, 0, variability="discrete", initial="exact", start=value,
+                                             description=f"mode of block '{events.block}' (changes at events)"),
+                                 symbol))
+        for k in range(len(events.indicators)):
+            indicator_vars.append(add(FmuVariable(f"{events.block}.indicator[{k + 1}]", 0, initial="calculated",
+                                                  description=f"event indicator of block '{events.block}'")))
     step = add(FmuVariable("solver_step", 0, causality="parameter", variability="tunable", initial="exact",
                            start=float(solver_step or diagram.simulation.step), unit="s",
                            description="co-simulation: fixed RK4 sub-step of doStep (at most this long)"))
@@ -224,6 +343,7 @@ def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None =
     initial_dependencies.update({v.name: initial_deps(e) for v, e in zip(derivative_vars, c.derivatives)})
     initial_dependencies.update({v.name: [st.name] for v, st in zip(state_vars, starts)})
     guard_code = _guard_checks(c.guards, names_c)
+    settle = "\n    model_outputs(M);\n    model_event(M);  /* the modes settled at the start */" if c.events else ""
     defaults = "\n".join(f"    M->v.r[{v.vr}] = {float(v.start)!r};" for v in variables if v.start is not None)
     init = "\n".join(f"    M->v.r[{s.vr}] = M->v.r[{st.vr}];" for s, st in zip(state_vars, starts))
     code = f"""
@@ -232,16 +352,16 @@ static void model_defaults(ModelInstance *M) {{
 {init}
 }}
 static void model_initialize(ModelInstance *M) {{
-{init or "    (void)M;"}
+{init or "    (void)M;"}{settle}
 }}
 static void model_outputs(ModelInstance *M) {{
-{c_assignments([f"M->v.r[{v.vr}]" for v in output_vars], [e for _, e, _, _ in c.outputs], names_c)}
+{c_assignments([f"M->v.r[{v.vr}]" for v in output_vars] + [f"M->v.r[{v.vr}]" for v in indicator_vars],
+               [e for _, e, _, _ in c.outputs] + [z for events in c.events for z in events.indicators], names_c)}
 }}
 static void model_derivatives(ModelInstance *M) {{
 {c_assignments([f"M->v.r[{v.vr}]" for v in derivative_vars], c.derivatives, names_c)}
 }}
-static void model_event_indicators(ModelInstance *M, double *z) {{ (void)M; (void)z; }}
-static void model_event(ModelInstance *M) {{ (void)M; }}
+{_event_code(c, names_c, indicator_vars)}
 static fmi2Status model_check(ModelInstance *M) {{
     int k;
 {guard_code}
@@ -266,6 +386,9 @@ static fmi2Status model_check(ModelInstance *M) {{
     description = (f"blocks {', '.join(names)} of diagram '{diagram.name}' "
                    f"({', '.join(type(diagram.blocks[n]).__name__ for n in names)})")
     return FmuSpec(model_name=model_name, variables=variables, c_code=code, states=[v.name for v in state_vars],
+                   n_event_indicators=len(indicator_vars), event_indicators=[v.name for v in indicator_vars],
+                   # exact switches located by the importer's solver need its error well below the plant's scales
+                   tolerance=1e-10 if indicator_vars else None,
                    dependencies=dependencies, initial_dependencies=initial_dependencies, cs_substep=step.name,
                    description=description, jacobian=jacobian_names,
                    generation_tool="robot-cosim fmu.exporting.export")

@@ -41,6 +41,7 @@ typedef struct {
     double nextEventTime;
     int terminateSimulation;
     int valuesOfContinuousStatesChanged;
+    int leavePending;  /* a time event looks where an indicator left at zero goes */
 } ModelValues;
 
 typedef struct {
@@ -68,6 +69,7 @@ static fmi2Status model_check(ModelInstance *M);
 static void model_jacobian(ModelInstance *M, double *J);
 #endif
 
+static void log_message(ModelInstance *M, fmi2Status status, const char *category, const char *format, ...);
 #include "runtime_common.c"
 
 static void log_message(ModelInstance *M, fmi2Status status, const char *category, const char *format, ...) {

@@ -39,6 +39,7 @@ typedef struct {
     double nextEventTime;
     int terminateSimulation;
     int valuesOfContinuousStatesChanged;
+    int leavePending;  /* a time event looks where an indicator left at zero goes */
 } ModelValues;
 
 typedef struct {
@@ -63,6 +64,7 @@ static void model_event_indicators(ModelInstance *M, double *z);
 static void model_event(ModelInstance *M);
 static fmi2Status model_check(ModelInstance *M);
 
+static void log_message(ModelInstance *M, fmi3Status status, const char *category, const char *format, ...);
 #include "runtime_common.c"
 
 static void log_message(ModelInstance *M, fmi3Status status, const char *category, const char *format, ...) {

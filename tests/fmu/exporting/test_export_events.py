@@ -1,0 +1,50 @@
+"""Exported plants declare their switches as event indicators; other tools' variable-step
+solvers run them with their defaults (fmpy: CVode, the FMU's tolerance)."""
+
+from __future__ import annotations
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+import cosim
+from fmu.exporting.export import export_fmu
+from tests.fmu.exporting.test_export import PLANT_ALONE, after_events
+
+TORQUE = {"u[1]": 0.06, "u[2]": 0.035}
+
+
+def plant(force: str, t_end: float = 10.0):
+    return cosim.load_text(PLANT_ALONE.replace("FORCE", force).replace("t_end: 5.0", f"t_end: {t_end}"))
+
+
+@pytest.mark.parametrize("force, indicators", [("literal", 3), ("reaction", 4)])
+def test_the_plant_declares_the_joints_and_the_surface_switches(tmp_path, force, indicators):
+    fmu2 = export_fmu(plant(force), ["arm", "surface"], tmp_path / "plant2.fmu")
+    fmu3 = export_fmu(plant(force), ["arm", "surface"], tmp_path / "plant3.fmu", fmi_version=3)
+    md2, md3 = read_model_description(str(fmu2)), read_model_description(str(fmu3))
+    assert md2.numberOfEventIndicators == indicators  # dq1, dq2 (or stuck torques), [sgn F_n], sgn dc_tau
+    assert len(md3.eventIndicators) == indicators
+    assert float(md2.defaultExperiment.tolerance) == 1e-10
+    modes = [v.name for v in md2.modelVariables if v.variability == "discrete"]
+    assert modes[:2] == ["arm.m1", "arm.m2"] and modes[-1] == "surface.m_friction"
+
+
+@pytest.mark.parametrize("force, bound", [("literal", 1e-6), ("reaction", 1e-9)])
+def test_fmpy_cvode_runs_the_exported_plant_10_s_with_its_defaults_and_agrees_with_the_native_run(
+        tmp_path, force, bound):
+    """Measured: 4.7e-7 m (literal: an unstable plant, 560 friction events), 7e-11 m (reaction)
+    against the native run at 0.25 ms (whose own error there is 2e-8 m)."""
+    fmu = export_fmu(plant(force), ["arm", "surface"], tmp_path / "plant.fmu")
+    native = plant(force).simulate(step=2.5e-4)
+    assert native.info["events"] >= 3
+    me = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=10.0, start_values=TORQUE,
+                           output=["c[1]", "c[2]"], output_interval=0.001)  # the solver: fmpy's defaults
+    times = native.time[::4]
+    c = np.column_stack([after_events(me, name, times) for name in ("c[1]", "c[2]")])
+    assert np.max(np.abs(c - native["arm.c"][::4])) <= bound
+    cs = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=10.0, output_interval=0.001,
+                           start_values=TORQUE, output=["c[1]", "c[2]"])
+    c = np.column_stack([np.interp(times, cs["time"], cs[name]) for name in ("c[1]", "c[2]")])
+    assert np.max(np.abs(c - native["arm.c"][::4])) <= 10 * bound
