@@ -12,14 +12,24 @@ from tests.conftest import DIAGRAMS
 from tests.diagrams.conftest import cycle_rms
 
 FMU_DIAGRAM = DIAGRAMS / "gierlak2019_fmu_plant.yaml"
+#: the plant's sgn evaluated at every stage, in the FMU and natively (with its switches located as
+#: events inside the FMU, co-simulation stops at 2.53 s: README "Friction and contact as events")
+SIGN_AT_STAGES = ["arm.zero_crossings=false", "surface.zero_crossings=false"]
 
 
 @pytest.fixture(scope="module")
 def plant(tmp_path_factory):
     """The README's way to produce the FMU the diagram names."""
     out = tmp_path_factory.mktemp("plant") / "gierlak2019_plant.fmu"
-    assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), "--blocks", "arm,surface", "-o", str(out)]) == 0
+    sets = [text for override in SIGN_AT_STAGES for text in ("--set", override)]
+    assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), *sets, "--blocks", "arm,surface", "-o",
+                 str(out)]) == 0
     return out
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return None, cosim.load(DIAGRAMS / "gierlak2019.yaml", SIGN_AT_STAGES).simulate()
 
 
 def _run(plant, *overrides):
@@ -51,7 +61,7 @@ def test_through_co_simulation_at_the_same_step_the_difference_is_the_held_torqu
 def test_with_the_torque_held_in_both_co_simulation_matches_the_native_plant_to_rounding(plant):
     sampled = ["controller.sample_time=0.001", "simulation.t_end=3"]
     fmu = _run(plant, "plant.interface=cs", *sampled)
-    native = cosim.load(DIAGRAMS / "gierlak2019.yaml", sampled).simulate()
+    native = cosim.load(DIAGRAMS / "gierlak2019.yaml", [*sampled, *SIGN_AT_STAGES]).simulate()
     assert max_abs_difference(native.time, native["arm.c"], fmu.time, fmu["plant.c"], until=3.0) <= 1e-9
     assert max_abs_difference(native.time, native["surface.F_n"], fmu.time, fmu["plant.F_n"], until=3.0) <= 1e-9 * 1333
 
