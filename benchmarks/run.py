@@ -29,6 +29,10 @@ import cosim
 
 ROOT = Path(__file__).resolve().parent.parent
 DIAGRAM = ROOT / "diagrams" / "benchmark_arm_pd.yaml"
+#: the numba references evaluate sgn at every stage: so does cosim where it is compared with them
+#: (its default locates the switches as events; [1e] times that apart)
+ARM_SIGN = ["arm.zero_crossings=false"]
+SIGN = ["arm.zero_crossings=false", "surface.zero_crossings=false"]
 H, STEPS = 1e-3, 50_000
 A = (0.036, 6e-5, 0.031, 0.54, 0.51, 0.02, 0.02, 0.05, 0.025)
 L1 = L2 = 0.22
@@ -91,13 +95,13 @@ def numba_loop_factory():
 
 def cosim_python():
     """The python engine (the loop generated as Python; no compiler), load included."""
-    result = cosim.load(DIAGRAM).simulate(engine="python")
+    result = cosim.load(DIAGRAM, ARM_SIGN).simulate(engine="python")
     return result["arm.q"][-1]
 
 
 def cosim_interpreted():
     """The interpreted master (each block's outputs/derivatives called), load included."""
-    result = cosim.load(DIAGRAM).simulate(engine="interpreted")
+    result = cosim.load(DIAGRAM, ARM_SIGN).simulate(engine="interpreted")
     return result["arm.q"][-1]
 
 
@@ -108,7 +112,7 @@ def cosim_compiled():
     """diagram.simulate on the compiled engine (load and compile outside the timing: reported apart)."""
     if "diagram" not in _COMPILED:
         start = time.perf_counter()
-        _COMPILED["diagram"] = cosim.load(DIAGRAM)
+        _COMPILED["diagram"] = cosim.load(DIAGRAM, ARM_SIGN)
         _COMPILED["diagram"].simulate(t_end=0.001)
         _COMPILED["first_s"] = time.perf_counter() - start
         return None
@@ -209,12 +213,12 @@ def paper_scenario(repeat: int) -> dict:
     steps = 50_000
     out: dict = {}
     start = time.perf_counter()
-    diagram = cosim.load(path)
+    diagram = cosim.load(path, SIGN)
     diagram.simulate(t_end=0.001)
     out["cosim_first_load_compile_s"] = time.perf_counter() - start
     out["cosim_cached"] = diagram.generated_model("compiled").cached
     start = time.perf_counter()
-    again = cosim.load(path)
+    again = cosim.load(path, SIGN)
     again.simulate(t_end=0.001)
     out["cosim_second_load_compile_s"] = again.generated_model("compiled").compile_time
     try:
@@ -261,6 +265,14 @@ def paper_scenario(repeat: int) -> dict:
     for name in ("python", "interpreted"):
         print(f"compiled vs {name} engine: first 3 s {out[f'compiled_vs_{name}_first_3s_scaled']:.2e} "
               f"(per-signal scale), 50 s max abs {out[f'compiled_vs_{name}_50s_max_abs']:.2e}")
+    located = cosim.load(path)  # the default: the plant's switches located as events
+    located.simulate(t_end=0.001)
+    located_s, with_events = timed(located.simulate, repeat)
+    out["cosim_compiled_events_us_per_step"] = 1e6 * located_s / steps
+    out["events"] = with_events.info["events"]
+    print(f"[1e] the same with the plant's switches located as events (the default): compiled "
+          f"{out['cosim_compiled_events_us_per_step']:.2f} us/step ({out['events']} events), "
+          f"{out['cosim_compiled_events_us_per_step'] / out['cosim_compiled_us_per_step']:.2f}x the sgn-at-stages run")
     return out
 
 
@@ -273,7 +285,7 @@ def sampled_paper(repeat: int) -> dict:
 
     path, steps, period = ROOT / "diagrams" / "gierlak2019.yaml", 50_000, 1e-3
     text = path.read_text().split("\nfigures:")[0] + "\nrecord: [arm.c, surface.F_n, controller.e]\n"
-    diagram = cosim.load_text(text, str(path), [f"controller.sample_time={period}"])  # records what numba does
+    diagram = cosim.load_text(text, str(path), [f"controller.sample_time={period}", *SIGN])  # what numba does
     diagram.simulate(t_end=0.001)
     loop, loop_args = paper_reference.make_sampled_loop(steps, 1e-3, period)
     loop(*loop_args)
@@ -314,7 +326,7 @@ def fmu_plant(repeat: int) -> dict:
     out: dict = {}
     folder = Path(tempfile.mkdtemp(prefix="cosim_bench_"))
     plant = folder / "gierlak2019_plant.fmu"
-    export_fmu(cosim.load(ROOT / "diagrams" / "gierlak2019.yaml"), ["arm", "surface"], plant)
+    export_fmu(cosim.load(ROOT / "diagrams" / "gierlak2019.yaml", SIGN), ["arm", "surface"], plant)
     md = read_model_description(str(plant))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     inputs = [vr["u[1]"], vr["u[2]"]]
@@ -351,7 +363,7 @@ def fmu_plant(repeat: int) -> dict:
                         max(1, repeat // 2))
     out["python_master_around_kernel_us_per_step"] = 1e6 * master_s / steps  # the hybrid fallback, for reference
     diagram.close()
-    rest = cosim.load(ROOT / "diagrams" / "gierlak2019.yaml")
+    rest = cosim.load(ROOT / "diagrams" / "gierlak2019.yaml", SIGN)
     rest.simulate(t_end=0.001)
     rest_s, _ = timed(rest.simulate, repeat)  # the whole native scenario compiled: an upper bound of "the rest"
     out["compiled_rest_us_per_step"] = 1e6 * rest_s / steps

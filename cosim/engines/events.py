@@ -14,7 +14,7 @@ the sign it moves to (the ball on the ground, just bounced); where a block with 
 that leaves zero (a joint released from sticking, the end point starting to slide), its modes
 follow a step of ``LEAVE`` tolerances later. An indicator whose sign changed at a communication
 point (a held input jumped there: a sampled controller's torque) is an event at that point.
-Events that accumulate (two of one block closer
+Events that accumulate (three switching events of one block in a row, each closer
 than ``ZENO`` times the tolerance, or more than ``MAX_EVENTS`` in one communication step:
 Zeno-like behaviour) stop the run, naming the block and the time.
 
@@ -31,10 +31,11 @@ import numpy as np
 
 from blocks.base import Block, ModelError
 
-__all__ = ["LEAVE", "MAX_EVENTS", "MAX_ITERATIONS", "ZENO", "EventLocator"]
+__all__ = ["LEAVE", "MAX_EVENTS", "MAX_ITERATIONS", "ZENO", "ZENO_EVENTS", "EventLocator"]
 
 MAX_EVENTS = 1000  # in one communication step
-ZENO = 100  # two events of one block closer than ZENO x the time tolerance: they accumulate
+ZENO = 100  # events of one block closer than ZENO x the time tolerance ...
+ZENO_EVENTS = 3  # ... ZENO_EVENTS times in a row: they accumulate (one close pair is a brief stick)
 MAX_ITERATIONS = 20  # event iterations at one event
 LEAVE = 10  # an indicator left at zero is looked at LEAVE x the time tolerance later
 
@@ -199,7 +200,9 @@ class EventLocator:
         # only counted
         close = (switched and not left and what != "time event" and previous is not None
                  and t_event - previous < ZENO * self.tolerance)
-        if count > MAX_EVENTS or close:
+        if switched and not left and what != "time event":  # consecutive close switches of this block
+            self._close[who] = self._close.get(who, 0) + 1 if close else 0
+        if count > MAX_EVENTS or self._close.get(who, 0) >= ZENO_EVENTS:
             self.master.where[:] = [who, t_event]
             raise ModelError(f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t_event:.12g} s, "
                              f"{t_event - previous if previous is not None else 0:.3g} s after the one before "
@@ -255,4 +258,5 @@ class EventLocator:
 
     def __post_init__(self) -> None:
         self._last: dict[str, float] = {}  # each block's last event time
+        self._close: dict[str, int] = {}  # each block's switching events in a row closer than ZENO tolerances
         self._z_end: list | None = None  # the indicators where the last step ended

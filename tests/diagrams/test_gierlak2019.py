@@ -85,12 +85,12 @@ def test_the_controller_can_run_sampled_at_the_communication_step():
 
 
 def test_a_sampled_controller_with_exact_friction_stops_where_the_end_point_chatters_naming_block_and_time():
-    """Its torque jumps at every sample; at 1.706 s a joint released by the jump slides the end
+    """Its torque jumps at every sample; at 2.284 s a joint released by a jump slides the end
     point, whose friction (no stiction of its own: FlexibleSurface) stops it again at once."""
     for engine in ("compiled", "interpreted"):
         result = cosim.load(DIAGRAM, ["controller.sample_time=0.001", "simulation.t_end=3"]).simulate(engine=engine)
-        assert result.status == "failed" and 1.70 < result.time[-1] < 1.71
-        assert result.message.startswith("block 'arm' at t = 1.706 s: events accumulate (Zeno-like)")
+        assert result.status == "failed" and 2.28 < result.time[-1] < 2.29
+        assert result.message.startswith("block 'arm' at t = 2.284 s: events accumulate (Zeno-like)")
 
 
 def test_driving_into_the_singularity_stops_with_time_and_configuration(tmp_path, capsys):

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from cosim.engines.codegen.lowering import CPrinter, Lowered, LoweredBlock, c_reference, print_assignments
 from cosim.engines.codegen.model import EV, EV_HEADER, FAILURES
-from cosim.engines.events import LEAVE, MAX_EVENTS, MAX_ITERATIONS, ZENO
+from cosim.engines.events import LEAVE, MAX_EVENTS, MAX_ITERATIONS, ZENO, ZENO_EVENTS
 from cosim.engines.step import StepPlan
 
 __all__ = ["event_functions", "event_locator", "log_width"]
@@ -260,7 +260,7 @@ static long locate(const double *start, double t0, double t1, const double *z0, 
 static long event(double t_event, int who, double what, long *count, double since, double *x, const double *d,
                   double *m, const double *p, double *r, double *S, double *g, double *evs, double *log,
                   double *t_failure, double *kept) {{
-    double previous;
+    double previous, *close = evs + {EV_HEADER} + NB + NZ + 1;
     int switched, first, left = who < 0;
     long f;
     if ((f = handle(t_event, who, what, x, d, m, p, r, S, g, evs, log, &switched, &first, t_failure, kept)) != -1)
@@ -273,7 +273,9 @@ static long event(double t_event, int who, double what, long *count, double sinc
     {ev["times"]} += 1;
     (*count)++;
     if (switched) evs[{EV_HEADER} + who] = t_event;
-    if (*count > {MAX_EVENTS} || (switched && !left && !isnan(previous) && t_event - previous < {ZENO} * TOL)) {{
+    if (switched && !left)  /* consecutive close switches of this block */
+        close[who] = !isnan(previous) && t_event - previous < {ZENO} * TOL ? close[who] + 1 : 0;
+    if (*count > {MAX_EVENTS} || close[who] >= {ZENO_EVENTS}) {{
         {ev["who"]} = who; {ev["t"]} = t_event; {ev["previous"]} = previous; {ev["count"]} = *count;
         {ev["what"]} = what; {ev["since"]} = since;
         *t_failure = t_event;

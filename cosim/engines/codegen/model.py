@@ -159,7 +159,7 @@ class EventState:
 
     def __init__(self, m: np.ndarray, n_blocks: int, width: int, tolerance: float, n_indicators: int) -> None:
         self.m, self.width = m, width
-        self.evs = np.zeros(EV_HEADER + max(1, n_blocks) + n_indicators + 1)
+        self.evs = np.zeros(EV_HEADER + max(1, n_blocks) + n_indicators + 1 + max(1, n_blocks))
         self.evs[EV_HEADER:EV_HEADER + n_blocks] = np.nan  # no block has switched yet
         self.evs[EV["tolerance"]] = tolerance
         self.log = np.zeros(self.ROWS * width)

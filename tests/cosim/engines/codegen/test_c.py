@@ -152,7 +152,7 @@ def test_compiled_held_blocks_update_inside_the_kernel_around_which_the_master_s
 
 
 def test_the_sampled_paper_runs_compiled_and_equals_the_interpreted_engine():
-    sign = ["arm.zero_crossings=false", "surface.zero_crossings=false"]  # (exact: Zeno-like at 1.706 s)
+    sign = ["arm.zero_crossings=false", "surface.zero_crossings=false"]  # (exact: Zeno-like at 2.284 s)
     diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml", ["controller.sample_time=0.001", "simulation.t_end=3", *sign])
     compiled, interpreted = diagram.simulate(), diagram.simulate(engine="interpreted")
     assert compiled.info["engine"] == "compiled"
