@@ -48,3 +48,45 @@ def test_fmpy_cvode_runs_the_exported_plant_10_s_with_its_defaults_and_agrees_wi
                            start_values=TORQUE, output=["c[1]", "c[2]"])
     c = np.column_stack([np.interp(times, cs["time"], cs[name]) for name in ("c[1]", "c[2]")])
     assert np.max(np.abs(c - native["arm.c"][::4])) <= 10 * bound
+
+
+HELD_SINES = """
+diagram: plant_held_sines
+blocks:
+  arm: {type: TwoLinkPlanarArm}
+  surface: {type: FlexibleSurface, params: {force_on_arm: literal}}
+  tau1: {type: Sine, params: {amplitude: 0.3, frequency_hz: 1.0}}
+  tau2: {type: Sine, params: {amplitude: 0.2, frequency_hz: 1.5}}
+  torque: {type: Mux}
+  held: {type: ZeroOrderHold, params: {period: 0.001}}
+connections:
+  - [tau1.y, torque.u1]
+  - [tau2.y, torque.u2]
+  - [torque.y, held.u]
+  - [held.y, arm.u]
+  - [surface.lam, arm.lam]
+  - [arm.c, surface.c]
+  - [arm.dc, surface.dc]
+simulation: {t_end: 10.0, step: 0.001}
+"""
+
+
+def test_fmpy_cvode_follows_a_torque_profile_that_reverses_and_sticks_both_joints(tmp_path):
+    """The sine torques held over 1 ms (as fmpy's input table with a step at each t_k gives
+    them to the FMU): 572 friction events in 10 s, both joints reversing and sticking. Measured
+    6.0e-7 m against the native run at 0.25 ms (whose own error at 1 ms is 4.7e-6 m). The
+    reaction plant under this profile needs end-point stiction (README: not done)."""
+    native = cosim.load_text(HELD_SINES).simulate(step=2.5e-4)
+    arm_modes = [row[4] for row in native.info["event_log"] if row[1] == "arm"]
+    assert all(any(m[j] == 0 for m in arm_modes[1:]) for j in (0, 1))
+    assert all(any(m[j] == -1 for m in arm_modes) and any(m[j] == 1 for m in arm_modes) for j in (0, 1))
+    fmu = export_fmu(cosim.load_text(HELD_SINES), ["arm", "surface"], tmp_path / "plant.fmu")
+    tk = np.arange(10001) * 1e-3
+    u = np.column_stack([0.3 * np.sin(2 * np.pi * tk), 0.2 * np.sin(2 * np.pi * 1.5 * tk)])
+    rows = [row for k, t in enumerate(tk) for row in ([(t, *u[k - 1])] if k else []) + [(t, *u[k])]]
+    table = np.array(rows, dtype=[("time", float), ("u[1]", float), ("u[2]", float)])
+    me = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=10.0, input=table,
+                           output=["c[1]", "c[2]"], output_interval=0.001)
+    times = native.time[::4]
+    c = np.column_stack([after_events(me, name, times) for name in ("c[1]", "c[2]")])
+    assert np.max(np.abs(c - native["arm.c"][::4])) <= 1e-6
