@@ -1,6 +1,7 @@
-"""Located events for the interpreted engine: inside a communication step, a sign change of a
-block's event indicator (``Block.event_indicators``, a model-exchange FMU's) is located in time
-by re-stepping from the step's start (Illinois' regula falsi on the sub-step length, to
+"""Located events, the reference (the interpreted and the Python engine run it): inside a
+communication step, a sign change of a block's event indicator (``Block.event_indicators``: a
+switching symbolic block's, a model-exchange FMU's) is located in time by re-stepping from the
+step's start (Illinois' regula falsi on the sub-step length, to
 ``Simulation.event_tolerance``), the state is advanced to just after the crossing, the block's
 ``on_event`` updates it, and integration goes on to the communication point; time events
 (``Block.next_event_time``) are stepped onto exactly. The communication grid stays t_k = k h.
@@ -18,8 +19,8 @@ Events that accumulate (three switching events of one block in a row, each close
 than ``ZENO`` times the tolerance, or more than ``MAX_EVENTS`` in one communication step:
 Zeno-like behaviour) stop the run, naming the block and the time.
 
-The compiled engine's C loop (``codegen.c_source``) performs the same operations in the same
-order; the Python engine runs this class over its generated functions.
+The compiled engine's C (``codegen.c_events``) performs the same operations in the same order;
+the Python engine runs this class over its generated functions (``codegen.python_events``).
 """
 
 from __future__ import annotations
