@@ -27,9 +27,7 @@ class Kernel:
         values = model.values(diagram)
         self.p, self.every = values.p, values.every
         self.kept = np.zeros(model.kept_size())
-        blocks = model.manifest.get("event_blocks", [])
-        self.events = EventState(values.m, len(blocks), 3 + 2 * max([n for *_, n in blocks] or [1]),
-                                 diagram.simulation.event_tolerance, model.manifest.get("n_z", 0))
+        self.events = EventState(model.manifest, values.m, diagram.simulation.event_tolerance)
         self._arrays = (X, D, self.p, values.r, S, self.every, self.kept)  # kept alive: pointed into below
         self._x, self._d, self._p, self._r, self._S, self._ev, self._kept = (
             ctypes.c_void_p(a.ctypes.data) for a in self._arrays)
@@ -43,11 +41,7 @@ class Kernel:
 
     def info(self) -> dict:
         """The events the kernel located (as ``Result.info`` has them)."""
-        blocks = self.model.manifest.get("event_blocks", [])
-        if not blocks:
-            return {}
-        return {"events": int(self.events.evs[EV["times"]]),
-                "event_log": self.events.rows([name for name, *_ in blocks], [n for *_, n in blocks])}
+        return self.events.info()
 
     def constants(self) -> tuple[str, float, str] | None:
         """The compiled constant blocks' outputs, once before the run."""

@@ -208,14 +208,18 @@ class Master:
                 if kernel is not None and (failure := kernel.outputs(k, t)) is not None:
                     current, now, text = failure
                     raise ModelError(text)
-                if k == 0 and events is not None and events.initialize(t):  # the modes settled: outputs again
-                    current = self.where[0]
-                    for e in evals:
-                        if e.every:
-                            current = e.name
-                            self.gather(e.gathers)
-                            for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
-                                view[:] = value
+                if k == 0 and events is not None:
+                    try:
+                        settled = events.initialize(t)
+                    finally:
+                        current, now = self.where
+                    if settled:  # the modes settled: the outputs again
+                        for e in evals:
+                            if e.every:
+                                current = e.name
+                                self.gather(e.gathers)
+                                for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
+                                    view[:] = value
                 if not math.isfinite(S.sum() + X.sum() + self.D.sum()) and not self._finite():
                     raise _Stop("diverged", self._where_not_finite(t))
                 if plan.recorded(k):  # 2. record

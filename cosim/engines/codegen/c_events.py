@@ -5,7 +5,7 @@ locates the same events at the same times as the interpreted one and gives the s
 
 What the locator keeps between calls lives in ``evs`` (doubles; the ``model.EV`` offsets, then
 each event block's last switching time, the indicators where the last step ended and whether
-they are set) and the event log in ``log`` (rows of ``log_width``
+they are set) and the event log in ``log`` (rows of ``model.log_width``
 doubles: t, event block, cause, the block's modes before, after). Causes: a bit mask of the
 block's crossing indicators (>= 0), or one of ``model.CAUSES``; failures: ``model.FAILURES``.
 """
@@ -13,18 +13,14 @@ block's crossing indicators (>= 0), or one of ``model.CAUSES``; failures: ``mode
 from __future__ import annotations
 
 from cosim.engines.codegen.lowering import CPrinter, Lowered, LoweredBlock, c_reference, print_assignments
-from cosim.engines.codegen.model import EV, EV_HEADER, FAILURES
+from cosim.engines.codegen.model import EV, EV_HEADER, FAILURES, log_width
 from cosim.engines.events import LEAVE, MAX_EVENTS, MAX_ITERATIONS, ZENO, ZENO_EVENTS
 from cosim.engines.step import StepPlan
 
-__all__ = ["event_functions", "event_locator", "log_width"]
+__all__ = ["event_functions", "event_locator", "rk_step_text"]
 
 
 _ARGS = "double t, const double *x, const double *d, const double *m, const double *p, double *r"
-
-
-def log_width(lowered: Lowered) -> int:
-    return 3 + 2 * max([lb.events.n_modes for lb in lowered.event_blocks()] or [1])
 
 
 def _assign(assignments, lb: LoweredBlock, temporary: str, target: str) -> list[str]:
@@ -55,17 +51,27 @@ def event_functions(lb: LoweredBlock) -> str:
     return text
 
 
+def rk_step_text(plan: StepPlan, indent: str, step: str, failed: str) -> tuple[str, str]:
+    """One Runge-Kutta step of x over ``step`` (a C expression) as C: stage 0's derivatives and
+    the stages after it, each stopping with ``failed`` where a guard fails; and the final update.
+    The run loop (``c_source``) and the locator's sub-step print the same step."""
+    stages = [f"{indent}derivatives(t, x, d, m, p, r, S, k[0]);"]
+    for stage in plan.stages[1:]:
+        increments = "".join(f" xs[i] += ({step} * {a!r}) * k[{j}][i];" for j, a in stage.increments)
+        stages.append(
+            f"{indent}for (i = 0; i < NX; i++) {{ xs[i] = x[i];{increments} }}\n"
+            f"{indent}ti = t + {stage.c!r} * {step};\n"
+            f"{indent}stage_outputs(ti, xs, d, m, p, r, S, g);\n"
+            f"{indent}{failed}\n"
+            f"{indent}derivatives(ti, xs, d, m, p, r, S, k[{stage.index}]);")
+    advance = "".join(f" x[i] += ({step} * {b!r}) * k[{j}][i];" for j, b in enumerate(plan.weights))
+    return "\n".join(stages), f"{indent}for (i = 0; i < NX; i++) {{{advance} }}"
+
+
 def _substep(plan: StepPlan) -> str:
     """One Runge-Kutta step of x from t over dt (Master.substep)."""
-    lines = []
-    for stage in plan.stages[1:]:
-        increments = "".join(f" xs[i] += (dt * {a!r}) * k[{j}][i];" for j, a in stage.increments)
-        lines.append(f"    for (i = 0; i < NX; i++) {{ xs[i] = x[i];{increments} }}\n"
-                     f"    ti = t + {stage.c!r} * dt;\n"
-                     "    stage_outputs(ti, xs, d, m, p, r, S, g);\n"
-                     "    if ((f = failed(g)) >= 0) { *t_failure = ti; keep(kept, S, xs, d, g); return f; }\n"
-                     f"    derivatives(ti, xs, d, m, p, r, S, k[{stage.index}]);")
-    advance = "".join(f" x[i] += (dt * {b!r}) * k[{j}][i];" for j, b in enumerate(plan.weights))
+    stages, advance = rk_step_text(plan, "    ", "dt", "if ((f = failed(g)) >= 0) "
+                                                       "{ *t_failure = ti; keep(kept, S, xs, d, g); return f; }")
     return f"""
 static long substep(double t, double dt, double *x, const double *d, const double *m, const double *p, double *r,
                     double *S, double *g, int ready, double *t_failure, double *kept) {{
@@ -77,9 +83,8 @@ static long substep(double t, double dt, double *x, const double *d, const doubl
         stage_outputs(t, x, d, m, p, r, S, g);
         if ((f = failed(g)) >= 0) {{ *t_failure = t; keep(kept, S, x, d, g); return f; }}
     }}
-    derivatives(t, x, d, m, p, r, S, k[0]);
-{chr(10).join(lines)}
-    for (i = 0; i < NX; i++) {{{advance} }}
+{stages}
+{advance}
     return -1;
 }}
 """
@@ -97,7 +102,7 @@ def event_locator(lowered: Lowered) -> str:
     return f"""
 #define NB {len(blocks)}
 #define MAXM {max(lb.events.n_modes for lb in blocks)}
-#define LOGW {log_width(lowered)}
+#define LOGW {log_width([lb.events.n_modes for lb in blocks])}
 #define TOL {ev["tolerance"]}
 static const int EB_M[NB] = {{{table(str(lb.events.first_mode) for lb in blocks)}}};
 static const int EB_NM[NB] = {{{table(str(lb.events.n_modes) for lb in blocks)}}};

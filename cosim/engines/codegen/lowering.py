@@ -127,9 +127,9 @@ class Lowered:
         the held blocks, the external blocks."""
         return {"n_x": self.n_x, "n_d": self.n_d, "n_r": self.n_r, "n_y": self.signals.size,
                 "n_m": self.n_m, "n_z": self.n_z,
-                "event_blocks": [[lb.name, lb.events.first_mode, lb.events.n_modes] for lb in self.event_blocks()],
-                "event_lowered": [[lb.name, lb.index, lb.events.first_mode, lb.events.n_modes, lb.first_state,
-                                   lb.n_states] for lb in self.event_blocks()],
+                "event_blocks": [{"name": lb.name, "index": lb.index, "first_mode": lb.events.first_mode,
+                                  "n_modes": lb.events.n_modes, "first_state": lb.first_state,
+                                  "n_states": lb.n_states} for lb in self.event_blocks()],
                 "parameters": self.parameters,
                 "guards": self.guards, "held": self.held(), "externals": [block.name for block in self.externals]}
 

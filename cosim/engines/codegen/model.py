@@ -33,6 +33,7 @@ from cosim.engines.step import StepPlan, failed_message, interrupted_message, pl
 from cosim.errors import CosimError
 
 __all__ = ["CAUSES", "EV", "EV_HEADER", "FAILURES", "GENERATOR", "EventState", "GeneratedModel", "Outcome",
+           "cause_text", "log_width",
            "compiled_blocks", "has_symbolic_form", "structure_key",
            "why_not_compiled", "why_not_hybrid"]
 
@@ -150,19 +151,36 @@ class Values:
     m: np.ndarray  # the modes of the blocks with located events, their starts
 
 
+def log_width(n_modes: list[int]) -> int:
+    """Doubles per row of the generated event log: t, event block, cause, the block's modes
+    before and after (room for the most modes one block has)."""
+    return 3 + 2 * max(n_modes or [1])
+
+
+def cause_text(cause: int) -> str:
+    """What a logged cause code means, worded as ``EventLocator`` words it: one of ``CAUSES``,
+    else a bit mask of the block's crossing indicators."""
+    return CAUSES.get(cause) or ", ".join(f"indicator {i}" for i in range(53) if cause >> i & 1)
+
+
 class EventState:
     """What the generated event locator keeps across calls (``c_events``): the modes ``m``,
-    its state ``evs`` and the event log (rows of ``width``: t, event block, cause, modes
-    before, after), grown on request (``FAILURES["log_full"]``)."""
+    its state ``evs`` and the event log, grown on request (``FAILURES["log_full"]``); laid out
+    from the manifest's ``event_blocks``."""
 
     ROWS = 1024
 
-    def __init__(self, m: np.ndarray, n_blocks: int, width: int, tolerance: float, n_indicators: int) -> None:
-        self.m, self.width = m, width
-        self.evs = np.zeros(EV_HEADER + max(1, n_blocks) + n_indicators + 1 + max(1, n_blocks))
+    def __init__(self, manifest: dict, m: np.ndarray, tolerance: float) -> None:
+        blocks = manifest.get("event_blocks", [])
+        self.names, self.n_modes = [b["name"] for b in blocks], [b["n_modes"] for b in blocks]
+        n_blocks = len(blocks)
+        self.m, self.width = m, log_width(self.n_modes)
+        # the header, each block's last switching time, the indicators at the last step's end and
+        # whether they are set, each block's close switches in a row
+        self.evs = np.zeros(EV_HEADER + max(1, n_blocks) + manifest.get("n_z", 0) + 1 + max(1, n_blocks))
         self.evs[EV_HEADER:EV_HEADER + n_blocks] = np.nan  # no block has switched yet
         self.evs[EV["tolerance"]] = tolerance
-        self.log = np.zeros(self.ROWS * width)
+        self.log = np.zeros(self.ROWS * self.width)
         self.evs[EV["capacity"]] = self.ROWS
 
     def grow(self) -> None:
@@ -170,17 +188,23 @@ class EventState:
         self.log = np.concatenate([self.log, np.zeros(rows * self.width)])
         self.evs[EV["capacity"]] = 2 * rows
 
-    def rows(self, names: list[str], n_modes: list[int]) -> list[tuple]:
+    def rows(self) -> list[tuple]:
         """The log as the interpreted engine's ``EventLocator.log``: (t, block, cause, before, after)."""
         out = []
         half = (self.width - 3) // 2
         for row in self.log[:int(min(self.evs[EV["rows"]], self.evs[EV["capacity"]])) * self.width].reshape(
                 -1, self.width):
-            b, cause, n = int(row[1]), int(row[2]), n_modes[int(row[1])]
-            what = CAUSES.get(cause) or ", ".join(f"indicator {i}" for i in range(53) if cause >> i & 1)
-            out.append((float(row[0]), names[b], what, tuple(row[3:3 + n].tolist()),
+            b = int(row[1])
+            n = self.n_modes[b]
+            out.append((float(row[0]), self.names[b], cause_text(int(row[2])), tuple(row[3:3 + n].tolist()),
                         tuple(row[3 + half:3 + half + n].tolist())))
         return out
+
+    def info(self) -> dict:
+        """The located events as ``Result.info`` has them (none without event blocks)."""
+        if not self.names:
+            return {}
+        return {"events": int(self.evs[EV["times"]]), "event_log": self.rows()}
 
 
 @dataclass
@@ -259,7 +283,7 @@ class GeneratedModel:
         starts = [diagram.blocks[name].initial_state() for name in plan.continuous]
         held = [diagram.blocks[t.name].initial_state() for t in plan.outputs if not t.continuous]
         every = {t.name: t.every for t in plan.outputs}
-        modes = [diagram.blocks[name].mode_starts() for name, _, _ in self.manifest.get("event_blocks", [])]
+        modes = [diagram.blocks[b["name"]].mode_starts() for b in self.manifest.get("event_blocks", [])]
         return Values(p, np.ascontiguousarray(np.concatenate(starts) if starts else np.zeros(0), dtype=float),
                       np.ascontiguousarray(np.concatenate(held) if held else np.zeros(0), dtype=float),
                       np.array([every[name] for name in self.manifest["held"]] or [1], dtype=np.int64),
@@ -308,9 +332,7 @@ class GeneratedModel:
         record = np.array(columns, dtype=np.int64)
         rows = np.zeros((len(points), len(columns)))
         kept = np.zeros(self.kept_size())
-        blocks = self.manifest.get("event_blocks", [])
-        events = EventState(values.m, len(blocks), 3 + 2 * max([n for *_, n in blocks] or [1]),
-                            simulation.event_tolerance, self.manifest.get("n_z", 0))
+        events = EventState(self.manifest, values.m, simulation.event_tolerance)
         started = clock.perf_counter()
         outcome = self._execute(values, plan.steps, plan.h, plan.record_every, record, rows, kept, slaves, events)
         wall = clock.perf_counter() - started
@@ -329,24 +351,21 @@ class GeneratedModel:
         info = {"engine": self.engine, "compile_s": self.compile_time, "cached": self.cached}
         if outcome.events is not None:
             info["events"], info["event_log"] = outcome.events
-        elif blocks:
-            info["events"] = int(events.evs[EV["times"]])
-            info["event_log"] = events.rows([name for name, *_ in blocks], [n for *_, n in blocks])
+        else:
+            info.update(events.info())
         return Result(times[:outcome.rows], rows[:outcome.rows], infos, status=status or "completed",
                       message=message, wall_time=wall, info=info)
 
     def _event_failure(self, failure: int, events: EventState) -> tuple[str, float, str]:
         """(block, t, text) of a Zeno stop or of modes that did not settle, worded as
         ``EventLocator`` words it."""
-        evs, names = events.evs, [name for name, *_ in self.manifest["event_blocks"]]
+        evs = events.evs
         if failure == FAILURES["unsettled"]:
-            t, (_, who, _, before, after) = evs[EV["t"]], events.rows(names, [n for *_, n in
-                                                                               self.manifest["event_blocks"]])[-1]
+            t, (_, who, _, before, after) = evs[EV["t"]], events.rows()[-1]
             return who, t, (f"the modes do not settle at t = {t:.12g} s after {MAX_ITERATIONS} event iterations "
                             f"(block '{who}' switches {before} -> {after})")
-        who, t, previous = names[int(evs[EV["who"]])], evs[EV["t"]], evs[EV["previous"]]
-        mask = int(evs[EV["what"]])
-        what = CAUSES.get(mask) or ", ".join(f"indicator {i}" for i in range(53) if mask >> i & 1)
+        who, t, previous = events.names[int(evs[EV["who"]])], evs[EV["t"]], evs[EV["previous"]]
+        what = cause_text(int(evs[EV["what"]]))
         gap = t - previous if not np.isnan(previous) else 0
         return who, t, (f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t:.12g} s, "
                         f"{gap:.3g} s after the one before ({int(evs[EV['count']])} events since "

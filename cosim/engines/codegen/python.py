@@ -17,8 +17,9 @@ from pathlib import Path
 
 from blocks.symbolic import MATH
 from cosim.core.diagram import BlockDiagram
-from cosim.engines.codegen.lowering import Lowered, LoweredBlock, NamedPythonPrinter, Ref, lower, print_assignments
+from cosim.engines.codegen.lowering import Lowered, LoweredBlock, lower
 from cosim.engines.codegen.model import DIVERGED, EV, GENERATOR, EventState, GeneratedModel, Outcome, Values
+from cosim.engines.codegen.python_blocks import PythonBlockLines
 from cosim.engines.codegen.python_events import EventStepper, event_module
 from cosim.engines.step import plan_step
 
@@ -42,38 +43,7 @@ class _Printer:
         n_s, n_x, n_d, n_g = lowered.signals.size, lowered.n_x, lowered.n_d, len(lowered.guards)
         self.signals, self.guards = _names("S", n_s), _names("g", n_g)
         self.x, self.xs, self.d = _names("x", n_x), _names("xs", n_x), _names("d", n_d)
-
-    @staticmethod
-    def spell(ref: Ref, stage: int) -> str:
-        kind = ref[0]
-        if kind == "t":
-            return "t" if stage == 0 else "ti"
-        if kind == "x":
-            return f"{'x' if stage == 0 else 'xs'}{ref[1]}"
-        if kind == "c":
-            if not math.isfinite(ref[1]):
-                raise ValueError(f"an unconnected input's default is {ref[1]}")
-            return f"({ref[1]!r})"
-        return f"{kind}{ref[1]}"
-
-    def assign(self, lb: LoweredBlock, what, stage: int, temporary: str, target: str, rest=None) -> list[str]:
-        render = {symbol: self.spell(ref, stage) for symbol, ref in lb.refs.items()}
-        return print_assignments(what, NamedPythonPrinter, render, temporary, "{} = {}", "{} = {}", target, rest)
-
-    def block_outputs(self, lb: LoweredBlock, stage: int) -> list[str]:
-        rates = None if lb.rates_first is None else (lb.n_outputs, "r{}", lb.rates_first)
-        return (self.assign(lb, lb.outputs, stage, f"_b{lb.index}o{{}}", "S{}", rates)
-                + self.assign(lb, lb.guards, stage, f"_b{lb.index}g{{}}", "g{}"))
-
-    def block_update(self, lb: LoweredBlock) -> list[str]:
-        n, first = lb.n_states, lb.first_state
-        if lb.rates_first is not None:  # forward Euler on the rates its outputs computed
-            return [f"d{first + k} = d{first + k} + {lb.interval!r} * r{lb.rates_first + k}" for k in range(n)]
-        if lb.updates is not None:  # all elements from the old state, then assigned
-            lines = self.assign(lb, lb.updates, 0, f"_b{lb.index}u{{}}", f"_b{lb.index}n{{}}")
-            return lines + [f"d{first + k} = _b{lb.index}n{first + k}" for k in range(n)]
-        lines = self.assign(lb, lb.derivatives, 0, f"_b{lb.index}u{{}}", f"_b{lb.index}r{{}}")
-        return lines + [f"d{first + k} = d{first + k} + {lb.interval!r} * _b{lb.index}r{k}" for k in range(n)]
+        self.lines = PythonBlockLines(arrays=False)
 
     def when(self, lb: LoweredBlock, lines: list[str], indent: str) -> list[str]:
         if lb.timing.continuous:
@@ -103,14 +73,14 @@ class _Printer:
                 "    try:"]
         for timing in plan.constants:
             if timing.name in blocks:
-                body += ["        " + line for line in self.block_outputs(blocks[timing.name], 0)]
+                body += ["        " + line for line in self.lines.outputs(blocks[timing.name], 0)]
         body += self.checks(0, "        ")
         body += ["        for n in range(steps + 1):", "            t = n * h"]
         indent = "            "
         for timing in plan.outputs:  # 1. outputs
             if timing.every and timing.name in blocks:
                 lb = blocks[timing.name]
-                body += self.when(lb, self.block_outputs(lb, 0), indent)
+                body += self.when(lb, self.lines.outputs(lb, 0), indent)
         body += self.checks(0, indent)
         body += [f"{indent}if not isfinite({every_value}) and not all(map(isfinite, "
                  f"{_tuple(self.signals + self.x + self.d)})):",
@@ -123,7 +93,7 @@ class _Printer:
         for timing in plan.updates:  # 3. discrete updates
             lb = blocks.get(timing.name)
             if lb is not None and lb.has_update:
-                body += self.when(lb, self.block_update(lb), indent)
+                body += self.when(lb, self.lines.update(lb), indent)
         continuous = [lb for lb in lowered.blocks if lb.timing.continuous]
         at_stages = [lb for lb in lowered.blocks if lb.timing.at_stages]
         for stage in plan.stages:  # 4. one Runge-Kutta step
@@ -134,10 +104,10 @@ class _Printer:
                     body.append(f"{indent}xs{j} = x{j}{increments}")
                 body.append(f"{indent}ti = t + {stage.c!r} * h")
                 for lb in at_stages:
-                    body += [indent + line for line in self.block_outputs(lb, i)]
+                    body += [indent + line for line in self.lines.outputs(lb, i)]
                 body += self.checks(i, indent)
             for lb in continuous:
-                body += [indent + line for line in self.assign(lb, lb.derivatives, i, f"_b{lb.index}d{{}}",
+                body += [indent + line for line in self.lines.assign(lb, lb.derivatives, i, f"_b{lb.index}d{{}}",
                                                               f"k{i}_{{}}")]
         for j in range(lowered.n_x):
             body.append(f"{indent}x{j} = x{j}" + "".join(f" + (h * {b!r}) * k{i}_{j}"

@@ -12,45 +12,20 @@ import math
 import numpy as np
 
 from blocks.base import ModelError
-from cosim.engines.codegen.lowering import Lowered, LoweredBlock, NamedPythonPrinter, Ref, print_assignments
+from cosim.engines.codegen.lowering import Lowered, LoweredBlock
 from cosim.engines.codegen.model import DIVERGED, EventState, Outcome, Values
+from cosim.engines.codegen.python_blocks import PythonBlockLines
 from cosim.engines.events import EventLocator
 from cosim.engines.step import StepPlan, failed_message
 
 __all__ = ["EventStepper", "event_module"]
 
 
-def _spell(ref: Ref) -> str:
-    kind = ref[0]
-    if kind == "t":
-        return "t"
-    if kind == "c":
-        if not math.isfinite(ref[1]):
-            raise ValueError(f"an unconnected input's default is {ref[1]}")
-        return f"({ref[1]!r})"
-    return f"{kind}[{ref[1]}]"
+_LINES = PythonBlockLines(arrays=True)
 
 
-def _assign(lb: LoweredBlock, what, temporary: str, target: str, rest=None) -> list[str]:
-    render = {symbol: _spell(ref) for symbol, ref in lb.refs.items()}
-    return print_assignments(what, NamedPythonPrinter, render, temporary, "{} = {}", "{} = {}", target, rest)
-
-
-def _outputs(lb: LoweredBlock) -> list[str]:
-    rates = None if lb.rates_first is None else (lb.n_outputs, "r[{}]", lb.rates_first)
-    return _assign(lb, lb.outputs, f"_b{lb.index}o{{}}", "S[{}]", rates) + \
-        _assign(lb, lb.guards, f"_b{lb.index}g{{}}", "g[{}]")
-
-
-def _update(lb: LoweredBlock) -> list[str]:
-    n, first = lb.n_states, lb.first_state
-    if lb.rates_first is not None:
-        return [f"d[{first + k}] = d[{first + k}] + {lb.interval!r} * r[{lb.rates_first + k}]" for k in range(n)]
-    if lb.updates is not None:
-        lines = _assign(lb, lb.updates, f"_b{lb.index}u{{}}", f"_b{lb.index}n{{}}")
-        return lines + [f"d[{first + k}] = _b{lb.index}n{first + k}" for k in range(n)]
-    lines = _assign(lb, lb.derivatives, f"_b{lb.index}u{{}}", f"_b{lb.index}r{{}}")
-    return lines + [f"d[{first + k}] = d[{first + k}] + {lb.interval!r} * _b{lb.index}r{k}" for k in range(n)]
+def _assign(lb: LoweredBlock, what, temporary: str, target: str) -> list[str]:
+    return _LINES.assign(lb, what, 0, temporary, target)
 
 
 def _function(name: str, arguments: str, body: list[str]) -> list[str]:
@@ -62,19 +37,20 @@ def event_module(lowered: Lowered, held: list[str]) -> list[str]:
     plan, blocks = lowered.plan, {lb.name: lb for lb in lowered.blocks}
     args = "t, x, d, m, p, r, S"
     lines = _function("constants", args + ", g", [line for t in plan.constants if t.name in blocks
-                                                  for line in _outputs(blocks[t.name])])
+                                                  for line in _LINES.outputs(blocks[t.name], 0)])
     body = []
     for timing in plan.outputs:
         lb = blocks.get(timing.name)
         if lb is None or not timing.every:
             continue
         if timing.continuous:
-            body += _outputs(lb)
+            body += _LINES.outputs(lb, 0)
         else:
-            body += [f"if n % ev[{held.index(lb.name)}] == 0:", *(f"    {line}" for line in _outputs(lb) or ["pass"])]
+            body += [f"if n % ev[{held.index(lb.name)}] == 0:",
+                     *(f"    {line}" for line in _LINES.outputs(lb, 0) or ["pass"])]
     lines += _function("outputs", "n, " + args + ", g, ev", body)
     lines += _function("stage_outputs", args + ", g", [line for t in plan.minor if t.name in blocks
-                                                       for line in _outputs(blocks[t.name])])
+                                                       for line in _LINES.outputs(blocks[t.name], 0)])
     lines += _function("derivatives", args + ", dx",
                        [line for lb in lowered.blocks if lb.timing.continuous and lb.derivatives.reduced
                         for line in _assign(lb, lb.derivatives, f"_b{lb.index}d{{}}", "dx[{}]")])
@@ -82,7 +58,8 @@ def event_module(lowered: Lowered, held: list[str]) -> list[str]:
     for timing in plan.updates:
         lb = blocks.get(timing.name)
         if lb is not None and lb.has_update:
-            body += [f"if n % ev[{held.index(lb.name)}] == 0:", *(f"    {line}" for line in _update(lb) or ["pass"])]
+            body += [f"if n % ev[{held.index(lb.name)}] == 0:",
+                     *(f"    {line}" for line in _LINES.update(lb) or ["pass"])]
     lines += _function("updates", "n, " + args + ", ev", body)
     for lb in lowered.event_blocks():
         ev, i = lb.events, lb.index
@@ -161,9 +138,9 @@ class EventStepper:
         self.K = [[0.0] * len(self.X) for _ in plan.weights]
         self.where = ["?", 0.0]
         located = []
-        for name, index, first_mode, n_modes, first_state, n_states in manifest["event_lowered"]:
-            block = _EventBlock(self, index, self.M[first_mode:first_mode + n_modes], namespace)
-            located.append((name, block, None, _View(self.X, first_state, n_states), (), ()))
+        for b in manifest["event_blocks"]:
+            block = _EventBlock(self, b["index"], self.M[b["first_mode"]:b["first_mode"] + b["n_modes"]], namespace)
+            located.append((b["name"], block, None, _View(self.X, b["first_state"], b["n_states"]), (), ()))
         self.locator = EventLocator(self, located, tolerance)
 
     def gather(self, gathers) -> None:  # the generated functions read the signals themselves
