@@ -1,4 +1,4 @@
-"""Memoryless arithmetic: Gain, Sum, Product, Saturation."""
+"""Memoryless arithmetic: Gain, LinearTransformation, Sum, Product, Saturation."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from blocks.base import Port
 from blocks.parameters import Parameter, ParameterError
 from blocks.symbolic import Equations, Mode, SymbolicBlock, element_symbols, port_symbols
 
-__all__ = ["Gain", "Product", "Saturation", "Sum"]
+__all__ = ["Gain", "LinearTransformation", "Product", "Saturation", "Sum"]
 
 _ELEMENTWISE = frozenset({"continuous", "discrete"})
 TIME = sp.Symbol("t", real=True)
@@ -49,6 +49,31 @@ class Gain(SymbolicBlock):
         y = [k[i] * v for i, v in enumerate(u)] if k.ndim == 1 else \
             [sum(k[i, j] * u[j] for j in range(len(u))) for i in range(k.shape[0])]
         return memoryless(self, {"y": y}, {str(s): s for s in k.flat})
+
+
+class LinearTransformation(SymbolicBlock):
+    """An affine map, as SSP's ``ssc:LinearTransformation`` on a connection (and a unit
+    conversion such as degC -> K) transforms a signal.
+
+    y = factor u + offset        (elementwise, any width)
+    """
+
+    parameters = (
+        Parameter("factor", 1.0, "real", description="gain"),
+        Parameter("offset", 0.0, "real", description="added after the gain [unit of y]"),
+    )
+    sample_times = _ELEMENTWISE
+
+    def input_ports(self) -> tuple[Port, ...]:
+        return (Port("u", self.width),)
+
+    def output_ports(self) -> tuple[Port, ...]:
+        return (Port("y", self.width),)
+
+    def equations(self) -> Equations:
+        factor, offset = sp.Symbol("factor", real=True), sp.Symbol("offset", real=True)
+        u = port_symbols(self.input_ports())["u"]
+        return memoryless(self, {"y": [factor * v + offset for v in u]}, {"factor": factor, "offset": offset})
 
 
 class Sum(SymbolicBlock):

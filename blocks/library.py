@@ -7,7 +7,7 @@ import importlib
 import re
 from importlib.metadata import entry_points
 
-from blocks.arithmetic import Gain, Product, Saturation, Sum
+from blocks.arithmetic import Gain, LinearTransformation, Product, Saturation, Sum
 from blocks.base import Block
 from blocks.discrete import UnitDelay, ZeroOrderHold
 from blocks.linear import Integrator, StateSpace, TransferFunction
@@ -31,7 +31,7 @@ _CLASS_PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*$")
 BUILTIN_BLOCKS: dict[str, type[Block]] = {
     cls.__name__: cls
     for cls in (
-        Constant, Step, Sine, Gain, Sum, Product, Saturation, Integrator, TransferFunction,
+        Constant, Step, Sine, Gain, LinearTransformation, Sum, Product, Saturation, Integrator, TransferFunction,
         StateSpace, ZeroOrderHold, UnitDelay, Mux, Demux,
         TwoLinkPlanarArm, FlexibleSurface, SigmoidMotionProfile, SigmoidForceProfile, NeuralForcePositionController,
         JointSineReference, JointPDGravityController,

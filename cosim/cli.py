@@ -27,6 +27,8 @@ from cosim.load.format import format_file
 from cosim.load.loader import _closest, load
 from cosim.load.schema import diagram_schema
 from cosim.run import run_info, simulate_and_write
+from cosim.ssp.exporting import export_ssp
+from cosim.ssp.importing import import_ssp
 from cosim.sweeps.runner import sweep
 from cosim.sweeps.spec import SweepSpec, sweep_schema
 from fmu.exporting.export import export_fmu
@@ -113,6 +115,22 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--solver-step", type=float, help="co-simulation RK4 sub-step in s (default: the diagram's step)")
     _with_set(p)
 
+    p = sub.add_parser("export-ssp", help="export a diagram as an SSP (a system of FMUs, SSP 1.0 or 2.0)")
+    p.add_argument("diagram", type=Path)
+    p.add_argument("-o", "--output", required=True, type=Path, help="the .ssp to write")
+    p.add_argument("--group", action="append", default=[], metavar="NAME=a,b",
+                   help="export blocks a, b as one FMU component NAME (repeatable; other blocks: one each)")
+    p.add_argument("--fmi", choices=("2", "3"), default="2", help="FMI version of the exported FMUs (default 2)")
+    p.add_argument("--implementation", choices=("me", "cs", "any"), default="me",
+                   help="how the SSD asks importers to run the exported FMUs (default me: exact; each has both)")
+    p.add_argument("--ssp-version", choices=("1.0", "2.0"), default="1.0", help="SSD/SSV version (default 1.0)")
+    _with_set(p)
+
+    p = sub.add_parser("import-ssp", help="write an SSP as a YAML diagram of FMU blocks (FMUs beside it)")
+    p.add_argument("ssp", type=Path)
+    p.add_argument("-o", "--output", required=True, type=Path, help="the diagram .yaml to write")
+    p.add_argument("--ssd", default="SystemStructure.ssd", help="the variant (.ssd at the archive's root) to read")
+
     p = sub.add_parser("linearize", help="linearise between signals at an operating point (python-control)")
     p.add_argument("diagram", type=Path)
     p.add_argument("--inputs", required=True, help="signals perturbed, comma-separated (e.g. controller.u)")
@@ -191,6 +209,26 @@ def _export_fmu(args: argparse.Namespace) -> int:
         path = export_fmu(diagram, names, args.output, fmi_version=int(args.fmi), interfaces=interfaces,
                           solver_step=args.solver_step)
     print(f"wrote {path} (FMI {args.fmi}.0, {', '.join(interfaces)}; blocks {', '.join(names)})")
+    return EXIT_OK
+
+
+def _export_ssp(args: argparse.Namespace) -> int:
+    groups = {}
+    for text in args.group:
+        name, _, blocks = text.partition("=")
+        if not name or not blocks:
+            raise CosimError(f"--group {text}: expected NAME=block,block")
+        groups[name.strip()] = _split(blocks)
+    with load(args.diagram, args.overrides) as diagram:
+        path = export_ssp(diagram, args.output, groups=groups, fmi_version=int(args.fmi),
+                          implementation=args.implementation, ssp_version=args.ssp_version)
+    print(f"wrote {path} (SSP {args.ssp_version}, FMI {args.fmi}.0 components, implementation {args.implementation})")
+    return EXIT_OK
+
+
+def _import_ssp(args: argparse.Namespace) -> int:
+    path = import_ssp(args.ssp, args.output, ssd=args.ssd)
+    print(f"wrote {path} and its FMUs in {path.parent / 'fmus'}")
     return EXIT_OK
 
 
@@ -431,7 +469,8 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {"run": _run, "check": _check, "blocks": _blocks, "schema": _schema, "draw": _draw, "format": _format,
-             "plot": _plot, "inspect": _inspect, "export-fmu": _export_fmu, "linearize": _linearize, "sweep": _sweep}
+             "plot": _plot, "inspect": _inspect, "export-fmu": _export_fmu, "export-ssp": _export_ssp,
+             "import-ssp": _import_ssp, "linearize": _linearize, "sweep": _sweep}
 
 
 if __name__ == "__main__":

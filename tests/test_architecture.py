@@ -18,7 +18,7 @@ LAYERS = [
     ("fmu.importing",),
     ("cosim.core",),
     ("cosim.engines",),
-    ("cosim.analysis", "fmu.exporting"),
+    ("cosim.analysis", "fmu.exporting", "cosim.ssp"),
     ("cosim.diagram",),
     ("cosim.load",),
     ("cosim.sweeps", "cosim.run"),

@@ -123,6 +123,11 @@ class EventLocator:
         blocks = [b for b in self.blocks if b[1].modes.size] if only_modes else self.blocks
         first, trigger = len(self.log), cause
         seen = [[block.modes.copy()] for _, block, *_ in blocks]  # each block's modes in this event
+        # blocks that keep their modes inside (FMUs): what they changed shows in the signals, which
+        # the others must see at this event too (the arm FMU's stick resets dc; the surface FMU's
+        # friction mode follows): iterate while the signals change
+        opaque = any(not b.modes.size for _, b, *_ in blocks)
+        signals = master.S.copy() if opaque else None
         for _ in range(MAX_ITERATIONS):
             changed = False
             for (name, block, _, x, inputs, gathers), history in zip(blocks, seen):
@@ -143,6 +148,9 @@ class EventLocator:
                     history.append(block.modes.copy())
                     self.log.append((t, name, cause, tuple(old.tolist()), tuple(block.modes.tolist())))
             master.stage_outputs(t)
+            if opaque:
+                changed = changed or not np.array_equal(master.S, signals, equal_nan=True)
+                signals[:] = master.S
             if not changed:
                 break
             cause = "iteration"

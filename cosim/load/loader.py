@@ -5,6 +5,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import re
+import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,8 @@ from cosim.diagram import Diagram
 from cosim.errors import DiagramError
 from cosim.load.schema import SOLVERS, validate_structure
 from cosim.load.yaml_source import Locations, read_yaml
+from cosim.ssp.archive import DEFAULT_SSD
+from cosim.ssp.importing import import_ssp
 from fmu.importing.archive import FmuError
 from fmu.importing.block import FmuBlock
 
@@ -32,6 +35,8 @@ def load(path: str | Path, overrides: Iterable[str] = ()) -> Diagram:
     """Read and check a diagram file. ``overrides`` are ``--set`` strings: ``block.param=value``,
     ``simulation.t_end=5`` or ``name=value`` for a named diagram parameter."""
     path = Path(path)
+    if path.suffix.lower() == ".ssp" or (path / DEFAULT_SSD).is_file():
+        return _load_ssp(path, overrides)
     try:
         raw = path.read_bytes()
     except OSError as exc:
@@ -42,6 +47,21 @@ def load(path: str | Path, overrides: Iterable[str] = ()) -> Diagram:
         raise DiagramError(str(path), f"not UTF-8 text (byte {exc.start})") from None
     diagram = load_text(text, source=str(path), overrides=overrides)
     diagram.sha256 = hashlib.sha256(raw).hexdigest()
+    return diagram
+
+
+def _load_ssp(path: Path, overrides: Iterable[str]) -> Diagram:
+    """An SSP, as the diagram ``cosim import-ssp`` writes (its FMUs extracted by their blocks,
+    so the temporary copy goes once loaded)."""
+    with tempfile.TemporaryDirectory(prefix="cosim-ssp-import-") as folder:
+        yaml_path = import_ssp(path, Path(folder) / "diagram.yaml")
+        try:
+            diagram = load_text(yaml_path.read_text(encoding="utf-8"), source=str(yaml_path), overrides=overrides)
+        except DiagramError as exc:
+            where = exc.where.replace(str(yaml_path), f"{path} as imported (cosim import-ssp shows it)")
+            raise DiagramError(where, exc.message, exc.hint) from None
+    diagram.source = str(path)
+    diagram.sha256 = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else diagram.sha256
     return diagram
 
 
@@ -93,7 +113,7 @@ def _apply_override(data: dict[str, Any], where: Locations, override: str) -> No
             raise DiagramError(argument, f"the diagram has no block '{parts[0]}'",
                                _closest(parts[0], blocks if isinstance(blocks, dict) else ()))
         spec = blocks[parts[0]]
-        if parts[1] in ("sample_time", "interface", "path", "instance_name"):
+        if parts[1] in ("sample_time", "interface", "path", "instance_name", "direct_feedthrough"):
             spec[parts[1]] = value
             path = ("blocks", parts[0], parts[1])
         else:
@@ -205,7 +225,7 @@ class _Builder:
     def _block(self, name: str, spec: dict[str, Any]) -> Block:
         path = ("blocks", name)
         type_name = spec["type"]
-        fmu_keys = [k for k in ("path", "interface", "instance_name") if k in spec]
+        fmu_keys = [k for k in ("path", "interface", "instance_name", "direct_feedthrough") if k in spec]
         if type_name == "fmu":
             return self._fmu_block(name, spec)
         if fmu_keys:
@@ -252,6 +272,7 @@ class _Builder:
         try:
             return FmuBlock(name, file, interface=spec.get("interface"), params=params,
                             instance_name=spec.get("instance_name"),
+                            direct_feedthrough=spec.get("direct_feedthrough", True),
                             sample_time=self._substitute(spec.get("sample_time"), (*path, "sample_time")))
         except FmuError as exc:
             if exc.variable is not None and exc.variable in params:

@@ -31,11 +31,14 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
         "properties": {
             "type": {"type": "string", "description": "registered block name, package.module:Class"},
             "description": {"type": "string"},
-            "params": {"type": "object", "propertyNames": {"pattern": IDENTIFIER}},
+            "params": {"type": "object", "propertyNames": {"minLength": 1},
+                       "description": "parameter values; for type fmu, by FMU variable name (a.b[1] too)"},
             "path": {"type": "string", "description": "type fmu: the .fmu file, relative to this diagram"},
             "interface": {"enum": ["cs", "me"], "description": "type fmu: co-simulation (default if offered) or "
                                                               "model exchange"},
             "instance_name": {"type": "string", "description": "type fmu: the FMU instance's name"},
+            "direct_feedthrough": {"type": "boolean", "description": "type fmu, co-simulation: false reads the "
+                                   "outputs as the last doStep left them (inputs act from the next step on)"},
             "sample_time": {
                 "anyOf": [{"enum": ["continuous", "fixed_in_minor_step", "constant"]},
                           {"type": "number", "exclusiveMinimum": 0}],
@@ -43,12 +46,16 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
             },
         },
     }
+    block["allOf"] = [{  # FMU variable names may be structured (body.m, x[1]); block parameters are identifiers
+        "if": {"not": {"properties": {"type": {"const": "fmu"}}}},
+        "then": {"properties": {"params": {"propertyNames": {"pattern": IDENTIFIER}}}},
+    }]
     if block_types:
         block["properties"]["type"]["anyOf"] = [
             {"enum": [*sorted(block_types), "fmu"]},
             {"pattern": r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$"},
         ]
-        block["allOf"] = [_params_rule(name, cls) for name, cls in sorted(block_types.items())]
+        block["allOf"] += [_params_rule(name, cls) for name, cls in sorted(block_types.items())]
     endpoint = {"type": "string", "pattern": ENDPOINT, "description": "block.port or block.port[i]"}
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",

@@ -9,6 +9,7 @@ parameters ``block.param`` (initial values: fixed ones); states start from the b
 
 from __future__ import annotations
 
+import collections
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,7 +24,7 @@ from fmu.exporting.build import FmuSpec, FmuVariable, build_fmu
 
 EVENT_TOLERANCE = 1e-10  # s, as the runtime's (runtime_common.c) and the master's default
 
-__all__ = ["ExportError", "c_assignments", "export_fmu", "plant_spec"]
+__all__ = ["ExportError", "c_assignments", "export_fmu", "fmu_ports", "plant_spec"]
 
 
 class ExportError(CosimError):
@@ -58,6 +59,19 @@ def _element_names(name: str, size: int) -> list[str]:
     return [name] if size == 1 else [f"{name}[{i + 1}]" for i in range(size)]
 
 
+def fmu_ports(diagram: BlockDiagram, names: list[str]) -> dict[tuple[str, str], str]:
+    """The FMU port name of each (block, port) the selection's FMU has: every output, and every
+    input not fed from inside the selection; ``block_port`` where two blocks' names clash.
+    Vector ports are the FMU variables ``name[1]`` ... ``name[n]``."""
+    selected = [n for n in diagram.order if n in names]
+    fed = {(c.target.block, c.target.port) for c in diagram.connections
+           if c.target.block in names and c.source.block in names}
+    outer = [(n, p.name) for n in selected for p in diagram.blocks[n].output_ports()]
+    outer += [(n, p.name) for n in selected for p in diagram.blocks[n].input_ports() if (n, p.name) not in fed]
+    count = collections.Counter(port for _, port in outer)
+    return {(n, port): f"{n}_{port}" if count[port] > 1 else port for n, port in outer}
+
+
 def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
     selected = [n for n in diagram.order if n in names]
     for name in names:
@@ -74,13 +88,10 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
              if c.target.block in names and c.source.block in names}
     if any(c.source.index is not None or c.target.index is not None for c in feeds.values()):
         raise ExportError("connections of single elements inside the selection do not export yet")
-    port_names = [p.name for n in selected for p in diagram.blocks[n].output_ports()]
-    in_names = [p.name for n in selected for p in diagram.blocks[n].input_ports()
-                if (n, p.name) not in feeds]
-    clash = {x for x in port_names + in_names if (port_names + in_names).count(x) > 1}
+    ports = fmu_ports(diagram, names)
 
     def fmu_name(block: str, port: str) -> str:
-        return f"{block}_{port}" if port in clash else port
+        return ports[(block, port)]
 
     composed = _Composed([], [], [], [], [], time, [])
     values: dict[tuple[str, str], list[sp.Expr]] = {}

@@ -10,7 +10,7 @@ from pathlib import Path, PurePosixPath
 
 from blocks.errors import CosimError
 
-__all__ = ["ExtractedFmu", "FmuError"]
+__all__ = ["ExtractedFmu", "FmuError", "safe_members"]
 
 
 class FmuError(CosimError):
@@ -22,15 +22,17 @@ class FmuError(CosimError):
         super().__init__(message + (f"\n  {hint}" if hint else ""))
 
 
-def _safe_members(archive: zipfile.ZipFile, fmu: Path) -> list[zipfile.ZipInfo]:
+def safe_members(archive: zipfile.ZipFile, path: Path, kind: str = "FMU") -> list[zipfile.ZipInfo]:
+    """The archive's members, refusing any that would leave the folder it is extracted to or is
+    a symbolic link (``kind`` names the archive in the message)."""
     members = []
     for info in archive.infolist():
         name = info.filename
         parts = PurePosixPath(name.replace("\\", "/")).parts
         if name.startswith(("/", "\\")) or (parts and (":" in parts[0] or ".." in parts)):
-            raise FmuError(f"{fmu}: refusing to extract '{name}': the path leaves the FMU's folder")
+            raise FmuError(f"{path}: refusing to extract '{name}': the path leaves the {kind}'s folder")
         if (info.external_attr >> 16) & 0o170000 == 0o120000:
-            raise FmuError(f"{fmu}: refusing to extract '{name}': symbolic links are not allowed in an FMU")
+            raise FmuError(f"{path}: refusing to extract '{name}': symbolic links are not allowed in an {kind}")
         members.append(info)
     return members
 
@@ -50,7 +52,7 @@ class ExtractedFmu:
         try:
             with zipfile.ZipFile(self.path) as archive:
                 root = self.folder.resolve()
-                for info in _safe_members(archive, self.path):
+                for info in safe_members(archive, self.path):
                     target = (self.folder / info.filename).resolve()
                     if root not in target.parents and target != root:
                         raise FmuError(f"{self.path}: refusing to extract '{info.filename}': "

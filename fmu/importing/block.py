@@ -3,13 +3,14 @@
 * co-simulation (``cs``): ``fixed_in_minor_step`` by default, i.e. stepped at every
   communication point: ``outputs`` sets the inputs and reads the outputs at t_k, ``update``
   sets the inputs again (now all computed) and calls doStep(t_k, h). A ``sample_time`` period
-  steps it every period instead.
+  steps it every period instead. ``direct_feedthrough=False`` reads the outputs as the last
+  doStep left them whatever the model structure says (the inputs set at t_k act from the next
+  step on), as libcosim's and FMPy's masters do: it breaks loops of co-simulation FMUs.
 * model exchange (``me``): continuous; its states join the master's ODE. ``outputs`` and
-  ``derivatives`` set time, states and inputs, then read. After each accepted step
-  (``on_step_completed``) it calls completedIntegratorStep and handles events: time events at
-  the first communication point at or after the event time, state events when an event
-  indicator changed sign over the step (no root finding: the event is handled at the step's
-  end), and step events the FMU asks for. States the event changes are written back.
+  ``derivatives`` set time, states and inputs, then read. The master locates state events
+  (``cosim.engines.events``) and steps onto time events; ``on_event`` runs the FMU's event
+  mode; after each accepted step (``on_step_completed``) it calls completedIntegratorStep and
+  handles the step events the FMU asks for. States an event changes are written back.
 """
 
 from __future__ import annotations
@@ -49,11 +50,14 @@ class FmuBlock(Block):
 
     def __init__(self, name: str, path: str | Path, interface: str | None = None,
                  params: dict[str, Any] | None = None, instance_name: str | None = None,
-                 sample_time: Any = None) -> None:
+                 sample_time: Any = None, direct_feedthrough: bool = True) -> None:
         self.archive = ExtractedFmu(path)
+        self.direct_feedthrough = direct_feedthrough
         try:
             self.fmu_interface: FmuInterface = read_interface(self.archive)
             self._choose_interface(interface)
+            if not direct_feedthrough and self.kind != "cs":
+                raise FmuError(f"{path}: direct_feedthrough: false applies to co-simulation only")
             super().__init__(name, sample_time, **(params or {}))
         except BaseException:
             self.archive.close()
@@ -128,6 +132,8 @@ class FmuBlock(Block):
         return out
 
     def feedthrough(self) -> dict[str, tuple[str, ...]]:
+        if not self.direct_feedthrough:  # outputs as the last doStep left them
+            return {port: () for port in self.fmu_interface.feedthrough}
         return dict(self.fmu_interface.feedthrough)
 
     def default_sample_time(self) -> SampleTime:
@@ -190,6 +196,7 @@ class FmuBlock(Block):
             fmu.enterInitializationMode(startTime=0.0)
         fmu.exitInitializationMode()
         self._initialized = True
+        self._stepped = False
         self._next_event = math.inf
         if self.kind == "me":
             self._event_iteration()
@@ -257,11 +264,11 @@ class FmuBlock(Block):
     def fmi2_slave(self):
         """Once started: the FMI 2.0 co-simulation entry points and value references of this
         instance, for a compiled loop to call directly (``cosim.engines.codegen.c.Fmi2Slave``); None
-        where that does not apply (FMI 3.0, model exchange, non-Real ports, feedthrough)."""
-        if self._instance is None or self._bulk is None or self.kind != "cs" or self._feeds_through:
+        where that does not apply (FMI 3.0, model exchange, non-Real ports, feedthrough, and
+        direct_feedthrough=False, whose outputs at t = 0 take the inputs: the Python step does that)."""
+        if self._instance is None or self._bulk is None or self.kind != "cs" or self._feeds_through \
+                or not self.direct_feedthrough:
             return None
-
-
         dll, bulk = self._instance.dll, self._bulk
         every = 1 if self.sample_time.kind != "discrete" else int(round(self.update_interval / self.communication_step))
         return Fmi2Slave(self._instance.component, *(cast(getattr(dll, f), c_void_p).value for f in
@@ -357,8 +364,8 @@ class FmuBlock(Block):
         try:
             if self.kind == "me":
                 self._sync(t, x, u)
-            elif self._feeds_through:  # else the outputs cannot depend on the inputs; update() sets them
-                self._set_inputs(u)
+            elif self._feeds_through or not self._stepped:  # else update() sets them; initial outputs
+                self._set_inputs(u)  # take the connected initial values (libcosim's initialisation)
             return self._read_outputs()
         except ModelError:
             raise
@@ -411,6 +418,7 @@ class FmuBlock(Block):
         try:
             self._set_inputs(u)
             result = self._instance.doStep(currentCommunicationPoint=t, communicationStepSize=self.update_interval)
+            self._stepped = True
         except Exception as exc:
             raise self._error("doStep", t, exc) from exc
         if not self.fmu_interface.version.startswith("2"):

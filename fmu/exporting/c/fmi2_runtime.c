@@ -134,7 +134,9 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     model_initialize(M);
     model_outputs(M);
     model_event_indicators(M, M->v.z);
-    return model_check(M);
+    /* no guard check here: the inputs may not be set yet (a master sets them once every unit's
+       initial outputs are known); the first step checks */
+    return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }

@@ -138,7 +138,9 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     model_initialize(M);
     model_outputs(M);
     model_event_indicators(M, M->v.z);
-    return model_check(M);
+    /* no guard check here: the inputs may not be set yet (a master sets them once every unit's
+       initial outputs are known); the first step checks */
+    return fmi3OK;
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance c) { return fmi3OK; }
