@@ -53,8 +53,14 @@ def load(path: str | Path, overrides: Iterable[str] = ()) -> Diagram:
 def _load_ssp(path: Path, overrides: Iterable[str]) -> Diagram:
     """An SSP, as the diagram ``cosim import-ssp`` writes (its FMUs extracted by their blocks,
     so the temporary copy goes once loaded)."""
+    overrides = list(overrides)
+    steps = [o.split("=", 1)[1] for o in overrides if o.replace(" ", "").startswith("simulation.step=")]
+    try:
+        step = float(steps[-1]) if steps else None
+    except ValueError:
+        raise DiagramError(f"simulation.step={steps[-1]}", "expected a number of seconds") from None
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-import-") as folder:
-        yaml_path = import_ssp(path, Path(folder) / "diagram.yaml")
+        yaml_path = import_ssp(path, Path(folder) / "diagram.yaml", step=step)
         try:
             diagram = load_text(yaml_path.read_text(encoding="utf-8"), source=str(yaml_path), overrides=overrides)
         except DiagramError as exc:

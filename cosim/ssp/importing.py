@@ -76,9 +76,10 @@ def _converted(value: Quantity, variable: Any, units: dict, where: str) -> float
     return (fs * value.value + os_ - ot) / ft
 
 
-def ssp_diagram(system: SystemStructure, fmu_paths: dict[str, str], source: str) -> dict[str, Any]:
+def ssp_diagram(system: SystemStructure, fmu_paths: dict[str, str], source: str,
+                step: float | None = None) -> dict[str, Any]:
     """The diagram (as the YAML mapping) of ``system``; ``fmu_paths`` maps each component's
-    dotted path to the FMU path written in its block."""
+    dotted path to the FMU path written in its block; ``step`` where the SSD gives none."""
     if system.start_time != 0.0:
         raise SspError(f"{source}: DefaultExperiment startTime={system.start_time:g}: the master starts at t = 0")
     taken: set[str] = set()
@@ -126,7 +127,7 @@ def ssp_diagram(system: SystemStructure, fmu_paths: dict[str, str], source: str)
     finally:
         for archive in extracted:
             archive.close()
-    step = system.step or _fmu_step(components)
+    step = system.step or step or _fmu_step(components)
     if step is None:
         raise SspError(f"{source}: the SSD gives no step size (no fixed-step annotation) and no FMU a "
                        "DefaultExperiment stepSize: give one with --set simulation.step=...")
@@ -161,9 +162,10 @@ def _fmu_step(components: dict[str, _Component]) -> float | None:
     return min(steps) if steps else None
 
 
-def import_ssp(ssp: str | Path, out: str | Path, ssd: str = DEFAULT_SSD) -> Path:
+def import_ssp(ssp: str | Path, out: str | Path, ssd: str = DEFAULT_SSD, step: float | None = None) -> Path:
     """Write the YAML diagram ``out`` of the SSP ``ssp`` and its FMUs into ``<out's folder>/fmus``;
-    returns ``out``. Raises SspError naming the file inside the archive and the line."""
+    returns ``out``. ``step`` [s]: the communication step where the SSD gives none. Raises
+    SspError naming the file inside the archive and the line."""
     out = Path(out)
     with SspArchive(ssp) as archive:
         system = read_system(archive, ssd)
@@ -178,7 +180,7 @@ def import_ssp(ssp: str | Path, out: str | Path, ssd: str = DEFAULT_SSD) -> Path
                 shutil.copyfile(c.fmu, folder / name)
                 copied[c.fmu] = f"fmus/{name}"
             paths[c.dotted] = copied[c.fmu]
-        data = ssp_diagram(system, paths, str(ssp))
+        data = ssp_diagram(system, paths, str(ssp), step)
     if not all(math.isfinite(v) for v in (data["simulation"]["t_end"], data["simulation"]["step"])):
         raise SspError(f"{ssp}: the default experiment's stop time or step is not finite")
     out.write_text(yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100), encoding="utf-8")

@@ -78,7 +78,7 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
         if name not in diagram.blocks:
             raise ExportError(f"the diagram has no block '{name}'")
         block = diagram.blocks[name]
-        if block.sample_time.kind != "continuous":
+        if block.sample_time.kind not in ("continuous", "constant"):  # a constant is continuous too
             raise ExportError(f"block '{name}' runs {block.sample_time}; only continuous blocks export")
         if equations_of(block) is None:
             raise ExportError(f"block '{name}' ({type(block).__name__}) has no exportable form: its equations are "

@@ -100,11 +100,12 @@ class FmuBlock(Block):
                      for p in self.fmu_interface.inputs)
 
     def _input_start(self, port) -> tuple[float, ...] | None:
-        starts = []
+        starts, given = [], getattr(self, "params", {})  # a start value the diagram gives is the default
         for v in port.variables:
-            if v.start is None:
+            start = given[v.name] if v.name in given else v.start
+            if start is None:
                 return None
-            values = v.start if isinstance(v.start, (list, tuple)) else str(v.start).split()
+            values = start if isinstance(start, (list, tuple)) else str(start).split()
             for s in values:
                 s = str(s).strip().lower()
                 try:

@@ -1,0 +1,193 @@
+"""Reading SSPs: what the SSD says (transformations, units, nested systems, parameter sets and
+mappings) reaches the FMUs, and bad SSPs are refused naming the file and the element."""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+
+import numpy as np
+import pytest
+from lxml import etree
+
+import cosim
+from cosim.cli import main
+from cosim.ssp.archive import SspError
+from cosim.ssp.exporting import export_ssp
+
+TINY = """
+diagram: tiny
+blocks:
+  source: {type: Sine, params: {amplitude: 2.0, frequency_hz: 1.0}}
+  gain: {type: Gain, params: {k: 3.0}}
+connections: [[source.y, gain.u]]
+simulation: {t_end: 0.5, step: 0.01}
+"""
+SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
+
+
+@pytest.fixture(scope="module")
+def tiny_ssp(tmp_path_factory):
+    with cosim.load_text(TINY) as diagram:
+        return export_ssp(diagram, tmp_path_factory.mktemp("tiny") / "tiny.ssp", implementation="cs")
+
+
+def unpacked(ssp, folder):
+    """The SSP as a folder (an SSP may be one) and its SSD's root, to edit."""
+    with zipfile.ZipFile(ssp) as archive:
+        archive.extractall(folder)
+    return folder, etree.parse(str(folder / "SystemStructure.ssd"))
+
+
+def save(tree, folder):
+    tree.write(str(folder / "SystemStructure.ssd"), xml_declaration=True, encoding="UTF-8")
+    return folder
+
+
+def first(tree, tag):
+    return next(tree.getroot().iter(f"{SSD}{tag}"))
+
+
+def test_the_parameter_set_reaches_the_fmus(tiny_ssp):
+    with cosim.load(tiny_ssp) as diagram:
+        result = diagram.simulate()
+    t = result.time
+    # the gain is stepped from the source's output at t_k, held over the step (co-simulation)
+    expected = 3.0 * 2.0 * np.sin(2 * np.pi * np.maximum(t - 0.01, 0.0))
+    assert np.max(np.abs(result["gain.y"].ravel()[1:] - expected[1:])) <= 1e-12
+
+
+def test_a_linear_transformation_and_a_unit_conversion_apply_to_a_connection(tiny_ssp, tmp_path):
+    folder, tree = unpacked(tiny_ssp, tmp_path / "t")
+    connection = first(tree, "Connection")
+    etree.SubElement(connection, f"{SSC}LinearTransformation", factor="2.0", offset="0.5")
+    for connector in tree.getroot().iter(f"{SSD}Connector"):
+        real = connector[0]
+        if connector.get("name") == "y" and connector.getparent().getparent().get("name") == "source":
+            real.set("unit", "rad")
+        if connector.get("name") == "u":
+            real.set("unit", "deg")
+    units = tree.getroot().find(f"{SSD}Units")
+    if units is None:
+        units = etree.Element(f"{SSD}Units")
+        tree.getroot().find(f"{SSD}System").addnext(units)
+    for name, factor in (("rad", "1"), ("deg", repr(np.pi / 180))):
+        unit = etree.SubElement(units, f"{SSC}Unit", name=name)
+        etree.SubElement(unit, f"{SSC}BaseUnit", rad="1", factor=factor)
+    with cosim.load(save(tree, folder)) as diagram:
+        result = diagram.simulate()
+    y = result["source.y"].ravel()
+    # SSP 2.0, 4.6.1: the unit conversion (rad -> deg) first, then target = factor source + offset
+    expected_u = 2.0 * np.degrees(y) + 0.5
+    assert np.max(np.abs(result["gain.y"][1:].ravel() - 3.0 * expected_u[:-1])) <= 1e-9
+
+
+def test_a_nested_system_passes_signals_through_its_connectors_and_takes_mapped_parameters(tiny_ssp, tmp_path):
+    folder, tree = unpacked(tiny_ssp, tmp_path / "n")
+    top = first(tree, "System")
+    elements = top.find(f"{SSD}Elements")
+    gain = next(c for c in elements if c.get("name") == "gain")
+    inner = etree.SubElement(elements, f"{SSD}System", name="sub")
+    connectors = etree.SubElement(inner, f"{SSD}Connectors")
+    for name, kind in (("u_in", "input"), ("y_out", "output")):
+        etree.SubElement(etree.SubElement(connectors, f"{SSD}Connector", name=name, kind=kind), f"{SSC}Real")
+    etree.SubElement(inner, f"{SSD}Elements").append(gain)
+    inner_links = etree.SubElement(inner, f"{SSD}Connections")
+    etree.SubElement(inner_links, f"{SSD}Connection", startConnector="u_in", endElement="gain", endConnector="u")
+    etree.SubElement(inner_links, f"{SSD}Connection", startElement="gain", startConnector="y", endConnector="y_out")
+    link = top.find(f"{SSD}Connections")[0]
+    link.set("endElement", "sub")
+    link.set("endConnector", "u_in")
+    parameters = folder / "resources" / "parameters.ssv"  # hierarchical names follow the component
+    parameters.write_text(parameters.read_text().replace('name="gain.', 'name="sub.gain.'))
+    # a parameter set bound at the top, with a mapping that renames and scales (SSM)
+    bindings = top.find(f"{SSD}ParameterBindings")
+    binding = etree.SubElement(bindings, f"{SSD}ParameterBinding", source="resources/gain.ssv")
+    etree.SubElement(binding, f"{SSD}ParameterMapping", source="resources/gain.ssm")
+    (folder / "resources" / "gain.ssv").write_text(
+        '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+        'version="1.0" name="g"><ssv:Parameters><ssv:Parameter name="gain_value"><ssv:Real value="2.0"/>'
+        '</ssv:Parameter></ssv:Parameters></ssv:ParameterSet>')
+    (folder / "resources" / "gain.ssm").write_text(
+        '<ssm:ParameterMapping xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping" '
+        'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0">'
+        '<ssm:MappingEntry source="gain_value" target="sub.gain.gain.k">'
+        '<ssc:LinearTransformation factor="5.0" offset="1.0"/></ssm:MappingEntry></ssm:ParameterMapping>')
+    with cosim.load(save(tree, folder)) as diagram:
+        assert diagram.block_parameters()["sub__gain"]["gain.k"] == 11.0  # 5 x 2 + 1, over parameters.ssv
+        result = diagram.simulate()
+    y = result["source.y"].ravel()
+    assert np.max(np.abs(result["sub__gain.y"].ravel()[1:] - 11.0 * y[:-1])) <= 1e-12
+
+
+def bad(tiny_ssp, tmp_path, edit):
+    folder, tree = unpacked(tiny_ssp, tmp_path / "bad")
+    edit(folder, tree)
+    return folder
+
+
+def test_a_connection_to_a_connector_that_does_not_exist_is_named(tiny_ssp, tmp_path):
+    folder = bad(tiny_ssp, tmp_path, lambda f, t: (first(t, "Connection").set("endConnector", "v"), save(t, f)))
+    with pytest.raises(SspError, match=r"SystemStructure.ssd:\d+: connection source.y -> gain.v: "
+                                       r"'gain' has no connector 'v'"):
+        cosim.load(folder)
+
+
+def test_a_parameter_for_an_unknown_variable_is_named_with_its_file_and_line(tiny_ssp, tmp_path):
+    def edit(folder, tree):
+        ssv = folder / "resources" / "parameters.ssv"
+        ssv.write_text(ssv.read_text().replace('name="gain.gain.k"', 'name="gain.gain.kk"'))
+    with pytest.raises(SspError, match=r"parameters.ssv:\d+: parameter 'gain.kk': component 'gain'"):
+        cosim.load(bad(tiny_ssp, tmp_path, edit))
+
+
+def test_malformed_xml_names_the_file_line_and_column(tiny_ssp, tmp_path):
+    def edit(folder, tree):
+        path = folder / "SystemStructure.ssd"
+        path.write_text(path.read_text().replace("</ssd:System>", "</ssd:Sys>"))
+    with pytest.raises(SspError, match=r"SystemStructure.ssd:\d+:\d+: malformed XML"):
+        cosim.load(bad(tiny_ssp, tmp_path, edit))
+
+
+def test_an_ssd_the_schema_refuses_is_named_with_the_line(tiny_ssp, tmp_path):
+    folder = bad(tiny_ssp, tmp_path, lambda f, t: (first(t, "Connection").set("colour", "red"), save(t, f)))
+    with pytest.raises(SspError, match=r"not valid against the SSP schema:\n  .*SystemStructure.ssd:\d+: .*colour"):
+        cosim.load(folder)
+
+
+def test_an_archive_without_an_ssd_is_refused(tmp_path):
+    path = tmp_path / "empty.ssp"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("resources/readme.txt", "no system here")
+    with pytest.raises(SspError, match="no SystemStructure.ssd at the archive's root"):
+        cosim.load(path)
+
+
+def test_paths_that_leave_the_archive_are_refused(tiny_ssp, tmp_path):
+    escaping = tmp_path / "escaping.ssp"
+    shutil.copyfile(tiny_ssp, escaping)
+    with zipfile.ZipFile(escaping, "a") as archive:
+        archive.writestr("../outside.txt", "x")
+    with pytest.raises(SspError, match="the path leaves the SSP's folder"):
+        cosim.load(escaping)
+    folder = bad(tiny_ssp, tmp_path, lambda f, t: (
+        next(c for c in t.getroot().iter(f"{SSD}Component")).set("source", "../../tiny/gain.fmu"), save(t, f)))
+    with pytest.raises(SspError, match=r"SystemStructure.ssd:\d+: refusing source '../../tiny/gain.fmu'"):
+        cosim.load(folder)
+
+
+def test_what_the_master_cannot_honour_is_refused_by_element_and_line(tiny_ssp, tmp_path):
+    def edit(folder, tree):
+        first(tree, "Component").set("type", "application/x-ssp-definition")  # a nested SSD
+        save(tree, folder)
+    with pytest.raises(SspError, match=r"SystemStructure.ssd:\d+: Component is not supported: component 'source' "
+                                       r"has type 'application/x-ssp-definition'"):
+        cosim.load(bad(tiny_ssp, tmp_path, edit))
+
+
+def test_the_cli_says_it_in_one_line_with_exit_code_2(tiny_ssp, tmp_path, capsys):
+    folder = bad(tiny_ssp, tmp_path, lambda f, t: (first(t, "Connection").set("endConnector", "v"), save(t, f)))
+    assert main(["run", str(folder), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) <= 2 and "SystemStructure.ssd:" in err[0] and "no connector 'v'" in err[0]

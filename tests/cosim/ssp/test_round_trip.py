@@ -1,0 +1,120 @@
+"""The paper's diagram exported as an SSP, read back by us, by FMPy and by libcosim."""
+
+from __future__ import annotations
+
+import zipfile
+
+import numpy as np
+import pytest
+from lxml import etree
+
+import cosim
+from cosim.cli import main
+from cosim.ssp.documents import schema_errors
+from cosim.ssp.exporting import export_ssp
+from tests.conftest import DIAGRAMS
+
+PAPER = DIAGRAMS / "gierlak2019.yaml"
+SIGN_AT_STAGES = ["arm.zero_crossings=false", "surface.zero_crossings=false"]
+PLANT_UNDER_TORQUE = """
+diagram: plant_under_torque
+blocks:
+  arm: {type: TwoLinkPlanarArm}
+  surface: {type: FlexibleSurface, params: {force_on_arm: reaction}}
+  torque: {type: Constant, params: {value: [0.06, 0.035]}}
+connections:
+  - [torque.y, arm.u]
+  - [surface.lam, arm.lam]
+  - [arm.c, surface.c]
+  - [arm.dc, surface.dc]
+simulation: {t_end: 1.0, step: 0.001}
+"""
+
+
+@pytest.fixture(scope="module")
+def paper_ssp(tmp_path_factory):
+    """``cosim export-ssp diagrams/gierlak2019.yaml -o gierlak2019.ssp``: one FMU per block."""
+    out = tmp_path_factory.mktemp("ssp") / "gierlak2019.ssp"
+    assert main(["export-ssp", str(PAPER), "-o", str(out)]) == 0
+    return out
+
+
+def test_every_document_written_validates_against_the_ssp_schemas(paper_ssp):
+    with zipfile.ZipFile(paper_ssp) as archive:
+        names = archive.namelist()
+        documents = {n: etree.fromstring(archive.read(n)) for n in names if n.endswith((".ssd", ".ssv"))}
+    assert "SystemStructure.ssd" in names and "resources/parameters.ssv" in names
+    assert {n for n in names if n.endswith(".fmu")} == {f"resources/{b}.fmu" for b in
+                                                       ("arm", "surface", "motion", "force", "controller",
+                                                        "desired_depth")}
+    for name, root in documents.items():
+        assert schema_errors(root, name) == []
+    parameters = documents["resources/parameters.ssv"]
+    names = {p.get("name") for p in parameters.iter("{*}Parameter")}
+    # component.variable; the exported FMUs name their parameters block.parameter
+    assert {"arm.arm.a1", "arm.arm.l2", "surface.surface.Ke", "surface.surface.mu"} <= names
+    values = {p.get("name"): float(p[0].get("value")) for p in parameters.iter("{*}Parameter")
+              if etree.QName(p[0]).localname == "Real"}
+    assert values["surface.surface.Ke"] == 1333.0 and values["surface.surface.mu"] == 0.04
+
+
+def test_run_as_an_ssp_it_follows_the_native_diagram_to_rounding(paper_ssp):
+    # model exchange components: the master integrates every FMU's states with RK4 as it does the
+    # native blocks; only the order of floating-point operations differs (measured 2.5e-16 m)
+    with cosim.load(paper_ssp, ["simulation.t_end=3"]) as diagram:
+        ssp = diagram.simulate()
+    native = cosim.load(PAPER, ["simulation.t_end=3"]).simulate()
+    assert ssp.status == "completed" and ssp.time.size == native.time.size
+    assert np.max(np.abs(ssp["arm.c"] - native["arm.c"])) <= 1e-9
+    assert np.max(np.abs(ssp["surface.F_n"] - native["surface.F_n"])) <= 1e-6
+    assert np.max(np.abs(ssp["controller.u"] - native["controller.u"])) <= 1e-6
+    assert np.ptp(native["arm.c"][:, 0]) > 1e-4  # it moved
+
+
+def test_cosim_run_of_the_ssp_is_the_imported_yaml_diagram(paper_ssp, tmp_path):
+    yaml_path = tmp_path / "imported" / "gierlak2019.yaml"
+    assert main(["import-ssp", str(paper_ssp), "-o", str(yaml_path)]) == 0
+    assert (yaml_path.parent / "fmus" / "controller.fmu").is_file()
+    a = cosim.run(paper_ssp, overrides=["simulation.t_end=0.5"])
+    b = cosim.run(yaml_path, overrides=["simulation.t_end=0.5"])
+    assert a.status == b.status == "completed"
+    assert np.array_equal(a.data, b.data)
+
+
+def test_fmpy_reads_the_ssp(paper_ssp):
+    from fmpy.ssp.ssd import read_ssd
+
+    ssd = read_ssd(str(paper_ssp))
+    assert [e.name for e in ssd.system.elements] == ["arm", "surface", "motion", "force", "controller",
+                                                      "desired_depth"]
+    with cosim.load(PAPER) as diagram:  # one SSD connection per connected element
+        elements = sum(diagram.output_port(c.source).size if c.source.index is None else 1
+                       for c in diagram.connections)
+    assert len(ssd.system.connections) == elements == 27
+
+
+def test_libcosim_runs_the_exported_ssp_as_we_do(tmp_path):
+    import libcosimpy.CosimExecution as libcosim
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    with cosim.load_text(PLANT_UNDER_TORQUE) as native:
+        out = export_ssp(native, tmp_path / "plant.ssp", groups={"plant": ["arm", "surface"]}, implementation="cs")
+    execution = libcosim.CosimExecution.from_ssp_file(ssp_path=str(out), step_size=1_000_000)  # ns
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer=observer)
+    plant = execution.slave_index_from_instance_name("plant")
+    refs = {v.name.decode(): v.reference for v in execution.slave_variables(plant)}
+    c = []
+    for _ in range(1000):
+        execution.step()
+        c.append(observer.last_real_values(plant, [refs["c[1]"], refs["c[2]"]]))
+    with cosim.load(out) as diagram:
+        ours = diagram.simulate()
+    assert ours.status == "completed"
+    # the same co-simulation (both units stepped from the values at t_k); libcosim's times come
+    # from integer nanoseconds, so the plant's events, located inside doStep to 1e-10 s, land a
+    # few last bits apart: measured 6.3e-12 m (2.8e-16 m for the paper without events)
+    assert np.max(np.abs(np.array(c) - ours["plant.c"][1:])) <= 1e-10
+    assert np.ptp(ours["plant.c"][:, 0]) > 1e-5
