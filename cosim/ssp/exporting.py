@@ -22,7 +22,7 @@ from cosim.version import __version__
 from fmu.exporting.export import ExportError, export_fmu, fmu_ports
 from fmu.importing.archive import ExtractedFmu
 from fmu.importing.block import FmuBlock
-from fmu.importing.interface import read_interface
+from fmu.importing.interface import FmuInterface, read_interface
 
 __all__ = ["export_ssp"]
 
@@ -51,12 +51,18 @@ class _Component:
         self.element: dict[tuple[str, str], list[str]] = {}  # (block, port) -> FMU variable names
 
 
-def _read_fmu(component: _Component, ports: dict[tuple[str, str], str] | None, block: FmuBlock | None) -> None:
-    archive = ExtractedFmu(component.fmu)
+def _exported_interface(fmu: Path) -> FmuInterface:
+    archive = ExtractedFmu(fmu)
     try:
-        interface = read_interface(archive)
+        return read_interface(archive)
     finally:
         archive.close()
+
+
+def _read_fmu(component: _Component, interface: FmuInterface, ports: dict[tuple[str, str], str] | None,
+              block: FmuBlock | None) -> None:
+    """The component's connectors, the FMU variables of each (block, port) and its parameters:
+    the exported FMU's by ``ports``; an FMU block's as the block reads it, with the values it is given."""
     for port in (*interface.inputs, *interface.outputs):
         kind = "input" if port in interface.inputs else "output"
         for v in port.variables:
@@ -205,7 +211,7 @@ def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[st
                 fmu = resources / f"{key}.fmu"
                 fmu.write_bytes(block.archive.path.read_bytes())
                 c = _Component(key, fmu, IMPLEMENTATIONS[block.kind], [key])
-                _read_fmu(c, None, block)
+                _read_fmu(c, block.fmu_interface, None, block)
             else:
                 names = groups.get(key, [key])
                 fmu = resources / f"{key}.fmu"
@@ -214,7 +220,7 @@ def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[st
                 except ExportError as exc:
                     raise SspError(f"component '{key}' (blocks {', '.join(names)}): {exc}") from None
                 c = _Component(key, fmu, IMPLEMENTATIONS[implementation], names)
-                _read_fmu(c, fmu_ports(diagram, names), None)
+                _read_fmu(c, _exported_interface(fmu), fmu_ports(diagram, names), None)
             components.append(c)
         ssd, ssv = _ssd(diagram, components, ssp_version), _ssv(components, ssp_version)
         for root, name in ((ssd, DEFAULT_SSD), (ssv, "resources/parameters.ssv")):

@@ -18,22 +18,11 @@ from cosim.core.units import UnitError, parse_unit
 from cosim.ssp.archive import DEFAULT_SSD, SspArchive, SspError
 from cosim.ssp.system import Component, Quantity, SystemStructure, read_system
 from fmu.importing.archive import ExtractedFmu, FmuError
-from fmu.importing.interface import FmuInterface, read_interface
+from fmu.importing.interface import FmuInterface, read_interface, unique_identifier
 
 __all__ = ["import_ssp", "ssp_diagram"]
 
 _INTERFACE = {"ModelExchange": "me", "CoSimulation": "cs"}
-
-
-def _identifier(text: str, taken: set[str]) -> str:
-    name = re.sub(r"\W", "_", text) or "component"
-    if name[0].isdigit():
-        name = "c_" + name
-    base, k = name, 2
-    while name in taken:
-        name, k = f"{base}_{k}", k + 1
-    taken.add(name)
-    return name
 
 
 class _Component:
@@ -86,15 +75,18 @@ def ssp_diagram(system: SystemStructure, fmu_paths: dict[str, str], source: str,
     components: dict[str, _Component] = {}
     blocks: dict[str, Any] = {}
     extracted = []
+    interfaces: dict[Path, FmuInterface] = {}  # an FMU several components share is read once
     try:
         for c in system.components:
-            block = _identifier(c.dotted.replace(".", "__"), taken)
-            try:
-                archive = ExtractedFmu(c.fmu)
-                extracted.append(archive)
-                interface = read_interface(archive)
-            except FmuError as exc:
-                raise SspError(f"{c.where}: component '{c.dotted}': {exc}") from None
+            block = unique_identifier(c.dotted.replace(".", "__"), taken)
+            if c.fmu not in interfaces:
+                try:
+                    archive = ExtractedFmu(c.fmu)
+                    extracted.append(archive)
+                    interfaces[c.fmu] = read_interface(archive)
+                except FmuError as exc:
+                    raise SspError(f"{c.where}: component '{c.dotted}': {exc}") from None
+            interface = interfaces[c.fmu]
             components[c.dotted] = _Component(c, block, interface)
             params = {}
             for name, value in c.start_values.items():
@@ -121,7 +113,7 @@ def ssp_diagram(system: SystemStructure, fmu_paths: dict[str, str], source: str,
             if link.factor == 1.0 and link.offset == 0.0:
                 connections.append([start, end])
                 continue
-            name = _identifier(f"{end.replace('.', '_').replace('[', '_').rstrip(']')}_transform", taken)
+            name = unique_identifier(f"{end.replace('.', '_').replace('[', '_').rstrip(']')}_transform", taken)
             blocks[name] = {"type": "LinearTransformation", "params": {"factor": link.factor, "offset": link.offset}}
             connections += [[start, f"{name}.u"], [f"{name}.y", end]]
     finally:
@@ -176,7 +168,7 @@ def import_ssp(ssp: str | Path, out: str | Path, ssd: str = DEFAULT_SSD, step: f
         taken: set[str] = set()
         for c in system.components:
             if c.fmu not in copied:
-                name = _identifier(c.fmu.stem, taken) + ".fmu"
+                name = unique_identifier(c.fmu.stem, taken) + ".fmu"
                 shutil.copyfile(c.fmu, folder / name)
                 copied[c.fmu] = f"fmus/{name}"
             paths[c.dotted] = copied[c.fmu]

@@ -261,22 +261,30 @@ class _Reader:
         owner, name = node
         return self.components[owner].connectors[name] if owner in self.components else self.system_connectors[node]
 
+    def _upstream(self, node: Node):
+        """The connections from ``node`` back to where its value comes from: (source, node it
+        feeds, factor, offset, suppressUnitConversion, file:line), nearest first."""
+        for _ in range(len(self.drivers)):  # a chain visits each connection at most once
+            if node not in self.drivers:
+                return
+            source, factor, offset, suppress, at = self.drivers[node]
+            yield source, node, factor, offset, suppress, at
+            node = source
+
     def _links(self) -> list[Link]:
         links = []
         for owner, component in self.components.items():
             for name in component.connectors:
-                node: Node = (owner, name)
-                factor, offset, hops, where = 1.0, 0.0, 0, None
-                while node in self.drivers and hops < 1000:
-                    source, f, o, suppress, at = self.drivers[node]
-                    where = where or at
+                factor, offset, where, origin = 1.0, 0.0, None, None
+                for source, node, f, o, suppress, at in self._upstream((owner, name)):
+                    where, origin = where or at, source
                     if not suppress:
                         fu, ou = self._unit_map(self._connector(source), self._connector(node), at)
                         f, o = f * fu, f * ou + o  # the transformation in addition to the unit conversion
                     factor, offset = factor * f, factor * o + offset
-                    node, hops = source, hops + 1
-                if hops and node[0] in self.components:
-                    links.append(Link((self.components[node[0]], node[1]), (component, name), factor, offset, where))
+                if origin is not None and origin[0] in self.components:
+                    links.append(Link((self.components[origin[0]], origin[1]), (component, name), factor, offset,
+                                      where))
         return links
 
     # -- parameters --------------------------------------------------------------------------
@@ -385,12 +393,7 @@ class _Reader:
                        f"(in '{dotted or 'the top system'}')")
 
     def _feeds(self, source: Node, node: Node) -> bool:
-        hops = 0
-        while node in self.drivers and hops < 1000:
-            node, hops = self.drivers[node][0], hops + 1
-            if node == source:
-                return True
-        return False
+        return any(upstream == source for upstream, *_ in self._upstream(node))
 
     @staticmethod
     def _set_variable(component: Component, name: str, value: Any, where: str) -> None:

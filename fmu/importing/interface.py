@@ -30,7 +30,7 @@ from fmpy.model_description import read_model_description
 from blocks.base import ModelError
 from fmu.importing.archive import ExtractedFmu, FmuError
 
-__all__ = ["FmuInterface", "FmuPort", "read_interface", "to_integer"]
+__all__ = ["FmuInterface", "FmuPort", "read_interface", "to_integer", "unique_identifier"]
 
 _REAL_TYPES = {"Real", "Float64", "Float32"}
 _INTEGER_TYPES = {"Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
@@ -143,7 +143,9 @@ def _unit(variable: Any) -> str | None:
     return getattr(declared, "unit", None) if declared is not None else None
 
 
-def _port_name(base: str, taken: set[str]) -> str:
+def unique_identifier(base: str, taken: set[str]) -> str:
+    """``base`` as an identifier (other characters ``_``, a leading digit prefixed), made unique
+    against ``taken`` with ``_2``, ``_3``...; added to ``taken``."""
     name = re.sub(r"\W", "_", base) or "_"
     if name[0].isdigit():
         name = "_" + name
@@ -170,7 +172,7 @@ def _ports(variables: list[Any], version: str, by_vr: dict[int, Any], causality:
     ports: list[FmuPort] = []
     if version.startswith("3"):
         for v in chosen:
-            ports.append(FmuPort(_port_name(v.name, taken), [v], v.type, _size(v, by_vr), _unit(v),
+            ports.append(FmuPort(unique_identifier(v.name, taken), [v], v.type, _size(v, by_vr), _unit(v),
                                  f"{v.name}: {v.description or ''}".rstrip(": ")))
         return ports
     groups: dict[str, list[tuple[int, Any]]] = {}
@@ -188,11 +190,11 @@ def _ports(variables: list[Any], version: str, by_vr: dict[int, Any], causality:
         types = {v.type for _, v in members}
         if indices == list(range(1, len(members) + 1)) and len(types) == 1:
             vs = [v for _, v in members]
-            ports.append(FmuPort(_port_name(key, taken), vs, vs[0].type, len(vs), _unit(vs[0]),
+            ports.append(FmuPort(unique_identifier(key, taken), vs, vs[0].type, len(vs), _unit(vs[0]),
                                  f"{key}[1..{len(vs)}]: {vs[0].description or ''}".rstrip(": ")))
         else:  # not a complete 1-based array: one port per variable
             for _, v in members:
-                ports.append(FmuPort(_port_name(v.name, taken), [v], v.type, 1, _unit(v),
+                ports.append(FmuPort(unique_identifier(v.name, taken), [v], v.type, 1, _unit(v),
                                      f"{v.name}: {v.description or ''}".rstrip(": ")))
     return ports
 

@@ -13,22 +13,11 @@ from cosim.cli import main
 from cosim.ssp.documents import schema_errors
 from cosim.ssp.exporting import export_ssp
 from tests.conftest import DIAGRAMS
+from tests.fmu.exporting.test_export import PLANT_ALONE
 
 PAPER = DIAGRAMS / "gierlak2019.yaml"
-SIGN_AT_STAGES = ["arm.zero_crossings=false", "surface.zero_crossings=false"]
-PLANT_UNDER_TORQUE = """
-diagram: plant_under_torque
-blocks:
-  arm: {type: TwoLinkPlanarArm}
-  surface: {type: FlexibleSurface, params: {force_on_arm: reaction}}
-  torque: {type: Constant, params: {value: [0.06, 0.035]}}
-connections:
-  - [torque.y, arm.u]
-  - [surface.lam, arm.lam]
-  - [arm.c, surface.c]
-  - [arm.dc, surface.dc]
-simulation: {t_end: 1.0, step: 0.001}
-"""
+#: the arm on the surface (reaction) under a fixed torque, 1 s
+PLANT_UNDER_TORQUE = PLANT_ALONE.replace("FORCE", "reaction").replace("t_end: 5.0", "t_end: 1.0")
 
 
 @pytest.fixture(scope="module")
