@@ -50,7 +50,7 @@ class TwoLinkPlanarArm(SymbolicBlock):
     with stiction (README "Friction and contact as events"): each joint is in a mode m_i of
     {-1, +1} (sliding, friction -a m_i) or 0 (stuck: ddq_i = 0, dq_i = 0, the friction holds it).
     A sliding joint's event is dq_i crossing zero; it then sticks if the dry-friction torque that
-    would hold it, |T_i| <= a_c (a6 or a7), else slides on with m_i = sgn(T_i). A stuck joint's
+    would hold it, |T_i| <= a_c (1 - stick_margin), else slides on with m_i = sgn(T_i). A stuck joint's
     event is |T_i| reaching a_c (indicator a_c - |T_i|); it then slides with m_i = sgn(T_i).
     This is the Filippov solution of eq. (1) with sgn, as Modelica's BearingFriction computes it
     (with equal static and Coulomb friction). ``zero_crossings: false`` evaluates sgn(dq) at every
@@ -68,6 +68,8 @@ class TwoLinkPlanarArm(SymbolicBlock):
         Parameter("dq0", [0.0, 0.0], "vector", unit="rad/s", description="initial joint velocities"),
         Parameter("friction_width", 0.0, unit="rad/s", minimum=0.0,
                   description="dry-friction sign regularisation: 0 = exact sgn"),
+        Parameter("stick_margin", 1e-9, unit="1", minimum=0.0,
+                  description="relative margin below the friction limit a sliding joint needs to stick"),
         Parameter("tip_dynamics", False, "boolean",
                   description="also output the end point's free acceleration and mobility (a surface with stiction)"),
         Parameter("zero_crossings", True, "boolean",
@@ -113,7 +115,8 @@ class TwoLinkPlanarArm(SymbolicBlock):
         t = sp.Symbol("t", real=True)
         q1, q2, dq1, dq2 = sp.symbols("q1 q2 dq1 dq2", real=True)
         u1, u2, lam_t, lam_n = sp.symbols("u1 u2 lam_t lam_n", real=True)
-        names = ("a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "l1", "l2", "xi", "friction_width")
+        names = ("a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "l1", "l2", "xi", "friction_width",
+                 "stick_margin")
         p = {name: sp.Symbol(name, real=True) for name in names}
         a1, a2, a3, a4, a5, a6, a7, a8, a9 = (p[f"a{i}"] for i in range(1, 10))
         l1, l2, xi, w = p["l1"], p["l2"], p["xi"], p["friction_width"]
@@ -142,7 +145,10 @@ class TwoLinkPlanarArm(SymbolicBlock):
             hold2 = drive2 - f1 * m12 * rhs1 / a1
             for m, dq, hold, limit, v0 in ((m1, dq1, hold1, a6, self.params.dq0[0]),
                                            (m2, dq2, hold2, a7, self.params.dq0[1])):
-                sticks = sp.Piecewise((0, sp.Abs(hold) <= limit), (sp.sign(hold), True))
+                # a sliding joint sticks only with a margin: at |T_i| = a_c both modes solve eq. (1),
+                # and rounding must not decide (a just-released joint held still by the surface)
+                grip = sp.Piecewise((limit, sp.Eq(m, 0)), (limit * (1 - p["stick_margin"]), True))
+                sticks = sp.Piecewise((0, sp.Abs(hold) <= grip), (sp.sign(hold), True))
                 # sliding on: as it was; stuck but moving (a state set from outside a run): that way
                 update = sp.Piecewise((m, sp.And(sp.Ne(m, 0), sp.Eq(sp.sign(dq), m))),
                                       (sp.sign(dq), sp.And(sp.Eq(m, 0), sp.Ne(dq, 0))), (sticks, True))

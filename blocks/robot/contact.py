@@ -58,6 +58,8 @@ class FlexibleSurface(SymbolicBlock):
                   description="friction sign regularisation: 0 = exact sgn"),
         Parameter("zero_crossings", True, "boolean",
                   description="friction sign and contact switch at located events (false: at every stage)"),
+        Parameter("stick_margin", 1e-9, unit="1", minimum=0.0,
+                  description="relative margin below mu |F_n| a sliding end point needs to stick (stiction)"),
         Parameter("stiction", False, "boolean",
                   description="the end point sticks (needs the arm's ddc_free and mobility; located events)"),
     )
@@ -88,7 +90,8 @@ class FlexibleSurface(SymbolicBlock):
 
     def equations(self) -> Equations:
         c_tau, c_n, dc_tau, dc_n = sp.symbols("c_tau c_n dc_tau dc_n", real=True)
-        p = {name: sp.Symbol(name, real=True) for name in ("Ke", "mu", "height", "De", "friction_width")}
+        names = ("Ke", "mu", "height", "De", "friction_width", "stick_margin")
+        p = {name: sp.Symbol(name, real=True) for name in names}
         depth = c_n - p["height"]
         force = p["Ke"] * depth + p["De"] * dc_n  # eq. (6)
         rate = p["Ke"] * dc_n
@@ -124,7 +127,8 @@ class FlexibleSurface(SymbolicBlock):
             # the tangential force that keeps the end point still (W_tt = 0: it cannot move that way)
             hold = -(inputs["ddc_free"][0] + w_tn * lam[1]) / sp.Max(w_tt, sp.Float(1e-300))
             limit = p["mu"] * magnitude
-            starts = sp.Piecewise((0, sp.Abs(hold) <= limit), (-sp.sign(hold), True))
+            grip = sp.Piecewise((limit, sp.Eq(friction, 0)), (limit * (1 - p["stick_margin"]), True))  # as the arm's
+            starts = sp.Piecewise((0, sp.Abs(hold) <= grip), (-sp.sign(hold), True))
             update = sp.Piecewise((friction, sp.And(sp.Ne(friction, 0), sp.Eq(sp.sign(dc_tau), friction))),
                                   (starts, True))
             indicators.append(sp.Piecewise((dc_tau, sp.Ne(friction, 0)), (limit - sp.Abs(hold), True)))

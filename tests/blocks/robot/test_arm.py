@@ -76,6 +76,23 @@ def test_dry_friction_opposes_motion_and_vanishes_at_rest():
     assert plain.derivatives(0.0, moving, no_torque) == pytest.approx(dx, rel=1e-14)
 
 
+
+def test_a_sliding_joint_at_rest_sticks_only_below_the_limit_by_the_margin():
+    """At |T_i| = a_c both modes solve eq. (1): a joint released an instant ago (held still by the
+    surface) must not re-stick on rounding, so a sliding joint needs |T_i| <= a_c (1 - stick_margin);
+    a stuck one is released only above a_c (hysteresis, as BearingFriction's two thresholds)."""
+    arm = TwoLinkPlanarArm(a4=0, a5=0, a8=0, a9=0, xi=0, a2=0)
+    rest, lam = np.array([1.0, -1.0, 0.0, 0.0]), np.zeros(2)
+    for modes, u2, after in (((1, 1), 0.02 * (1 - 1e-12), [0, 1]), ((1, 1), 0.02 * (1 - 1e-6), [0, 0]),
+                             ((0, 0), 0.02 * (1 - 1e-12), [0, 0]), ((0, 0), 0.02 * (1 + 1e-12), [0, 1])):
+        arm.modes[:] = modes
+        arm.on_event(0.0, rest, (np.array([0.0, u2]), lam))
+        assert arm.modes.tolist() == after, (modes, u2)
+    exact = TwoLinkPlanarArm(a4=0, a5=0, a8=0, a9=0, xi=0, a2=0, stick_margin=0)
+    exact.modes[:] = (1, 1)
+    exact.on_event(0.0, rest, (np.array([0.0, 0.02 * (1 - 1e-12)]), lam))
+    assert exact.modes.tolist() == [0, 0]
+
 CONSERVATIVE = """
 diagram: free_arm
 blocks:

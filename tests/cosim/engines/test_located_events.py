@@ -30,6 +30,20 @@ def test_rk4_is_fourth_order_again_through_stick_slip():
     assert any(row[4][-1] == 0 for row in log if row[1] == "surface")  # the end point sticks
 
 
+def test_rk4_is_fourth_order_with_smaller_torques_and_longer_sticking():
+    """0.1 and 0.07 N m: a joint is released while the stuck end point holds it still (|T| = a in
+    both modes); without the stick margin its re-sticking was decided by rounding and the runs
+    branched with h (errors 1.9e-4, 4.6e-6, 4.3e-5 m). Measured with it: 1.4e-8, 7.5e-10, 4.7e-11 m."""
+    diagram = cosim.load(STICK_SLIP, ["tau1.amplitude=0.1", "tau2.amplitude=0.07"])
+    h = 0.01
+    runs = {k: diagram.simulate(step=h / k) for k in (1, 2, 4, 16)}
+    assert all(r.status == "completed" for r in runs.values())
+    errors = [np.max(np.abs(runs[k]["arm.c"][::k] - runs[16]["arm.c"][::16])) for k in (1, 2, 4)]
+    assert errors[0] / errors[1] >= 12 and errors[1] / errors[2] >= 12, errors
+    stuck = [row for row in runs[16].info["event_log"] if row[1] == "arm" and row[4] == (0.0, 0.0)]
+    assert len(stuck) >= 2  # both joints at rest, more than once
+
+
 def test_every_engine_locates_the_same_events_and_gives_the_same_numbers():
     diagram = cosim.load(STICK_SLIP)
     runs = {engine: diagram.simulate(engine=engine) for engine in ENGINES}
