@@ -16,15 +16,16 @@ from pathlib import Path
 
 import sympy as sp
 
-from blocks.symbolic import equations_of, parameter_value, symbolic_jacobian
+from blocks.symbolic import equations_of, parameter_value
 from cosim.core.diagram import BlockDiagram
 from cosim.engines.events import LEAVE, MAX_ITERATIONS
 from cosim.errors import CosimError
 from fmu.exporting.build import FmuSpec, FmuVariable, build_fmu
+from fmu.exporting.program import Links, c_assignments
 
 EVENT_TOLERANCE = 1e-10  # s, as the runtime's (runtime_common.c) and the master's default
 
-__all__ = ["ExportError", "c_assignments", "export_fmu", "fmu_ports", "plant_spec"]
+__all__ = ["ExportError", "export_fmu", "fmu_ports", "plant_spec"]
 
 
 class ExportError(CosimError):
@@ -41,6 +42,8 @@ class _Composed:
     time: sp.Symbol
     guards: list[tuple[sp.Expr, str]]  # (expression >= 0 required, "block: message")
     events: list[_BlockEvents] = field(default_factory=list)
+    #: the connections inside the selection: each input's placeholder = its source's output
+    links: Links | None = None
 
 
 @dataclass
@@ -148,37 +151,15 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
                 [(subs[x], sp.sympify(r).xreplace(subs)) for x, r in zip(eq.states, eq.resets or [])]))
         composed.derivatives += [sp.sympify(d).xreplace(subs) for d in eq.derivatives]
         composed.guards += [(sp.sympify(g).xreplace(subs), f"block '{name}': {m}") for g, m in eq.guards]
-    resolved = {p: values[(b, port)][i] for p, (b, port, i) in links.items()}
-
-    def resolve(expr: sp.Expr) -> sp.Expr:
-        for _ in range(len(selected) + 1):  # no algebraic loops: depth <= number of blocks
-            if not expr.free_symbols & resolved.keys():
-                return expr
-            expr = expr.xreplace(resolved)
-        raise ExportError("the selection contains an algebraic loop")
-
-    composed.outputs = [(n, resolve(e), u, d) for n, e, u, d in composed.outputs]
-    composed.derivatives = [resolve(e) for e in composed.derivatives]
-    composed.guards = [(resolve(g), m) for g, m in composed.guards]
-    for events in composed.events:
-        events.updates = [resolve(e) for e in events.updates]
-        events.indicators = [resolve(e) for e in events.indicators]
-        events.resets = [(x, resolve(e)) for x, e in events.resets]
+    try:  # kept as named values (see fmu.exporting.program: substituting them is slow)
+        composed.links = Links({p: values[(b, port)][i] for p, (b, port, i) in links.items()}, "the selection")
+    except CosimError as error:
+        raise ExportError(str(error)) from None
     return composed
 
 
 def _c_name(symbol_to_slot: dict[sp.Symbol, int]) -> dict[sp.Symbol, sp.Symbol]:
     return {s: sp.Symbol(f"M->v.r[{slot}]") for s, slot in symbol_to_slot.items()}
-
-
-def c_assignments(targets: list[str], exprs: list[sp.Expr], names: dict[sp.Symbol, sp.Expr],
-                  empty: str = "    (void)M;") -> str:
-    """C statements ``target = expr;`` with the symbols renamed by ``names`` (to C lvalues) and
-    common subexpressions shared as local constants; ``empty`` stands in for no statement."""
-    common, reduced = sp.cse([sp.sympify(e).xreplace(names) for e in exprs], symbols=sp.numbered_symbols("tmp"))
-    lines = [f"    const double {s} = {sp.ccode(e)};" for s, e in common]
-    lines += [f"    {target} = {sp.ccode(e)};" for target, e in zip(targets, reduced)]
-    return "\n".join(lines) if lines else empty
 
 
 def _c_string(text: str) -> str:
@@ -187,13 +168,14 @@ def _c_string(text: str) -> str:
                          for ch in text.encode("ascii", "replace").decode()) + '"'
 
 
-def _guard_checks(guards: list[tuple[sp.Expr, str]], names: dict[sp.Symbol, sp.Expr]) -> str:
+def _guard_checks(guards: list[tuple[sp.Expr, str]], names: dict[sp.Symbol, sp.Expr], links: Links) -> str:
     """C for model_check: each guard (Equations.guards, e.g. the controller's singularity check)
     evaluated from the current values; the first that is not >= 0 is logged with its block, its
     message and its value, and fails the call (fmi2Error), as the engines stop there."""
     if not guards:
         return "    (void)M;"
-    body = c_assignments([f"g[{k}]" for k in range(len(guards))], [g for g, _ in guards], names)
+    body = c_assignments([f"g[{k}]" for k in range(len(guards))], [g for g, _ in guards], names,
+                         definitions=links.definitions)
     log = 'log_message(M, fmi2Error, "logStatusError", "%s: %s = %g < 0 at t = %g"'
     checks = "\n".join(
         f"    if (!(g[{k}] >= 0.0)) {{\n        {log}, {_c_string(message)}, {_c_string(str(expr))}, g[{k}], "
@@ -214,18 +196,20 @@ def _event_code(c: _Composed, names: dict[sp.Symbol, sp.Expr], indicator_vars: l
                 "static void model_event(ModelInstance *M) { (void)M; }")
     indicators = [z for events in c.events for z in events.indicators]
     text = ("static void model_event_indicators(ModelInstance *M, double *z) {\n"
-            + c_assignments([f"z[{k}]" for k in range(len(indicators))], indicators, names) + "\n}\n")
+            + c_assignments([f"z[{k}]" for k in range(len(indicators))], indicators, names,
+                            definitions=c.links.definitions) + "\n}\n")
     width = max(len(events.modes) for events in c.events)
     # all blocks' new modes from the values before the pass, then applied block by block
     updates = [e for events in c.events for e in events.updates]
     text += ("static void mode_updates(ModelInstance *M, double *mn) {\n"
-             + c_assignments([f"mn[{k}]" for k in range(len(updates))], updates, names) + "\n}\n")
+             + c_assignments([f"mn[{k}]" for k in range(len(updates))], updates, names,
+                             definitions=c.links.definitions) + "\n}\n")
     apply, first = [], 0
     for b, events in enumerate(c.events):
         slots = [str(names[symbol]) for _, symbol, _ in events.modes]
         n = len(slots)
         resets = c_assignments([f"xn[{k}]" for k in range(len(events.resets))], [e for _, e in events.resets], names,
-                               "    (void)xn;")
+                               "    (void)xn;", c.links.definitions)
         write = "\n".join(f"    if ({names[x]} != xn[{k}]) {{ {names[x]} = xn[{k}]; "
                           "M->v.valuesOfContinuousStatesChanged = 1; }" for k, (x, _) in enumerate(events.resets))
         same_as = " && ".join(f"mn[{first + k}] == seen[j][{k}]" for k in range(n))
@@ -336,7 +320,7 @@ def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None =
     known = {**{s: n for n, s in state_symbols.items()}, **{s: n for n, s in input_symbols.items()}}
 
     def deps(expr: sp.Expr) -> list[str]:
-        free = expr.free_symbols
+        free = c.links.closure(expr)
         return [n for s, n in known.items() if s in free]
 
     dependencies = {v.name: deps(e) for v, (_, e, _, _) in zip(output_vars, c.outputs)}
@@ -347,13 +331,13 @@ def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None =
                 **{sym: name for name, sym, *_ in c.parameters}, **{v: v.name for v in at_start.values()}}
 
     def initial_deps(expr: sp.Expr) -> list[str]:
-        free = expr.xreplace(at_start).free_symbols
+        free = {at_start.get(s, s) for s in c.links.closure(expr)}
         return [n for s, n in settable.items() if s in free]
 
     initial_dependencies = {v.name: initial_deps(e) for v, (_, e, _, _) in zip(output_vars, c.outputs)}
     initial_dependencies.update({v.name: initial_deps(e) for v, e in zip(derivative_vars, c.derivatives)})
     initial_dependencies.update({v.name: [st.name] for v, st in zip(state_vars, starts)})
-    guard_code = _guard_checks(c.guards, names_c)
+    guard_code = _guard_checks(c.guards, names_c, c.links)
     settle = "\n    model_outputs(M);\n    model_event(M);  /* the modes settled at the start */" if c.events else ""
     defaults = "\n".join(f"    M->v.r[{v.vr}] = {float(v.start)!r};" for v in variables if v.start is not None)
     init = "\n".join(f"    M->v.r[{s.vr}] = M->v.r[{st.vr}];" for s, st in zip(state_vars, starts))
@@ -367,10 +351,12 @@ static void model_initialize(ModelInstance *M) {{
 }}
 static void model_outputs(ModelInstance *M) {{
 {c_assignments([f"M->v.r[{v.vr}]" for v in output_vars] + [f"M->v.r[{v.vr}]" for v in indicator_vars],
-               [e for _, e, _, _ in c.outputs] + [z for events in c.events for z in events.indicators], names_c)}
+               [e for _, e, _, _ in c.outputs] + [z for events in c.events for z in events.indicators], names_c,
+               definitions=c.links.definitions)}
 }}
 static void model_derivatives(ModelInstance *M) {{
-{c_assignments([f"M->v.r[{v.vr}]" for v in derivative_vars], c.derivatives, names_c)}
+{c_assignments([f"M->v.r[{v.vr}]" for v in derivative_vars], c.derivatives, names_c,
+               definitions=c.links.definitions)}
 }}
 {_event_code(c, names_c, indicator_vars)}
 static fmi2Status model_check(ModelInstance *M) {{
@@ -388,9 +374,12 @@ static fmi2Status model_check(ModelInstance *M) {{
     # the exact Jacobian of (derivatives, outputs) by (states, inputs), for GetDirectionalDerivative
     knowns = [s for _, s, _, _ in c.states] + [s for _, s, *_ in c.inputs]
     unknowns = list(c.derivatives) + [e for _, e, _, _ in c.outputs]
-    jacobian = list(symbolic_jacobian(sp.Matrix(unknowns), knowns))
-    body = c_assignments([f"J[{k}]" for k in range(len(jacobian))], jacobian, names_c, "    (void)M; (void)J;")
-    code += "static void model_jacobian(ModelInstance *M, double *J) {\n" + body + "\n}\n"
+    jacobian, definitions = c.links.jacobian(unknowns, knowns)
+    body = c_assignments([f"J[{k}]" for k in range(len(jacobian))], jacobian, names_c, "    (void)M; (void)J;",
+                         definitions, share=False)
+    # thousands of single-operation locals: gcc -O2 spends seconds on this one function, which
+    # importers call rarely (linearisation, an implicit solver's Newton matrix); optimised less
+    code += "JACOBIAN_FUNCTION static void model_jacobian(ModelInstance *M, double *J) {\n" + body + "\n}\n"
     jacobian_names = ([v.name for v in derivative_vars] + [v.name for v in output_vars],
                       [v.name for v in state_vars] + [name for name, *_ in c.inputs])
     model_name = model_name or f"{diagram.name}_{'_'.join(names)}"

@@ -71,22 +71,62 @@ simulation: {t_end: 10.0, step: 0.001}
 """
 
 
+def held_sines_table(t_end: float = 10.0) -> np.ndarray:
+    """The sine torques held over 1 ms as fmpy's input table: a step at each t_k."""
+    tk = np.arange(int(round(t_end / 1e-3)) + 1) * 1e-3
+    u = np.column_stack([0.3 * np.sin(2 * np.pi * tk), 0.2 * np.sin(2 * np.pi * 1.5 * tk)])
+    rows = [row for k, t in enumerate(tk) for row in ([(t, *u[k - 1])] if k else []) + [(t, *u[k])]]
+    return np.array(rows, dtype=[("time", float), ("u[1]", float), ("u[2]", float)])
+
+
+def both_joints_reverse_and_stick(log) -> bool:
+    arm_modes = [row[4] for row in log if row[1] == "arm"]
+    return (all(any(m[j] == 0 for m in arm_modes[1:]) for j in (0, 1))
+            and all(any(m[j] == -1 for m in arm_modes) and any(m[j] == 1 for m in arm_modes) for j in (0, 1)))
+
+
 def test_fmpy_cvode_follows_a_torque_profile_that_reverses_and_sticks_both_joints(tmp_path):
     """The sine torques held over 1 ms (as fmpy's input table with a step at each t_k gives
     them to the FMU): 572 friction events in 10 s, both joints reversing and sticking. Measured
-    6.0e-7 m against the native run at 0.25 ms (whose own error at 1 ms is 4.7e-6 m). The
-    reaction plant under this profile needs end-point stiction (README: not done)."""
+    6.0e-7 m against the native run at 0.25 ms (whose own error at 1 ms is 4.7e-6 m); the
+    co-simulation side, its RK4 sub-step 0.25 ms too (``solver_step``), 6.2e-10 m."""
     native = cosim.load_text(HELD_SINES).simulate(step=2.5e-4)
-    arm_modes = [row[4] for row in native.info["event_log"] if row[1] == "arm"]
-    assert all(any(m[j] == 0 for m in arm_modes[1:]) for j in (0, 1))
-    assert all(any(m[j] == -1 for m in arm_modes) and any(m[j] == 1 for m in arm_modes) for j in (0, 1))
-    fmu = export_fmu(cosim.load_text(HELD_SINES), ["arm", "surface"], tmp_path / "plant.fmu")
-    tk = np.arange(10001) * 1e-3
-    u = np.column_stack([0.3 * np.sin(2 * np.pi * tk), 0.2 * np.sin(2 * np.pi * 1.5 * tk)])
-    rows = [row for k, t in enumerate(tk) for row in ([(t, *u[k - 1])] if k else []) + [(t, *u[k])]]
-    table = np.array(rows, dtype=[("time", float), ("u[1]", float), ("u[2]", float)])
-    me = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=10.0, input=table,
+    assert both_joints_reverse_and_stick(native.info["event_log"])
+    fmu = export_fmu(cosim.load_text(HELD_SINES), ["arm", "surface"], tmp_path / "plant.fmu", solver_step=2.5e-4)
+    me = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=10.0, input=held_sines_table(),
                            output=["c[1]", "c[2]"], output_interval=0.001)
     times = native.time[::4]
     c = np.column_stack([after_events(me, name, times) for name in ("c[1]", "c[2]")])
     assert np.max(np.abs(c - native["arm.c"][::4])) <= 1e-6
+    cs = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=10.0, input=held_sines_table(),
+                           output=["c[1]", "c[2]"], output_interval=0.001)
+    c = np.column_stack([np.interp(times, cs["time"], cs[name]) for name in ("c[1]", "c[2]")])
+    assert np.max(np.abs(c - native["arm.c"][::4])) <= 1e-8
+
+
+HELD_SINES_STICTION = HELD_SINES.replace(
+    "arm: {type: TwoLinkPlanarArm}", "arm: {type: TwoLinkPlanarArm, params: {tip_dynamics: true}}").replace(
+    "force_on_arm: literal}", "force_on_arm: reaction, stiction: true}").replace(
+    "  - [arm.dc, surface.dc]\n",
+    "  - [arm.dc, surface.dc]\n  - [arm.ddc_free, surface.ddc_free]\n  - [arm.mobility, surface.mobility]\n")
+
+
+def test_the_reaction_plant_with_end_point_stiction_follows_the_profile_in_fmpy_cvode_and_cs(tmp_path):
+    """The physical plant (reaction force, the end point sticking to the surface: it needs the
+    arm's tip dynamics inside the FMU) under the same profile: 101 events in 10 s, both joints
+    reverse and stick, the end point sticks. Measured against the native run at 0.25 ms: fmpy
+    CVode 5.4e-9 m, fmpy co-simulation 2.6e-11 m."""
+    native = cosim.load_text(HELD_SINES_STICTION).simulate(step=2.5e-4)
+    log = native.info["event_log"]
+    assert both_joints_reverse_and_stick(log) and any(row[4][-1] == 0 for row in log if row[1] == "surface")
+    fmu = export_fmu(cosim.load_text(HELD_SINES_STICTION), ["arm", "surface"], tmp_path / "plant.fmu")
+    assert read_model_description(str(fmu)).numberOfEventIndicators == 4
+    times = native.time[::4]
+    me = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=10.0, input=held_sines_table(),
+                           output=["c[1]", "c[2]"], output_interval=0.001)
+    c = np.column_stack([after_events(me, name, times) for name in ("c[1]", "c[2]")])
+    assert np.max(np.abs(c - native["arm.c"][::4])) <= 1e-7
+    cs = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=10.0, input=held_sines_table(),
+                           output=["c[1]", "c[2]"], output_interval=0.001)
+    c = np.column_stack([np.interp(times, cs["time"], cs[name]) for name in ("c[1]", "c[2]")])
+    assert np.max(np.abs(c - native["arm.c"][::4])) <= 1e-9

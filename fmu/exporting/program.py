@@ -1,0 +1,197 @@
+"""Straight-line C from the blocks' expressions, with the connections inside an exported selection
+kept as named intermediate values ("links"), never substituted into one another.
+
+Substituting a block's outputs into the next block's equations makes expression trees that grow
+with every connection and that sympy re-evaluates node by node (sgn, |.|, sqrt of a large argument
+each ask for its sign): the paper's closed loop took minutes that way. Here every link is a C local
+(``const double lk3 = ...;``) computed once, in evaluation order, from the locals before it, and
+the Jacobian is the chain rule over the same links (forward mode, sparse by dependence): each
+link's derivatives by the states and inputs it depends on are locals too, from the partial
+derivatives of its own small expression. Exact, as the symbolic Jacobian of the composed
+expressions was, and linear in the number of links.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+
+from cosim.errors import CosimError
+
+__all__ = ["Links", "c_assignments"]
+
+Definition = tuple[sp.Symbol, sp.Expr]
+
+
+def _in_order(definitions: Sequence[Definition], roots: Iterable[sp.Expr], what: str) -> list[Definition]:
+    """The definitions the roots need (transitively), each after the ones it uses; a cycle among
+    them is an algebraic loop (``what`` says where, for the error)."""
+    by_symbol = dict(definitions)
+    rank = {s: k for k, (s, _) in enumerate(definitions)}
+    done: set[sp.Symbol] = set()
+    order: list[Definition] = []
+    for root in roots:  # iterative depth-first walk: chains of links can be long
+        pending = sorted(sp.sympify(root).free_symbols & by_symbol.keys() - done, key=rank.__getitem__)
+        stack = [(s, False) for s in reversed(pending)]
+        active: set[sp.Symbol] = set()
+        while stack:
+            symbol, expanded = stack.pop()
+            if symbol in done:
+                continue
+            if expanded:
+                active.discard(symbol)
+                done.add(symbol)
+                order.append((symbol, by_symbol[symbol]))
+                continue
+            if symbol in active:
+                raise CosimError(f"{what}: an algebraic loop through {symbol}")
+            active.add(symbol)
+            stack.append((symbol, True))
+            uses = sorted(by_symbol[symbol].free_symbols & by_symbol.keys() - done, key=rank.__getitem__)
+            for used in reversed(uses):
+                if used in active:
+                    raise CosimError(f"{what}: an algebraic loop through {used}")
+                stack.append((used, False))
+    return order
+
+
+_PRINTER = C99CodePrinter()  # one printer: building one per statement costs more than printing
+
+
+def c_assignments(targets: list[str], exprs: list[sp.Expr], names: dict[sp.Symbol, sp.Expr],
+                  empty: str = "    (void)M;", definitions: Sequence[Definition] = (), share: bool = True) -> str:
+    """C statements ``target = expr;`` with the symbols renamed by ``names`` (to C lvalues) and,
+    first, the ``definitions`` (symbol, expression) the expressions use, as local constants in
+    evaluation order; ``share``: common subexpressions shared as local constants too (not needed
+    where the definitions are single operations already); ``empty`` stands in for no statement."""
+    exprs = [sp.sympify(e) for e in exprs]
+    needed = _in_order(definitions, exprs, "C code")
+    locals_ = {s: sp.Symbol(f"lk{k}") for k, (s, _) in enumerate(needed)}
+    rename = {**names, **locals_}
+    renamed = [sp.sympify(e).xreplace(rename) for e in [e for _, e in needed] + exprs]
+    common, reduced = sp.cse(renamed, symbols=sp.numbered_symbols("tmp")) if share else ([], renamed)
+    # the shared subexpressions and the locals, each after what it uses
+    statements = list(common) + [(locals_[s], e) for (s, _), e in zip(needed, reduced)]
+    ordered = _in_order(statements, [s for s, _ in statements], "C code")
+    lines = [f"    const double {s} = {_PRINTER.doprint(e)};" for s, e in ordered]
+    lines += [f"    {target} = {_PRINTER.doprint(e)};" for target, e in zip(targets, reduced[len(needed):])]
+    return "\n".join(lines) if lines else empty
+
+
+def _smooth_part(derivative: sp.Expr) -> sp.Expr:
+    """sgn' = 0, as ``blocks.symbolic.symbolic_jacobian`` (dry friction linearised away from zero velocity)."""
+    return derivative.replace(sp.DiracDelta, lambda *args: sp.S.Zero)
+
+
+class _Tape:
+    """Expressions recorded as nodes of one operation each (equal subexpressions one node), and
+    their gradients by reverse accumulation: differentiating a large expression in sympy walks its
+    tree once per variable, this differentiates each small operation once."""
+
+    def __init__(self) -> None:
+        self.nodes: list[Definition] = []
+        self.adjoints: list[Definition] = []
+        self._node_of: dict[sp.Expr, sp.Symbol] = {}
+        self._position: dict[sp.Symbol, int] = {}
+        self._partials: dict[sp.Symbol, list[tuple[sp.Symbol, sp.Expr]]] = {}  # node -> (argument, d node/d argument)
+        self._names = sp.numbered_symbols("node", real=True)
+        self._adjoint_names = sp.numbered_symbols("adjoint", real=True)
+
+    def record(self, expr: sp.Expr) -> sp.Expr:
+        """``expr`` as an atom or a node symbol (recording what it needs)."""
+        if expr.is_Atom:
+            return expr
+        if expr in self._node_of:
+            return self._node_of[expr]
+        if isinstance(expr, sp.Piecewise):  # conditions stay as they are: constant between events
+            branches = [(self.record(e), c) for e, c in expr.args]
+            operation = sp.Piecewise(*branches, evaluate=False)
+            partials = [(e, sp.Piecewise(*[(int(j == k), c) for j, (_, c) in enumerate(branches)], evaluate=False))
+                        for k, (e, _) in enumerate(branches) if isinstance(e, sp.Symbol)]
+        else:
+            arguments = [self.record(a) for a in expr.args]
+            operation = expr.func(*arguments)
+            partials = [(a, _smooth_part(sp.diff(operation, a))) for a in dict.fromkeys(arguments)
+                        if isinstance(a, sp.Symbol)]
+        node = next(self._names)
+        self._node_of[expr] = node
+        self._position[node] = len(self.nodes)
+        self.nodes.append((node, operation))
+        self._partials[node] = [(a, p) for a, p in partials if p != 0]
+        return node
+
+    def gradient(self, expr: sp.Expr, wrt: set[sp.Symbol]) -> dict[sp.Symbol, sp.Expr]:
+        """d expr / d s for the symbols s of ``wrt`` it depends on (non-zero ones)."""
+        top = self.record(expr)
+        if top not in self._position:
+            return {top: sp.S.One} if top in wrt else {}
+        adjoint: dict[sp.Symbol, sp.Expr] = {top: sp.S.One}
+        found: dict[sp.Symbol, sp.Expr] = {}
+        for node, _ in reversed(self.nodes[: self._position[top] + 1]):
+            bar = adjoint.pop(node, None)
+            if bar is None:
+                continue
+            if not bar.is_Atom:  # complete (every user of node came before): one local, not a growing tree
+                named = next(self._adjoint_names)
+                self.adjoints.append((named, bar))
+                bar = named
+            for argument, partial in self._partials[node]:
+                into = adjoint if argument in self._position else found if argument in wrt else None
+                if into is not None:
+                    into[argument] = into.get(argument, sp.S.Zero) + bar * partial
+        return found
+
+
+class Links:
+    """The links of a selection: ``definitions`` (placeholder, its source's output expression in
+    terms of other placeholders), in evaluation order; ``closure`` gives the symbols an expression
+    depends on through them."""
+
+    def __init__(self, definitions: dict[sp.Symbol, sp.Expr], what: str) -> None:
+        self.definitions = _in_order(list(definitions.items()), list(definitions), what)
+        self._uses: dict[sp.Symbol, frozenset[sp.Symbol]] = {}
+        for symbol, expr in self.definitions:
+            self._uses[symbol] = self.closure(expr)
+
+    def closure(self, expr: sp.Expr) -> frozenset[sp.Symbol]:
+        """The free symbols of ``expr`` with every link replaced by what it depends on."""
+        out: set[sp.Symbol] = set()
+        for s in sp.sympify(expr).free_symbols:
+            out |= self._uses[s] if s in self._uses else {s}
+        return frozenset(out)
+
+    def jacobian(self, rows: list[sp.Expr], knowns: list[sp.Symbol]) -> tuple[list[sp.Expr], list[Definition]]:
+        """d rows / d knowns (row-major) through the links by the chain rule, sgn' = 0 as
+        ``symbolic_jacobian``; and the definitions it uses: the links and, for each link, its
+        derivative by each known it depends on (``d.<link>.<k>``)."""
+        column = {s: k for k, s in enumerate(knowns)}
+        derivative: dict[sp.Symbol, dict[int, sp.Expr]] = {}  # link -> {known index: its symbol}
+        extra: list[Definition] = []
+
+        tape = _Tape()
+        wrt = set(column) | {s for s, _ in self.definitions}
+
+        def total(expr: sp.Expr) -> dict[int, sp.Expr]:
+            terms: dict[int, list[sp.Expr]] = {}
+            for s, partial in tape.gradient(expr, wrt).items():
+                if s in column:
+                    terms.setdefault(column[s], []).append(partial)
+                else:
+                    for k, d in derivative[s].items():
+                        terms.setdefault(k, []).append(partial * d)
+            return {k: sp.Add(*t) for k, t in terms.items()}
+
+        for symbol, expr in self.definitions:
+            derivative[symbol] = {}
+            for k, value in total(expr).items():
+                d = sp.Symbol(f"d.{symbol}.{k}", real=True)
+                extra.append((d, value))
+                derivative[symbol][k] = d
+        entries: list[sp.Expr] = []
+        for row in rows:
+            by_column = total(sp.sympify(row))
+            entries += [by_column.get(k, sp.S.Zero) for k in range(len(knowns))]
+        links = [(s, tape.record(e)) for s, e in self.definitions]
+        return entries, tape.nodes + links + tape.adjoints + extra
