@@ -7,11 +7,9 @@ ratio and PASS/FAIL, and writes all figures to the JSON file.
 
 The model is diagrams/benchmark_arm_pd.yaml: the 2-link arm in joint space, a PD controller with
 gravity compensation and a sinusoidal joint reference; RK4, h = 1 ms, 50 s = 50,000 steps.
-Variants, in one process and one run: cosim's normal API (``diagram.simulate``), the same
-equations hand-written in one numba ``@njit`` loop (the reference; if numba is installed, the
-``bench`` extra), in a plain Python loop, and in PathSim and bdsim (``peers.py``). Each
-variant's q(50) is compared with cosim's; the table gives microseconds per step (median of
-``--repeat`` runs) and ratios.
+Variants, in one run: cosim's API (``diagram.simulate``), the same equations in one numba ``@njit``
+loop (the reference), in a plain Python loop, in PathSim and bdsim (``peers.py``); q(50) compared
+with cosim's; microseconds per step (median of ``--repeat`` runs) and ratios. Export: export_speed.py.
 """
 
 from __future__ import annotations
@@ -26,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 import cosim
+from benchmarks.export_speed import export_speed
 
 ROOT = Path(__file__).resolve().parent.parent
 DIAGRAM = ROOT / "diagrams" / "benchmark_arm_pd.yaml"
@@ -405,6 +404,7 @@ def batch_runs(n: int, python_us_per_step: float) -> dict:
 _MEMORY_PROBE = """
 import json, sys
 import cosim
+from benchmarks.export_speed import export_speed
 def rss(field):
     for line in open("/proc/self/status"):
         if line.startswith(field):
@@ -452,6 +452,8 @@ def main() -> None:
     plant = fmu_plant(args.repeat)
     batch = batch_runs(args.batch, paper["cosim_python_us_per_step"])
     mem = memory()
+    exports = export_speed(args.repeat)
+    loop_export = exports["closed loop (arm, surface, motion, force, controller)"]["median_s"]
     compiled = model["cosim diagram.simulate (compiled engine)"]
     python = model["cosim diagram.simulate (python engine)"]
     interpreted = model["cosim diagram.simulate (interpreted engine)"]
@@ -477,10 +479,11 @@ def main() -> None:
          max(m["peak_MB"] for m in mem.values()) < 100),
         ("13a paper, controller sampled: compiled within 1.5x of numba", sampled["ratio_compiled_to_numba"], "x",
          sampled["ratio_compiled_to_numba"] <= 1.5 and sampled["compiled_equals_interpreted"]),
+        ("17c the paper's closed loop (5 blocks) exports as one FMU in < 10 s", loop_export, "s", loop_export < 10),
         ("13b paper, continuous controller: compiled within 2x of numba", paper["ratio_compiled_to_numba"], "x",
          paper["ratio_compiled_to_numba"] <= 2),
     ]
-    print("\ntargets (issues #7 and #13), measured in this run:")
+    print("\ntargets (issues #7, #13 and #17), measured in this run:")
     for name, value, unit, ok in targets:
         print(f"  {name:66} {value:10.3g} {unit:9} {verdict(ok)}")
     if pathsim:
@@ -489,7 +492,7 @@ def main() -> None:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({
         "benchmark_model": model, "paper": paper, "sampled_paper": sampled, "fmu_plant": plant, "batch": batch,
-        "memory": mem,
+        "memory": mem, "export": exports,
         "targets": [{"target": n, "value": v, "unit": u, "pass": ok} for n, v, u, ok in targets],
         "repeat": args.repeat}, indent=2) + "\n")
     print(f"wrote {args.json}")
