@@ -273,6 +273,17 @@ class Block:
     def stop(self) -> None:
         """Called after each run, however it ended."""
 
+    def snapshot(self) -> dict | None:
+        """What the block keeps outside the master's states and signals, for a whole-simulation
+        snapshot (``cosim.core.snapshot``): JSON values (bytes as base64), or None. Default: its
+        modes, where it has any. Called between communication points of a started block."""
+        return {"modes": self.modes.tolist()} if self.modes.size else None
+
+    def restore(self, saved: dict) -> None:
+        """Take back what ``snapshot`` returned, after ``start`` (the run goes on from there)."""
+        if "modes" in saved:
+            self.modes[:] = saved["modes"]
+
     def on_step_completed(self, t: float, x: np.ndarray) -> np.ndarray | None:
         """Continuous blocks only: called after each accepted solver step with the state at t.
         Return a new state to reset it (an FMU's event), or None."""

@@ -59,6 +59,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--events-out", action="store_true",
                    help="also write events.csv: every located event (time, block, indicator, modes before/after)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--save-state", type=Path, metavar="FILE",
+                   help="write the whole simulation's state at t_end to FILE (.npz), to go on from later")
+    p.add_argument("--from-state", type=Path, metavar="FILE",
+                   help="go on from the state in FILE (a --save-state of the same diagram) to t_end")
     p.add_argument("--batch", action="append", default=[], metavar="BLOCK.PARAM=VALUES",
                    help="run variants side by side: VALUES is start:stop (integers) or v1,v2,...; several "
                         "--batch are zipped; writes OUT/batch.csv")
@@ -261,17 +265,25 @@ def _linearize(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
 
     if args.batch:
+        if args.save_state or args.from_state:
+            raise CosimError("--save-state and --from-state run one simulation, not a --batch "
+                             "(a sweep file's `start: FILE` starts every case from one state)")
         return _run_batch(args)
     with load(args.diagram, args.overrides) as diagram:
         out = args.out or Path("results") / diagram.name
         result, figures = simulate_and_write(diagram, out, args.overrides, plot=args.plot,
                                              progress=not args.no_progress, engine=args.engine,
-                                             events=args.events_out)
+                                             events=args.events_out, save_state=args.save_state,
+                                             from_state=args.from_state)
     t_stop = result.time[-1] if len(result.time) else 0.0
-    print(f"{result.status}: {len(result.time)} samples, t = 0 .. {t_stop:.6g} s, "
+    t_start = result.time[0] if len(result.time) else 0.0
+    print(f"{result.status}: {len(result.time)} samples, t = {t_start:.6g} .. {t_stop:.6g} s, "
           f"{result.wall_time:.2f} s wall ({result.info.get('engine')} engine); wrote {out / 'results.csv'}"
           + (f" and {len(figures)} figure(s)" if figures else "")
-          + (f"; {result.info['events']} located events" if "events" in result.info else ""))
+          + (f"; {result.info['events']} located events" if "events" in result.info else "")
+          + (f"; state at t = {t_stop:.6g} s in {args.save_state}" if result.state is not None else ""))
+    if args.save_state is not None and result.state is None:
+        print(f"cosim: no state written to {args.save_state}: the run did not complete", file=sys.stderr)
     if result.status != "completed":
         print(f"cosim: run {result.status}: {result.message}", file=sys.stderr)
         if args.debug and result.error is not None:

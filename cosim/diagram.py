@@ -5,12 +5,14 @@ continuous part to python-control. The choice of engine lives in ``cosim.engines
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+from pathlib import Path
 from typing import Any
 
 from cosim.analysis.drawing import svg_text
 from cosim.analysis.linearize import to_control
 from cosim.core.diagram import BlockDiagram, Connection, Endpoint, Simulation
 from cosim.core.result import Result
+from cosim.core.snapshot import SimulationState
 from cosim.engines import choose
 from cosim.engines.batch import BatchResult
 from cosim.engines.codegen.model import GeneratedModel
@@ -29,6 +31,8 @@ class Diagram(BlockDiagram):
         progress: bool = False,
         engine: str = "auto",
         batch: Mapping[str, Iterable[Any]] | None = None,
+        keep_state: bool = False,
+        start: SimulationState | str | Path | None = None,
     ) -> Result | BatchResult:
         """Run from t = 0 to ``t_end`` (s) with communication step ``step`` (s); defaults from
         the diagram's ``simulation:`` section.
@@ -39,7 +43,14 @@ class Diagram(BlockDiagram):
         ``cosim.engines.choose``. Every engine gives the same numbers, bit for bit, where it
         can run. ``result.info["engine"]`` says which ran, ``result.info["python_because"]``
         why not the compiled one. ``batch={"controller.seed": range(256)}`` runs that many
-        variants (several keys are zipped) side by side and returns a ``BatchResult``."""
+        variants (several keys are zipped) side by side and returns a ``BatchResult``.
+
+        ``keep_state=True``: ``result.state`` is a snapshot of the whole run at its last point
+        (``state.save("s.npz")``); ``start=state`` (or its file) goes on from there to ``t_end``,
+        bit for bit as if the run had not stopped, on the engine that took it, in this process or
+        another (``cosim.core.snapshot``; parameter values may differ, the structure may not)."""
+        if start is not None and not isinstance(start, SimulationState):
+            start = SimulationState.load(start)
         sim = Simulation(
             t_end=self.simulation.t_end if t_end is None else t_end,
             step=self.simulation.step if step is None else step,
@@ -47,7 +58,8 @@ class Diagram(BlockDiagram):
             record_every=self.simulation.record_every,
             event_tolerance=self.simulation.event_tolerance,
         )
-        return choose.simulate(self, sim, progress=progress, engine=engine, batch=batch)
+        return choose.simulate(self, sim, progress=progress, engine=engine, batch=batch, start=start,
+                               keep_state=keep_state)
 
     def generated_model(self, engine: str) -> GeneratedModel:
         """The generated code of this diagram for ``engine`` (compiled, python or hybrid)."""

@@ -17,8 +17,6 @@ __all__ = ["run", "run_info", "simulate_and_write"]
 
 def run_info(diagram: Diagram, overrides: Iterable[str] = ()) -> dict:
     """What ``run.json`` says about the run besides its outcome."""
-
-
     sim = diagram.simulation
     return {
         "diagram": diagram.name,
@@ -38,14 +36,22 @@ def run_info(diagram: Diagram, overrides: Iterable[str] = ()) -> dict:
 
 def simulate_and_write(
     diagram: Diagram, out: str | Path, overrides: Iterable[str] = (), plot: bool = False, progress: bool = False,
-    engine: str = "auto", events: bool = False,
+    engine: str = "auto", events: bool = False, save_state: str | Path | None = None,
+    from_state: str | Path | None = None,
 ) -> tuple[Result, list[Path]]:
     """Simulate and write ``out/results.csv``, ``out/run.json``, the figures the diagram declares
     and, with ``plot``, ``out/plot.png`` of every recorded signal, whatever the run's status;
-    with ``events``, ``out/events.csv`` (``Result.write_events``). ``engine``: see ``Diagram.simulate``."""
-    result = diagram.simulate(progress=progress, engine=engine)
+    with ``events``, ``out/events.csv`` (``Result.write_events``). ``engine``: see ``Diagram.simulate``.
+    ``from_state``: go on from that state file; ``save_state``: write the state at the end there
+    (a completed run only)."""
+    result = diagram.simulate(progress=progress, engine=engine, keep_state=save_state is not None, start=from_state)
     out = Path(out)
-    result.write(out, run_info(diagram, overrides))
+    info = run_info(diagram, overrides)
+    if from_state is not None:
+        info["from_state"] = str(from_state)
+    if save_state is not None and result.state is not None:
+        info["saved_state"] = str(result.state.save(save_state))
+    result.write(out, info)
     if events:
         result.write_events(out / "events.csv")
     figures: list[Path] = []
@@ -65,12 +71,19 @@ def run(
     progress: bool = False,
     engine: str = "auto",
     events: bool = False,
+    save_state: str | Path | None = None,
+    from_state: str | Path | None = None,
 ) -> Result:
     """Load the diagram at ``path`` (with ``--set``-style ``overrides``) and simulate it; with
-    ``out``, write the results there (see ``simulate_and_write``). Check ``result.status``."""
+    ``out``, write the results there (see ``simulate_and_write``). Check ``result.status``.
+    ``from_state``/``save_state``: go on from / write a whole-simulation state file."""
     overrides = list(overrides)
     with load(path, overrides) as diagram:
         if out is None:
-            return diagram.simulate(progress=progress, engine=engine)
+            result = diagram.simulate(progress=progress, engine=engine, keep_state=save_state is not None,
+                                      start=from_state)
+            if save_state is not None and result.state is not None:
+                result.state.save(save_state)
+            return result
         return simulate_and_write(diagram, out, overrides, plot=plot, progress=progress, engine=engine,
-                                  events=events)[0]
+                                  events=events, save_state=save_state, from_state=from_state)[0]

@@ -46,6 +46,8 @@ class Result:
     wall_time: float = 0.0
     info: dict[str, Any] = field(default_factory=dict)
     error: BaseException | None = None
+    #: with ``keep_state``: the snapshot at the last point (``cosim.core.snapshot.SimulationState``)
+    state: Any = None
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name in self.signals:

@@ -18,6 +18,7 @@ from typing import Any
 
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.result import Result
+from cosim.core.snapshot import SimulationState
 from cosim.engines.batch import BatchResult, run_batch
 from cosim.engines.codegen.c import CompiledModel
 from cosim.engines.codegen.model import GeneratedModel, compiled_blocks, why_not_compiled, why_not_hybrid
@@ -51,17 +52,24 @@ def generated_model(diagram: BlockDiagram, engine: str) -> GeneratedModel:
 
 
 def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = False, engine: str = "auto",
-             batch: Mapping[str, Iterable[Any]] | None = None) -> Result | BatchResult:
-    """Run ``diagram`` under ``simulation`` on ``engine`` (see the module docstring)."""
+             batch: Mapping[str, Iterable[Any]] | None = None, start: SimulationState | None = None,
+             keep_state: bool = False) -> Result | BatchResult:
+    """Run ``diagram`` under ``simulation`` on ``engine`` (see the module docstring); from the
+    snapshot ``start``, and keeping the one at the end (``keep_state``: ``result.state``)."""
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     same_solver = simulation.solver == diagram.simulation.solver
     reason = why_not_compiled(diagram) if same_solver else "another solver than the diagram's"
     if batch is not None:
+        if start is not None or keep_state:
+            raise ValueError("a batch run neither starts from nor keeps a snapshot (a sweep's `start:` does)")
         return run_batch(diagram, batch, simulation, engine, reason, generated_engine(engine))
+    snapshot = {"start": start, "keep_state": keep_state}
     if engine in ("compiled", "auto", "python") and reason is None:
         chosen = generated_engine(engine)
-        result = generated_model(diagram, chosen).run(simulation)
+        if start is not None:
+            start.check(diagram, simulation, chosen)
+        result = generated_model(diagram, chosen).run(simulation, **snapshot)
         if chosen == "python":
             result.info["python_because"] = "engine=python" if engine == "python" else "no C compiler (gcc)"
         return result
@@ -69,13 +77,18 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
         raise ValueError(f"the compiled engine cannot run diagram '{diagram.name}': {reason}")
     if engine == "auto" and same_solver and why_not_hybrid(diagram) is None and has_c_compiler():
         model = generated_model(diagram, "hybrid")
-        result = run_with_slaves(model, diagram, simulation)
+        if start is not None:
+            start.check(diagram, simulation, "hybrid")
+        result = run_with_slaves(model, diagram, simulation, **snapshot)
         stepped_by = "compiled loop"
         if result is None:
-            result, stepped_by = Master(diagram, simulation, kernel=model).run(progress=progress), "Python master"
+            result = Master(diagram, simulation, kernel=model).run(progress=progress, **snapshot)
+            stepped_by = "Python master"
         result.info.update(engine="hybrid", python_because=reason, compiled_blocks=sorted(compiled_blocks(diagram)),
                            external_blocks_stepped_by=stepped_by)
         return result
-    result = Master(diagram, simulation).run(progress=progress)
+    if start is not None:
+        start.check(diagram, simulation, "interpreted")
+    result = Master(diagram, simulation).run(progress=progress, **snapshot)
     result.info.update(engine="interpreted", python_because=reason or f"engine={engine}")
     return result

@@ -265,6 +265,20 @@ class EventLocator:
             start, t0 = X.copy(), t_event
             z0 = self.indicators(t0)
 
+    def state(self) -> dict:
+        """What the locator keeps between communication points (a snapshot, JSON values)."""
+        return {"times": list(self.times), "log": [[t, b, c, list(m0), list(m1)] for t, b, c, m0, m1 in self.log],
+                "last": dict(self._last), "close": dict(self._close),
+                "z_end": None if self._z_end is None else [None if z is None else z.tolist() for z in self._z_end]}
+
+    def restore(self, saved: dict) -> None:
+        """Take back ``state()``: the run goes on as if it had not stopped."""
+        self.times[:] = saved["times"]
+        self.log[:] = [(t, b, c, tuple(m0), tuple(m1)) for t, b, c, m0, m1 in saved["log"]]
+        self._last, self._close = dict(saved["last"]), dict(saved["close"])
+        z_end = saved["z_end"]
+        self._z_end = None if z_end is None else [None if z is None else np.array(z, dtype=float) for z in z_end]
+
     def __post_init__(self) -> None:
         self._last: dict[str, float] = {}  # each block's last event time
         self._close: dict[str, int] = {}  # each block's switching events in a row closer than ZENO tolerances

@@ -11,6 +11,7 @@ import numpy as np
 
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.result import Result
+from cosim.core.snapshot import SimulationState
 from cosim.engines.codegen.c import CompiledModel
 from cosim.engines.codegen.model import EV, FAILURES, EventState, compiled_blocks
 
@@ -71,7 +72,8 @@ class Kernel:
         return block, t, text
 
 
-def run_with_slaves(model: CompiledModel, diagram: BlockDiagram, simulation: Simulation) -> Result | None:
+def run_with_slaves(model: CompiledModel, diagram: BlockDiagram, simulation: Simulation,
+                    start: SimulationState | None = None, keep_state: bool = False) -> Result | None:
     """A hybrid run in one C loop: the external blocks (all of them FMI 2.0 co-simulation FMUs
     with Real ports and no feedthrough) started here and stepped by the compiled code through
     their ``fmi2_slave()`` handles. None when some external block cannot be stepped so (the
@@ -90,7 +92,7 @@ def run_with_slaves(model: CompiledModel, diagram: BlockDiagram, simulation: Sim
             return None
         if any(handle is None for handle in handles):
             return None
-        return model.run(simulation, slaves=handles)
+        return model.run(simulation, slaves=handles, start=start, keep_state=keep_state, externals=tuple(externals))
     finally:
         for block in reversed(started):
             try:

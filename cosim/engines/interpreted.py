@@ -18,6 +18,7 @@ from blocks.base import Block, ModelError
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout
 from cosim.core.result import Result
+from cosim.core.snapshot import SimulationState, structure_digest
 from cosim.engines.events import EventLocator
 from cosim.engines.hybrid import Kernel
 from cosim.engines.step import failed_message, interrupted_message, plan_step, progress_bar, where_not_finite
@@ -155,14 +156,18 @@ class Master:
         return tuple(inputs), tuple(gathers)
 
     # -- running ---------------------------------------------------------------------------------
-    def run(self, progress: bool = False, keep_started: bool = False) -> Result:
+    def run(self, progress: bool = False, keep_started: bool = False, start: SimulationState | None = None,
+            keep_state: bool = False) -> Result:
         """Simulate; always returns a Result, with status and message when it stopped early.
 
         ``keep_started`` leaves the blocks started (FMU instances alive) at the final state, for
-        analysis at that point (``cosim.analysis.linearize``); call ``stop_blocks()`` afterwards."""
+        analysis at that point (``cosim.analysis.linearize``); call ``stop_blocks()`` afterwards.
+        ``start``: go on from that snapshot's communication point; ``keep_state``: the result's
+        ``state`` is the snapshot at the last point (``cosim.core.snapshot``)."""
         plan = dataclasses.replace(self.plan, steps=self.steps)  # callers may run to another point
         S, X, Xs, h = self.S, self.X, self.Xs, self.h
-        points = plan.recorded_points()
+        first = 0 if start is None else start.k
+        points = [p for p in plan.recorded_points() if p >= first]
         rows = np.zeros((len(points), self.record_index.size))
         times = np.zeros(len(points))
         row = 0
@@ -170,7 +175,7 @@ class Master:
         evals, updates = self.evals, self.updates
         completions, kernel = self.completions, self.kernel
         events = self.events
-        status, message, error = "completed", "", None
+        status, message, error, state = "completed", "", None, None
         bar = progress_bar(self.steps + 1, progress)
         chunk = max(1, self.steps // 200)
         current, now = "?", 0.0
@@ -186,6 +191,8 @@ class Master:
                 block.start(h)
                 started_blocks.append(block)
                 x0[:] = block.initial_state()
+            if start is not None:
+                self._restore(start)
             Xs[:] = X
             for e in self.constant_evals:
                 current = e.name
@@ -195,7 +202,7 @@ class Master:
             if kernel is not None and (failure := kernel.constants()) is not None:
                 current, now, text = failure
                 raise ModelError(text)
-            for k in range(self.steps + 1):
+            for k in range(first, self.steps + 1):
                 t = now = k * h
                 Xs[:] = X
                 for e in evals:  # 1. outputs
@@ -257,6 +264,8 @@ class Master:
                             x[:] = reset
                 if bar is not None and k % chunk == 0:
                     bar.update(k + 1 - bar.n)
+            if keep_state:
+                state = self._snapshot(k)
         except _Stop as stop:
             status, message = stop.status, stop.message
         except KeyboardInterrupt:
@@ -287,7 +296,44 @@ class Master:
         if kernel is not None:
             info.update(kernel.info())
         return Result(times[:done], rows[:done], self.signal_infos, status=status, message=message,
-                      wall_time=wall, error=error, info=info)
+                      wall_time=wall, error=error, info=info, state=state)
+
+    def _blocks_outside_kernel(self) -> list[tuple[str, Block]]:
+        inside = self.kernel.names if self.kernel is not None else set()
+        return [(name, block) for name, block in self.diagram.blocks.items() if name not in inside]
+
+    def _snapshot(self, k: int) -> SimulationState:
+        """The run's state at communication point k (its last), blocks still started."""
+        state = SimulationState("interpreted", structure_digest(self.diagram), self.diagram.name, k, self.h,
+                                {"S": self.S.copy(), "X": self.X.copy(), "D": self.D.copy()})
+        for name, block in self._blocks_outside_kernel():
+            self.where[:] = [name, k * self.h]
+            saved = block.snapshot()
+            if saved is not None:
+                state.blocks[name] = saved
+        if self.events is not None:
+            state.extra["events"] = self.events.state()
+        if self.kernel is not None:
+            state.engine = "hybrid"
+            events = self.kernel.events
+            state.arrays.update({"kernel_m": events.m.copy(), "kernel_evs": events.evs.copy(),
+                                 "kernel_log": events.log.copy()})
+        return state
+
+    def _restore(self, state: SimulationState) -> None:
+        """Signals, states, blocks, locator and kernel as ``_snapshot`` took them (blocks started)."""
+        self.S[:], self.X[:], self.D[:] = state.arrays["S"], state.arrays["X"], state.arrays["D"]
+        for name, block in self._blocks_outside_kernel():
+            if name in state.blocks:
+                self.where[:] = [name, state.time]
+                block.restore(state.blocks[name])
+        if self.events is not None:
+            self.events.restore(state.extra["events"])
+        if self.kernel is not None:
+            events = self.kernel.events
+            events.m[:] = state.arrays["kernel_m"]
+            events.evs, events.log = state.arrays["kernel_evs"].copy(), state.arrays["kernel_log"].copy()
+            self.kernel._located()
 
     def stage_outputs(self, t: float) -> None:
         """The outputs of the blocks evaluated at stages, at t from the state X."""

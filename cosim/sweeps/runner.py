@@ -40,9 +40,9 @@ OUTCOME_COLUMNS = ("status", "message", "wall_s", "engine")
 
 
 def run_case(diagram: str, overrides: list[str], case: Case, metrics: dict[str, Metric], engine: str = "auto",
-             series: str | None = None) -> dict[str, Any]:
+             series: str | None = None, start: str | None = None) -> dict[str, Any]:
     """Run one case (on a worker); its row, whatever happened. ``series``: a folder for the
-    case's results.csv and run.json."""
+    case's results.csv and run.json; ``start``: a state file every case goes on from."""
 
     started = time.perf_counter()
     row: dict[str, Any] = {"case": case.id, "index": case.index, **case.values}
@@ -54,7 +54,7 @@ def run_case(diagram: str, overrides: list[str], case: Case, metrics: dict[str, 
                 for e in metric.signals:
                     if e not in d.record and Endpoint(e.block, e.port) not in d.record:
                         d.record.append(e)
-            result = d.simulate(engine=engine)
+            result = d.simulate(engine=engine, start=start)
             for name, metric in metrics.items() if result.status == "completed" else ():  # else NaN
                 values[name] = metric.evaluate(result.time, [_samples(result, e) for e in metric.signals])
             if series is not None:
@@ -198,7 +198,8 @@ def _run_on_dask(spec, todo, writer, f, columns, workers, scheduler, series, pro
     try:
         diagram = str(Path(spec.diagram).resolve())
         run = uuid.uuid4().hex[:8]  # task keys unique to this run, on a scheduler others share
-        futures = [client.submit(run_case, diagram, spec.overrides, case, spec.metrics, spec.engine, series,
+        start = None if spec.start is None else str(Path(spec.start).resolve())
+        futures = [client.submit(run_case, diagram, spec.overrides, case, spec.metrics, spec.engine, series, start,
                                  key=f"cosim-case-{case.id}-{run}", pure=False) for case in todo]
         by_key = {future.key: case for future, case in zip(futures, todo)}
         waits = {future.key: 3 for future in futures}

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from cosim.analysis.metrics import Metric, parse_metrics
+from cosim.core.snapshot import SimulationState, StateError, structure_digest
 from cosim.engines.batch import parse_batch_values
 from cosim.engines.choose import ENGINES
 from cosim.errors import CosimError, DiagramError
@@ -138,7 +139,8 @@ def _key(key: str, where: str) -> str:
 class SweepSpec:
     """A sweep: ``diagram`` (a path), ``overrides`` for every case, ``grid`` (key: values),
     ``random`` (key: Distribution), ``samples`` per grid point, ``seed`` of the draws,
-    ``metrics`` (name: Metric), ``engine`` (see ``Diagram.simulate``)."""
+    ``metrics`` (name: Metric), ``engine`` (see ``Diagram.simulate``), ``start`` (a state file
+    every case goes on from: ``cosim run --save-state``)."""
 
     diagram: Path
     grid: dict[str, list[Any]] = field(default_factory=dict)
@@ -148,6 +150,7 @@ class SweepSpec:
     metrics: dict[str, Metric] = field(default_factory=dict)
     overrides: list[str] = field(default_factory=list)
     engine: str = "auto"
+    start: Path | None = None
 
     def cases(self) -> list[Case]:
         """Every case, in order (grid points, then their samples)."""
@@ -179,6 +182,11 @@ class SweepSpec:
         with load(self.diagram, self.overrides) as base:
             for metric in self.metrics.values():
                 metric.check(base)
+            if self.start is not None:
+                state = SimulationState.load(self.start)
+                if state.digest != structure_digest(base):
+                    raise StateError(f"start: {self.start} was saved from diagram '{state.diagram}', whose "
+                                     f"structure differs from {self.diagram}")
         return len(self.cases())
 
     def add_grid(self, text: str) -> None:
@@ -221,7 +229,7 @@ class SweepSpec:
         section = data["sweep"]
         if not isinstance(section, dict):
             raise DiagramError(where.where(("sweep",)), "sweep: is a mapping (diagram, grid, random, samples, ...)")
-        known = {"diagram", "set", "grid", "random", "samples", "seed", "engine"}
+        known = {"diagram", "set", "grid", "random", "samples", "seed", "engine", "start"}
         for key in section:
             if key not in known:
                 raise DiagramError(where.where(("sweep", key), key=True), f"unknown key '{key}' in sweep:",
@@ -258,6 +266,10 @@ class SweepSpec:
                 raise DiagramError(where.where(("sweep", name)), f"{name}: is a non-negative integer, got {value!r}")
             setattr(spec, name, value)
         spec.engine = str(section.get("engine", "auto"))
+        if "start" in section:
+            if not isinstance(section["start"], str):
+                raise DiagramError(where.where(("sweep", "start")), "start: is a state file (cosim run --save-state)")
+            spec.start = path.parent / section["start"]
 
         if spec.engine not in ENGINES:
             raise DiagramError(where.where(("sweep", "engine")), f"engine: is one of {', '.join(ENGINES)}")
@@ -300,6 +312,8 @@ def sweep_schema() -> dict[str, Any]:
                     "samples": {"type": "integer", "minimum": 0, "description": "draws per grid point"},
                     "seed": {"type": "integer", "minimum": 0, "description": "seed of the draws"},
                     "engine": {"enum": list(ENGINES)},
+                    "start": {"type": "string",
+                              "description": "a state file (cosim run --save-state) every case goes on from"},
                 },
             },
             "metrics": {"type": "object", "additionalProperties": metric,

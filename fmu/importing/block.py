@@ -30,6 +30,7 @@ from blocks.base import Block, ModelError, Port, SampleTime, SampleTimeError, St
 from fmu.importing.archive import ExtractedFmu, FmuError
 from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface, to_integer
 from fmu.importing.slave import Fmi2Slave
+from fmu.importing.state import fmu_restore, fmu_snapshot
 
 __all__ = ["FmuBlock", "set_fmu_logging"]
 
@@ -124,13 +125,8 @@ class FmuBlock(Block):
                       "continuous states: " + ", ".join(v.name for v in self.fmu_interface.states)),)
 
     def _state_starts(self) -> list[float]:
-        out = []
-        for v in self.fmu_interface.states:
-            if v.name in self.params:
-                out.append(float(self.params[v.name]))
-            else:
-                out.append(float(v.start) if v.start not in (None, "") else 0.0)
-        return out
+        return [float(self.params[v.name]) if v.name in self.params else float(v.start) if v.start not in (None, "")
+                else 0.0 for v in self.fmu_interface.states]
 
     def feedthrough(self) -> dict[str, tuple[str, ...]]:
         if not self.direct_feedthrough:  # outputs as the last doStep left them
@@ -150,6 +146,9 @@ class FmuBlock(Block):
         except Exception as exc:
             raise self._error("initialisation", 0.0, exc) from exc
         self._plan_io()
+
+    snapshot = fmu_snapshot  # its FMU state and the block's bookkeeping (fmu.importing.state)
+    restore = fmu_restore
 
     def _logger(self, status: int, category: bytes | str, message: bytes | str) -> None:
         text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
@@ -172,8 +171,6 @@ class FmuBlock(Block):
             callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
             callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
             try:
-
-
                 addLoggerProxy(byref(callbacks))
             except Exception:  # without the proxy, messages arrive unformatted
                 pass

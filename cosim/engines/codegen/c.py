@@ -64,10 +64,11 @@ class CompiledModel(GeneratedModel):
             lib.cosim_run_slaves.restype = long
 
     def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves,
-                 events: EventState) -> Outcome:
+                 events: EventState, first: int = 0, S: np.ndarray | None = None) -> Outcome:
         failure, t_failure = ctypes.c_long(-1), ctypes.c_double(0.0)
         x, d, p, ev, r = values.x, values.d, values.p, values.every, values.r
-        S = np.zeros(max(1, self.manifest["n_y"]))  # kept across chunks: held outputs live here
+        if S is None:
+            S = np.zeros(max(1, self.manifest["n_y"]))  # kept across chunks: held outputs live here
         common = (h, record_every, record, len(record), rows)
         if slaves is not None:
             handles = (Fmi2Slave * max(1, len(slaves)))(*slaves)
@@ -76,11 +77,12 @@ class CompiledModel(GeneratedModel):
         constants = self._lib.cosim_constants(*(pointer(a.ctypes.data) for a in (d, p, r, S, kept)))
         if constants >= 0:
             return Outcome(0, constants, 0.0)
-        row, first = 0, 0
+        row = 0
+        before = (first - 1) // record_every + 1 if first else 0  # recorded points before the first
         try:
             while first <= steps:
                 last = min(steps, first + self.CHUNK - 1)
-                due = last // record_every + 1 + (1 if last == steps and steps % record_every else 0)
+                due = last // record_every + 1 + (1 if last == steps and steps % record_every else 0) - before
                 located = (events.m, events.evs, events.log)
                 if slaves is None:
                     row = self._lib.cosim_run(x, d, p, ev, r, first, last, steps, *common, row, S,

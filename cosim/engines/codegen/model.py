@@ -28,6 +28,7 @@ from blocks.symbolic import guard_message, parameter_value
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout
 from cosim.core.result import Result
+from cosim.core.snapshot import SimulationState, structure_digest
 from cosim.engines.events import MAX_ITERATIONS
 from cosim.engines.step import StepPlan, failed_message, interrupted_message, plan_step, where_not_finite
 from cosim.errors import CosimError
@@ -149,6 +150,7 @@ class Values:
     every: np.ndarray
     r: np.ndarray
     m: np.ndarray  # the modes of the blocks with located events, their starts
+    extra: dict | None = None  # a snapshot's engine values, where a run goes on from one
 
 
 def log_width(n_modes: list[int]) -> int:
@@ -218,6 +220,7 @@ class Outcome:
     status: str | None = None
     message: str = ""
     events: tuple[int, list] | None = None  # (event count, log) where the engine kept them itself
+    extra: dict | None = None  # engine values for a snapshot (the Python locator's state)
 
 
 class GeneratedModel:
@@ -264,9 +267,11 @@ class GeneratedModel:
         raise NotImplementedError
 
     def _execute(self, values: Values, steps: int, h: float, record_every: int, record: np.ndarray,
-                 rows: np.ndarray, kept: np.ndarray, slaves, events: EventState) -> Outcome:
-        """Run from ``values``, writing ``rows``; where it stopped early, ``kept`` holds the
-        signals, the states and the guards there (``kept_size``)."""
+                 rows: np.ndarray, kept: np.ndarray, slaves, events: EventState, first: int = 0,
+                 S: np.ndarray | None = None) -> Outcome:
+        """Run communication points first..steps from ``values`` (advanced in place) and the
+        signals ``S`` (held outputs live there; zeros from t = 0), writing ``rows``; where it
+        stopped early, ``kept`` holds the signals, the states and the guards there (``kept_size``)."""
         raise NotImplementedError
 
     # -- shared ---------------------------------------------------------------------------------
@@ -317,9 +322,12 @@ class GeneratedModel:
         return where_not_finite(signal_layout(diagram).signals, kept[:n_y],
                                 [(continuous, kept[n_y:n_y + n_x]), (held, kept[n_y + n_x:n_y + n_x + n_d])], t)
 
-    def run(self, simulation: Simulation, variant: BlockDiagram | None = None, slaves=None) -> Result:
+    def run(self, simulation: Simulation, variant: BlockDiagram | None = None, slaves=None,
+            start: SimulationState | None = None, keep_state: bool = False, externals: tuple = ()) -> Result:
         """Run ``variant`` (default: the diagram it was built from); ``slaves`` (compiled,
-        hybrid) are the started external blocks' ``Fmi2Slave`` handles, in diagram order."""
+        hybrid) are the started external blocks' ``Fmi2Slave`` handles, in diagram order, and
+        ``externals`` those blocks. ``start``: go on from that snapshot; ``keep_state``: the
+        result's ``state`` is the snapshot at the last point (``cosim.core.snapshot``)."""
         d = variant if variant is not None else self.diagram
         if simulation.solver != self.diagram.simulation.solver:
             raise CosimError("the compiled model was generated for another solver")
@@ -327,14 +335,20 @@ class GeneratedModel:
             raise CosimError(f"diagram '{variant.name}' does not have the structure this model was compiled for")
         plan = plan_step(d, simulation)
         values = self.values(d, plan)
-        points = plan.recorded_points()
+        first = 0 if start is None else start.k
+        points = [p for p in plan.recorded_points() if p >= first]
         columns, infos = signal_layout(d).recorded(d)
         record = np.array(columns, dtype=np.int64)
         rows = np.zeros((len(points), len(columns)))
         kept = np.zeros(self.kept_size())
         events = EventState(self.manifest, values.m, simulation.event_tolerance)
+        S = np.zeros(max(1, self.manifest["n_y"]))  # held outputs live here between calls
+        engine = self.engine if slaves is None else "hybrid"
+        if start is not None:
+            self._restore(start, values, events, S, externals)
         started = clock.perf_counter()
-        outcome = self._execute(values, plan.steps, plan.h, plan.record_every, record, rows, kept, slaves, events)
+        outcome = self._execute(values, plan.steps, plan.h, plan.record_every, record, rows, kept, slaves, events,
+                                first, S)
         wall = clock.perf_counter() - started
         times = np.array(points, dtype=float) * plan.h
         status, message = outcome.status, outcome.message
@@ -353,8 +367,27 @@ class GeneratedModel:
             info["events"], info["event_log"] = outcome.events
         else:
             info.update(events.info())
+        state = None
+        if keep_state and (status or "completed") == "completed":
+            state = SimulationState(engine, structure_digest(d), d.name, plan.steps, plan.h,
+                                    {"x": values.x.copy(), "d": values.d.copy(), "m": values.m.copy(), "S": S.copy(),
+                                     "r": values.r.copy(), "evs": events.evs.copy(), "log": events.log.copy()},
+                                    {b.name: saved for b in externals if (saved := b.snapshot()) is not None},
+                                    outcome.extra or {})
         return Result(times[:outcome.rows], rows[:outcome.rows], infos, status=status or "completed",
-                      message=message, wall_time=wall, info=info)
+                      message=message, wall_time=wall, info=info, state=state)
+
+    @staticmethod
+    def _restore(state: SimulationState, values: Values, events: EventState, S: np.ndarray, externals) -> None:
+        """The arrays and the external blocks as ``run`` kept them (the blocks started)."""
+        arrays = state.arrays
+        values.x[:], values.d[:], values.m[:], values.r[:] = arrays["x"], arrays["d"], arrays["m"], arrays["r"]
+        S[:] = arrays["S"]
+        events.evs, events.log = arrays["evs"].copy(), arrays["log"].copy()
+        for block in externals:
+            if block.name in state.blocks:
+                block.restore(state.blocks[block.name])
+        values.extra = state.extra
 
     def _event_failure(self, failure: int, events: EventState) -> tuple[str, float, str]:
         """(block, t, text) of a Zeno stop or of modes that did not settle, worded as

@@ -15,6 +15,8 @@ import math
 import operator
 from pathlib import Path
 
+import numpy as np
+
 from blocks.symbolic import MATH
 from cosim.core.diagram import BlockDiagram
 from cosim.engines.codegen.lowering import Lowered, LoweredBlock, lower
@@ -62,12 +64,14 @@ class _Printer:
         lowered, plan, blocks = self.lowered, self.lowered.plan, self.blocks
         every_value = " + ".join(self.signals + self.x + self.d) or "0.0"
         kept = _tuple(self.signals + self.x + self.d + self.guards)
-        body = ["def cosim_run(x_in, d_in, p_in, ev_in, steps, h, every, pick, rows):",
+        final = _tuple(self.signals + self.x + self.d)
+        body = ["def cosim_run(x_in, d_in, p_in, ev_in, steps, h, every, pick, rows, first, s_in):",
                 f"    {_tuple(self.x)} = x_in" if self.x else "",
                 f"    {_tuple(self.d)} = d_in" if self.d else "",
                 f"    {_tuple(_names('p', len(lowered.parameters)))} = p_in" if lowered.parameters else "",
                 f"    {_tuple(_names('ev', len(self.held)))} = ev_in" if self.held else "",
-                *(f"    {v} = 0.0" for v in self.signals + self.guards + self.xs + _names("r", lowered.n_r)),
+                *(f"    {v} = 0.0" for v in self.guards + self.xs + _names("r", lowered.n_r)),
+                f"    {_tuple(self.signals)} = s_in" if self.signals else "",
                 "    row = 0",
                 "    t = 0.0",
                 "    try:"]
@@ -75,7 +79,7 @@ class _Printer:
             if timing.name in blocks:
                 body += ["        " + line for line in self.lines.outputs(blocks[timing.name], 0)]
         body += self.checks(0, "        ")
-        body += ["        for n in range(steps + 1):", "            t = n * h"]
+        body += ["        for n in range(first, steps + 1):", "            t = n * h"]
         indent = "            "
         for timing in plan.outputs:  # 1. outputs
             if timing.every and timing.name in blocks:
@@ -116,7 +120,7 @@ class _Printer:
                  "        return row, -1, t, None, 'interrupted'",
                  "    except (OverflowError, ZeroDivisionError, ValueError) as exc:",
                  "        return row, -1, t, None, f'{type(exc).__name__} ({exc}) at t = {t:.6g} s'",
-                 "    return row, -1, t, None, ''"]
+                 f"    return row, -1, t, {final}, 'completed'"]
         return [line for line in body if line]
 
 
@@ -144,16 +148,24 @@ class PythonModel(GeneratedModel):
         self._run = namespace.get("cosim_run")
 
     def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves,
-                 events: EventState) -> Outcome:
+                 events: EventState, first: int = 0, S: np.ndarray | None = None) -> Outcome:
         if slaves is not None:
             raise ValueError("the python engine has no hybrid mode")
+        S = np.zeros(max(1, self.manifest["n_y"])) if S is None else S
         if self._run is None:  # located events: the step's pieces, run by the interpreted engine's locator
             plan = plan_step(self.diagram, self.diagram.simulation)
-            stepper = EventStepper(self._namespace, self.manifest, plan, values, events, events.evs[EV["tolerance"]])
-            return stepper.run(steps, h, record_every, record, rows, kept)
+            stepper = EventStepper(self._namespace, self.manifest, plan, values, events, events.evs[EV["tolerance"]],
+                                   S)
+            return stepper.run(steps, h, record_every, record, rows, kept, first)
         pick = operator.itemgetter(*record.tolist()) if record.size else None
+        n_y = self.manifest["n_y"]
         done, failure, t_stop, stopped_at, text = self._run(values.x.tolist(), values.d.tolist(), values.p.tolist(),
-                                                            values.every.tolist(), steps, h, record_every, pick, rows)
+                                                            values.every.tolist(), steps, h, record_every, pick, rows,
+                                                            first, S[:n_y].tolist())
+        if text == "completed":  # where it ended: the signals and the states (a snapshot takes them)
+            n_x = values.x.size
+            S[:n_y], values.x[:], values.d[:] = stopped_at[:n_y], stopped_at[n_y:n_y + n_x], stopped_at[n_y + n_x:]
+            return Outcome(done, failure, t_stop)
         if stopped_at is not None:
             kept[:len(stopped_at)] = stopped_at
         if text == "interrupted":

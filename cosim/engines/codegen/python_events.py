@@ -129,12 +129,13 @@ class EventStepper:
     ``gather`` and ``where``)."""
 
     def __init__(self, namespace: dict, manifest: dict, plan: StepPlan, values: Values, events: EventState,
-                 tolerance: float) -> None:
+                 tolerance: float, S: np.ndarray) -> None:
         self.f, self.plan = namespace, plan
         self.X, self.D, self.P, self.R = (values.x.tolist(), values.d.tolist(), values.p.tolist(),
                                           values.r.tolist())
         self.M, self.EV = events.m, values.every.tolist()
-        self.S, self.G = [0.0] * max(1, manifest["n_y"]), [0.0] * len(manifest["guards"])
+        self.values, self.signals = values, S  # written back where the run completes (a snapshot)
+        self.S, self.G = S.tolist(), [0.0] * len(manifest["guards"])
         self.K = [[0.0] * len(self.X) for _ in plan.weights]
         self.where = ["?", 0.0]
         located = []
@@ -142,6 +143,8 @@ class EventStepper:
             block = _EventBlock(self, b["index"], self.M[b["first_mode"]:b["first_mode"] + b["n_modes"]], namespace)
             located.append((b["name"], block, None, _View(self.X, b["first_state"], b["n_states"]), (), ()))
         self.locator = EventLocator(self, located, tolerance)
+        if values.extra is not None:  # going on from a snapshot
+            self.locator.restore(values.extra["events"])
 
     def gather(self, gathers) -> None:  # the generated functions read the signals themselves
         pass
@@ -176,17 +179,18 @@ class EventStepper:
             X[:] = [v + step * kv for v, kv in zip(X, k)]
 
     def run(self, steps: int, h: float, record_every: int, record: np.ndarray, rows: np.ndarray,
-            kept: np.ndarray) -> Outcome:
+            kept: np.ndarray, first: int = 0) -> Outcome:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # divergence is checked
-            return self._run(steps, h, record_every, record.tolist(), rows, kept)
+            return self._run(steps, h, record_every, record.tolist(), rows, kept, first)
 
-    def _run(self, steps: int, h: float, record_every: int, picks: list, rows: np.ndarray, kept: np.ndarray) -> Outcome:
+    def _run(self, steps: int, h: float, record_every: int, picks: list, rows: np.ndarray, kept: np.ndarray,
+             first: int) -> Outcome:
         f, X, D, P, R, S, G = self.f, self.X, self.D, self.P, self.R, self.S, self.G
         row, t = 0, 0.0
         try:
             f["constants"](0.0, X, D, self.M.tolist(), P, R, S, G)
             self._check(0.0, X)
-            for n in range(steps + 1):
+            for n in range(first, steps + 1):
                 t = n * h
                 f["outputs"](n, t, X, D, self.M.tolist(), P, R, S, G, self.EV)
                 self._check(t, X)
@@ -213,7 +217,11 @@ class EventStepper:
             return self._outcome(row, -1, t, "interrupted")
         except (OverflowError, ZeroDivisionError, ValueError) as exc:
             return self._outcome(row, -1, t, "diverged", f"{type(exc).__name__} ({exc}) at t = {t:.6g} s")
-        return self._outcome(row, -1, t)
+        values = self.values
+        values.x[:], values.d[:], values.r[:], self.signals[:] = X, D, R, S
+        outcome = self._outcome(row, -1, t)
+        outcome.extra = {"events": self.locator.state()}
+        return outcome
 
     def _outcome(self, row: int, failure: int, t: float, status: str | None = None, message: str = "") -> Outcome:
         return Outcome(row, failure, t, status, message,

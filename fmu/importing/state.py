@@ -1,0 +1,53 @@
+"""An imported FMU's part of a whole-simulation snapshot (``cosim.core.snapshot``): its FMU state,
+got, serialised and freed (FMI 2.0 fmi2GetFMUstate / fmi2SerializeFMUstate, FMI 3.0 the same
+by fmi3 names; fmpy names both alike), and the block's bookkeeping beside it. Restored into a
+freshly started instance, in this process or another, the FMU goes on bit for bit."""
+
+from __future__ import annotations
+
+import base64
+import math
+
+import numpy as np
+
+from blocks.base import Block, ModelError
+
+__all__ = ["fmu_restore", "fmu_snapshot"]
+
+
+def _can_serialize(block: Block) -> bool:
+    md = block.fmu_interface.description
+    side = md.modelExchange if block.kind == "me" else md.coSimulation
+    return bool(side is not None and side.canSerializeFMUstate)
+
+
+def fmu_snapshot(block: Block) -> dict:
+    """The started block's FMU state (base64) and what the block keeps beside it (JSON values)."""
+    if not _can_serialize(block):
+        raise ModelError(f"FMU {block.fmu_interface.path.name} cannot serialise its state "
+                         "(canSerializeFMUstate is false): no snapshot of this diagram")
+    fmu = block._instance
+    state = fmu.getFMUState()
+    try:
+        data = bytes(fmu.serializeFMUState(state))
+    finally:
+        fmu.freeFMUState(state)
+    saved = {"fmu_state": base64.b64encode(data).decode(), "stepped": block._stepped,
+             "next_event": None if math.isinf(block._next_event) else block._next_event}
+    if block.kind == "me":
+        saved["indicators"] = block._indicators.tolist()
+    return saved
+
+
+def fmu_restore(block: Block, saved: dict) -> None:
+    """Take back ``fmu_snapshot`` into the started block."""
+    fmu = block._instance
+    state = fmu.deserializeFMUState(base64.b64decode(saved["fmu_state"]))
+    try:
+        fmu.setFMUState(state)
+    finally:
+        fmu.freeFMUState(state)
+    block._stepped = bool(saved["stepped"])
+    block._next_event = math.inf if saved["next_event"] is None else float(saved["next_event"])
+    if block.kind == "me":
+        block._indicators = np.array(saved["indicators"], dtype=float)
