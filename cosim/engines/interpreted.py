@@ -18,7 +18,7 @@ from blocks.base import Block, ModelError
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout
 from cosim.core.result import Result
-from cosim.core.snapshot import SimulationState, structure_digest
+from cosim.core.snapshot import SimulationState, StateError, structure_digest
 from cosim.engines.events import EventLocator
 from cosim.engines.hybrid import Kernel
 from cosim.engines.step import failed_message, interrupted_message, plan_step, progress_bar, where_not_finite
@@ -322,6 +322,8 @@ class Master:
 
     def _restore(self, state: SimulationState) -> None:
         """Signals, states, blocks, locator and kernel as ``_snapshot`` took them (blocks started)."""
+        if "X" not in state.arrays or (self.kernel is not None) != ("kernel_m" in state.arrays):
+            raise StateError("the state was taken by the compiled loop, not by the master that runs this diagram")
         self.S[:], self.X[:], self.D[:] = state.arrays["S"], state.arrays["X"], state.arrays["D"]
         for name, block in self._blocks_outside_kernel():
             if name in state.blocks:

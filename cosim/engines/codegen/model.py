@@ -28,7 +28,7 @@ from blocks.symbolic import guard_message, parameter_value
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout
 from cosim.core.result import Result
-from cosim.core.snapshot import SimulationState, structure_digest
+from cosim.core.snapshot import SimulationState, StateError, structure_digest
 from cosim.engines.events import MAX_ITERATIONS
 from cosim.engines.step import StepPlan, failed_message, interrupted_message, plan_step, where_not_finite
 from cosim.errors import CosimError
@@ -381,6 +381,8 @@ class GeneratedModel:
     def _restore(state: SimulationState, values: Values, events: EventState, S: np.ndarray, externals) -> None:
         """The arrays and the external blocks as ``run`` kept them (the blocks started)."""
         arrays = state.arrays
+        if "x" not in arrays:
+            raise StateError("the state was taken by the Python master, not by the compiled loop that runs it")
         values.x[:], values.d[:], values.m[:], values.r[:] = arrays["x"], arrays["d"], arrays["m"], arrays["r"]
         S[:] = arrays["S"]
         events.evs, events.log = arrays["evs"].copy(), arrays["log"].copy()
