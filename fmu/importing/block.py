@@ -15,8 +15,6 @@
 
 from __future__ import annotations
 
-import collections
-import logging
 import math
 from ctypes import POINTER, byref, c_double, c_uint, c_void_p, cast
 from pathlib import Path
@@ -29,19 +27,11 @@ from fmpy.logging import addLoggerProxy
 from blocks.base import Block, ModelError, Port, SampleTime, SampleTimeError, State
 from fmu.importing.archive import ExtractedFmu, FmuError
 from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface, to_integer
+from fmu.importing.logs import FmuLog, fmu_logging_on, route, set_fmu_logging, status_text
 from fmu.importing.slave import Fmi2Slave
 from fmu.importing.state import fmu_restore, fmu_snapshot
 
 __all__ = ["FmuBlock", "set_fmu_logging"]
-
-log = logging.getLogger("cosim.fmu")
-_LOG_ON = {"value": False}
-_STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
-
-
-def set_fmu_logging(on: bool) -> None:
-    """Ask every FMU started from now on for debug logging (``cosim --fmu-log``)."""
-    _LOG_ON["value"] = on
 
 
 class FmuBlock(Block):
@@ -65,7 +55,7 @@ class FmuBlock(Block):
             raise
         self.instance_name = instance_name or name
         self._instance = None
-        self._log_lines: collections.deque[str] = collections.deque(maxlen=20)
+        self._log = FmuLog(self.instance_name)  # its last lines, for error messages
         self._initialized = False
 
     def check_parameters(self, values: dict[str, Any]) -> dict[str, Any]:
@@ -139,7 +129,7 @@ class FmuBlock(Block):
     # -- life cycle ------------------------------------------------------------------------------
     def start(self, step: float) -> None:
         super().start(step)
-        self._log_lines.clear()
+        self._log.activate()
         self._instance = self._instantiate()
         try:
             self._initialize()
@@ -150,24 +140,17 @@ class FmuBlock(Block):
     snapshot = fmu_snapshot  # its FMU state and the block's bookkeeping (fmu.importing.state)
     restore = fmu_restore
 
-    def _logger(self, status: int, category: bytes | str, message: bytes | str) -> None:
-        text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
-        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-        line = f"[{label}] {self.instance_name}: {text}"
-        self._log_lines.append(line)
-        log.log(logging.ERROR if status >= 3 else logging.WARNING if status in (1, 2) else logging.INFO, line)
-
     def _instantiate(self):
         iface = self.fmu_interface
         md = iface.description
         args = dict(guid=md.guid, unzipDirectory=str(self.archive.folder), modelIdentifier=self.identifier,
                     instanceName=self.instance_name)
-        logging_on = _LOG_ON["value"]
+        logging_on, own = fmu_logging_on(), self._log
         if iface.version.startswith("2"):
             fmu = (fmi2.FMU2Slave if self.kind == "cs" else fmi2.FMU2Model)(**args)
             callbacks = fmi2.fmi2CallbackFunctions()
             callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(
-                lambda env, inst, status, category, message: self._logger(status, category, message))
+                lambda env, inst, status, category, message: route(inst, own).write(status, category, message))
             callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
             callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
             try:
@@ -179,7 +162,7 @@ class FmuBlock(Block):
         else:
             fmu = (fmi3.FMU3Slave if self.kind == "cs" else fmi3.FMU3Model)(**args)
             fmu.instantiate(visible=False, loggingOn=logging_on,
-                            logMessage=lambda env, status, category, message: self._logger(status, category, message))
+                            logMessage=lambda env, status, category, message: own.write(status, category, message))
         return fmu
 
     def _initialize(self) -> None:
@@ -275,8 +258,7 @@ class FmuBlock(Block):
 
     def slave_error(self, what: str, t: float, status: int) -> ModelError:
         """The error for an FMI call of ``fmi2_slave()`` that returned ``status``."""
-        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-        return self._error(what, t, RuntimeError(f"{what} returned {label}"))
+        return self._error(what, t, RuntimeError(f"{what} returned {status_text(status)}"))
 
     def _set_variable(self, variable: Any, value: Any) -> None:
         fmu, v2 = self._instance, self.fmu_interface.version.startswith("2")
@@ -316,7 +298,7 @@ class FmuBlock(Block):
 
     # -- equations ----------------------------------------------------------------------------
     def _error(self, what: str, t: float, exc: Exception) -> ModelError:
-        lines = "; ".join(self._log_lines) or "the FMU logged nothing"
+        lines = "; ".join(self._log.lines) or "the FMU logged nothing"
         return ModelError(f"FMU {self.fmu_interface.path.name}: {what} failed at t = {t:.6g} s: {exc} "
                           f"FMU log: {lines}")
 

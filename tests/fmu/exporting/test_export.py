@@ -241,3 +241,23 @@ simulation: {t_end: 1.0, step: 0.001}
     assert abs(result.time[-1] - native.time[-1]) <= 1e-3 + 1e-12
     with pytest.raises(Exception, match="fmi2DoStep"):  # another importer sees the failure too
         fmpy.simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.001, fmi_type="CoSimulation")
+
+
+def test_each_fmu_s_log_line_is_labelled_with_its_own_block(tmp_path):
+    """fmpy's FMI 2.0 logger proxy keeps one Python logger per process (the last instance's):
+    the messages are routed by the instance name the FMU sends, so the failing FMU's own line is
+    in its error, under its name, however many FMUs run."""
+    ramp = "diagram: ramp\nblocks:\n  ramp: {type: \"tests.fmu.models:GuardedRamp\", params: {rate: 1.0, limit: 5}}\n"
+    fmu = export_fmu(cosim.load_text(ramp), ["ramp"], tmp_path / "ramp.fmu")
+    text = f"""
+diagram: two_ramps
+blocks:
+  early: {{type: fmu, path: {fmu}, interface: cs, params: {{ramp.limit: 0.3}}}}
+  late: {{type: fmu, path: {fmu}, interface: cs, params: {{ramp.limit: 0.9}}}}
+simulation: {{t_end: 1.0, step: 0.001}}
+"""
+    with cosim.load_text(text) as diagram:
+        result = diagram.simulate(engine="interpreted")
+    assert result.status == "failed" and "block 'early'" in result.message
+    assert "[ERROR] early: block 'ramp': x passed its limit" in result.message
+    assert "late:" not in result.message
