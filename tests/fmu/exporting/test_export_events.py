@@ -85,6 +85,20 @@ def both_joints_reverse_and_stick(log) -> bool:
             and all(any(m[j] == -1 for m in arm_modes) and any(m[j] == 1 for m in arm_modes) for j in (0, 1)))
 
 
+def fmpy_errors_under_held_sines(fmu, native) -> tuple[float, float]:
+    """Max |c - native c| (m) of fmpy's model exchange (CVode, its defaults) and co-simulation
+    over 10 s of the held sine torques, at the native run's 1 ms points."""
+    times, errors = native.time[::4], []
+    for kind in ("ModelExchange", "CoSimulation"):
+        run = fmpy.simulate_fmu(str(fmu), fmi_type=kind, stop_time=10.0, input=held_sines_table(),
+                                output=["c[1]", "c[2]"], output_interval=0.001)
+        # model exchange reports both sides of an event at its time: the value after it
+        c = [after_events(run, n, times) if kind == "ModelExchange" else np.interp(times, run["time"], run[n])
+             for n in ("c[1]", "c[2]")]
+        errors.append(float(np.max(np.abs(np.column_stack(c) - native["arm.c"][::4]))))
+    return errors[0], errors[1]
+
+
 def test_fmpy_cvode_follows_a_torque_profile_that_reverses_and_sticks_both_joints(tmp_path):
     """The sine torques held over 1 ms (as fmpy's input table with a step at each t_k gives
     them to the FMU): 572 friction events in 10 s, both joints reversing and sticking. Measured
@@ -93,15 +107,8 @@ def test_fmpy_cvode_follows_a_torque_profile_that_reverses_and_sticks_both_joint
     native = cosim.load_text(HELD_SINES).simulate(step=2.5e-4)
     assert both_joints_reverse_and_stick(native.info["event_log"])
     fmu = export_fmu(cosim.load_text(HELD_SINES), ["arm", "surface"], tmp_path / "plant.fmu", solver_step=2.5e-4)
-    me = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=10.0, input=held_sines_table(),
-                           output=["c[1]", "c[2]"], output_interval=0.001)
-    times = native.time[::4]
-    c = np.column_stack([after_events(me, name, times) for name in ("c[1]", "c[2]")])
-    assert np.max(np.abs(c - native["arm.c"][::4])) <= 1e-6
-    cs = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=10.0, input=held_sines_table(),
-                           output=["c[1]", "c[2]"], output_interval=0.001)
-    c = np.column_stack([np.interp(times, cs["time"], cs[name]) for name in ("c[1]", "c[2]")])
-    assert np.max(np.abs(c - native["arm.c"][::4])) <= 1e-8
+    me, cs = fmpy_errors_under_held_sines(fmu, native)
+    assert me <= 1e-6 and cs <= 1e-8
 
 
 HELD_SINES_STICTION = HELD_SINES.replace(
@@ -121,12 +128,5 @@ def test_the_reaction_plant_with_end_point_stiction_follows_the_profile_in_fmpy_
     assert both_joints_reverse_and_stick(log) and any(row[4][-1] == 0 for row in log if row[1] == "surface")
     fmu = export_fmu(cosim.load_text(HELD_SINES_STICTION), ["arm", "surface"], tmp_path / "plant.fmu")
     assert read_model_description(str(fmu)).numberOfEventIndicators == 4
-    times = native.time[::4]
-    me = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=10.0, input=held_sines_table(),
-                           output=["c[1]", "c[2]"], output_interval=0.001)
-    c = np.column_stack([after_events(me, name, times) for name in ("c[1]", "c[2]")])
-    assert np.max(np.abs(c - native["arm.c"][::4])) <= 1e-7
-    cs = fmpy.simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=10.0, input=held_sines_table(),
-                           output=["c[1]", "c[2]"], output_interval=0.001)
-    c = np.column_stack([np.interp(times, cs["time"], cs[name]) for name in ("c[1]", "c[2]")])
-    assert np.max(np.abs(c - native["arm.c"][::4])) <= 1e-9
+    me, cs = fmpy_errors_under_held_sines(fmu, native)
+    assert me <= 1e-7 and cs <= 1e-9
