@@ -265,7 +265,10 @@ class Master:
                 if bar is not None and k % chunk == 0:
                     bar.update(k + 1 - bar.n)
             if keep_state:
-                state = self._snapshot(k)
+                try:
+                    state = self._snapshot(k)
+                finally:
+                    current, now = self.where
         except _Stop as stop:
             status, message = stop.status, stop.message
         except KeyboardInterrupt:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from blocks.base import Block
+from blocks.base import Block, ModelError
 from blocks.symbolic import guard_message, parameter_value
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout
@@ -372,8 +372,14 @@ class GeneratedModel:
             state = SimulationState(engine, structure_digest(d), d.name, plan.steps, plan.h,
                                     {"x": values.x.copy(), "d": values.d.copy(), "m": values.m.copy(), "S": S.copy(),
                                      "r": values.r.copy(), "evs": events.evs.copy(), "log": events.log.copy()},
-                                    {b.name: saved for b in externals if (saved := b.snapshot()) is not None},
-                                    outcome.extra or {})
+                                    {}, outcome.extra or {})
+            for block in externals:
+                try:
+                    if (saved := block.snapshot()) is not None:
+                        state.blocks[block.name] = saved
+                except ModelError as exc:  # an FMU that cannot serialise its state: the rows stay
+                    state, status, message = None, "failed", failed_message(block.name, plan.steps * plan.h, str(exc))
+                    break
         return Result(times[:outcome.rows], rows[:outcome.rows], infos, status=status or "completed",
                       message=message, wall_time=wall, info=info, state=state)
 

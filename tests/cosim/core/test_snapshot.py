@@ -160,3 +160,14 @@ metrics:
     window = (whole.time >= 1) & (whole.time < 2)
     assert rows[0]["force_rms"] == np.sqrt(np.mean(whole["controller.e[1]"][window] ** 2))  # the paper's gains
     assert rows[1]["force_rms"] != rows[0]["force_rms"]
+
+
+@pytest.mark.parametrize("engine", ["auto", "interpreted"])
+def test_an_fmu_that_cannot_serialise_its_state_says_so_and_keeps_the_rows(plants, engine):
+    overrides = [f"plant.path={plants['sign']}", "plant.interface=cs", "simulation.t_end=0.2"]
+    with cosim.load(FMU_PLANT, overrides) as diagram:
+        diagram.blocks["plant"].fmu_interface.description.coSimulation.canSerializeFMUstate = False
+        result = diagram.simulate(keep_state=True, engine=engine)
+    assert result.state is None and result.status == "failed"
+    assert "block 'plant'" in result.message and "cannot serialise its state" in result.message
+    assert len(result.time) == 201
