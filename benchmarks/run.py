@@ -25,6 +25,7 @@ import numpy as np
 
 import cosim
 from benchmarks.export_speed import export_speed
+from benchmarks.me_plant import me_plant
 
 ROOT = Path(__file__).resolve().parent.parent
 DIAGRAM = ROOT / "diagrams" / "benchmark_arm_pd.yaml"
@@ -405,6 +406,7 @@ _MEMORY_PROBE = """
 import json, sys
 import cosim
 from benchmarks.export_speed import export_speed
+from benchmarks.me_plant import me_plant
 def rss(field):
     for line in open("/proc/self/status"):
         if line.startswith(field):
@@ -452,7 +454,7 @@ def main() -> None:
     plant = fmu_plant(args.repeat)
     batch = batch_runs(args.batch, paper["cosim_python_us_per_step"])
     mem = memory()
-    exports = export_speed(args.repeat)
+    exports, me = export_speed(args.repeat), me_plant(args.repeat)
     loop_export = exports["closed loop (arm, surface, motion, force, controller)"]["median_s"]
     compiled = model["cosim diagram.simulate (compiled engine)"]
     python = model["cosim diagram.simulate (python engine)"]
@@ -479,6 +481,7 @@ def main() -> None:
          max(m["peak_MB"] for m in mem.values()) < 100),
         ("13a paper, controller sampled: compiled within 1.5x of numba", sampled["ratio_compiled_to_numba"], "x",
          sampled["ratio_compiled_to_numba"] <= 1.5 and sampled["compiled_equals_interpreted"]),
+        ("17a ME FMU plant (no event indicators) within 2x of native compiled", me["ratio"], "x", me["ratio"] <= 2),
         ("17c the paper's closed loop (5 blocks) exports as one FMU in < 10 s", loop_export, "s", loop_export < 10),
         ("13b paper, continuous controller: compiled within 2x of numba", paper["ratio_compiled_to_numba"], "x",
          paper["ratio_compiled_to_numba"] <= 2),
@@ -492,7 +495,7 @@ def main() -> None:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({
         "benchmark_model": model, "paper": paper, "sampled_paper": sampled, "fmu_plant": plant, "batch": batch,
-        "memory": mem, "export": exports,
+        "memory": mem, "export": exports, "me_plant": me,
         "targets": [{"target": n, "value": v, "unit": u, "pass": ok} for n, v, u, ok in targets],
         "repeat": args.repeat}, indent=2) + "\n")
     print(f"wrote {args.json}")

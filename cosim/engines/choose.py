@@ -21,7 +21,13 @@ from cosim.core.result import Result
 from cosim.core.snapshot import SimulationState
 from cosim.engines.batch import BatchResult, run_batch
 from cosim.engines.codegen.c import CompiledModel
-from cosim.engines.codegen.model import GeneratedModel, compiled_blocks, why_not_compiled, why_not_hybrid
+from cosim.engines.codegen.model import (
+    GeneratedModel,
+    compiled_blocks,
+    integrated_by_the_loop,
+    why_not_compiled,
+    why_not_hybrid,
+)
 from cosim.engines.codegen.python import PythonModel
 from cosim.engines.hybrid import run_with_slaves
 from cosim.engines.interpreted import Master
@@ -81,6 +87,13 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
             start.check(diagram, simulation, "hybrid")
         result = run_with_slaves(model, diagram, simulation, **snapshot)
         stepped_by = "compiled loop"
+        if result is None and any(integrated_by_the_loop(diagram.blocks[n]) for n in model.manifest["externals"]):
+            if start is not None:  # (a state of the loop does not fit the interpreted master)
+                start.check(diagram, simulation, "interpreted")
+            result = Master(diagram, simulation).run(progress=progress, **snapshot)
+            result.info.update(engine="interpreted", python_because=f"{reason}; an external block cannot be "
+                               "called from the compiled loop (FMI 3.0 or non-Real ports)")
+            return result
         if result is None:
             result = Master(diagram, simulation, kernel=model).run(progress=progress, **snapshot)
             stepped_by = "Python master"

@@ -74,12 +74,15 @@ class Kernel:
 
 def run_with_slaves(model: CompiledModel, diagram: BlockDiagram, simulation: Simulation,
                     start: SimulationState | None = None, keep_state: bool = False) -> Result | None:
-    """A hybrid run in one C loop: the external blocks (all of them FMI 2.0 co-simulation FMUs
-    with Real ports and no feedthrough) started here and stepped by the compiled code through
-    their ``fmi2_slave()`` handles. None when some external block cannot be stepped so (the
-    caller runs the interpreted master around the kernel instead)."""
+    """A hybrid run in one C loop: the external blocks (FMI 2.0 FMUs with Real ports:
+    co-simulation ones without feedthrough, stepped through their ``fmi2_slave()`` handles;
+    model-exchange ones without event indicators, integrated with the compiled blocks through
+    their ``fmi2_model()`` handles) started here. None when some external block cannot be run
+    so (the caller runs a Python master instead)."""
     externals = [diagram.blocks[name] for name in model.manifest.get("externals", [])]
-    if not externals or not all(hasattr(block, "fmi2_slave") for block in externals):
+    continuous = set(model.manifest.get("continuous_externals", []))
+    if not externals or not all(hasattr(block, "fmi2_model" if block.name in continuous else "fmi2_slave")
+                                for block in externals):
         return None
     started = []
     try:
@@ -87,7 +90,7 @@ def run_with_slaves(model: CompiledModel, diagram: BlockDiagram, simulation: Sim
             for block in externals:
                 block.start(simulation.step)
                 started.append(block)
-            handles = [block.fmi2_slave() for block in externals]
+            handles = [block.fmi2_model() if block.name in continuous else block.fmi2_slave() for block in externals]
         except Exception:  # the interpreted master starts them again and words the error
             return None
         if any(handle is None for handle in handles):

@@ -28,7 +28,7 @@ from blocks.base import Block, ModelError, Port, SampleTime, SampleTimeError, St
 from fmu.importing.archive import ExtractedFmu, FmuError
 from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface, to_integer
 from fmu.importing.logs import FmuLog, fmu_logging_on, route, set_fmu_logging, status_text
-from fmu.importing.slave import Fmi2Slave
+from fmu.importing.slave import MODEL_FUNCTIONS, Fmi2Model, Fmi2Slave
 from fmu.importing.state import fmu_restore, fmu_snapshot
 
 __all__ = ["FmuBlock", "set_fmu_logging"]
@@ -130,6 +130,7 @@ class FmuBlock(Block):
     def start(self, step: float) -> None:
         super().start(step)
         self._log.activate()
+        self._model = None  # the compiled loop's handle, where it integrates this FMU (fmi2_model)
         self._instance = self._instantiate()
         try:
             self._initialize()
@@ -255,6 +256,20 @@ class FmuBlock(Block):
         return Fmi2Slave(self._instance.component, *(cast(getattr(dll, f), c_void_p).value for f in
                                                      ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep")),
                          bulk[0], bulk[3], every, self.update_interval)
+
+    def fmi2_model(self):
+        """Once started: the FMI 2.0 model-exchange entry points and value references of this
+        instance, for a compiled loop that integrates it with the other blocks (``Fmi2Model``);
+        None where that does not apply (FMI 3.0, co-simulation, non-Real ports, event indicators:
+        their location is the interpreted master's)."""
+        if self._instance is None or self._bulk is None or self.kind != "me" or self.has_state_events() \
+                or not self.fmu_interface.version.startswith("2"):
+            return None
+        dll, bulk = self._instance.dll, self._bulk
+        self._model = Fmi2Model(self._instance.component, *(cast(getattr(dll, f), c_void_p).value
+                                                            for f in MODEL_FUNCTIONS), bulk[0], bulk[3],
+                                self._next_event)
+        return self._model
 
     def slave_error(self, what: str, t: float, status: int) -> ModelError:
         """The error for an FMI call of ``fmi2_slave()`` that returned ``status``."""

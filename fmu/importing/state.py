@@ -32,8 +32,10 @@ def fmu_snapshot(block: Block) -> dict:
         data = bytes(fmu.serializeFMUState(state))
     finally:
         fmu.freeFMUState(state)
+    model = getattr(block, "_model", None)  # a compiled loop keeps the time event in its handle
+    next_event = block._next_event if model is None else model.next_event
     saved = {"fmu_state": base64.b64encode(data).decode(), "stepped": block._stepped,
-             "next_event": None if math.isinf(block._next_event) else block._next_event}
+             "next_event": None if math.isinf(next_event) else next_event}
     if block.kind == "me":
         saved["indicators"] = block._indicators.tolist()
     return saved
@@ -49,5 +51,7 @@ def fmu_restore(block: Block, saved: dict) -> None:
         fmu.freeFMUState(state)
     block._stepped = bool(saved["stepped"])
     block._next_event = math.inf if saved["next_event"] is None else float(saved["next_event"])
+    if getattr(block, "_model", None) is not None:
+        block._model.next_event = block._next_event
     if block.kind == "me":
         block._indicators = np.array(saved["indicators"], dtype=float)

@@ -115,3 +115,60 @@ def test_an_fmu_call_failing_inside_the_compiled_loop_stops_the_run_naming_block
     assert failed.status == "failed" and failed.message.startswith("block 'plant' at t = 0.5 s: ")
     assert "fmi2DoStep returned ERROR" in failed.message
     assert failed.time[-1] == 0.5 and np.array_equal(failed.data, full.data[:len(failed.time)])
+
+
+def test_a_model_exchange_plant_is_integrated_by_the_compiled_loop_bit_for_bit_as_the_python_master(plant):
+    """The ME FMU (no event indicators: the plant's sgn at every stage) is called through its
+    entry points by the compiled loop at every Runge-Kutta stage, where the interpreted master
+    calls it (set time, states, inputs; get outputs or derivatives; completedIntegratorStep)."""
+    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "simulation.t_end=3"]) as diagram:
+        hybrid = diagram.simulate()
+        python = diagram.simulate(engine="interpreted")
+    assert hybrid.info["engine"] == "hybrid" and hybrid.info["external_blocks_stepped_by"] == "compiled loop"
+    assert hybrid.status == python.status == "completed"
+    assert np.array_equal(hybrid.data, python.data)
+
+
+def test_an_fmu_with_event_indicators_stays_with_the_interpreted_master_which_locates_them(tmp_path):
+    plant = tmp_path / "plant.fmu"
+    assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), "--blocks", "arm,surface", "-o", str(plant)]) == 0
+    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "simulation.t_end=0.1"]) as diagram:
+        result = diagram.simulate()
+    assert result.info["engine"] == "interpreted" and result.status == "completed"
+
+
+def test_a_model_exchange_call_failing_inside_the_compiled_loop_names_block_call_and_time(plant, monkeypatch):
+    """fmi2GetDerivatives wrapped to return fmi2Error from t = 0.5 s."""
+    import ctypes
+
+    from fmu.importing.block import FmuBlock
+
+    real = FmuBlock.fmi2_model
+    prototype = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(ctypes.c_double), ctypes.c_size_t)
+    kept = []
+
+    def failing_from_half_a_second(self):
+        handle = real(self)
+        get_derivatives = prototype(handle.get_derivatives)
+        clock = {"t": 0.0}
+        set_time = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double)(handle.set_time)
+
+        def timed(c, t):
+            clock["t"] = t
+            return set_time(c, t)
+
+        wrappers = (ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double)(timed),
+                    prototype(lambda c, dx, n: 3 if clock["t"] >= 0.5 else get_derivatives(c, dx, n)))
+        kept.extend(wrappers)
+        handle.set_time, handle.get_derivatives = (ctypes.cast(w, ctypes.c_void_p).value for w in wrappers)
+        return handle
+
+    monkeypatch.setattr(FmuBlock, "fmi2_model", failing_from_half_a_second)
+    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "simulation.t_end=1"]) as diagram:
+        failed = diagram.simulate()
+        monkeypatch.setattr(FmuBlock, "fmi2_model", real)
+        full = diagram.simulate()
+    assert failed.info["external_blocks_stepped_by"] == "compiled loop"
+    assert failed.status == "failed" and failed.message.startswith("block 'plant' at t = 0.5")
+    assert "fmi2GetDerivatives returned ERROR" in failed.message
+    assert len(failed.time) >= 500 and np.array_equal(failed.data, full.data[:len(failed.time)])

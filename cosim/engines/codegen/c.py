@@ -17,9 +17,14 @@ from cosim.engines.codegen.lowering import lower
 from cosim.engines.codegen.model import EV, FAILURES, EventState, GeneratedModel, Outcome, Values
 from cosim.engines.step import failed_message
 from cosim.errors import CosimError
-from fmu.importing.slave import Fmi2Slave
+from fmu.importing.slave import Fmi2Model, Fmi2Slave
 
 __all__ = ["CompiledModel"]
+
+#: the FMI calls of external blocks, by the code the generated loop reports (c_source)
+CALLS = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives",
+         "fmi2CompletedIntegratorStep", "fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
+         "fmi2GetContinuousStates")
 
 
 class CompiledModel(GeneratedModel):
@@ -60,7 +65,8 @@ class CompiledModel(GeneratedModel):
         for entry in (lib.cosim_run, lib.cosim_constants, lib.cosim_outputs, lib.cosim_step):
             entry.restype = long
         if hasattr(lib, "cosim_run_slaves"):
-            lib.cosim_run_slaves.argtypes = [*lib.cosim_run.argtypes, ctypes.POINTER(Fmi2Slave), index]
+            lib.cosim_run_slaves.argtypes = [*lib.cosim_run.argtypes, ctypes.POINTER(Fmi2Slave),
+                                             ctypes.POINTER(Fmi2Model), index]
             lib.cosim_run_slaves.restype = long
 
     def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves,
@@ -70,8 +76,11 @@ class CompiledModel(GeneratedModel):
         if S is None:
             S = np.zeros(max(1, self.manifest["n_y"]))  # kept across chunks: held outputs live here
         common = (h, record_every, record, len(record), rows)
-        if slaves is not None:
-            handles = (Fmi2Slave * max(1, len(slaves)))(*slaves)
+        if slaves is not None:  # each external block's handle in its kind's array, a blank in the other
+            handles = (Fmi2Slave * max(1, len(slaves)))(*(s if isinstance(s, Fmi2Slave) else Fmi2Slave()
+                                                          for s in slaves))
+            models = (Fmi2Model * max(1, len(slaves)))(*(s if isinstance(s, Fmi2Model) else Fmi2Model()
+                                                         for s in slaves))
             slave_failure = np.full(3, -1, dtype=np.int64)  # which slave, which call, the status
         pointer = ctypes.c_void_p
         constants = self._lib.cosim_constants(*(pointer(a.ctypes.data) for a in (d, p, r, S, kept)))
@@ -90,11 +99,14 @@ class CompiledModel(GeneratedModel):
                 else:
                     row = self._lib.cosim_run_slaves(x, d, p, ev, r, first, last, steps, *common, row, S,
                                                      ctypes.byref(failure), ctypes.byref(t_failure), kept, *located,
-                                                     handles, slave_failure)
+                                                     handles, models, slave_failure)
+                    for model, slave in zip(models, slaves):  # the time events the loop found
+                        if isinstance(slave, Fmi2Model):
+                            slave.next_event = model.next_event
                     if slave_failure[0] >= 0:
                         which, call, status = (int(v) for v in slave_failure)
                         name = self.manifest["externals"][which]
-                        what = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")[call]
+                        what = CALLS[call]
                         error = self.diagram.blocks[name].slave_error(what, t_failure.value, status)
                         return Outcome(row, -1, t_failure.value, "failed", failed_message(name, t_failure.value,
                                                                                           str(error)))

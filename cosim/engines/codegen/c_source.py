@@ -86,6 +86,65 @@ def _slave_functions(e: int, block: ExternalBlock) -> str:
     return "\n".join(lines)
 
 
+def _model_functions(e: int, block: ExternalBlock) -> str:
+    """External block ``e``, a model-exchange FMU, through its Model handle (``me[e]``), as
+    ``FmuBlock`` calls it: time, states and inputs set, then the outputs or the derivatives
+    read; after each step completedIntegratorStep and, where the FMU asks or a time event is
+    due, its event mode. A call that fails is noted in me_fail (which, call, status); from then
+    on every call is skipped and ``failed`` stops the run."""
+    n_in, n_out, n, first = len(block.inputs), block.n_outputs, block.n_states, block.first_state
+    inputs = "".join(f" u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs))
+    check = "if (status > 1) {{ me_failed({e}, {call}, status); return; }}"
+    sync = [f"    const Model *s = &me[{e}];",
+            f"    double u[DIM({n_in})];",
+            "    int status;",
+            "    (void)S; (void)u;",
+            "    if (me == NULL || me_fail[0] >= 0) return;",
+            f"   {inputs}" if n_in else "",
+            "    status = s->set_time(s->component, t); " + check.format(e=e, call=3),
+            (f"    status = s->set_states(s->component, x + {first}, {n}); " + check.format(e=e, call=4)) if n else "",
+            (f"    status = s->set_real(s->component, s->in_vr, {n_in}, u); " + check.format(e=e, call=1))
+            if n_in else ""]
+    sync = "\n".join(line for line in sync if line)
+    read = (f"    status = s->get_real(s->component, s->out_vr, {n_out}, S + {block.first_output}); "
+            + check.format(e=e, call=0)) if n_out else ""
+    derivatives = (f"    status = s->get_derivatives(s->component, dx + {first}, {n}); "
+                   + check.format(e=e, call=5)) if n else ""
+    fail = "if (status > 1) {{ me_failed({e}, {call}, status); return; }}"
+    return f"""/* external block {e}: {block.name}, a model-exchange FMU: {n} states, {n_in} inputs, {n_out} outputs */
+static void me_outputs_{e}(double t, const double *x, double *S) {{
+{sync}
+{read}
+}}
+static void me_derivatives_{e}(double t, const double *x, const double *S, double *dx) {{
+{sync}
+{derivatives}
+    (void)dx;
+}}
+static void me_completed_{e}(double t, double *x) {{
+    const Model *s = &me[{e}];
+    fmi2_event_info info;
+    int status, enter = 0, terminate = 0, changed = 0;
+    if (me == NULL || me_fail[0] >= 0) return;
+    status = s->set_time(s->component, t); {fail.format(e=e, call=3)}
+    {(f"status = s->set_states(s->component, x + {first}, {n}); " + fail.format(e=e, call=4)) if n else ""}
+    status = s->completed(s->component, 1, &enter, &terminate); {fail.format(e=e, call=6)}
+    if (terminate) {{ me_failed({e}, 6, 3); return; }}
+    if (!(enter || t >= s->next_event - 1e-12 * fmax(1.0, fabs(t)))) return;
+    status = s->enter_event_mode(s->component); {fail.format(e=e, call=7)}
+    do {{
+        status = s->new_discrete_states(s->component, &info); {fail.format(e=e, call=8)}
+        changed |= info.valuesOfContinuousStatesChanged;
+        if (info.terminateSimulation) {{ me_failed({e}, 8, 3); return; }}
+    }} while (info.newDiscreteStatesNeeded);
+    ((Model *)s)->next_event = info.nextEventTimeDefined ? info.nextEventTime : INFINITY;
+    status = s->enter_continuous_time_mode(s->component); {fail.format(e=e, call=9)}
+    {(f"if (changed) {{ status = s->get_states(s->component, x + {first}, {n}); " + fail.format(e=e, call=10) + " }")
+     if n else "(void)changed;"}
+}}
+"""
+
+
 def _hit(lb: LoweredBlock, held: list[str]) -> str:
     """The C condition of a held block's hit at point n (its every-value a run-time argument)."""
     return f"n % ev[{held.index(lb.name)}] == 0"
@@ -97,19 +156,27 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
     plan = lowered.plan
     blocks = {lb.name: lb for lb in lowered.blocks}
     functions = [_block_functions(lb) for lb in lowered.blocks]
-    functions += [_slave_functions(e, block) for e, block in enumerate(lowered.externals)]
+    functions += [_model_functions(e, block) if block.continuous else _slave_functions(e, block)
+                  for e, block in enumerate(lowered.externals)]
+    models = {block.name: e for e, block in enumerate(lowered.externals) if block.continuous}
     call = "    outputs_{0}(t, x, d, m, p, r, S, g);"
     constants = [call.format(blocks[t.name].index) for t in plan.constants if t.name in blocks]
     outputs = []
     for timing in plan.outputs:
         lb = blocks.get(timing.name)
+        if timing.name in models:  # a model-exchange FMU, where the plan evaluates it
+            outputs.append(f"    me_outputs_{models[timing.name]}(t, x, S);")
         if lb is None or timing.every == 0:
             continue
         line = call.format(lb.index)
         outputs.append(line if timing.continuous else f"    if ({_hit(lb, held)}) {line.strip()}")
-    stage_outputs = [call.format(blocks[t.name].index) for t in plan.minor if t.name in blocks]
+    stage_outputs = [call.format(blocks[t.name].index) if t.name in blocks
+                     else f"    me_outputs_{models[t.name]}(t, x, S);" for t in plan.minor
+                     if t.name in blocks or t.name in models]
     derivatives = [f"    derivatives_{lb.index}(t, x, d, m, p, r, S, dx);" for lb in lowered.blocks
                    if lb.timing.continuous and lb.derivatives.reduced]
+    derivatives += [f"    me_derivatives_{e}(t, x, S, dx);" for e, block in enumerate(lowered.externals)
+                    if block.continuous and block.n_states]
     updates = [f"    if ({_hit(blocks[t.name], held)}) update_{blocks[t.name].index}(t, x, d, p, r, S);"
                for t in plan.updates if t.name in blocks and blocks[t.name].has_update]
     stop = "if ((*failure = failed(g)) >= 0) { *t_failure = ti; keep(kept, S, xs, d, g); return row; }"
@@ -145,6 +212,43 @@ typedef struct {{
     double interval;
 }} Slave;
 
+/* an external block integrated with the others through the FMI 2.0 model-exchange API
+   (fmu.importing.slave.Fmi2Model); me and me_fail are set by cosim_run_slaves */
+typedef struct {{
+    int newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
+        valuesOfContinuousStatesChanged, nextEventTimeDefined;
+    double nextEventTime;
+}} fmi2_event_info;
+typedef int (*fmi2_set_time)(void *, double);
+typedef int (*fmi2_set_vector)(void *, const double *, size_t);
+typedef int (*fmi2_get_vector)(void *, double *, size_t);
+typedef int (*fmi2_completed)(void *, int, int *, int *);
+typedef int (*fmi2_mode)(void *);
+typedef int (*fmi2_new_discrete)(void *, fmi2_event_info *);
+typedef struct {{
+    void *component;
+    fmi2_set_time set_time;
+    fmi2_set_vector set_states;
+    fmi2_set_real set_real;
+    fmi2_get_real get_real;
+    fmi2_get_vector get_derivatives;
+    fmi2_completed completed;
+    fmi2_mode enter_event_mode;
+    fmi2_new_discrete new_discrete_states;
+    fmi2_mode enter_continuous_time_mode;
+    fmi2_get_vector get_states;
+    const unsigned int *in_vr, *out_vr;
+    double next_event;
+}} Model;
+static const Model *me = NULL;
+static long me_no_failure[3] = {{-1, -1, -1}};
+static long *me_fail = me_no_failure;
+/* every entry point but cosim_run_slaves: no model handles (the last call's are gone) */
+#define NO_MODELS do {{ me = NULL; me_fail = me_no_failure; me_no_failure[0] = -1; }} while (0)
+static void me_failed(int e, int call, int status) {{
+    if (me_fail[0] < 0) {{ me_fail[0] = e; me_fail[1] = call; me_fail[2] = status; }}
+}}
+
 {chr(10).join(functions)}
 /* 1. outputs at communication point n, in evaluation order (held blocks at their hits) */
 static void outputs(long n, double t, const double *x, const double *d, const double *m, const double *p, double *r,
@@ -176,7 +280,7 @@ static long failed(const double *g) {{
     long i;
     (void)g;
     for (i = 0; i < NG; i++) if (!(g[i] >= 0.0)) return i;
-    return -1;
+    return me_fail[0] >= 0 ? NG : -1;  /* a model-exchange FMU's call failed: stop (the caller says which) */
 }}
 
 static int finite(const double *S, const double *x, const double *d) {{
@@ -201,6 +305,7 @@ long cosim_constants(const double *d, const double *p, double *r, double *S, dou
     double g[DIM(NG)], x[DIM(NX)], m[DIM(NM)] = {{0.0}}, t = 0.0;
     long failure;
     int i;
+    NO_MODELS;
     for (i = 0; i < NG; i++) g[i] = 0.0;
     for (i = 0; i < NX; i++) x[i] = 0.0;
 {chr(10).join(constants)}
@@ -214,8 +319,8 @@ long cosim_constants(const double *d, const double *p, double *r, double *S, dou
     if events:
         text += event_locator(lowered)
     text += _kernel_entries(plan, kernel_stages, kernel_advance, events)
-    return text + _run_loop("cosim_run", "", "", "", "", stages, advance, n_stages, events) + \
-        (_slave_loop(n_slaves, stages, advance, n_stages, events) if n_slaves else "")
+    return text + _run_loop("cosim_run", "", "", "", "\n    NO_MODELS;", stages, advance, n_stages, events) + \
+        (_slave_loop(lowered.externals, stages, advance, n_stages, events) if n_slaves else "")
 
 
 def _kernel_entries(plan: StepPlan, stages: str, advance: str, events: bool) -> str:
@@ -242,6 +347,7 @@ long cosim_outputs(long n, double t, double *x, const double *d, const double *p
     long failure;
     int i, changed = 0;
     (void)m; (void)evs; (void)log; (void)changed; (void)t_failure;
+    NO_MODELS;  /* model-exchange FMUs run in cosim_run_slaves only */
     for (i = 0; i < NG; i++) g[i] = 0.0;
     outputs(n, t, x, d, m, p, r, S, g, ev);
 {settle}    if ((failure = failed(g)) >= 0) keep(kept, S, x, d, g);
@@ -254,27 +360,34 @@ long cosim_step(long n, double t, double *x, double *d, const double *p, double 
     long row = -1, *failure = &row;
     int i;
     (void)ti; (void)xs; (void)k; (void)failure; (void)m; (void)evs; (void)log;
+    NO_MODELS;
     for (i = 0; i < NG; i++) g[i] = 0.0;
     updates(n, t, x, d, p, r, S, ev);
 {step}}}
 """
 
 
-def _slave_loop(n_slaves: int, stages: str, advance: str, n_stages: int, events: bool) -> str:
+def _slave_loop(externals: list[ExternalBlock], stages: str, advance: str, n_stages: int, events: bool) -> str:
     fail = "{{ slave_failure[0] = {e}; slave_failure[1] = call; slave_failure[2] = status; *t_failure = t; " \
            "return row; }}"
+    held = [e for e, block in enumerate(externals) if not block.continuous]
     outputs = "".join(f"\n        call = 0;\n        if (n % slaves[{e}].every == 0 && "
                       f"(status = slave_outputs_{e}(&slaves[{e}], S)) > 1) " + fail.format(e=e)
-                      for e in range(n_slaves))
+                      for e in held)
     steps = "".join(f"\n        if (n % slaves[{e}].every == 0 && "
                     f"(status = slave_step_{e}(&slaves[{e}], S, t, &call)) > 1) " + fail.format(e=e)
-                    for e in range(n_slaves))
-    return _run_loop("cosim_run_slaves", ", const Slave *slaves, long *slave_failure", outputs, steps,
-                     "\n    int status = 0, call = 0;", stages, advance, n_stages, events)
+                    for e in held)
+    completed = "".join(f"\n        me_completed_{e}((n + 1) * h, x);" for e, block in enumerate(externals)
+                        if block.continuous)
+    if completed:  # a failure there stops the run where the next outputs check it
+        completed += "\n        if (me_fail[0] >= 0) { *t_failure = (n + 1) * h; return row; }"
+    return _run_loop("cosim_run_slaves", ", const Slave *slaves, const Model *models, long *slave_failure", outputs,
+                     steps, "\n    int status = 0, call = 0;\n    me = models;\n    me_fail = slave_failure;",
+                     stages, advance, n_stages, events, completed)
 
 
 def _run_loop(name: str, extra: str, before_outputs: str, before_stages: str, locals_: str, stages: str,
-              advance: str, n_stages: int, events: bool) -> str:
+              advance: str, n_stages: int, events: bool, after_step: str = "") -> str:
     """cosim_run and, with external blocks, cosim_run_slaves: the same loop, where the external
     blocks are stepped through their Slave handles as the master steps them. With located
     events (``events``) the modes are settled at t = 0 and each step is the locator's
@@ -326,7 +439,7 @@ long {name}(double *x, double *d, const double *p, const long *ev, double *r, lo
         }}
         if (n == steps) break;
         updates(n, t, x, d, p, r, S, ev);{before_stages}
-{step}
+{step}{after_step}
     }}
     return row;
 }}

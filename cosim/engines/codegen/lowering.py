@@ -97,6 +97,11 @@ class ExternalBlock:
     first_output: int
     n_outputs: int
     inputs: list[Ref]
+    #: a continuous one (a model-exchange FMU): its states in x, its outputs at the stages too
+    continuous: bool = False
+    first_state: int = 0
+    n_states: int = 0
+    at_stages: bool = False
 
 
 @dataclass
@@ -131,7 +136,8 @@ class Lowered:
                                   "n_modes": lb.events.n_modes, "first_state": lb.first_state,
                                   "n_states": lb.n_states} for lb in self.event_blocks()],
                 "parameters": self.parameters,
-                "guards": self.guards, "held": self.held(), "externals": [block.name for block in self.externals]}
+                "guards": self.guards, "held": self.held(), "externals": [block.name for block in self.externals],
+                "continuous_externals": [block.name for block in self.externals if block.continuous]}
 
 
 def c_reference(ref: Ref) -> str:
@@ -162,7 +168,8 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
             inputs = [("S", slot) if slot is not None else ("c", float(value)) for port in block.input_ports()
                       for slot, value in zip(layout.slots[(name, port.name)], defaults[port.name])]
             first = layout.signals[(name, block.output_ports()[0].name)][0] if block.output_ports() else 0
-            out.externals.append(ExternalBlock(name, first, sum(p.size for p in block.output_ports()), inputs))
+            out.externals.append(ExternalBlock(name, first, sum(p.size for p in block.output_ports()), inputs,
+                                               timing.continuous, first_state, n_states, timing.at_stages))
             continue
         kind = "x" if timing.continuous else "d"
         refs: dict[sp.Symbol, Ref] = {eq.time: ("t",)}

@@ -35,7 +35,7 @@ from cosim.errors import CosimError
 
 __all__ = ["CAUSES", "EV", "EV_HEADER", "FAILURES", "GENERATOR", "EventState", "GeneratedModel", "Outcome",
            "cause_text", "log_width",
-           "compiled_blocks", "has_symbolic_form", "structure_key",
+           "compiled_blocks", "has_symbolic_form", "integrated_by_the_loop", "structure_key",
            "why_not_compiled", "why_not_hybrid"]
 
 GENERATOR = "cosim.engines.codegen/4"
@@ -79,9 +79,18 @@ def why_not_hybrid(diagram: BlockDiagram) -> str | None:
         return "nothing to compile" if external else "every block compiles: use the compiled engine"
     for name in external:
         block = diagram.blocks[name]
+        if integrated_by_the_loop(block):
+            continue
         if block.sample_time.kind not in ("fixed_in_minor_step", "discrete") or any(block.feedthrough().values()):
             return f"block '{name}' ({type(block).__name__}) runs {block.sample_time} or has direct feedthrough"
     return None
+
+
+def integrated_by_the_loop(block: Block) -> bool:
+    """A continuous block without a symbolic form that the compiled loop integrates with the
+    others through a handle of entry points (``fmi2_model()``: a model-exchange FMU without event
+    indicators); a hybrid run with one needs the loop (no Python master around a kernel)."""
+    return block.sample_time.kind == "continuous" and hasattr(block, "fmi2_model") and not block.has_state_events()
 
 
 @cache

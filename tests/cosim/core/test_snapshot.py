@@ -79,6 +79,7 @@ def plants(tmp_path_factory):
 @pytest.mark.parametrize("plant, interface, engine", [
     ("events", "me", "interpreted"),  # the FMU's switches located by the master, its modes in its FMU state
     ("sign", "cs", "hybrid"),  # the CS FMU stepped by the compiled loop
+    ("sign", "me", "hybrid"),  # the ME FMU integrated by the compiled loop
     ("sign", "cs", "interpreted"),
 ])
 def test_the_fmu_plant_goes_on_bit_for_bit_through_its_serialised_fmu_state(plants, plant, interface, engine):
