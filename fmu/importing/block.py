@@ -259,10 +259,10 @@ class FmuBlock(Block):
 
     def fmi2_model(self):
         """Once started: the FMI 2.0 model-exchange entry points and value references of this
-        instance, for a compiled loop that integrates it with the other blocks (``Fmi2Model``);
-        None where that does not apply (FMI 3.0, co-simulation, non-Real ports, event indicators:
-        their location is the interpreted master's)."""
-        if self._instance is None or self._bulk is None or self.kind != "me" or self.has_state_events() \
+        instance, for a compiled loop that integrates it with the other blocks and locates its
+        events (``Fmi2Model``); None where that does not apply (FMI 3.0, co-simulation, non-Real
+        ports)."""
+        if self._instance is None or self._bulk is None or self.kind != "me" \
                 or not self.fmu_interface.version.startswith("2"):
             return None
         dll, bulk = self._instance.dll, self._bulk
@@ -432,6 +432,10 @@ class FmuBlock(Block):
             return self._event_indicators()
         except Exception as exc:
             raise self._error("getEventIndicators", t, exc) from exc
+
+    @property
+    def n_event_indicators(self) -> int:
+        return self.fmu_interface.n_event_indicators if self.kind == "me" else 0
 
     def has_state_events(self) -> bool:
         """A model-exchange FMU with event indicators (its time events are then located too;

@@ -23,7 +23,7 @@ class Fmi2Slave(ctypes.Structure):
 #: Fmi2Model's entry points, in its field order
 MODEL_FUNCTIONS = ("fmi2SetTime", "fmi2SetContinuousStates", "fmi2SetReal", "fmi2GetReal", "fmi2GetDerivatives",
                    "fmi2CompletedIntegratorStep", "fmi2EnterEventMode", "fmi2NewDiscreteStates",
-                   "fmi2EnterContinuousTimeMode", "fmi2GetContinuousStates")
+                   "fmi2EnterContinuousTimeMode", "fmi2GetContinuousStates", "fmi2GetEventIndicators")
 
 
 class Fmi2Model(ctypes.Structure):
@@ -31,6 +31,7 @@ class Fmi2Model(ctypes.Structure):
 
     _fields_ = [("component", ctypes.c_void_p), *((name, ctypes.c_void_p) for name in (
                     "set_time", "set_states", "set_real", "get_real", "get_derivatives", "completed",
-                    "enter_event_mode", "new_discrete_states", "enter_continuous_time_mode", "get_states")),
+                    "enter_event_mode", "new_discrete_states", "enter_continuous_time_mode", "get_states",
+                    "get_event_indicators")),
                 ("in_vr", ctypes.POINTER(ctypes.c_uint)), ("out_vr", ctypes.POINTER(ctypes.c_uint)),
                 ("next_event", ctypes.c_double)]

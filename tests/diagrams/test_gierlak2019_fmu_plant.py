@@ -129,12 +129,22 @@ def test_a_model_exchange_plant_is_integrated_by_the_compiled_loop_bit_for_bit_a
     assert np.array_equal(hybrid.data, python.data)
 
 
-def test_an_fmu_with_event_indicators_stays_with_the_interpreted_master_which_locates_them(tmp_path):
+def test_the_default_plant_with_event_indicators_has_them_located_by_the_compiled_loop_bit_for_bit(tmp_path):
+    """The paper's default export: the plant's switches are the FMU's event indicators. The C
+    locator locates them, steps onto the FMU's time events and runs its event mode, as the
+    interpreted master does: the same numbers and the same event log (measured over 50 s too:
+    248 events, bit-identical)."""
     plant = tmp_path / "plant.fmu"
     assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), "--blocks", "arm,surface", "-o", str(plant)]) == 0
-    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "simulation.t_end=0.1"]) as diagram:
-        result = diagram.simulate()
-    assert result.info["engine"] == "interpreted" and result.status == "completed"
+    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "simulation.t_end=3"]) as diagram:
+        hybrid = diagram.simulate()
+        python = diagram.simulate(engine="interpreted")
+    assert hybrid.info["engine"] == "hybrid" and hybrid.info["external_blocks_stepped_by"] == "compiled loop"
+    assert hybrid.status == python.status == "completed"
+    assert hybrid.info["events"] == python.info["events"] > 10
+    assert [row[:3] for row in hybrid.info["event_log"]] == [row[:3] for row in python.info["event_log"]]
+    assert any(row[2] == "time event" for row in hybrid.info["event_log"])
+    assert np.array_equal(hybrid.data, python.data)
 
 
 def test_a_model_exchange_call_failing_inside_the_compiled_loop_names_block_call_and_time(plant, monkeypatch):

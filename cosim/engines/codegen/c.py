@@ -24,7 +24,7 @@ __all__ = ["CompiledModel"]
 #: the FMI calls of external blocks, by the code the generated loop reports (c_source)
 CALLS = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives",
          "fmi2CompletedIntegratorStep", "fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
-         "fmi2GetContinuousStates")
+         "fmi2GetContinuousStates", "fmi2GetEventIndicators")
 
 
 class CompiledModel(GeneratedModel):

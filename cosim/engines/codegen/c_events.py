@@ -92,31 +92,54 @@ static long substep(double t, double dt, double *x, const double *d, const doubl
 
 def event_locator(lowered: Lowered) -> str:
     """The event blocks' tables and dispatch, and substep, state_at, locate, handle,
-    initialize and advance."""
-    blocks = lowered.event_blocks()
+    initialize and advance. Event blocks are the symbolic blocks with modes and the external
+    ones with event indicators (model-exchange FMUs, ``me_*`` functions of ``c_source``), which
+    keep their modes inside: "opaque" (EB_NM 0), as ``EventLocator`` handles them."""
+    units = lowered.event_units()
+    external = {id(block): e for e, block in enumerate(lowered.externals)}
+    symbolic = [isinstance(unit, LoweredBlock) for unit in units]
+    n_modes = [unit.events.n_modes if is_symbolic else 0 for unit, is_symbolic in zip(units, symbolic)]
     table = ", ".join
-    dispatch = "\n".join(f"    case {b}: return on_event_{lb.index}(t, x, d, m, p, r, S);"
-                         for b, lb in enumerate(blocks))
-    indicators = "\n".join(f"    indicators_{lb.index}(t, x, d, m, p, r, S, z);" for lb in blocks)
+    dispatch = "\n".join(f"    case {b}: return on_event_{unit.index}(t, x, d, m, p, r, S);" if is_symbolic else
+                         f"    case {b}: return me_event_{external[id(unit)]}(t, x, S);"
+                         for b, (unit, is_symbolic) in enumerate(zip(units, symbolic)))
+    indicators = "\n".join(f"    indicators_{unit.index}(t, x, d, m, p, r, S, z);" if is_symbolic else
+                           f"    me_indicators_{external[id(unit)]}(t, x, S, z);"
+                           for unit, is_symbolic in zip(units, symbolic))
+    timed = "\n".join(f"    if (me != NULL && me[{external[id(unit)]}].next_event < te) "
+                      f"{{ te = me[{external[id(unit)]}].next_event; *b = {b}; }}"
+                      for b, (unit, is_symbolic) in enumerate(zip(units, symbolic)) if not is_symbolic)
     ev = {name: f"evs[{k}]" for name, k in EV.items()}
     return f"""
-#define NB {len(blocks)}
-#define MAXM {max(lb.events.n_modes for lb in blocks)}
-#define LOGW {log_width([lb.events.n_modes for lb in blocks])}
+#define NB {len(units)}
+#define MAXM {max(n_modes)}
+#define LOGW {log_width(n_modes)}
 #define TOL {ev["tolerance"]}
-static const int EB_M[NB] = {{{table(str(lb.events.first_mode) for lb in blocks)}}};
-static const int EB_NM[NB] = {{{table(str(lb.events.n_modes) for lb in blocks)}}};
-static const int EB_Z[NB + 1] = {{{table(str(lb.events.first_indicator) for lb in blocks)}, NZ}};
-static const int EB_X[NB] = {{{table(str(lb.first_state) for lb in blocks)}}};
-static const int EB_NX[NB] = {{{table(str(lb.n_states) for lb in blocks)}}};
+static const int EB_M[NB] = {{{table(str(unit.events.first_mode if is_symbolic else lowered.n_m)
+                                     for unit, is_symbolic in zip(units, symbolic))}}};
+static const int EB_NM[NB] = {{{table(str(n) for n in n_modes)}}};
+static const int EB_Z[NB + 1] = {{{table(str(unit.events.first_indicator if is_symbolic else unit.first_indicator)
+                                         for unit, is_symbolic in zip(units, symbolic))}, NZ}};
+static const int EB_X[NB] = {{{table(str(unit.first_state) for unit in units)}}};
+static const int EB_NX[NB] = {{{table(str(unit.n_states) for unit in units)}}};
 
 static void indicators(double t, const double *x, const double *d, const double *m, const double *p, double *r,
                        const double *S, double *z) {{
+    (void)t; (void)x; (void)d; (void)m; (void)p; (void)r; (void)S; (void)z;
 {indicators}
+}}
+
+/* the earliest time event of the blocks that ask for them (an FMU's next event time), its block in *b */
+static double time_event(int *b) {{
+    double te = INFINITY;
+    *b = -1;
+{timed}
+    return te;
 }}
 
 static int on_event(int b, double t, double *x, const double *d, double *m, const double *p, double *r,
                     const double *S) {{
+    (void)t; (void)x; (void)d; (void)m; (void)p; (void)r; (void)S;
     switch (b) {{
 {dispatch}
     }}
@@ -163,8 +186,8 @@ static void log_row(double *evs, double *log, long at, double t, int b, double c
 static long handle(double t, int who, double cause, double *x, const double *d, double *m, const double *p,
                    double *r, double *S, double *g, double *evs, double *log, int *switched, int *first_switched,
                    double *t_failure, double *kept) {{
-    double seen[NB][{MAX_ITERATIONS} + 1][MAXM];
-    int n_seen[NB], b, j, k, it, changed, same, logged_who = 0;
+    double seen[NB][{MAX_ITERATIONS} + 1][DIM(MAXM)], signals[DIM(NS)];
+    int n_seen[NB], b, j, k, it, changed, same, logged_who = 0, only_modes = who < 0, opaque = 0;
     double before[DIM(NX)], trigger = cause;
     long first = (long){ev["rows"]}, f;
     *switched = 0;
@@ -172,11 +195,16 @@ static long handle(double t, int who, double cause, double *x, const double *d, 
     for (b = 0; b < NB; b++) {{
         n_seen[b] = 1;
         for (k = 0; k < EB_NM[b]; k++) seen[b][0][k] = m[EB_M[b] + k];
+        opaque = opaque || (!only_modes && EB_NM[b] == 0);
     }}
+    /* blocks that keep their modes inside (FMUs): what they changed shows in the signals, which the
+       others must see at this event too: iterate while the signals change */
+    if (opaque) for (k = 0; k < NS; k++) signals[k] = S[k];
     for (it = 0; it < {MAX_ITERATIONS}; it++) {{
         changed = 0;
         for (b = 0; b < NB; b++) {{
             const double *old = seen[b][n_seen[b] - 1];
+            if (only_modes && EB_NM[b] == 0) continue;  /* the start and a leave-zero look: the blocks with modes */
             for (k = 0; k < EB_NX[b]; k++) before[k] = x[EB_X[b] + k];
             if (!on_event(b, t, x, d, m, p, r, S)) continue;
             for (j = 0; j < n_seen[b]; j++) {{  /* back to modes it had at this event: it keeps its last */
@@ -198,6 +226,10 @@ static long handle(double t, int who, double cause, double *x, const double *d, 
         }}
         stage_outputs(t, x, d, m, p, r, S, g);
         if ((f = failed(g)) >= 0) {{ *t_failure = t; keep(kept, S, x, d, g); return f; }}
+        if (opaque) for (k = 0; k < NS; k++) {{
+            if (!(S[k] == signals[k] || (isnan(S[k]) && isnan(signals[k])))) changed = 1;
+            signals[k] = S[k];
+        }}
         if (!changed) break;
         cause = -2;
     }}
@@ -273,12 +305,12 @@ static long event(double t_event, int who, double what, long *count, double sinc
     if (who < 0) {{  /* an indicator left zero: an event where a mode changed, caused by the first that did */
         if (!switched) return -1;
         who = first;
-    }}
+    }} else if (EB_NM[who] == 0) switched = 1;  /* its row has no modes: switched, as EventLocator counts it */
     previous = evs[{EV_HEADER} + who];
     {ev["times"]} += 1;
     (*count)++;
     if (switched) evs[{EV_HEADER} + who] = t_event;
-    if (switched && !left)  /* consecutive close switches of this block */
+    if (switched && !left && what != -4.0)  /* consecutive close switches of this block (a time event: asked for) */
         close[who] = !isnan(previous) && t_event - previous < {ZENO} * TOL ? close[who] + 1 : 0;
     if (*count > {MAX_EVENTS} || close[who] >= {ZENO_EVENTS}) {{
         {ev["who"]} = who; {ev["t"]} = t_event; {ev["previous"]} = previous; {ev["count"]} = *count;
@@ -309,9 +341,9 @@ static double what_crossed(const int *cross, int n, int *who) {{
 static long advance_events(double t, double t_next, double *x, const double *d, double *m, const double *p,
                            double *r, double *S, double *g, double *evs, double *log, double *t_failure,
                            double *kept) {{
-    double start[DIM(NX)], z0[DIM(NZ)], z1[DIM(NZ)], later[DIM(NZ)], t0 = t, t_event, t_leave, what;
+    double start[DIM(NX)], z0[DIM(NZ)], z1[DIM(NZ)], later[DIM(NZ)], t0 = t, t_event, t_leave, what, te;
     double *z_end = evs + {EV_HEADER} + NB;
-    int cross[DIM(NZ)], n_cross, fresh = 1, zero, leaving, who, i;
+    int cross[DIM(NZ)], n_cross, fresh = 1, zero, leaving, who, timed, i;
     long f, count = 0;
     for (i = 0; i < NX; i++) start[i] = x[i];
     indicators(t0, x, d, m, p, r, S, z0);
@@ -328,7 +360,8 @@ static long advance_events(double t, double t_next, double *x, const double *d, 
             if (t_next < t_leave) t_leave = t_next;
             if ((f = state_at(start, t0, t_leave, fresh, x, d, m, p, r, S, g, later, t_failure, kept)) >= 0) return f;
             fresh = 0;
-            for (leaving = 0, i = 0; i < NZ; i++) leaving = leaving || (z0[i] == 0.0 && later[i] != 0.0);
+            for (leaving = 0, i = 0; i < NZ; i++)
+                leaving = leaving || (EB_NM[block_of(i)] > 0 && z0[i] == 0.0 && later[i] != 0.0);
             if (leaving) {{  /* the modes follow that sign */
                 if ((f = event(t_leave, -1, -3.0, &count, t, x, d, m, p, r, S, g, evs, log, t_failure, kept)) != -1)
                     return f;
@@ -342,11 +375,16 @@ static long advance_events(double t, double t_next, double *x, const double *d, 
         }}
         if ((f = state_at(start, t0, t_next, fresh, x, d, m, p, r, S, g, z1, t_failure, kept)) >= 0) return f;
         fresh = 0;
-        if (!(n_cross = crossings(z0, z1, cross))) return -1;
-        if ((f = locate(start, t0, t_next, z0, z1, cross, n_cross, x, d, m, p, r, S, g, evs, &t_event, t_failure,
-                        kept)) >= 0) return f;
+        te = time_event(&timed);
+        n_cross = crossings(z0, z1, cross);
+        if (!n_cross && !(t0 < te && te <= t_next)) return -1;
+        t_event = t_next;
+        if (n_cross && (f = locate(start, t0, t_next, z0, z1, cross, n_cross, x, d, m, p, r, S, g, evs, &t_event,
+                                   t_failure, kept)) >= 0) return f;
+        if (t0 < te && te <= t_event) t_event = te;  /* stepped onto exactly */
         if ((f = state_at(start, t0, t_event, 0, x, d, m, p, r, S, g, later, t_failure, kept)) >= 0) return f;
-        what = what_crossed(cross, n_cross, &who);
+        if (t_event == te) {{ who = timed; what = -4.0; }}
+        else what = what_crossed(cross, n_cross, &who);
         if ((f = event(t_event, who, what, &count, t, x, d, m, p, r, S, g, evs, log, t_failure, kept)) != -1) return f;
         if (t_event >= t_next) return -1;
         for (i = 0; i < NX; i++) start[i] = x[i];

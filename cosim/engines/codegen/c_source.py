@@ -88,36 +88,53 @@ def _slave_functions(e: int, block: ExternalBlock) -> str:
 
 def _model_functions(e: int, block: ExternalBlock) -> str:
     """External block ``e``, a model-exchange FMU, through its Model handle (``me[e]``), as
-    ``FmuBlock`` calls it: time, states and inputs set, then the outputs or the derivatives
-    read; after each step completedIntegratorStep and, where the FMU asks or a time event is
-    due, its event mode. A call that fails is noted in me_fail (which, call, status); from then
+    ``FmuBlock`` calls it: time, states and inputs set, then the outputs, the derivatives or the
+    event indicators read; at a located event its event mode; after each step
+    completedIntegratorStep and, where the FMU asks (or, without indicators, its time event is
+    due), its event mode. A call that fails is noted in me_fail (which, call, status); from then
     on every call is skipped and ``failed`` stops the run."""
     n_in, n_out, n, first = len(block.inputs), block.n_outputs, block.n_states, block.first_state
+    nz, located = block.n_indicators, block.n_indicators > 0
     inputs = "".join(f" u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs))
-    check = "if (status > 1) {{ me_failed({e}, {call}, status); return; }}"
-    sync = [f"    const Model *s = &me[{e}];",
-            f"    double u[DIM({n_in})];",
-            "    int status;",
-            "    (void)S; (void)u;",
-            "    if (me == NULL || me_fail[0] >= 0) return;",
-            f"   {inputs}" if n_in else "",
-            "    status = s->set_time(s->component, t); " + check.format(e=e, call=3),
-            (f"    status = s->set_states(s->component, x + {first}, {n}); " + check.format(e=e, call=4)) if n else "",
-            (f"    status = s->set_real(s->component, s->in_vr, {n_in}, u); " + check.format(e=e, call=1))
-            if n_in else ""]
-    sync = "\n".join(line for line in sync if line)
-    read = (f"    status = s->get_real(s->component, s->out_vr, {n_out}, S + {block.first_output}); "
-            + check.format(e=e, call=0)) if n_out else ""
-    derivatives = (f"    status = s->get_derivatives(s->component, dx + {first}, {n}); "
-                   + check.format(e=e, call=5)) if n else ""
-    fail = "if (status > 1) {{ me_failed({e}, {call}, status); return; }}"
-    return f"""/* external block {e}: {block.name}, a model-exchange FMU: {n} states, {n_in} inputs, {n_out} outputs */
+
+    def sync(give_up: str) -> str:
+        check = "if (status > 1) {{ me_failed({e}, {call}, status); " + give_up + " }}"
+        lines = [f"    const Model *s = &me[{e}];", f"    double u[DIM({n_in})];", "    int status;",
+                 "    (void)S; (void)u;", f"    if (me == NULL || me_fail[0] >= 0) {give_up}",
+                 f"   {inputs}" if n_in else "",
+                 "    status = s->set_time(s->component, t); " + check.format(e=e, call=3),
+                 (f"    status = s->set_states(s->component, x + {first}, {n}); " + check.format(e=e, call=4))
+                 if n else "",
+                 (f"    status = s->set_real(s->component, s->in_vr, {n_in}, u); " + check.format(e=e, call=1))
+                 if n_in else ""]
+        return "\n".join(line for line in lines if line)
+
+    def call(text: str, code: int, give_up: str = "return;") -> str:
+        return f"    status = {text}; if (status > 1) {{ me_failed({e}, {code}, status); {give_up} }}"
+
+    read = call(f"s->get_real(s->component, s->out_vr, {n_out}, S + {block.first_output})", 0) if n_out else ""
+    derivatives = call(f"s->get_derivatives(s->component, dx + {first}, {n})", 5) if n else ""
+    # the event mode, as FmuBlock._event: the discrete update until it settles, the states read back
+    event_mode = "\n".join([
+        call("s->enter_event_mode(s->component)", 7, "GIVE_UP"),
+        "    do {",
+        "    " + call("s->new_discrete_states(s->component, &info)", 8, "GIVE_UP"),
+        "        changed |= info.valuesOfContinuousStatesChanged;",
+        f"        if (info.terminateSimulation) {{ me_failed({e}, 8, 3); GIVE_UP }}",
+        "    } while (info.newDiscreteStatesNeeded);",
+        "    ((Model *)s)->next_event = info.nextEventTimeDefined ? info.nextEventTime : INFINITY;",
+        call("s->enter_continuous_time_mode(s->component)", 9, "GIVE_UP"),
+        (f"    if (changed) {{ status = s->get_states(s->component, x + {first}, {n}); "
+         f"if (status > 1) {{ me_failed({e}, 10, status); GIVE_UP }} }}") if n else "    (void)changed;"])
+    due = "enter" if located else "enter || t >= s->next_event - 1e-12 * fmax(1.0, fabs(t))"
+    text = f"""/* external block {e}: {block.name}, a model-exchange FMU: {n} states, {n_in} inputs, {n_out} outputs,
+   {nz} event indicators */
 static void me_outputs_{e}(double t, const double *x, double *S) {{
-{sync}
+{sync("return;")}
 {read}
 }}
 static void me_derivatives_{e}(double t, const double *x, const double *S, double *dx) {{
-{sync}
+{sync("return;")}
 {derivatives}
     (void)dx;
 }}
@@ -126,23 +143,29 @@ static void me_completed_{e}(double t, double *x) {{
     fmi2_event_info info;
     int status, enter = 0, terminate = 0, changed = 0;
     if (me == NULL || me_fail[0] >= 0) return;
-    status = s->set_time(s->component, t); {fail.format(e=e, call=3)}
-    {(f"status = s->set_states(s->component, x + {first}, {n}); " + fail.format(e=e, call=4)) if n else ""}
-    status = s->completed(s->component, 1, &enter, &terminate); {fail.format(e=e, call=6)}
+{call("s->set_time(s->component, t)", 3)}
+{call(f"s->set_states(s->component, x + {first}, {n})", 4) if n else ""}
+{call("s->completed(s->component, 1, &enter, &terminate)", 6)}
     if (terminate) {{ me_failed({e}, 6, 3); return; }}
-    if (!(enter || t >= s->next_event - 1e-12 * fmax(1.0, fabs(t)))) return;
-    status = s->enter_event_mode(s->component); {fail.format(e=e, call=7)}
-    do {{
-        status = s->new_discrete_states(s->component, &info); {fail.format(e=e, call=8)}
-        changed |= info.valuesOfContinuousStatesChanged;
-        if (info.terminateSimulation) {{ me_failed({e}, 8, 3); return; }}
-    }} while (info.newDiscreteStatesNeeded);
-    ((Model *)s)->next_event = info.nextEventTimeDefined ? info.nextEventTime : INFINITY;
-    status = s->enter_continuous_time_mode(s->component); {fail.format(e=e, call=9)}
-    {(f"if (changed) {{ status = s->get_states(s->component, x + {first}, {n}); " + fail.format(e=e, call=10) + " }")
-     if n else "(void)changed;"}
+    if (!({due})) return;  /* (with indicators the master located its state and time events) */
+{event_mode.replace("GIVE_UP", "return;")}
 }}
 """
+    if located:
+        text += f"""static void me_indicators_{e}(double t, const double *x, const double *S, double *z) {{
+{sync("return;")}
+{call(f"s->get_event_indicators(s->component, z + {block.first_indicator}, {nz})", 11)}
+}}
+/* the event located at t: its event mode; an FMU keeps its modes inside (what changed shows in the signals) */
+static int me_event_{e}(double t, double *x, const double *S) {{
+    fmi2_event_info info;
+    int changed = 0;
+{sync("return 0;")}
+{event_mode.replace("GIVE_UP", "return 0;")}
+    return 0;
+}}
+"""
+    return text
 
 
 def _hit(lb: LoweredBlock, held: list[str]) -> str:
@@ -237,6 +260,7 @@ typedef struct {{
     fmi2_new_discrete new_discrete_states;
     fmi2_mode enter_continuous_time_mode;
     fmi2_get_vector get_states;
+    fmi2_get_vector get_event_indicators;
     const unsigned int *in_vr, *out_vr;
     double next_event;
 }} Model;

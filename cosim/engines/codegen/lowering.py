@@ -102,6 +102,10 @@ class ExternalBlock:
     first_state: int = 0
     n_states: int = 0
     at_stages: bool = False
+    index: int = 0  # in the plan's evaluation order
+    #: its event indicators (z[first_indicator:]), located as the symbolic blocks' are
+    first_indicator: int = 0
+    n_indicators: int = 0
 
 
 @dataclass
@@ -124,8 +128,14 @@ class Lowered:
         return [lb.name for lb in self.blocks if not lb.timing.continuous and lb.timing.every]
 
     def event_blocks(self) -> list[LoweredBlock]:
-        """The blocks with located events, in evaluation order (the order events are handled)."""
+        """The symbolic blocks with located events, in evaluation order."""
         return [lb for lb in self.blocks if lb.events is not None]
+
+    def event_units(self) -> list[LoweredBlock | ExternalBlock]:
+        """Every block whose events are located, in evaluation order (the order events are
+        handled): the symbolic ones with modes, the external ones with event indicators (FMUs)."""
+        units = self.event_blocks() + [block for block in self.externals if block.n_indicators]
+        return sorted(units, key=lambda unit: unit.index)
 
     def manifest(self) -> dict:
         """What a cached artefact needs besides itself (JSON): sizes, parameter names, guards,
@@ -134,7 +144,10 @@ class Lowered:
                 "n_m": self.n_m, "n_z": self.n_z,
                 "event_blocks": [{"name": lb.name, "index": lb.index, "first_mode": lb.events.first_mode,
                                   "n_modes": lb.events.n_modes, "first_state": lb.first_state,
-                                  "n_states": lb.n_states} for lb in self.event_blocks()],
+                                  "n_states": lb.n_states} if isinstance(lb, LoweredBlock) else
+                                 {"name": lb.name, "index": lb.index, "first_mode": self.n_m, "n_modes": 0,
+                                  "first_state": lb.first_state, "n_states": lb.n_states, "external": True}
+                                 for lb in self.event_units()],
                 "parameters": self.parameters,
                 "guards": self.guards, "held": self.held(), "externals": [block.name for block in self.externals],
                 "continuous_externals": [block.name for block in self.externals if block.continuous]}
@@ -168,8 +181,12 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
             inputs = [("S", slot) if slot is not None else ("c", float(value)) for port in block.input_ports()
                       for slot, value in zip(layout.slots[(name, port.name)], defaults[port.name])]
             first = layout.signals[(name, block.output_ports()[0].name)][0] if block.output_ports() else 0
+            n_z = int(getattr(block, "n_event_indicators", 0)) if timing.continuous and block.has_state_events() \
+                else 0
             out.externals.append(ExternalBlock(name, first, sum(p.size for p in block.output_ports()), inputs,
-                                               timing.continuous, first_state, n_states, timing.at_stages))
+                                               timing.continuous, first_state, n_states, timing.at_stages, i,
+                                               out.n_z, n_z))
+            out.n_z += n_z
             continue
         kind = "x" if timing.continuous else "d"
         refs: dict[sp.Symbol, Ref] = {eq.time: ("t",)}

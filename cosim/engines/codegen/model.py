@@ -46,7 +46,7 @@ NO_FAILURE, DIVERGED = -1, -2
 EV = {"times": 0, "rows": 1, "capacity": 2, "who": 3, "t": 4, "previous": 5, "count": 6, "what": 7,
       "tolerance": 8, "since": 9, "resume": 10}
 EV_HEADER = len(EV)
-CAUSES = {-1: "start", -2: "iteration", -3: "leaves zero"}
+CAUSES = {-1: "start", -2: "iteration", -3: "leaves zero", -4: "time event"}
 FAILURES = {"zeno": -3, "unsettled": -4, "log_full": -5}
 
 
@@ -88,9 +88,9 @@ def why_not_hybrid(diagram: BlockDiagram) -> str | None:
 
 def integrated_by_the_loop(block: Block) -> bool:
     """A continuous block without a symbolic form that the compiled loop integrates with the
-    others through a handle of entry points (``fmi2_model()``: a model-exchange FMU without event
-    indicators); a hybrid run with one needs the loop (no Python master around a kernel)."""
-    return block.sample_time.kind == "continuous" and hasattr(block, "fmi2_model") and not block.has_state_events()
+    others, its events located with theirs, through a handle of entry points (``fmi2_model()``: a
+    model-exchange FMU); a hybrid run with one needs the loop (no Python master around a kernel)."""
+    return block.sample_time.kind == "continuous" and hasattr(block, "fmi2_model")
 
 
 @cache
@@ -135,7 +135,9 @@ def structure_key(diagram: BlockDiagram) -> str:
         parts.append((name, type(block).__module__, type(block).__qualname__, _class_source_digest(type(block)),
                       block.width, structural, str(block.sample_time), sorted(block.feedthrough().items()),
                       [(p.name, p.size, repr(p.default)) for p in block.input_ports()],
-                      [(p.name, p.size) for p in block.output_ports()]))
+                      [(p.name, p.size) for p in block.output_ports()],
+                      # an external block's states and event indicators shape the loop too (an FMU)
+                      len(block.state_names()), block.has_state_events(), getattr(block, "n_event_indicators", 0)))
     parts.append(sorted((str(c.source), str(c.target)) for c in diagram.connections))
     return hashlib.sha256(repr(parts).encode()).hexdigest()[:32]
 
@@ -297,7 +299,8 @@ class GeneratedModel:
         starts = [diagram.blocks[name].initial_state() for name in plan.continuous]
         held = [diagram.blocks[t.name].initial_state() for t in plan.outputs if not t.continuous]
         every = {t.name: t.every for t in plan.outputs}
-        modes = [diagram.blocks[b["name"]].mode_starts() for b in self.manifest.get("event_blocks", [])]
+        modes = [diagram.blocks[b["name"]].mode_starts() for b in self.manifest.get("event_blocks", [])
+                 if not b.get("external")]  # (an FMU keeps its modes inside)
         return Values(p, np.ascontiguousarray(np.concatenate(starts) if starts else np.zeros(0), dtype=float),
                       np.ascontiguousarray(np.concatenate(held) if held else np.zeros(0), dtype=float),
                       np.array([every[name] for name in self.manifest["held"]] or [1], dtype=np.int64),

@@ -78,6 +78,7 @@ def plants(tmp_path_factory):
 
 @pytest.mark.parametrize("plant, interface, engine", [
     ("events", "me", "interpreted"),  # the FMU's switches located by the master, its modes in its FMU state
+    ("events", "me", "hybrid"),  # ... located by the compiled loop
     ("sign", "cs", "hybrid"),  # the CS FMU stepped by the compiled loop
     ("sign", "me", "hybrid"),  # the ME FMU integrated by the compiled loop
     ("sign", "cs", "interpreted"),
