@@ -1,5 +1,6 @@
 """Benchmark: the FMU-plant scenario with the plant as a model-exchange FMU (issue #17, point 1),
-against the native compiled diagram, side by side in one run.
+against the native compiled diagram, side by side in one run; and the plant as an FMI 3.0
+co-simulation FMU against the FMI 2.0 one.
 
     PYTHONPATH=. python benchmarks/me_plant.py [--repeat 3]
 
@@ -67,10 +68,37 @@ def me_plant(repeat: int) -> dict:
     return out
 
 
+def fmi3_cs_plant(repeat: int) -> dict:
+    """The plant as an FMI 3.0 co-simulation FMU against FMI 2.0, 50 s, fastest of ``repeat``, alternating."""
+    folder = Path(tempfile.mkdtemp(prefix="cosim_fmi3_"))
+    paper = cosim.load(ROOT / "diagrams" / "gierlak2019.yaml", SIGN)
+    runs: dict = {}
+    diagrams = {version: cosim.load(ROOT / "diagrams" / "gierlak2019_fmu_plant.yaml", [
+        f"plant.path={export_fmu(paper, ['arm', 'surface'], folder / f'plant{version}.fmu', fmi_version=version)}",
+        "plant.interface=cs"]) for version in (2, 3)}
+    for diagram in diagrams.values():
+        diagram.simulate(t_end=0.001)
+    times: dict = {2: [], 3: []}
+    for _ in range(repeat):
+        for version, diagram in diagrams.items():
+            seconds, runs[version] = _seconds(diagram.simulate)
+            times[version].append(seconds)
+    for diagram in diagrams.values():
+        diagram.close()
+    out = {"fmi2_s": min(times[2]), "fmi3_s": min(times[3]), "ratio": min(times[3]) / min(times[2]),
+           "stepped_by": runs[3].info.get("external_blocks_stepped_by"),
+           "equal": bool(np.array_equal(runs[2].data, runs[3].data))}
+    print(f"\n[17b] plant as a co-simulation FMU, 50 s: FMI 3.0 {out['fmi3_s']:.3f} s (stepped by the "
+          f"{out['stepped_by']}) vs FMI 2.0 {out['fmi2_s']:.3f} s -> {out['ratio']:.2f}x; equal: {out['equal']}")
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
-    me_plant(parser.parse_args().repeat)
+    repeat = parser.parse_args().repeat
+    me_plant(repeat)
+    fmi3_cs_plant(repeat)
 
 
 if __name__ == "__main__":

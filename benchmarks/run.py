@@ -25,7 +25,7 @@ import numpy as np
 
 import cosim
 from benchmarks.export_speed import export_speed
-from benchmarks.me_plant import me_plant
+from benchmarks.me_plant import fmi3_cs_plant, me_plant
 
 ROOT = Path(__file__).resolve().parent.parent
 DIAGRAM = ROOT / "diagrams" / "benchmark_arm_pd.yaml"
@@ -406,7 +406,7 @@ _MEMORY_PROBE = """
 import json, sys
 import cosim
 from benchmarks.export_speed import export_speed
-from benchmarks.me_plant import me_plant
+from benchmarks.me_plant import fmi3_cs_plant, me_plant
 def rss(field):
     for line in open("/proc/self/status"):
         if line.startswith(field):
@@ -454,7 +454,7 @@ def main() -> None:
     plant = fmu_plant(args.repeat)
     batch = batch_runs(args.batch, paper["cosim_python_us_per_step"])
     mem = memory()
-    exports, me = export_speed(args.repeat), me_plant(args.repeat)
+    exports, me, fmi3 = export_speed(args.repeat), me_plant(args.repeat), fmi3_cs_plant(args.repeat)
     loop_export = exports["closed loop (arm, surface, motion, force, controller)"]["median_s"]
     compiled = model["cosim diagram.simulate (compiled engine)"]
     python = model["cosim diagram.simulate (python engine)"]
@@ -483,6 +483,7 @@ def main() -> None:
          sampled["ratio_compiled_to_numba"] <= 1.5 and sampled["compiled_equals_interpreted"]),
         ("17a ME FMU plant (its events located) within 2x of native compiled", me["ratio"], "x",
          me["ratio"] <= 2 and me["default"]["equals_interpreted"]),
+        ("17b FMI 3.0 CS plant within 2x of the FMI 2.0 one", fmi3["ratio"], "x", fmi3["ratio"] <= 2 and fmi3["equal"]),
         ("17c the paper's closed loop (5 blocks) exports as one FMU in < 10 s", loop_export, "s", loop_export < 10),
         ("13b paper, continuous controller: compiled within 2x of numba", paper["ratio_compiled_to_numba"], "x",
          paper["ratio_compiled_to_numba"] <= 2),
@@ -496,7 +497,7 @@ def main() -> None:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({
         "benchmark_model": model, "paper": paper, "sampled_paper": sampled, "fmu_plant": plant, "batch": batch,
-        "memory": mem, "export": exports, "me_plant": me,
+        "memory": mem, "export": exports, "me_plant": me, "fmi3_cs_plant": fmi3,
         "targets": [{"target": n, "value": v, "unit": u, "pass": ok} for n, v, u, ok in targets],
         "repeat": args.repeat}, indent=2) + "\n")
     print(f"wrote {args.json}")

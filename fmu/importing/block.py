@@ -16,7 +16,7 @@
 from __future__ import annotations
 
 import math
-from ctypes import POINTER, byref, c_double, c_uint, c_void_p, cast
+from ctypes import POINTER, byref, c_double, c_uint
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +28,7 @@ from blocks.base import Block, ModelError, Port, SampleTime, SampleTimeError, St
 from fmu.importing.archive import ExtractedFmu, FmuError
 from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface, to_integer
 from fmu.importing.logs import FmuLog, fmu_logging_on, route, set_fmu_logging, status_text
-from fmu.importing.slave import MODEL_FUNCTIONS, Fmi2Model, Fmi2Slave
+from fmu.importing.slave import model_handle, slave_handle
 from fmu.importing.state import fmu_restore, fmu_snapshot
 
 __all__ = ["FmuBlock", "set_fmu_logging"]
@@ -243,33 +243,8 @@ class FmuBlock(Block):
                           (c_uint * max(1, len(out_vrs)))(*out_vrs), len(out_vrs), (c_double * max(1, len(out_vrs)))(),
                           np.cumsum([p.size for p in outs])[:-1].tolist())
 
-    def fmi2_slave(self):
-        """Once started: the FMI 2.0 co-simulation entry points and value references of this
-        instance, for a compiled loop to call directly (``cosim.engines.codegen.c.Fmi2Slave``); None
-        where that does not apply (FMI 3.0, model exchange, non-Real ports, feedthrough, and
-        direct_feedthrough=False, whose outputs at t = 0 take the inputs: the Python step does that)."""
-        if self._instance is None or self._bulk is None or self.kind != "cs" or self._feeds_through \
-                or not self.direct_feedthrough:
-            return None
-        dll, bulk = self._instance.dll, self._bulk
-        every = 1 if self.sample_time.kind != "discrete" else int(round(self.update_interval / self.communication_step))
-        return Fmi2Slave(self._instance.component, *(cast(getattr(dll, f), c_void_p).value for f in
-                                                     ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep")),
-                         bulk[0], bulk[3], every, self.update_interval)
-
-    def fmi2_model(self):
-        """Once started: the FMI 2.0 model-exchange entry points and value references of this
-        instance, for a compiled loop that integrates it with the other blocks and locates its
-        events (``Fmi2Model``); None where that does not apply (FMI 3.0, co-simulation, non-Real
-        ports)."""
-        if self._instance is None or self._bulk is None or self.kind != "me" \
-                or not self.fmu_interface.version.startswith("2"):
-            return None
-        dll, bulk = self._instance.dll, self._bulk
-        self._model = Fmi2Model(self._instance.component, *(cast(getattr(dll, f), c_void_p).value
-                                                            for f in MODEL_FUNCTIONS), bulk[0], bulk[3],
-                                self._next_event)
-        return self._model
+    fmi2_slave = slave_handle  # the entry points a compiled loop steps it through (fmu.importing.slave)
+    fmi2_model = model_handle  # ... or integrates it through (model exchange)
 
     def slave_error(self, what: str, t: float, status: int) -> ModelError:
         """The error for an FMI call of ``fmi2_slave()`` that returned ``status``."""

@@ -170,14 +170,13 @@ def _ports(variables: list[Any], version: str, by_vr: dict[int, Any], causality:
     chosen = [v for v in variables if v.causality == causality and v.type in _PORT_TYPES]
     taken: set[str] = set()
     ports: list[FmuPort] = []
-    if version.startswith("3"):
-        for v in chosen:
-            ports.append(FmuPort(unique_identifier(v.name, taken), [v], v.type, _size(v, by_vr), _unit(v),
-                                 f"{v.name}: {v.description or ''}".rstrip(": ")))
-        return ports
     groups: dict[str, list[tuple[int, Any]]] = {}
     order: list[str] = []
     for v in chosen:
+        if version.startswith("3") and getattr(v, "dimensions", None):  # an FMI 3.0 array: one port
+            groups[v.name] = [(0, v)]
+            order.append(v.name)
+            continue
         match = _ELEMENT.match(v.name)
         key = match.group(1) if match else v.name
         if key not in groups:
@@ -188,7 +187,11 @@ def _ports(variables: list[Any], version: str, by_vr: dict[int, Any], causality:
         members = sorted(groups[key], key=lambda item: item[0])
         indices = [i for i, _ in members]
         types = {v.type for _, v in members}
-        if indices == list(range(1, len(members) + 1)) and len(types) == 1:
+        if len(members) == 1 and not _ELEMENT.match(members[0][1].name):  # a scalar, or an FMI 3.0 array
+            v = members[0][1]
+            ports.append(FmuPort(unique_identifier(v.name, taken), [v], v.type, _size(v, by_vr), _unit(v),
+                                 f"{v.name}: {v.description or ''}".rstrip(": ")))
+        elif indices == list(range(1, len(members) + 1)) and len(types) == 1:
             vs = [v for _, v in members]
             ports.append(FmuPort(unique_identifier(key, taken), vs, vs[0].type, len(vs), _unit(vs[0]),
                                  f"{key}[1..{len(vs)}]: {vs[0].description or ''}".rstrip(": ")))

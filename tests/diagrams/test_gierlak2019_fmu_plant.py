@@ -182,3 +182,40 @@ def test_a_model_exchange_call_failing_inside_the_compiled_loop_names_block_call
     assert failed.status == "failed" and failed.message.startswith("block 'plant' at t = 0.5")
     assert "fmi2GetDerivatives returned ERROR" in failed.message
     assert len(failed.time) >= 500 and np.array_equal(failed.data, full.data[:len(failed.time)])
+
+
+def test_an_fmi3_co_simulation_plant_is_stepped_by_the_compiled_loop_as_the_fmi2_one(plant, tmp_path):
+    """FMI 3.0 (fmi3SetFloat64 / GetFloat64 / DoStep through the same handle): the same numbers as
+    the interpreted engine and as the FMI 2.0 export of the same plant. Its scalar u[1], u[2]
+    group into the port u as FMI 2.0's do."""
+    plant3 = tmp_path / "plant3.fmu"
+    sets = [text for override in SIGN_AT_STAGES for text in ("--set", override)]
+    assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), *sets, "--blocks", "arm,surface", "--fmi", "3",
+                 "-o", str(plant3)]) == 0
+    runs = {}
+    for name, path in (("fmi3", plant3), ("fmi2", plant)):
+        with cosim.load(FMU_DIAGRAM, [f"plant.path={path}", "plant.interface=cs", "simulation.t_end=2"]) as diagram:
+            runs[name] = diagram.simulate()
+            if name == "fmi3":
+                runs["interpreted"] = diagram.simulate(engine="interpreted")
+    assert runs["fmi3"].info["external_blocks_stepped_by"] == "compiled loop"
+    assert np.array_equal(runs["fmi3"].data, runs["interpreted"].data)
+    assert np.array_equal(runs["fmi3"].data, runs["fmi2"].data)
+
+
+def test_an_fmi3_model_exchange_plant_with_its_events_runs_in_the_compiled_loop_as_the_fmi2_one(tmp_path):
+    plants = {}
+    for version in ("2", "3"):
+        plants[version] = tmp_path / f"plant{version}.fmu"
+        assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), "--blocks", "arm,surface", "--fmi", version,
+                     "-o", str(plants[version])]) == 0
+    runs = {}
+    for version, path in plants.items():
+        with cosim.load(FMU_DIAGRAM, [f"plant.path={path}", "simulation.t_end=2"]) as diagram:
+            runs[version] = diagram.simulate()
+            if version == "3":
+                runs["interpreted"] = diagram.simulate(engine="interpreted")
+    assert runs["3"].info["external_blocks_stepped_by"] == "compiled loop" and runs["3"].info["events"] > 3
+    assert np.array_equal(runs["3"].data, runs["interpreted"].data)
+    assert runs["3"].info["event_log"] == runs["interpreted"].info["event_log"] == runs["2"].info["event_log"]
+    assert np.array_equal(runs["3"].data, runs["2"].data)

@@ -107,6 +107,10 @@ class CompiledModel(GeneratedModel):
                         which, call, status = (int(v) for v in slave_failure)
                         name = self.manifest["externals"][which]
                         what = CALLS[call]
+                        if self.diagram.blocks[name].fmu_interface.version.startswith("3"):
+                            what = what.replace("fmi2", "fmi3").replace("Real", "Float64").replace(
+                                "NewDiscreteStates", "UpdateDiscreteStates").replace(
+                                "GetDerivatives", "GetContinuousStateDerivatives")
                         error = self.diagram.blocks[name].slave_error(what, t_failure.value, status)
                         return Outcome(row, -1, t_failure.value, "failed", failed_message(name, t_failure.value,
                                                                                           str(error)))

@@ -11,6 +11,7 @@ master ``cosim_outputs`` (outputs at t_k) and ``cosim_step`` (updates and one Ru
 from __future__ import annotations
 
 from cosim.engines.codegen.c_events import event_functions, event_locator, rk_step_text
+from cosim.engines.codegen.c_externals import EXTERNAL_TYPES, model_functions, slave_functions
 from cosim.engines.codegen.lowering import (
     CPrinter,
     ExternalBlock,
@@ -68,106 +69,6 @@ def _block_functions(lb: LoweredBlock) -> str:
     return text
 
 
-def _slave_functions(e: int, block: ExternalBlock) -> str:
-    """Read the outputs of external block ``e``; set its inputs and step it (the call that
-    failed in ``*call``: 1 fmi2SetReal, 2 fmi2DoStep)."""
-    n_in, n_out = len(block.inputs), block.n_outputs
-    read = f"return s->get_real(s->component, s->out_vr, {n_out}, S + {block.first_output});" if n_out \
-        else "return 0;"
-    lines = [f"/* external block {e}: {block.name}, {n_in} inputs, {n_out} outputs */",
-             f"static int slave_outputs_{e}(const Slave *s, double *S) {{", "    (void)s; (void)S;", f"    {read}", "}",
-             f"static int slave_step_{e}(const Slave *s, const double *S, double t, int *call) {{",
-             f"    double u[DIM({n_in})];", "    (void)S; (void)u;"]
-    lines += [f"    u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs)]
-    if n_in:
-        lines += ["    *call = 1;", f"    {{ int status = s->set_real(s->component, s->in_vr, {n_in}, u);",
-                  "      if (status > 1) return status; }"]
-    lines += ["    *call = 2;", "    return s->do_step(s->component, t, s->interval, 1);", "}", ""]
-    return "\n".join(lines)
-
-
-def _model_functions(e: int, block: ExternalBlock) -> str:
-    """External block ``e``, a model-exchange FMU, through its Model handle (``me[e]``), as
-    ``FmuBlock`` calls it: time, states and inputs set, then the outputs, the derivatives or the
-    event indicators read; at a located event its event mode; after each step
-    completedIntegratorStep and, where the FMU asks (or, without indicators, its time event is
-    due), its event mode. A call that fails is noted in me_fail (which, call, status); from then
-    on every call is skipped and ``failed`` stops the run."""
-    n_in, n_out, n, first = len(block.inputs), block.n_outputs, block.n_states, block.first_state
-    nz, located = block.n_indicators, block.n_indicators > 0
-    inputs = "".join(f" u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs))
-
-    def sync(give_up: str) -> str:
-        check = "if (status > 1) {{ me_failed({e}, {call}, status); " + give_up + " }}"
-        lines = [f"    const Model *s = &me[{e}];", f"    double u[DIM({n_in})];", "    int status;",
-                 "    (void)S; (void)u;", f"    if (me == NULL || me_fail[0] >= 0) {give_up}",
-                 f"   {inputs}" if n_in else "",
-                 "    status = s->set_time(s->component, t); " + check.format(e=e, call=3),
-                 (f"    status = s->set_states(s->component, x + {first}, {n}); " + check.format(e=e, call=4))
-                 if n else "",
-                 (f"    status = s->set_real(s->component, s->in_vr, {n_in}, u); " + check.format(e=e, call=1))
-                 if n_in else ""]
-        return "\n".join(line for line in lines if line)
-
-    def call(text: str, code: int, give_up: str = "return;") -> str:
-        return f"    status = {text}; if (status > 1) {{ me_failed({e}, {code}, status); {give_up} }}"
-
-    read = call(f"s->get_real(s->component, s->out_vr, {n_out}, S + {block.first_output})", 0) if n_out else ""
-    derivatives = call(f"s->get_derivatives(s->component, dx + {first}, {n})", 5) if n else ""
-    # the event mode, as FmuBlock._event: the discrete update until it settles, the states read back
-    event_mode = "\n".join([
-        call("s->enter_event_mode(s->component)", 7, "GIVE_UP"),
-        "    do {",
-        "    " + call("s->new_discrete_states(s->component, &info)", 8, "GIVE_UP"),
-        "        changed |= info.valuesOfContinuousStatesChanged;",
-        f"        if (info.terminateSimulation) {{ me_failed({e}, 8, 3); GIVE_UP }}",
-        "    } while (info.newDiscreteStatesNeeded);",
-        "    ((Model *)s)->next_event = info.nextEventTimeDefined ? info.nextEventTime : INFINITY;",
-        call("s->enter_continuous_time_mode(s->component)", 9, "GIVE_UP"),
-        (f"    if (changed) {{ status = s->get_states(s->component, x + {first}, {n}); "
-         f"if (status > 1) {{ me_failed({e}, 10, status); GIVE_UP }} }}") if n else "    (void)changed;"])
-    due = "enter" if located else "enter || t >= s->next_event - 1e-12 * fmax(1.0, fabs(t))"
-    text = f"""/* external block {e}: {block.name}, a model-exchange FMU: {n} states, {n_in} inputs, {n_out} outputs,
-   {nz} event indicators */
-static void me_outputs_{e}(double t, const double *x, double *S) {{
-{sync("return;")}
-{read}
-}}
-static void me_derivatives_{e}(double t, const double *x, const double *S, double *dx) {{
-{sync("return;")}
-{derivatives}
-    (void)dx;
-}}
-static void me_completed_{e}(double t, double *x) {{
-    const Model *s = &me[{e}];
-    fmi2_event_info info;
-    int status, enter = 0, terminate = 0, changed = 0;
-    if (me == NULL || me_fail[0] >= 0) return;
-{call("s->set_time(s->component, t)", 3)}
-{call(f"s->set_states(s->component, x + {first}, {n})", 4) if n else ""}
-{call("s->completed(s->component, 1, &enter, &terminate)", 6)}
-    if (terminate) {{ me_failed({e}, 6, 3); return; }}
-    if (!({due})) return;  /* (with indicators the master located its state and time events) */
-{event_mode.replace("GIVE_UP", "return;")}
-}}
-"""
-    if located:
-        text += f"""static void me_indicators_{e}(double t, const double *x, const double *S, double *z) {{
-{sync("return;")}
-{call(f"s->get_event_indicators(s->component, z + {block.first_indicator}, {nz})", 11)}
-}}
-/* the event located at t: its event mode; an FMU keeps its modes inside (what changed shows in the signals) */
-static int me_event_{e}(double t, double *x, const double *S) {{
-    fmi2_event_info info;
-    int changed = 0;
-{sync("return 0;")}
-{event_mode.replace("GIVE_UP", "return 0;")}
-    return 0;
-}}
-"""
-    return text
-
-
 def _hit(lb: LoweredBlock, held: list[str]) -> str:
     """The C condition of a held block's hit at point n (its every-value a run-time argument)."""
     return f"n % ev[{held.index(lb.name)}] == 0"
@@ -179,7 +80,7 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
     plan = lowered.plan
     blocks = {lb.name: lb for lb in lowered.blocks}
     functions = [_block_functions(lb) for lb in lowered.blocks]
-    functions += [_model_functions(e, block) if block.continuous else _slave_functions(e, block)
+    functions += [model_functions(e, block) if block.continuous else slave_functions(e, block)
                   for e, block in enumerate(lowered.externals)]
     models = {block.name: e for e, block in enumerate(lowered.externals) if block.continuous}
     call = "    outputs_{0}(t, x, d, m, p, r, S, g);"
@@ -221,58 +122,7 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
 #define NZ {lowered.n_z}
 #define DIM(n) ((n) > 0 ? (n) : 1)
 
-/* an external block stepped through the FMI 2.0 co-simulation API (fmu.importing.slave.Fmi2Slave) */
-typedef int (*fmi2_set_real)(void *, const unsigned int *, size_t, const double *);
-typedef int (*fmi2_get_real)(void *, const unsigned int *, size_t, double *);
-typedef int (*fmi2_do_step)(void *, double, double, int);
-typedef struct {{
-    void *component;
-    fmi2_set_real set_real;
-    fmi2_get_real get_real;
-    fmi2_do_step do_step;
-    const unsigned int *in_vr, *out_vr;
-    long every;
-    double interval;
-}} Slave;
-
-/* an external block integrated with the others through the FMI 2.0 model-exchange API
-   (fmu.importing.slave.Fmi2Model); me and me_fail are set by cosim_run_slaves */
-typedef struct {{
-    int newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
-        valuesOfContinuousStatesChanged, nextEventTimeDefined;
-    double nextEventTime;
-}} fmi2_event_info;
-typedef int (*fmi2_set_time)(void *, double);
-typedef int (*fmi2_set_vector)(void *, const double *, size_t);
-typedef int (*fmi2_get_vector)(void *, double *, size_t);
-typedef int (*fmi2_completed)(void *, int, int *, int *);
-typedef int (*fmi2_mode)(void *);
-typedef int (*fmi2_new_discrete)(void *, fmi2_event_info *);
-typedef struct {{
-    void *component;
-    fmi2_set_time set_time;
-    fmi2_set_vector set_states;
-    fmi2_set_real set_real;
-    fmi2_get_real get_real;
-    fmi2_get_vector get_derivatives;
-    fmi2_completed completed;
-    fmi2_mode enter_event_mode;
-    fmi2_new_discrete new_discrete_states;
-    fmi2_mode enter_continuous_time_mode;
-    fmi2_get_vector get_states;
-    fmi2_get_vector get_event_indicators;
-    const unsigned int *in_vr, *out_vr;
-    double next_event;
-}} Model;
-static const Model *me = NULL;
-static long me_no_failure[3] = {{-1, -1, -1}};
-static long *me_fail = me_no_failure;
-/* every entry point but cosim_run_slaves: no model handles (the last call's are gone) */
-#define NO_MODELS do {{ me = NULL; me_fail = me_no_failure; me_no_failure[0] = -1; }} while (0)
-static void me_failed(int e, int call, int status) {{
-    if (me_fail[0] < 0) {{ me_fail[0] = e; me_fail[1] = call; me_fail[2] = status; }}
-}}
-
+{EXTERNAL_TYPES}
 {chr(10).join(functions)}
 /* 1. outputs at communication point n, in evaluation order (held blocks at their hits) */
 static void outputs(long n, double t, const double *x, const double *d, const double *m, const double *p, double *r,

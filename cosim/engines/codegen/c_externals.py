@@ -1,0 +1,212 @@
+"""The C of the blocks a compiled loop calls through an FMU's entry points (hybrid runs): the
+handle structs the Python side fills (``fmu.importing.slave``: ``Fmi2Slave``, ``Fmi2Model``; FMI
+3.0's functions behind the same fields, the calls whose signatures differ wrapped once), the
+co-simulation slaves' read and step, and the model-exchange FMUs' outputs, derivatives, event
+indicators, event mode and completed steps, as ``FmuBlock`` makes those calls."""
+
+from __future__ import annotations
+
+from cosim.engines.codegen.lowering import ExternalBlock, c_reference
+
+__all__ = ["EXTERNAL_TYPES", "model_functions", "slave_functions"]
+
+EXTERNAL_TYPES = """
+/* an external block stepped through the FMI 2.0 co-simulation API (fmu.importing.slave.Fmi2Slave) */
+typedef int (*fmi2_set_real)(void *, const unsigned int *, size_t, const double *);
+typedef int (*fmi2_get_real)(void *, const unsigned int *, size_t, double *);
+typedef int (*fmi2_do_step)(void *, double, double, int);
+typedef struct {
+    void *component;
+    fmi2_set_real set_real;
+    fmi2_get_real get_real;
+    fmi2_do_step do_step;
+    const unsigned int *in_vr, *out_vr;
+    long every;
+    double interval;
+    long version, n_in_vr, n_out_vr;  /* FMI 3.0: fmi3SetFloat64 / fmi3GetFloat64 / fmi3DoStep behind the fields */
+} Slave;
+typedef int (*fmi3_set_float64)(void *, const unsigned int *, size_t, const double *, size_t);
+typedef int (*fmi3_get_float64)(void *, const unsigned int *, size_t, double *, size_t);
+typedef int (*fmi3_do_step)(void *, double, double, _Bool, _Bool *, _Bool *, _Bool *, double *);
+
+/* an external block integrated with the others through the FMI 2.0 model-exchange API
+   (fmu.importing.slave.Fmi2Model); me and me_fail are set by cosim_run_slaves */
+typedef struct {
+    int newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
+        valuesOfContinuousStatesChanged, nextEventTimeDefined;
+    double nextEventTime;
+} fmi2_event_info;
+typedef int (*fmi2_set_time)(void *, double);
+typedef int (*fmi2_set_vector)(void *, const double *, size_t);
+typedef int (*fmi2_get_vector)(void *, double *, size_t);
+typedef int (*fmi2_completed)(void *, int, int *, int *);
+typedef int (*fmi2_mode)(void *);
+typedef int (*fmi2_new_discrete)(void *, fmi2_event_info *);
+typedef struct {
+    void *component;
+    fmi2_set_time set_time;
+    fmi2_set_vector set_states;
+    fmi2_set_real set_real;
+    fmi2_get_real get_real;
+    fmi2_get_vector get_derivatives;
+    fmi2_completed completed;
+    fmi2_mode enter_event_mode;
+    fmi2_new_discrete new_discrete_states;
+    fmi2_mode enter_continuous_time_mode;
+    fmi2_get_vector get_states;
+    fmi2_get_vector get_event_indicators;
+    const unsigned int *in_vr, *out_vr;
+    double next_event;
+    long version, n_in_vr, n_out_vr;  /* FMI 3.0: the fmi3 functions behind the fields (me_* call them so) */
+} Model;
+typedef int (*fmi3_completed)(void *, _Bool, _Bool *, _Bool *);
+typedef int (*fmi3_update_discrete)(void *, _Bool *, _Bool *, _Bool *, _Bool *, _Bool *, double *);
+/* the calls whose FMI 3.0 signature differs from FMI 2.0's */
+static int me_set_real(const Model *s, const double *u, size_t n) {
+    return s->version == 3 ? ((fmi3_set_float64)s->set_real)(s->component, s->in_vr, s->n_in_vr, u, n)
+                           : s->set_real(s->component, s->in_vr, n, u);
+}
+static int me_get_real(const Model *s, double *y, size_t n) {
+    return s->version == 3 ? ((fmi3_get_float64)s->get_real)(s->component, s->out_vr, s->n_out_vr, y, n)
+                           : s->get_real(s->component, s->out_vr, n, y);
+}
+static int me_completed_step(const Model *s, int *enter, int *terminate) {
+    _Bool e = 0, t = 0;
+    int status;
+    if (s->version != 3) return s->completed(s->component, 1, enter, terminate);
+    status = ((fmi3_completed)s->completed)(s->component, 1, &e, &t);
+    *enter = e; *terminate = t;
+    return status;
+}
+static int me_update_discrete(const Model *s, fmi2_event_info *info) {
+    _Bool need = 0, terminate = 0, nominals = 0, values = 0, defined = 0;
+    double next = 0.0;
+    int status;
+    if (s->version != 3) return s->new_discrete_states(s->component, info);
+    status = ((fmi3_update_discrete)s->new_discrete_states)(s->component, &need, &terminate, &nominals, &values,
+                                                            &defined, &next);
+    info->newDiscreteStatesNeeded = need; info->terminateSimulation = terminate;
+    info->nominalsOfContinuousStatesChanged = nominals; info->valuesOfContinuousStatesChanged = values;
+    info->nextEventTimeDefined = defined; info->nextEventTime = next;
+    return status;
+}
+static const Model *me = NULL;
+static long me_no_failure[3] = {-1, -1, -1};
+static long *me_fail = me_no_failure;
+/* every entry point but cosim_run_slaves: no model handles (the last call's are gone) */
+#define NO_MODELS do { me = NULL; me_fail = me_no_failure; me_no_failure[0] = -1; } while (0)
+static void me_failed(int e, int call, int status) {
+    if (me_fail[0] < 0) { me_fail[0] = e; me_fail[1] = call; me_fail[2] = status; }
+}
+"""
+
+
+def slave_functions(e: int, block: ExternalBlock) -> str:
+    """Read the outputs of external block ``e``; set its inputs and step it (the call that
+    failed in ``*call``: 1 fmi2SetReal, 2 fmi2DoStep)."""
+    n_in, n_out = len(block.inputs), block.n_outputs
+    read = (f"return s->version == 3 ? ((fmi3_get_float64)s->get_real)(s->component, s->out_vr, s->n_out_vr, "
+            f"S + {block.first_output}, {n_out}) : s->get_real(s->component, s->out_vr, {n_out}, "
+            f"S + {block.first_output});") if n_out else "return 0;"
+    lines = [f"/* external block {e}: {block.name}, {n_in} inputs, {n_out} outputs */",
+             f"static int slave_outputs_{e}(const Slave *s, double *S) {{", "    (void)s; (void)S;", f"    {read}", "}",
+             f"static int slave_step_{e}(const Slave *s, const double *S, double t, int *call) {{",
+             f"    double u[DIM({n_in})];", "    (void)S; (void)u;"]
+    lines += [f"    u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs)]
+    if n_in:
+        lines += ["    *call = 1;",
+                  f"    {{ int status = s->version == 3 ? ((fmi3_set_float64)s->set_real)(s->component, s->in_vr, "
+                  f"s->n_in_vr, u, {n_in}) : s->set_real(s->component, s->in_vr, {n_in}, u);",
+                  "      if (status > 1) return status; }"]
+    lines += ["    *call = 2;",
+              "    if (s->version == 3) {  /* an FMU that asks to terminate fails the step, as FmuBlock.update */",
+              "        _Bool event = 0, terminate = 0, early = 0;",
+              "        double last = t;",
+              "        int status = ((fmi3_do_step)s->do_step)(s->component, t, s->interval, 1, &event, &terminate, "
+              "&early, &last);",
+              "        return status <= 1 && terminate ? 3 : status;",
+              "    }",
+              "    return s->do_step(s->component, t, s->interval, 1);", "}", ""]
+    return "\n".join(lines)
+
+
+def model_functions(e: int, block: ExternalBlock) -> str:
+    """External block ``e``, a model-exchange FMU, through its Model handle (``me[e]``), as
+    ``FmuBlock`` calls it: time, states and inputs set, then the outputs, the derivatives or the
+    event indicators read; at a located event its event mode; after each step
+    completedIntegratorStep and, where the FMU asks (or, without indicators, its time event is
+    due), its event mode. A call that fails is noted in me_fail (which, call, status); from then
+    on every call is skipped and ``failed`` stops the run."""
+    n_in, n_out, n, first = len(block.inputs), block.n_outputs, block.n_states, block.first_state
+    nz, located = block.n_indicators, block.n_indicators > 0
+    inputs = "".join(f" u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs))
+
+    def sync(give_up: str) -> str:
+        check = "if (status > 1) {{ me_failed({e}, {call}, status); " + give_up + " }}"
+        lines = [f"    const Model *s = &me[{e}];", f"    double u[DIM({n_in})];", "    int status;",
+                 "    (void)S; (void)u;", f"    if (me == NULL || me_fail[0] >= 0) {give_up}",
+                 f"   {inputs}" if n_in else "",
+                 "    status = s->set_time(s->component, t); " + check.format(e=e, call=3),
+                 (f"    status = s->set_states(s->component, x + {first}, {n}); " + check.format(e=e, call=4))
+                 if n else "",
+                 (f"    status = me_set_real(s, u, {n_in}); " + check.format(e=e, call=1))
+                 if n_in else ""]
+        return "\n".join(line for line in lines if line)
+
+    def call(text: str, code: int, give_up: str = "return;") -> str:
+        return f"    status = {text}; if (status > 1) {{ me_failed({e}, {code}, status); {give_up} }}"
+
+    read = call(f"me_get_real(s, S + {block.first_output}, {n_out})", 0) if n_out else ""
+    derivatives = call(f"s->get_derivatives(s->component, dx + {first}, {n})", 5) if n else ""
+    # the event mode, as FmuBlock._event: the discrete update until it settles, the states read back
+    event_mode = "\n".join([
+        call("s->enter_event_mode(s->component)", 7, "GIVE_UP"),
+        "    do {",
+        "    " + call("me_update_discrete(s, &info)", 8, "GIVE_UP"),
+        "        changed |= info.valuesOfContinuousStatesChanged;",
+        f"        if (info.terminateSimulation) {{ me_failed({e}, 8, 3); GIVE_UP }}",
+        "    } while (info.newDiscreteStatesNeeded);",
+        "    ((Model *)s)->next_event = info.nextEventTimeDefined ? info.nextEventTime : INFINITY;",
+        call("s->enter_continuous_time_mode(s->component)", 9, "GIVE_UP"),
+        (f"    if (changed) {{ status = s->get_states(s->component, x + {first}, {n}); "
+         f"if (status > 1) {{ me_failed({e}, 10, status); GIVE_UP }} }}") if n else "    (void)changed;"])
+    due = "enter" if located else "enter || t >= s->next_event - 1e-12 * fmax(1.0, fabs(t))"
+    text = f"""/* external block {e}: {block.name}, a model-exchange FMU: {n} states, {n_in} inputs, {n_out} outputs,
+   {nz} event indicators */
+static void me_outputs_{e}(double t, const double *x, double *S) {{
+{sync("return;")}
+{read}
+}}
+static void me_derivatives_{e}(double t, const double *x, const double *S, double *dx) {{
+{sync("return;")}
+{derivatives}
+    (void)dx;
+}}
+static void me_completed_{e}(double t, double *x) {{
+    const Model *s = &me[{e}];
+    fmi2_event_info info;
+    int status, enter = 0, terminate = 0, changed = 0;
+    if (me == NULL || me_fail[0] >= 0) return;
+{call("s->set_time(s->component, t)", 3)}
+{call(f"s->set_states(s->component, x + {first}, {n})", 4) if n else ""}
+{call("me_completed_step(s, &enter, &terminate)", 6)}
+    if (terminate) {{ me_failed({e}, 6, 3); return; }}
+    if (!({due})) return;  /* (with indicators the master located its state and time events) */
+{event_mode.replace("GIVE_UP", "return;")}
+}}
+"""
+    if located:
+        text += f"""static void me_indicators_{e}(double t, const double *x, const double *S, double *z) {{
+{sync("return;")}
+{call(f"s->get_event_indicators(s->component, z + {block.first_indicator}, {nz})", 11)}
+}}
+/* the event located at t: its event mode; an FMU keeps its modes inside (what changed shows in the signals) */
+static int me_event_{e}(double t, double *x, const double *S) {{
+    fmi2_event_info info;
+    int changed = 0;
+{sync("return 0;")}
+{event_mode.replace("GIVE_UP", "return 0;")}
+    return 0;
+}}
+"""
+    return text
