@@ -173,3 +173,16 @@ def test_an_fmu_that_cannot_serialise_its_state_says_so_and_keeps_the_rows(plant
     assert result.state is None and result.status == "failed"
     assert "block 'plant'" in result.message and "cannot serialise its state" in result.message
     assert len(result.time) == 201
+
+
+def test_an_fmu_plant_state_file_goes_on_in_a_new_process(plants, tmp_path):
+    """The FMU's serialised state restored into an instance of a new process (the model-exchange
+    plant with its switches inside, in the compiled loop)."""
+    overrides = [f"plant.path={plants['events']}", "simulation.t_end=1.5"]
+    with cosim.load(FMU_PLANT, overrides) as diagram:
+        full = diagram.simulate()
+        saved = diagram.simulate(t_end=0.6, keep_state=True).state.save(tmp_path / "at_0.6s.npz")
+    code = (f"import cosim, numpy as np\nwith cosim.load({str(FMU_PLANT)!r}, {overrides!r}) as d:\n"
+            f"    r = d.simulate(start={str(saved)!r})\nnp.save({str(tmp_path / 'rest.npy')!r}, r.data)")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).resolve().parents[3])
+    assert np.array_equal(np.load(tmp_path / "rest.npy"), full.data[600:])
