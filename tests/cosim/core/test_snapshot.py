@@ -175,10 +175,11 @@ def test_an_fmu_that_cannot_serialise_its_state_says_so_and_keeps_the_rows(plant
     assert len(result.time) == 201
 
 
-def test_an_fmu_plant_state_file_goes_on_in_a_new_process(plants, tmp_path):
-    """The FMU's serialised state restored into an instance of a new process (the model-exchange
-    plant with its switches inside, in the compiled loop)."""
-    overrides = [f"plant.path={plants['events']}", "simulation.t_end=1.5"]
+@pytest.mark.parametrize("plant, interface", [("events", "me"), ("sign", "cs")])
+def test_an_fmu_plant_state_file_goes_on_in_a_new_process(plants, tmp_path, plant, interface):
+    """The FMU's serialised state restored into an instance of a new process (both run by the
+    compiled loop: the model-exchange plant with its switches inside, the co-simulation plant)."""
+    overrides = [f"plant.path={plants[plant]}", f"plant.interface={interface}", "simulation.t_end=1.5"]
     with cosim.load(FMU_PLANT, overrides) as diagram:
         full = diagram.simulate()
         saved = diagram.simulate(t_end=0.6, keep_state=True).state.save(tmp_path / "at_0.6s.npz")
