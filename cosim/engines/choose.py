@@ -4,8 +4,9 @@
 * ``python``: the same loop generated as Python (no compiler needed);
 * ``interpreted``: the reference master, block by block (any block: FMUs, plain Python blocks);
 * ``auto``: compiled (python without gcc), else hybrid (the blocks without a symbolic form are
-  held, non-feedthrough blocks such as co-simulation FMUs: stepped by the compiled loop or by the
-  interpreted master around a compiled kernel), else interpreted.
+  model-exchange FMUs, integrated by the compiled loop, or held, non-feedthrough blocks such as
+  co-simulation FMUs: stepped by the compiled loop or by the interpreted master around a compiled
+  kernel), else interpreted.
 
 Every engine gives the same numbers, bit for bit, where it can run a diagram.
 """
@@ -92,7 +93,7 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
                 start.check(diagram, simulation, "interpreted")
             result = Master(diagram, simulation).run(progress=progress, **snapshot)
             result.info.update(engine="interpreted", python_because=f"{reason}; an external block cannot be "
-                               "called from the compiled loop (FMI 3.0 or non-Real ports)")
+                               "called from the compiled loop (its ports are not all Real / Float64)")
             return result
         if result is None:
             result = Master(diagram, simulation, kernel=model).run(progress=progress, **snapshot)

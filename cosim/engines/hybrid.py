@@ -74,9 +74,9 @@ class Kernel:
 
 def run_with_slaves(model: CompiledModel, diagram: BlockDiagram, simulation: Simulation,
                     start: SimulationState | None = None, keep_state: bool = False) -> Result | None:
-    """A hybrid run in one C loop: the external blocks (FMI 2.0 FMUs with Real ports:
-    co-simulation ones without feedthrough, stepped through their ``fmi2_slave()`` handles;
-    model-exchange ones without event indicators, integrated with the compiled blocks through
+    """A hybrid run in one C loop: the external blocks (FMI 2.0 / 3.0 FMUs with Real / Float64
+    ports: co-simulation ones without feedthrough, stepped through their ``fmi2_slave()`` handles;
+    model-exchange ones, integrated with the compiled blocks and their events located, through
     their ``fmi2_model()`` handles) started here. None when some external block cannot be run
     so (the caller runs a Python master instead)."""
     externals = [diagram.blocks[name] for name in model.manifest.get("externals", [])]

@@ -21,10 +21,14 @@ from fmu.importing.slave import Fmi2Model, Fmi2Slave
 
 __all__ = ["CompiledModel"]
 
-#: the FMI calls of external blocks, by the code the generated loop reports (c_source)
-CALLS = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives",
-         "fmi2CompletedIntegratorStep", "fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
-         "fmi2GetContinuousStates", "fmi2GetEventIndicators")
+#: the FMI calls of external blocks by FMI version, in the order of the codes the loop reports (c_externals)
+CALLS = {2: ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2SetTime", "fmi2SetContinuousStates",
+             "fmi2GetDerivatives", "fmi2CompletedIntegratorStep", "fmi2EnterEventMode", "fmi2NewDiscreteStates",
+             "fmi2EnterContinuousTimeMode", "fmi2GetContinuousStates", "fmi2GetEventIndicators"),
+         3: ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep", "fmi3SetTime", "fmi3SetContinuousStates",
+             "fmi3GetContinuousStateDerivatives", "fmi3CompletedIntegratorStep", "fmi3EnterEventMode",
+             "fmi3UpdateDiscreteStates", "fmi3EnterContinuousTimeMode", "fmi3GetContinuousStates",
+             "fmi3GetEventIndicators")}
 
 
 class CompiledModel(GeneratedModel):
@@ -106,11 +110,7 @@ class CompiledModel(GeneratedModel):
                     if slave_failure[0] >= 0:
                         which, call, status = (int(v) for v in slave_failure)
                         name = self.manifest["externals"][which]
-                        what = CALLS[call]
-                        if self.diagram.blocks[name].fmu_interface.version.startswith("3"):
-                            what = what.replace("fmi2", "fmi3").replace("Real", "Float64").replace(
-                                "NewDiscreteStates", "UpdateDiscreteStates").replace(
-                                "GetDerivatives", "GetContinuousStateDerivatives")
+                        what = CALLS[int(self.diagram.blocks[name].fmu_interface.version[0])][call]
                         error = self.diagram.blocks[name].slave_error(what, t_failure.value, status)
                         return Outcome(row, -1, t_failure.value, "failed", failed_message(name, t_failure.value,
                                                                                           str(error)))

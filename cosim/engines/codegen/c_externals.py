@@ -11,7 +11,7 @@ from cosim.engines.codegen.lowering import ExternalBlock, c_reference
 __all__ = ["EXTERNAL_TYPES", "model_functions", "slave_functions"]
 
 EXTERNAL_TYPES = """
-/* an external block stepped through the FMI 2.0 co-simulation API (fmu.importing.slave.Fmi2Slave) */
+/* an external block stepped through the co-simulation API (fmu.importing.slave.Fmi2Slave) */
 typedef int (*fmi2_set_real)(void *, const unsigned int *, size_t, const double *);
 typedef int (*fmi2_get_real)(void *, const unsigned int *, size_t, double *);
 typedef int (*fmi2_do_step)(void *, double, double, int);
@@ -28,8 +28,17 @@ typedef struct {
 typedef int (*fmi3_set_float64)(void *, const unsigned int *, size_t, const double *, size_t);
 typedef int (*fmi3_get_float64)(void *, const unsigned int *, size_t, double *, size_t);
 typedef int (*fmi3_do_step)(void *, double, double, _Bool, _Bool *, _Bool *, _Bool *, double *);
+/* FMI 2.0's fmi2SetReal/GetReal and FMI 3.0's fmi3SetFloat64/GetFloat64 behind one call: FMI 3.0
+   counts the value references (n_vr) apart from the values (n; an array variable has one for many) */
+static int set_reals(long version, fmi2_set_real f, void *c, const unsigned int *vr, long n_vr, const double *u,
+                     size_t n) {
+    return version == 3 ? ((fmi3_set_float64)f)(c, vr, n_vr, u, n) : f(c, vr, n, u);
+}
+static int get_reals(long version, fmi2_get_real f, void *c, const unsigned int *vr, long n_vr, double *y, size_t n) {
+    return version == 3 ? ((fmi3_get_float64)f)(c, vr, n_vr, y, n) : f(c, vr, n, y);
+}
 
-/* an external block integrated with the others through the FMI 2.0 model-exchange API
+/* an external block integrated with the others through the model-exchange API
    (fmu.importing.slave.Fmi2Model); me and me_fail are set by cosim_run_slaves */
 typedef struct {
     int newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
@@ -61,15 +70,7 @@ typedef struct {
 } Model;
 typedef int (*fmi3_completed)(void *, _Bool, _Bool *, _Bool *);
 typedef int (*fmi3_update_discrete)(void *, _Bool *, _Bool *, _Bool *, _Bool *, _Bool *, double *);
-/* the calls whose FMI 3.0 signature differs from FMI 2.0's */
-static int me_set_real(const Model *s, const double *u, size_t n) {
-    return s->version == 3 ? ((fmi3_set_float64)s->set_real)(s->component, s->in_vr, s->n_in_vr, u, n)
-                           : s->set_real(s->component, s->in_vr, n, u);
-}
-static int me_get_real(const Model *s, double *y, size_t n) {
-    return s->version == 3 ? ((fmi3_get_float64)s->get_real)(s->component, s->out_vr, s->n_out_vr, y, n)
-                           : s->get_real(s->component, s->out_vr, n, y);
-}
+/* the other calls whose FMI 3.0 signature differs from FMI 2.0's */
 static int me_completed_step(const Model *s, int *enter, int *terminate) {
     _Bool e = 0, t = 0;
     int status;
@@ -103,11 +104,10 @@ static void me_failed(int e, int call, int status) {
 
 def slave_functions(e: int, block: ExternalBlock) -> str:
     """Read the outputs of external block ``e``; set its inputs and step it (the call that
-    failed in ``*call``: 1 fmi2SetReal, 2 fmi2DoStep)."""
+    failed in ``*call``: 1 set, 2 step)."""
     n_in, n_out = len(block.inputs), block.n_outputs
-    read = (f"return s->version == 3 ? ((fmi3_get_float64)s->get_real)(s->component, s->out_vr, s->n_out_vr, "
-            f"S + {block.first_output}, {n_out}) : s->get_real(s->component, s->out_vr, {n_out}, "
-            f"S + {block.first_output});") if n_out else "return 0;"
+    read = (f"return get_reals(s->version, s->get_real, s->component, s->out_vr, s->n_out_vr, "
+            f"S + {block.first_output}, {n_out});") if n_out else "return 0;"
     lines = [f"/* external block {e}: {block.name}, {n_in} inputs, {n_out} outputs */",
              f"static int slave_outputs_{e}(const Slave *s, double *S) {{", "    (void)s; (void)S;", f"    {read}", "}",
              f"static int slave_step_{e}(const Slave *s, const double *S, double t, int *call) {{",
@@ -115,8 +115,8 @@ def slave_functions(e: int, block: ExternalBlock) -> str:
     lines += [f"    u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs)]
     if n_in:
         lines += ["    *call = 1;",
-                  f"    {{ int status = s->version == 3 ? ((fmi3_set_float64)s->set_real)(s->component, s->in_vr, "
-                  f"s->n_in_vr, u, {n_in}) : s->set_real(s->component, s->in_vr, {n_in}, u);",
+                  f"    {{ int status = set_reals(s->version, s->set_real, s->component, s->in_vr, s->n_in_vr, u, "
+                  f"{n_in});",
                   "      if (status > 1) return status; }"]
     lines += ["    *call = 2;",
               "    if (s->version == 3) {  /* an FMU that asks to terminate fails the step, as FmuBlock.update */",
@@ -141,22 +141,21 @@ def model_functions(e: int, block: ExternalBlock) -> str:
     nz, located = block.n_indicators, block.n_indicators > 0
     inputs = "".join(f" u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs))
 
-    def sync(give_up: str) -> str:
-        check = "if (status > 1) {{ me_failed({e}, {call}, status); " + give_up + " }}"
-        lines = [f"    const Model *s = &me[{e}];", f"    double u[DIM({n_in})];", "    int status;",
-                 "    (void)S; (void)u;", f"    if (me == NULL || me_fail[0] >= 0) {give_up}",
-                 f"   {inputs}" if n_in else "",
-                 "    status = s->set_time(s->component, t); " + check.format(e=e, call=3),
-                 (f"    status = s->set_states(s->component, x + {first}, {n}); " + check.format(e=e, call=4))
-                 if n else "",
-                 (f"    status = me_set_real(s, u, {n_in}); " + check.format(e=e, call=1))
-                 if n_in else ""]
-        return "\n".join(line for line in lines if line)
-
     def call(text: str, code: int, give_up: str = "return;") -> str:
         return f"    status = {text}; if (status > 1) {{ me_failed({e}, {code}, status); {give_up} }}"
 
-    read = call(f"me_get_real(s, S + {block.first_output}, {n_out})", 0) if n_out else ""
+    def sync(give_up: str) -> str:  # time, states and inputs set, as FmuBlock._sync
+        lines = [f"    const Model *s = &me[{e}];", f"    double u[DIM({n_in})];", "    int status;",
+                 "    (void)S; (void)u;", f"    if (me == NULL || me_fail[0] >= 0) {give_up}",
+                 f"   {inputs}" if n_in else "",
+                 call("s->set_time(s->component, t)", 3, give_up),
+                 call(f"s->set_states(s->component, x + {first}, {n})", 4, give_up) if n else "",
+                 call(f"set_reals(s->version, s->set_real, s->component, s->in_vr, s->n_in_vr, u, {n_in})", 1,
+                      give_up) if n_in else ""]
+        return "\n".join(line for line in lines if line)
+
+    read = call(f"get_reals(s->version, s->get_real, s->component, s->out_vr, s->n_out_vr, S + {block.first_output}, "
+                f"{n_out})", 0) if n_out else ""
     derivatives = call(f"s->get_derivatives(s->component, dx + {first}, {n})", 5) if n else ""
     # the event mode, as FmuBlock._event: the discrete update until it settles, the states read back
     event_mode = "\n".join([

@@ -3,7 +3,7 @@ equations (``lowering``), operation by operation as the interpreted engine perfo
 round alike.
 
 Entry points of the library: ``cosim_run`` (communication points first..last, recording rows),
-``cosim_run_slaves`` (the same with FMI 2.0 co-simulation slaves stepped inside the loop),
+``cosim_run_slaves`` (the same with FMUs stepped or integrated inside the loop: ``c_externals``),
 ``cosim_constants`` (constant blocks, once before a run), and for a hybrid run under the Python
 master ``cosim_outputs`` (outputs at t_k) and ``cosim_step`` (updates and one Runge-Kutta step).
 """

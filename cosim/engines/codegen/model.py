@@ -72,8 +72,9 @@ def why_not_compiled(diagram: BlockDiagram) -> str | None:
 
 def why_not_hybrid(diagram: BlockDiagram) -> str | None:
     """None when the diagram can run hybrid: the blocks with a symbolic form compiled (one
-    kernel), the others stepped by the master; these must be held between communication points
-    (co-simulation FMUs, sampled blocks), have no continuous state and no direct feedthrough."""
+    kernel), the others either integrated by the compiled loop (``integrated_by_the_loop``) or
+    stepped by the master; these must be held between communication points (co-simulation FMUs,
+    sampled blocks), have no continuous state and no direct feedthrough."""
     external = [n for n in diagram.order if not has_symbolic_form(diagram.blocks[n])]
     if not external or len(external) == len(diagram.blocks):
         return "nothing to compile" if external else "every block compiles: use the compiled engine"
