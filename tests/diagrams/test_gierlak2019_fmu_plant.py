@@ -87,6 +87,19 @@ def test_a_guard_in_the_compiled_rest_stops_a_hybrid_run_like_the_python_master(
     assert "block 'controller' at t = " in hybrid.message and len(hybrid.time) == len(python.time)
 
 
+def _failing_and_whole(monkeypatch, handle: str, failing, overrides: list[str]):
+    """The FMU-plant scenario with FmuBlock's ``handle`` builder replaced by ``failing``, and again
+    with the real one (the same diagram, the same FMU)."""
+    from fmu.importing.block import FmuBlock
+
+    real = getattr(FmuBlock, handle)
+    monkeypatch.setattr(FmuBlock, handle, failing)
+    with cosim.load(FMU_DIAGRAM, overrides) as diagram:
+        failed = diagram.simulate()
+        monkeypatch.setattr(FmuBlock, handle, real)
+        return failed, diagram.simulate()
+
+
 def test_an_fmu_call_failing_inside_the_compiled_loop_stops_the_run_naming_block_call_and_time(plant, monkeypatch):
     """fmi2DoStep wrapped to return fmi2Error from t = 0.5 s: the run stops there, keeps the
     rows before, and the message names the block, the FMI call and the time."""
@@ -106,11 +119,8 @@ def test_an_fmu_call_failing_inside_the_compiled_loop_stops_the_run_naming_block
         handle.do_step = ctypes.cast(wrapper, ctypes.c_void_p).value
         return handle
 
-    monkeypatch.setattr(FmuBlock, "fmi2_slave", failing_from_half_a_second)
-    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "plant.interface=cs", "simulation.t_end=1"]) as diagram:
-        failed = diagram.simulate()
-        monkeypatch.setattr(FmuBlock, "fmi2_slave", real)
-        full = diagram.simulate()
+    failed, full = _failing_and_whole(monkeypatch, "fmi2_slave", failing_from_half_a_second,
+                                      [f"plant.path={plant}", "plant.interface=cs", "simulation.t_end=1"])
     assert failed.info["external_blocks_stepped_by"] == "compiled loop"
     assert failed.status == "failed" and failed.message.startswith("block 'plant' at t = 0.5 s: ")
     assert "fmi2DoStep returned ERROR" in failed.message
@@ -173,11 +183,8 @@ def test_a_model_exchange_call_failing_inside_the_compiled_loop_names_block_call
         handle.set_time, handle.get_derivatives = (ctypes.cast(w, ctypes.c_void_p).value for w in wrappers)
         return handle
 
-    monkeypatch.setattr(FmuBlock, "fmi2_model", failing_from_half_a_second)
-    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "simulation.t_end=1"]) as diagram:
-        failed = diagram.simulate()
-        monkeypatch.setattr(FmuBlock, "fmi2_model", real)
-        full = diagram.simulate()
+    failed, full = _failing_and_whole(monkeypatch, "fmi2_model", failing_from_half_a_second,
+                                      [f"plant.path={plant}", "simulation.t_end=1"])
     assert failed.info["external_blocks_stepped_by"] == "compiled loop"
     assert failed.status == "failed" and failed.message.startswith("block 'plant' at t = 0.5")
     assert "fmi2GetDerivatives returned ERROR" in failed.message
