@@ -15,6 +15,7 @@ from blocks.robot import (
     FlexibleSurface,
     JointPDGravityController,
     JointSineReference,
+    ModelBasedForcePositionController,
     NeuralForcePositionController,
     SigmoidForceProfile,
     SigmoidMotionProfile,
@@ -34,7 +35,7 @@ BUILTIN_BLOCKS: dict[str, type[Block]] = {
         Constant, Step, Sine, Gain, LinearTransformation, Sum, Product, Saturation, Integrator, TransferFunction,
         StateSpace, ZeroOrderHold, UnitDelay, Mux, Demux,
         TwoLinkPlanarArm, FlexibleSurface, SigmoidMotionProfile, SigmoidForceProfile, NeuralForcePositionController,
-        JointSineReference, JointPDGravityController,
+        ModelBasedForcePositionController, JointSineReference, JointPDGravityController,
     )
 }
 

@@ -6,13 +6,23 @@ import numpy as np
 import sympy as sp
 
 from blocks.base import Port, State
-from blocks.parameters import Parameter
-from blocks.robot.neural import draw_input_weights
+from blocks.parameters import Parameter, ParameterError
+from blocks.robot.neural import draw_hidden_biases, draw_input_weights
+from blocks.robot.task_space import (
+    CONTROLLER_INPUTS,
+    controller_input_ports,
+    joint_torques,
+    robust_term,
+    task_space_error,
+)
 from blocks.symbolic import Equations, SymbolicBlock, element_symbols
 
-__all__ = ["NeuralForcePositionController"]
+__all__ = ["INPUT_SCALE", "NeuralForcePositionController"]
 
 _N_INPUTS = 8  # x = [q1, q2, dq1, dq2, v_tau, v_n, dv_tau, dv_n]
+#: Expected ranges of the network inputs in the paper's scenario, for ``normalise_inputs``
+#: (README "Controller study": the measured peaks, rounded).
+INPUT_SCALE = (1.6, 1.6, 0.2, 0.2, 0.06, 150.0, 0.15, 300.0)
 
 
 class NeuralForcePositionController(SymbolicBlock):
@@ -37,6 +47,12 @@ class NeuralForcePositionController(SymbolicBlock):
     (``sample_time: h``): outputs held over each period, W advanced by forward Euler.
     Stops with ModelError when |sin(q2 - q1)| < singularity_threshold (J(q) nearly singular; a
     guard of the equations, so the compiled engine stops there too).
+    Variants beyond the paper (README "Controller study"; the defaults are the paper's):
+    ``normalise_inputs`` divides each network input x_j by ``input_scale[j]`` (its expected range);
+    ``bias`` adds a constant input 1 with weights b_tau, b_n drawn after V (same seed: same V);
+    ``adaptation`` is the damping of eq. (20): ``e_modification`` (the paper's k |s| Gamma W),
+    ``sigma_modification`` (dW = Gamma (Phi s - sigma W)) or ``projection`` (dW = Gamma Phi s,
+    its outward part removed while |W| >= W_max: dW - (W.dW) W / |W|^2).
     ``force_rate``: the force rate in s_n is the dF_n input (``sensor``: wired to the surface's
     ideal Ke dc_n in the paper's diagram) or a dirty derivative of F_n, (F_n - F_f) / tau with
     F_f' = (F_n - F_f) / tau (one more state), for a controller without a force-rate signal.
@@ -72,27 +88,34 @@ class NeuralForcePositionController(SymbolicBlock):
                               "F_f' = (F_n - F_f)/tau from F_n alone (dirty_derivative)"),
         Parameter("force_rate_tau", 0.005, unit="s", minimum=0.0, exclusive_minimum=True,
                   description="time constant of the dirty derivative"),
+        Parameter("normalise_inputs", False, "boolean",
+                  description="divide each network input by input_scale (false: raw inputs, as the paper)"),
+        Parameter("input_scale", list(INPUT_SCALE), "vector", minimum=0.0, exclusive_minimum=True,
+                  unit="rad, rad, rad/s, rad/s, m/s, N/s, m/s2, N/s2",
+                  description="expected ranges of x = [q1, q2, dq1, dq2, v_tau, v_n, dv_tau, dv_n]"),
+        Parameter("bias", False, "boolean", description="a constant network input 1 (false: none, as the paper)"),
+        Parameter("adaptation", "e_modification", "choice",
+                  choices=("e_modification", "sigma_modification", "projection"),
+                  description="damping of eq. (20): k |s| Gamma W (paper), sigma Gamma W, or projection |W| <= W_max"),
+        Parameter("sigma_tau", 0.0003, unit="m/s", minimum=0.0, description="sigma-modification, tangent"),
+        Parameter("sigma_n", 0.4, unit="N/s", minimum=0.0, description="sigma-modification, normal"),
+        Parameter("W_max_tau", 1.0, unit="N", minimum=0.0, exclusive_minimum=True,
+                  description="projection bound on |W_tau|"),
+        Parameter("W_max_n", 1.0, unit="N", minimum=0.0, exclusive_minimum=True,
+                  description="projection bound on |W_n|"),
     )
     sample_times = frozenset({"continuous", "discrete"})
 
     def setup(self) -> None:
         p = self.params
         self.V_tau, self.V_n = draw_input_weights(p.seed, _N_INPUTS, p.n_neurons, p.V_range)
+        self.b_tau, self.b_n = draw_hidden_biases(p.seed, _N_INPUTS, p.n_neurons, p.V_range)
+        if p.input_scale.size != _N_INPUTS:
+            raise ParameterError("input_scale", f"needs {_N_INPUTS} elements (one per network input)")
         self._n = p.n_neurons
 
-    _INPUTS = (
-        ("q", 2, "rad", "joint angles"), ("dq", 2, "rad/s", "joint velocities"),
-        ("c", 2, "m", "end point [c_tau, c_n]"), ("dc", 2, "m/s", "end-point velocity"),
-        ("F_n", 1, "N", "measured normal force"), ("dF_n", 1, "N/s", "its rate"),
-        ("lam", 2, "N", "measured task-space force [F_tau, F_n]"),
-        ("c_d", 1, "m", "desired tangential position"), ("dc_d", 1, "m/s", "its rate"),
-        ("ddc_d", 1, "m/s2", "its second rate"),
-        ("F_d", 1, "N", "desired normal force"), ("dF_d", 1, "N/s", "its rate"),
-        ("ddF_d", 1, "N/s2", "its second rate"),
-    )
-
     def input_ports(self) -> tuple[Port, ...]:
-        return tuple(Port(name, size, unit, description) for name, size, unit, description in self._INPUTS)
+        return controller_input_ports()
 
     def output_ports(self) -> tuple[Port, ...]:
         return (
@@ -104,6 +127,7 @@ class NeuralForcePositionController(SymbolicBlock):
             Port("U_lambda", 2, "N", "interaction compensation -lam"),
             Port("e", 2, None, "tracking error [c_tau_d - c_tau (m), F_d - F_n (N)]"),
             Port("s", 2, None, "filtered error [s_tau (m/s), s_n (N/s)]"),
+            Port("singularity_margin", 1, "1", "|sin(q2 - q1)| = |det J| / (l1 l2), 0 at the singularity"),
             Port("W_norm", 2, "1", "[|W_tau|, |W_n|]"),
         )
 
@@ -116,7 +140,10 @@ class NeuralForcePositionController(SymbolicBlock):
         return weights
 
     def derived_parameters(self) -> dict[str, np.ndarray]:
-        return {"V_tau": self.V_tau, "V_n": self.V_n}
+        derived = {"V_tau": self.V_tau, "V_n": self.V_n}
+        if self.params.bias:
+            derived.update(b_tau=self.b_tau, b_n=self.b_n)
+        return derived
 
     def equations(self) -> Equations:
         n = self._n
@@ -125,10 +152,9 @@ class NeuralForcePositionController(SymbolicBlock):
             "beta", "boundary_width", "l1", "l2", "singularity_threshold", "force_rate_tau")}
         V = {key: element_symbols(key, (_N_INPUTS, n)) for key in ("V_tau", "V_n")}
         p.update({str(s): s for key in V for s in V[key].flat})
-        inputs = {name: list(sp.symbols(f"{name}_0:{size}", real=True)) for name, size, *_ in self._INPUTS}
-        (q1, q2), (dq1, dq2), (c_tau, _), (dc_tau, _) = (inputs[k] for k in ("q", "dq", "c", "dc"))
+        inputs = {name: list(sp.symbols(f"{name}_0:{size}", real=True)) for name, size, *_ in CONTROLLER_INPUTS}
+        (q1, q2), (dq1, dq2) = inputs["q"], inputs["dq"]
         F_n, dF_n, lam = inputs["F_n"][0], inputs["dF_n"][0], inputs["lam"]
-        c_d, dc_d, ddc_d, F_d, dF_d, ddF_d = (inputs[k][0] for k in ("c_d", "dc_d", "ddc_d", "F_d", "dF_d", "ddF_d"))
         W = {key: list(sp.symbols(f"{key}_0:{n}", real=True)) for key in ("W_tau", "W_n")}
         states = W["W_tau"] + W["W_n"]
         derivatives_extra = []
@@ -137,37 +163,56 @@ class NeuralForcePositionController(SymbolicBlock):
             states.append(F_filter)
             dF_n = (F_n - F_filter) / p["force_rate_tau"]
             derivatives_extra.append(dF_n)
-        Lambda = (p["Lambda_tau"], p["Lambda_n"])
-        e = [c_d - c_tau, F_d - F_n]  # eq. (10)
-        de = [dc_d - dc_tau, dF_d - dF_n]
-        s = [de[i] + Lambda[i] * e[i] for i in range(2)]  # eq. (11)
-        v = [dc_d + Lambda[0] * e[0], dF_d + Lambda[1] * e[1]]  # eq. (12)
-        dv = [ddc_d + Lambda[0] * de[0], ddF_d + Lambda[1] * de[1]]  # eq. (37)
+        error = task_space_error(inputs, (p["Lambda_tau"], p["Lambda_n"]), dF_n)
+        e, s, v, dv = error.e, error.s, error.v, error.dv
         x = [q1, q2, dq1, dq2, *v, *dv]
-        phi = {key: [sp.tanh(p["beta"] / 2 * sum(V[key][j, i] * x[j] for j in range(_N_INPUTS)))  # eqs. (39), (40)
-                     for i in range(n)] for key in V}
+        if self.params.normalise_inputs:
+            scale = element_symbols("input_scale", (_N_INPUTS,))
+            p.update({str(sym): sym for sym in scale})
+            x = [x[j] / scale[j] for j in range(_N_INPUTS)]
+        bias = {"V_tau": [0] * n, "V_n": [0] * n}
+        if self.params.bias:
+            bias = {key: list(element_symbols(name, (n,))) for key, name in (("V_tau", "b_tau"), ("V_n", "b_n"))}
+            p.update({str(sym): sym for key in bias for sym in bias[key]})
+        phi = {key: [sp.tanh(p["beta"] / 2 * (sum(V[key][j, i] * x[j] for j in range(_N_INPUTS))  # eqs. (39), (40)
+                                             + bias[key][i])) for i in range(n)] for key in V}
         f_hat = [sum(w * f for w, f in zip(W[key], phi[key.replace("W", "V")])) for key in W]  # eq. (17)
-        gains = (p["K_tau"], p["K_n"])
-        if self.params.robust == "boundary_layer":
-            r = [-gains[i] * sp.Max(-1, sp.Min(1, s[i] / p["boundary_width"])) for i in range(2)]
-        else:
-            r = [-gains[i] * sp.sign(s[i]) for i in range(2)]  # eq. (38)
+        r = robust_term(s, (p["K_tau"], p["K_n"]), self.params.robust, p["boundary_width"])
         U_pd = [p["K_D_tau"] * s[0], p["K_D_n"] * s[1]]
         U_robust = [-r[0], -r[1]]
         U_lambda = [-lam[0], -lam[1]]
         U = [U_pd[i] + f_hat[i] + U_lambda[i] + U_robust[i] for i in range(2)]  # eq. (15)
-        l1, l2 = p["l1"], p["l2"]
-        torques = [-l1 * sp.sin(q1) * U[0] + l1 * sp.cos(q1) * U[1],
-                   -l2 * sp.sin(q2) * U[0] + l2 * sp.cos(q2) * U[1]]  # u = J^T U
-        gamma, damping = {"W_tau": p["Gamma_tau"], "W_n": p["Gamma_n"]}, {"W_tau": p["k_tau"], "W_n": p["k_n"]}
-        rates = [gamma[key] * (f * s[i] - damping[key] * sp.Abs(s[i]) * w)  # eq. (20)
-                 for i, key in enumerate(W) for w, f in zip(W[key], phi[key.replace("W", "V")])]
+        torques = joint_torques(inputs["q"], U, p["l1"], p["l2"])
+        rates = [rate for i, key in enumerate(W) for rate in self._adaptation(key, W[key], phi[key.replace("W", "V")],
+                                                                               s[i], p)]
         return Equations(
             time=sp.Symbol("t", real=True), states=states, inputs=inputs, parameters=p,
             outputs={"u": torques, "U": U, "U_pd": U_pd, "U_nn": f_hat, "U_robust": U_robust, "U_lambda": U_lambda,
-                     "e": e, "s": s,
+                     "e": e, "s": s, "singularity_margin": [sp.Abs(sp.sin(q2 - q1))],
                      "W_norm": [sp.sqrt(sum(w**2 for w in W[key])) for key in W]},
             derivatives=rates + derivatives_extra,
             guards=[(sp.Abs(sp.sin(q2 - q1)) - p["singularity_threshold"],
                      "near the kinematic singularity")],
         )
+
+    def _adaptation(self, key: str, W: list[sp.Symbol], phi: list[sp.Expr], s: sp.Expr,
+                    p: dict[str, sp.Symbol]) -> list[sp.Expr]:
+        """dW of one network (``key`` W_tau or W_n) by the chosen damping of eq. (20)."""
+        direction = key.removeprefix("W_")
+        gamma = p[f"Gamma_{direction}"]
+        law = self.params.adaptation
+        if law == "e_modification":
+            k = p[f"k_{direction}"]
+            return [gamma * (f * s - k * sp.Abs(s) * w) for w, f in zip(W, phi)]  # eq. (20)
+        if law == "sigma_modification":
+            sigma = p.setdefault(f"sigma_{direction}", sp.Symbol(f"sigma_{direction}", real=True))
+            return [gamma * (f * s - sigma * w) for w, f in zip(W, phi)]
+        # projection onto |W| <= W_max: the update's outward component is removed on the bound
+        bound = p.setdefault(f"W_max_{direction}", sp.Symbol(f"W_max_{direction}", real=True))
+        update = [gamma * f * s for f in phi]
+        norm2 = sum(w * w for w in W)
+        outward = sum(w * d for w, d in zip(W, update))
+        on_bound = sp.And(norm2 >= bound**2, outward > 0)
+        # the denominator is norm2 on the bound; Max keeps it nonzero off it (every branch is evaluated)
+        radial = outward / sp.Max(norm2, bound**2)
+        return [sp.Piecewise((d - radial * w, on_bound), (d, True)) for w, d in zip(W, update)]

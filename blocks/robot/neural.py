@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["draw_input_weights"]
+__all__ = ["draw_hidden_biases", "draw_input_weights"]
 
 
 def draw_input_weights(seed: int, n_inputs: int, n_neurons: int, half_range: float) -> tuple[np.ndarray, np.ndarray]:
@@ -14,3 +14,12 @@ def draw_input_weights(seed: int, n_inputs: int, n_neurons: int, half_range: flo
     rng = np.random.default_rng(seed)
     return (rng.uniform(-half_range, half_range, (n_inputs, n_neurons)),
             rng.uniform(-half_range, half_range, (n_inputs, n_neurons)))
+
+
+def draw_hidden_biases(seed: int, n_inputs: int, n_neurons: int, half_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """The weights of a constant input 1 (the hidden neurons' biases), b_tau and b_n (n_neurons
+    each), uniform in [-half_range, half_range]: drawn after V_tau and V_n from the same generator,
+    so a network with a bias keeps the input weights of the one without."""
+    rng = np.random.default_rng(seed)
+    rng.uniform(-half_range, half_range, (2, n_inputs, n_neurons))  # V_tau, V_n: the same draws
+    return rng.uniform(-half_range, half_range, n_neurons), rng.uniform(-half_range, half_range, n_neurons)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from tests.conftest import DIAGRAMS
 from tests.diagrams.conftest import cycle_rms
 
 DIAGRAM = DIAGRAMS / "gierlak2019.yaml"
+REFERENCE = Path(__file__).resolve().parent / "reference"
 
 
 def test_the_scenario_runs_50_s_with_bounded_weights_away_from_the_singularity(reference):
@@ -22,6 +25,19 @@ def test_the_scenario_runs_50_s_with_bounded_weights_away_from_the_singularity(r
     q = result["arm.q"]
     assert np.abs(np.sin(q[:, 1] - q[:, 0])).min() > 0.2
     assert result["arm.c"][0].tolist() == pytest.approx([0.22, 0.0], abs=1e-12)
+
+
+def test_the_papers_controller_is_bit_identical_to_before_its_variants_existed(reference):
+    """Every signal at every second of the 50 s run equals the run at commit 2f556ff (the rounding
+    is amplified to 0.5 mm by 20 s, so one changed operation anywhere would show)."""
+    _, result = reference
+    golden = REFERENCE / "gierlak2019_paper_default.csv"
+    columns = golden.read_text().splitlines()[2].split(",")
+    values = np.loadtxt(golden, delimiter=",", skiprows=3)
+    rows = np.searchsorted(result.time, values[:, 0])
+    assert np.array_equal(result.time[rows], values[:, 0])
+    for k, name in enumerate(columns[1:], start=1):
+        assert np.array_equal(np.ravel(result[name][rows]), values[:, k]), name
 
 
 def test_it_writes_the_three_figures_and_the_results(reference):

@@ -104,3 +104,98 @@ def test_the_dirty_derivative_replaces_the_force_rate_input_by_a_filtered_differ
     assert s[1] == pytest.approx(s_sensor[1] + u[5][0] - rate, rel=1e-12)  # dF_n input ignored
     assert s[0] == pytest.approx(s_sensor[0], rel=1e-14)
     assert ctrl.derivatives(0.0, x, u)[30] == pytest.approx(rate)
+
+
+# -- variants beyond the paper (README "Controller study") -------------------------------------
+
+def network_inputs(u, Lambda=(3.0, 34.6)):
+    """x = [q1, q2, dq1, dq2, v_tau, v_n, dv_tau, dv_n] of eqs. (12), (37)."""
+    s, e = filtered_error(u, Lambda)
+    Lambda = np.array(Lambda)
+    v = np.array([u[8][0], u[11][0]]) + Lambda * e
+    dv = np.array([u[9][0], u[12][0]]) + Lambda * (s - Lambda * e)
+    return np.concatenate((u[0], u[1], v, dv)), s
+
+
+def hidden(V, x, bias=0.0, beta=2.0):
+    return np.tanh(beta / 2 * (V.T @ x + bias))
+
+
+def test_the_default_network_is_the_papers_raw_inputs_without_bias():
+    ctrl = NeuralForcePositionController()
+    names = {str(s) for s in ctrl.symbolic.parameters}
+    assert not any(n.startswith(("input_scale", "b_tau", "b_n", "sigma", "W_max")) for n in names)
+    assert ctrl.params.adaptation == "e_modification" and not ctrl.params.normalise_inputs and not ctrl.params.bias
+
+
+def test_normalised_inputs_divide_each_network_input_by_its_scale():
+    scale = [1.6, 1.6, 0.2, 0.2, 0.06, 150.0, 0.15, 300.0]
+    ctrl = NeuralForcePositionController(seed=5, normalise_inputs=True, input_scale=scale)
+    u = random_inputs()
+    W = rng.uniform(-1, 1, 30)
+    x, s = network_inputs(u)
+    V_tau, V_n = draw_input_weights(5, 8, 15, 0.5)
+    f_hat = np.asarray(ctrl.outputs(0.0, W, u)[3])
+    assert f_hat == pytest.approx([W[:15] @ hidden(V_tau, x / scale), W[15:] @ hidden(V_n, x / scale)], rel=1e-12)
+    raw = np.asarray(NeuralForcePositionController(seed=5).outputs(0.0, W, u)[3])
+    assert abs(f_hat[0] - raw[0]) > 1e-6  # the scales matter
+    dW = ctrl.derivatives(0.0, W, u)
+    assert dW[:15] == pytest.approx(4.0 * (hidden(V_tau, x / scale) * s[0] - 0.2 * abs(s[0]) * W[:15]), rel=1e-12)
+
+
+def test_input_scale_needs_one_positive_value_per_network_input():
+    with pytest.raises(ValueError, match="input_scale"):
+        NeuralForcePositionController(normalise_inputs=True, input_scale=[1.0, 2.0])
+    with pytest.raises(ValueError, match="input_scale"):
+        NeuralForcePositionController(normalise_inputs=True, input_scale=[1.0] * 7 + [0.0])
+
+
+def test_a_bias_input_adds_its_drawn_weights_and_keeps_the_input_weights_of_the_same_seed():
+    from blocks.robot.neural import draw_hidden_biases
+
+    ctrl = NeuralForcePositionController(seed=7, bias=True)
+    assert np.array_equal(ctrl.V_tau, NeuralForcePositionController(seed=7).V_tau)
+    b_tau, b_n = draw_hidden_biases(7, 8, 15, 0.5)
+    assert np.abs(b_tau).max() <= 0.5 and not np.array_equal(b_tau, b_n) and np.abs(b_tau).max() > 0.1
+    u = random_inputs()
+    W = rng.uniform(-1, 1, 30)
+    x, _ = network_inputs(u)
+    f_hat = np.asarray(ctrl.outputs(0.0, W, u)[3])
+    assert f_hat == pytest.approx([W[:15] @ hidden(ctrl.V_tau, x, b_tau), W[15:] @ hidden(ctrl.V_n, x, b_n)],
+                                  rel=1e-12)
+
+
+def test_sigma_modification_leaks_the_weights_at_a_constant_rate():
+    ctrl = NeuralForcePositionController(seed=2, adaptation="sigma_modification", sigma_tau=0.01, sigma_n=3.0,
+                                         Gamma_n=0.2)
+    u = random_inputs()
+    W = rng.uniform(-1, 1, 30)
+    x, s = network_inputs(u)
+    dW = ctrl.derivatives(0.0, W, u)
+    assert dW[:15] == pytest.approx(4.0 * (hidden(ctrl.V_tau, x) * s[0] - 0.01 * W[:15]), rel=1e-12)
+    assert dW[15:] == pytest.approx(0.2 * (hidden(ctrl.V_n, x) * s[1] - 3.0 * W[15:]), rel=1e-12)
+
+
+def test_projection_adapts_without_damping_inside_the_bound_and_never_outward_on_it():
+    ctrl = NeuralForcePositionController(seed=3, adaptation="projection", W_max_tau=1.0, W_max_n=2.0)
+    u = random_inputs()
+    x, s = network_inputs(u)
+    plain = np.concatenate((4.0 * hidden(ctrl.V_tau, x) * s[0], 0.0008 * hidden(ctrl.V_n, x) * s[1]))
+    inside = rng.uniform(-0.1, 0.1, 30)
+    assert ctrl.derivatives(0.0, inside, u) == pytest.approx(plain, rel=1e-12)  # no k |s| W term
+    # both just past their bounds (1 and 2), pointing where the plain update goes
+    outward = np.concatenate((plain[:15] / np.linalg.norm(plain[:15]), 2 * plain[15:] / np.linalg.norm(plain[15:])))
+    outward *= 1 + 1e-9
+    dW = ctrl.derivatives(0.0, outward, u)
+    for sl in (slice(0, 15), slice(15, 30)):
+        assert abs(dW[sl] @ outward[sl]) < 1e-12 * np.linalg.norm(plain[sl]) * np.linalg.norm(outward[sl])
+    inward = -outward  # on the bound, the update points inside: unchanged
+    assert ctrl.derivatives(0.0, inward, u) == pytest.approx(plain, rel=1e-12)
+    at_zero = ctrl.derivatives(0.0, np.zeros(30), u)  # |W| = 0 must not divide by zero
+    assert np.isfinite(at_zero).all() and at_zero == pytest.approx(plain, rel=1e-12)
+
+
+def test_the_singularity_margin_output_is_abs_sin_q2_minus_q1():
+    u = random_inputs()
+    margin = NeuralForcePositionController().outputs(0.0, np.zeros(30), u)[8]
+    assert margin[0] == pytest.approx(abs(np.sin(u[0][1] - u[0][0])), rel=1e-15)
