@@ -145,7 +145,11 @@ def _signal_indices(master: Master, names: list[str]) -> tuple[list[int], list[s
 
 
 def _local_jacobians(block, t, x, u) -> tuple[tuple[np.ndarray, ...], str]:
-    exact = block.jacobians(t, x, u)
+    fallback = "central differences"
+    try:
+        exact = block.jacobians(t, x, u)
+    except ZeroDivisionError:  # not differentiable here (|W| at W = 0): the symmetric difference is 0 there
+        exact, fallback = None, "central differences (exact Jacobian divides by zero here)"
     if exact is not None:
         method = getattr(block, "jacobian_method", "symbolic" if hasattr(block, "symbolic") else "analytic")
         return tuple(np.atleast_2d(np.asarray(m, dtype=float)) if np.size(m) else np.asarray(m, float).reshape(
@@ -185,7 +189,7 @@ def _local_jacobians(block, t, x, u) -> tuple[tuple[np.ndarray, ...], str]:
         (fp, yp), (fm, ym) = f(x.copy(), up), f(x.copy(), um)
         B[:, j], D[:, j] = (fp - fm) / (2 * h), (yp - ym) / (2 * h)
     f(x.copy(), u_flat)  # leave stateful blocks (FMUs) at the operating point
-    return (A, B, C, D), "central differences"
+    return (A, B, C, D), fallback
 
 
 def linearize(diagram: BlockDiagram, inputs: list[str], outputs: list[str], at: Any = None,
@@ -366,13 +370,15 @@ def _fmt(values) -> str:
 def write_linearization(diagram: BlockDiagram, inputs: list[str], outputs: list[str], at: Any, out,
                         open_loops: list[str] | None = None, loop: bool = False, bode: bool = False,
                         step: bool = False, amplitude: float = 1e-4) -> str:
-    """What ``cosim linearize`` does: ``out/linear.json`` (and plots); returns the printed report."""
+    """What ``cosim linearize`` does: ``out/linear.json`` (and plots); returns the printed report.
+    ``at`` may be an OperatingPoint already computed (it is left open for the caller)."""
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if loop and (len(inputs) != 1):
         raise CosimError("--loop takes exactly one signal in --inputs")
-    op = operating_point(diagram, at)
+    given = isinstance(at, OperatingPoint)
+    op = at if given else operating_point(diagram, at)
     try:
         if loop:
             cut = _linearize(op, inputs, inputs, [inputs[0]])
@@ -437,4 +443,5 @@ def write_linearization(diagram: BlockDiagram, inputs: list[str], outputs: list[
             lines.append(f"wrote {out / 'step.png'}")
         return "\n".join(lines)
     finally:
-        op.close()
+        if not given:
+            op.close()

@@ -35,12 +35,12 @@ def max_abs_difference(time_a: np.ndarray, a: np.ndarray, time_b: np.ndarray, b:
     return float(np.max(np.abs(a[ia[keep]] - b[ib[keep]])))
 
 
-_KINDS = ("rms", "max_abs", "final")
+_KINDS = ("rms", "max_abs", "min_abs", "final")
 
 
 @dataclass(frozen=True)
 class Metric:
-    """One number per run: ``kind`` (rms, max_abs or final) of a signal element, or of the
+    """One number per run: ``kind`` (rms, max_abs, min_abs or final) of a signal element, or of the
     difference ``a - b`` of two, over ``window`` [start, end) s (None: the whole run)."""
 
     name: str
@@ -74,14 +74,17 @@ class Metric:
             return float(np.sqrt(np.mean(np.square(v))))
         if self.kind == "max_abs":
             return float(np.max(np.abs(v)))
+        if self.kind == "min_abs":
+            return float(np.min(np.abs(v)))
         return float(v[-1])
 
 
 def parse_metrics(section: Mapping[str, Any], where) -> dict[str, Metric]:
-    """The ``metrics:`` section: ``name: {rms|max_abs|final: SIGNAL or [A, B], window: [t0, t1]}``
+    """The ``metrics:`` section: ``name: {rms|max_abs|min_abs|final: SIGNAL or [A, B], window: [t0, t1]}``
     (``where`` is the file's ``cosim.load.yaml_source.Locations``)."""
     if not isinstance(section, dict):
-        raise DiagramError(where.where(("metrics",)), "metrics: is a mapping of names to {rms|max_abs|final: ...}")
+        raise DiagramError(where.where(("metrics",)),
+                           "metrics: is a mapping of names to {rms|max_abs|min_abs|final: ...}")
     out = {}
     for name, spec in section.items():
         at = where.where(("metrics", name))

@@ -73,17 +73,19 @@ class BatchResult:
         return path
 
 
-def parse_batch_values(text: str) -> tuple[str, list[Any]]:
-    """``block.param=a:b`` (integers a..b-1), ``=a:b:s``, or ``=v1,v2,...`` (numbers or words)."""
+def parse_batch_values(text: str, flag: str = "--batch", named: bool = False) -> tuple[str, list[Any]]:
+    """``block.param=a:b`` (integers a..b-1), ``=a:b:s``, or ``=v1,v2,...`` (numbers or words);
+    ``named``: the key may also be a diagram parameter NAME (a sweep's grid)."""
     key, sep, values = text.partition("=")
-    if not sep or "." not in key or not values:
-        raise CosimError(f"--batch '{text}': expected block.param=start:stop or block.param=v1,v2,...")
+    if not sep or not key.strip() or ("." not in key and not named) or not values:
+        form = "block.param (or NAME)" if named else "block.param"
+        raise CosimError(f"{flag} '{text}': expected {form}=start:stop or {form}=v1,v2,...")
     if ":" in values:
         try:
             bounds = [int(v) for v in values.split(":")]
             return key.strip(), list(range(*bounds))
         except (ValueError, TypeError):
-            raise CosimError(f"--batch '{text}': a range is start:stop[:step] of integers") from None
+            raise CosimError(f"{flag} '{text}': a range is start:stop[:step] of integers") from None
     out: list[Any] = []
     for v in values.split(","):
         v = v.strip()

@@ -119,7 +119,7 @@ def _apply_override(data: dict[str, Any], where: Locations, override: str) -> No
             raise DiagramError(argument, f"the diagram has no block '{parts[0]}'",
                                _closest(parts[0], blocks if isinstance(blocks, dict) else ()))
         spec = blocks[parts[0]]
-        if parts[1] in ("sample_time", "interface", "path", "instance_name", "direct_feedthrough"):
+        if parts[1] in ("type", "sample_time", "interface", "path", "instance_name", "direct_feedthrough"):
             spec[parts[1]] = value
             path = ("blocks", parts[0], parts[1])
         else:

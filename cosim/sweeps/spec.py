@@ -191,7 +191,7 @@ class SweepSpec:
 
     def add_grid(self, text: str) -> None:
         """``block.param=v1,v2,...`` or ``block.param=a:b[:step]`` (the ``--grid`` form)."""
-        key, values = parse_batch_values(text.replace("--grid ", ""))
+        key, values = parse_batch_values(text.replace("--grid ", ""), "--grid", named=True)
         key = _key(key, f"--grid {text}")
         self.random.pop(key, None)  # the command line replaces what the file says of this key
         self.grid[key] = values
@@ -252,7 +252,7 @@ class SweepSpec:
                 spec.grid[_key(key, at)] = values
             else:
                 try:
-                    spec.grid[_key(key, at)] = parse_batch_values(f"{key}={values}")[1]
+                    spec.grid[_key(key, at)] = parse_batch_values(f"{key}={values}", f"grid {key}", named=True)[1]
                 except CosimError as exc:
                     raise DiagramError(at, f"grid {key}: {exc}") from None
         for key, text in (section.get("random") or {}).items():
@@ -280,16 +280,16 @@ class SweepSpec:
 def sweep_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of a sweep file, for editors (``cosim schema --sweep``);
     the checks with positions and meanings are ``SweepSpec.from_file``'s."""
-    key = {"pattern": r"^[A-Za-z_]\w*\.[A-Za-z_]\w*$", "description": "block.param"}
+    key = {"pattern": r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)?$", "description": "block.param, or a diagram parameter NAME"}
     signal = {"type": "string", "pattern": ENDPOINT, "description": "block.port or block.port[i]"}
     target = {"anyOf": [signal, {"type": "array", "items": signal, "minItems": 1, "maxItems": 2,
                                  "description": "[a, b]: the difference a - b"}]}
     metric = {
         "type": "object", "additionalProperties": False,
-        "properties": {"rms": target, "max_abs": target, "final": target,
+        "properties": {"rms": target, "max_abs": target, "min_abs": target, "final": target,
                        "window": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2,
                                   "description": "[t0, t1] in s, t0 <= t < t1"}},
-        "oneOf": [{"required": [kind]} for kind in ("rms", "max_abs", "final")],
+        "oneOf": [{"required": [kind]} for kind in ("rms", "max_abs", "min_abs", "final")],
     }
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -317,6 +317,6 @@ def sweep_schema() -> dict[str, Any]:
                 },
             },
             "metrics": {"type": "object", "additionalProperties": metric,
-                        "description": "name: {rms|max_abs|final: SIGNAL or [A, B], window: [t0, t1]}"},
+                        "description": "name: {rms|max_abs|min_abs|final: SIGNAL or [A, B], window: [t0, t1]}"},
         },
     }

@@ -164,3 +164,14 @@ def test_a_trim_point_comes_from_python_controls_find_operating_point():
     assert point["source"].startswith("trim point")
     assert point["x"][:2] == pytest.approx([np.pi / 3, -np.pi / 3], abs=1e-9)  # where G(q) + xi = u
     assert point["x"][2:] == pytest.approx([0.0, 0.0], abs=1e-12)
+
+
+def test_a_block_not_differentiable_at_the_point_is_differenced_and_says_so():
+    """|W| at W = 0 (the paper's controller before it adapts): the exact Jacobian divides by zero."""
+    diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml")
+    sys = cosim.linearize(diagram, ["controller.u"], ["arm.c"])
+    methods = sys.linearization["methods"]
+    assert methods["controller"] == "central differences (exact Jacobian divides by zero here)"
+    assert methods["arm"] == "symbolic" and np.isfinite(sys.A).all()
+    moved = cosim.linearize(diagram, ["controller.u"], ["arm.c"], at=2.0)  # W != 0 by then
+    assert moved.linearization["methods"]["controller"] == "symbolic"

@@ -232,3 +232,24 @@ def test_the_command_line_sweeps_the_shipped_example_on_a_local_cluster(tmp_path
     assert "exists: --resume" in capsys.readouterr().err
     assert main(["sweep", str(BENCHMARK), "--out", str(tmp_path / "x")]) == 2
     assert "nothing to sweep" in capsys.readouterr().err
+
+
+def test_a_diagram_parameter_is_swept_by_its_name_and_min_abs_is_a_metric(tmp_path):
+    """The study's sweep varies Ke and mu as diagram parameters (surface and model follow together)."""
+    spec = SweepSpec.from_file(DIAGRAMS / "controller_study_sweep.yaml")
+    assert spec.grid["Ke"] == [800, 1333, 2000] and spec.grid["mu"] == [0.02, 0.04, 0.08]
+    assert len(spec.cases()) == 180
+    spec.add_grid("Ke=900,1000")  # the --grid form takes a NAME too
+    assert spec.grid["Ke"] == [900, 1000] and len(spec.cases()) == 120
+    spec.grid = {"Ke": [900], "controller.seed": [0]}
+    spec.overrides = ["simulation.t_end=1"]
+    case = spec.cases()[0]
+    row = run_case(str(spec.diagram), spec.overrides, case, spec.metrics, "compiled")
+    assert row["status"] == "completed"
+    with cosim.load(spec.diagram, ["simulation.t_end=1", "Ke=900"]) as diagram:
+        result = diagram.simulate()
+    assert diagram.blocks["surface"].params.Ke == 900
+    margin = result["controller.singularity_margin"]
+    assert float(row["min_singularity_margin"]) == margin.min() and margin.min() < margin.max()
+    with pytest.raises(cosim.CosimError, match="--grid 'Ke': expected"):
+        spec.add_grid("Ke")
