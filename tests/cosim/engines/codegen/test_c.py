@@ -34,7 +34,7 @@ def test_the_papers_scenario_compiled_equals_the_interpreted_master_over_its_fir
     diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml", overrides=["simulation.t_end=3"])
     assert why_not_compiled(diagram) is None
     compiled, interpreted = diagram.simulate(), diagram.simulate(engine="interpreted")
-    assert compiled.info["engine"] == "compiled" and len(compiled.columns) == 37
+    assert compiled.info["engine"] == "compiled" and len(compiled.columns) == 38
     assert scaled_difference(compiled, interpreted) <= 1e-12
 
 

@@ -1,0 +1,93 @@
+"""diagrams/controller_study.yaml and examples/controller_study.py: the controller variants beyond
+the paper, run by every engine alike, and the study's sweeps (README "Controller study")."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+
+import numpy as np
+import pytest
+
+import cosim
+from cosim.analysis.metrics import windowed_rms
+from cosim.errors import DiagramError
+from tests.conftest import DIAGRAMS, ROOT
+
+STUDY = DIAGRAMS / "controller_study.yaml"
+BOUNDED = ["controller.normalise_inputs=true", "controller.bias=true", "controller.Gamma_n=0.2",
+           "controller.adaptation=projection", "controller.W_max_tau=0.3", "controller.W_max_n=0.8"]
+
+
+def study_module():
+    spec = importlib.util.spec_from_file_location("controller_study", ROOT / "examples" / "controller_study.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("variant", [BOUNDED, ["controller.adaptation=sigma_modification", "controller.bias=true"]])
+def test_every_engine_runs_the_variants_to_the_same_numbers(variant):
+    runs = {engine: cosim.load(STUDY, [*variant, "simulation.t_end=2"]).simulate(engine=engine)
+            for engine in ("compiled", "python", "interpreted")}
+    assert runs["compiled"].info["engine"] == "compiled" and runs["python"].info["engine"] == "python"
+    assert np.array_equal(runs["compiled"].data, runs["interpreted"].data)
+    assert np.array_equal(runs["python"].data, runs["interpreted"].data)
+
+
+def test_projection_holds_the_weights_on_their_bound():
+    result = cosim.load(STUDY, [*BOUNDED, "simulation.t_end=40"]).simulate()
+    W = result["controller.W_norm"]
+    # reached, and left only by what one RK4 step adds past it (measured 3.6e-5 and 1.4e-3 relative)
+    assert 0.3 <= W[:, 0].max() < 0.3 * (1 + 1e-4) and 0.8 <= W[:, 1].max() < 0.8 * (1 + 3e-3)
+    free = cosim.load(STUDY, [*BOUNDED[:4], "simulation.t_end=40"]).simulate()["controller.W_norm"]
+    assert free[:, 0].max() > 0.35 and free[:, 1].max() > 0.9  # without the bound they go further
+
+
+def test_the_studys_variant_learns_where_the_papers_controller_does_not():
+    """Seed 0 at the paper's surface over three cycles (the study: 18 of 20 draws, README)."""
+    cycles = [(5.0, 17.0), (19.0, 31.0), (33.0, 45.0)]
+    study = study_module()
+    best = next(c for c in study.CONTROLLERS if c.name == "best")
+    rms = {name: windowed_rms(r.time, r["controller.e"], cycles) for name, r in (
+        ("paper", cosim.load(STUDY, ["simulation.t_end=45"]).simulate()),
+        ("best", cosim.load(STUDY, [*best.overrides, "simulation.t_end=45"]).simulate()))}
+    assert rms["paper"][2, 0] > 0.9 * rms["paper"][0, 0]  # measured 5.47 vs 3.82 mm
+    assert rms["best"][2, 0] < 0.5 * rms["best"][0, 0]  # measured 1.19 vs 3.34 mm (median of 20)
+    assert np.all(rms["best"][:, 1] < rms["paper"][:, 1])  # and the force error is smaller in each cycle
+
+
+def test_the_study_sweeps_each_controller_over_its_cases():
+    study = study_module()
+    specs = {c.name: study.sweep_spec(c) for c in study.CONTROLLERS}
+    assert {name: len(spec.cases()) for name, spec in specs.items()} == {
+        "paper": 180, "pd_only": 9, "model_based": 9, "normalised": 20, "normalised_bias": 20,
+        "normalised_fast_force": 20, "sigma_modification": 20, "best": 180, "best_fast_tau": 20}
+    assert "max_W_tau" not in specs["model_based"].metrics and "max_W_tau" in specs["best"].metrics
+    for spec in specs.values():
+        assert spec.check() == len(spec.cases())  # every override and metric fits its diagram
+
+
+def test_a_block_type_is_swapped_from_the_command_line_and_a_stale_parameter_is_named():
+    swapped = cosim.load(STUDY, ["controller.type=ModelBasedForcePositionController", "controller.Ke=${Ke}", "Ke=900"])
+    assert type(swapped.blocks["controller"]).__name__ == "ModelBasedForcePositionController"
+    assert swapped.blocks["controller"].params.Ke == 900 == swapped.blocks["surface"].params.Ke
+    with pytest.raises(DiagramError, match="block 'controller' .ModelBasedForcePositionController. has no parameter "
+                                           "'seed'"):
+        cosim.load(DIAGRAMS / "gierlak2019.yaml", ["controller.type=ModelBasedForcePositionController"])
+
+
+def test_the_variants_export_as_an_fmu_that_runs_as_the_native_block(tmp_path):
+    """The controller alone (normalised, bias, projection) as a model-exchange FMU in the loop."""
+    from fmu.exporting.export import export_fmu
+
+    fmu = export_fmu(cosim.load(STUDY, BOUNDED), ["controller"], tmp_path / "controller.fmu")
+    native = cosim.load(STUDY, [*BOUNDED, "simulation.t_end=3"]).simulate()
+    swapped = ["simulation.t_end=3", "controller.type=fmu", f"controller.path={fmu}", "controller.interface=me"]
+    with cosim.load(STUDY, swapped) as diagram:
+        result = diagram.simulate()
+    assert result.status == "completed"  # measured: 8e-16 m, 4e-13 (|W|), 1.1e-12 N
+    assert np.abs(result["arm.c"] - native["arm.c"]).max() < 1e-12
+    assert np.abs(result["controller.W_norm"] - native["controller.W_norm"]).max() < 1e-10
+    assert np.abs(result["surface.F_n"] - native["surface.F_n"]).max() < 1e-9
