@@ -192,10 +192,17 @@ def summarise(rows_by: dict[str, list[dict[str, str]]]) -> dict[str, dict]:
         here = at_surface(rows, **PAPER_SURFACE)
         pos, force = metric_array(here, "position_rms_cycle"), metric_array(here, "force_rms_cycle")
         halved = int(np.sum(pos[:, 2] <= 0.5 * pos[:, 0]))
-        no_worse = None
+        no_worse, misses = None, []
         if "controller.seed" in here[0]:
             no_worse = int(sum(np.all(metric_array([r], "force_rms_cycle")[0] <= paper_force[r["controller.seed"]])
                                for r in here))
+            for r, p, f in zip(here, pos, force):
+                seed = r["controller.seed"]
+                worse = np.flatnonzero(f > paper_force[seed])
+                if p[2] > 0.5 * p[0] or worse.size:
+                    misses.append({"seed": int(seed), "cycle3_over_cycle1": float(p[2] / p[0]),
+                                   "force_worse_cycles": (worse + 1).tolist(),
+                                   "force_N": f[worse].tolist(), "paper_force_N": paper_force[seed][worse].tolist()})
         entry = {
             "cases": len(rows), "failed": sum(r["status"] != "completed" for r in rows),
             "paper_surface_cases": len(here),
@@ -203,6 +210,7 @@ def summarise(rows_by: dict[str, list[dict[str, str]]]) -> dict[str, dict]:
             "force_rms_N": [list(band(force[:, k])) for k in range(CYCLES)],
             "cycle3_at_most_half_cycle1": halved,
             "force_no_worse_than_paper_every_cycle": no_worse,
+            "misses": misses,
             "max_W": [max(float(r[k] or "nan") for r in rows) for k in ("max_W_tau", "max_W_n")] if "max_W_tau" in
             rows[0] else None,
             "min_singularity_margin": min(float(r["min_singularity_margin"] or "nan") for r in rows),
@@ -232,7 +240,8 @@ def _fmt_band(values: list[float], digits: int) -> str:
     return f"{median:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
-def markdown(summary: dict[str, dict], linear: list[dict], activity: dict[str, dict], labels: dict[str, str]) -> str:
+def markdown(summary: dict[str, dict], linear: list[dict], activity: dict[str, dict],
+             peaks: dict[str, list[float]], labels: dict[str, str]) -> str:
     lines = ["## Per-cycle errors at the paper's surface (Ke = 1333 N/m, mu = 0.04)", "",
              "Median [10 %, 90 %] over the cases (20 weight draws; one case where the draw does not matter).", "",
              "| controller | cases | pos. RMS cycle 1 [mm] | cycle 2 | cycle 3 | cycle 10 | cycle 3 <= cycle 1 / 2 "
@@ -250,6 +259,13 @@ def markdown(summary: dict[str, dict], linear: list[dict], activity: dict[str, d
                      + " | ".join(_fmt_band(force[k], 3) for k in (0, 2, 9))
                      + f" | {worse} | {weights} | {s['min_singularity_margin']:.3f} | {s['max_torque_Nm']:.3f} "
                      f"| {s['failed']}/{s['cases']} |")
+    best = summary.get("best")
+    if best and best["misses"]:
+        lines += ["", "Draws of the best controller that miss a criterion at the paper's surface: " + "; ".join(
+            f"seed {m['seed']}: cycle 3 / cycle 1 = {m['cycle3_over_cycle1']:.3f}" + "".join(
+                f", force RMS in cycle {c} {f:.4f} N vs the paper's {g:.4f} N"
+                for c, f, g in zip(m["force_worse_cycles"], m["force_N"], m["paper_force_N"]))
+            for m in best["misses"]) + "."]
     full = [name for name, s in summary.items() if "by_surface" in s]
     lines += [] if not full else ["", "## Robustness to the surface (all 3 x 3 Ke, mu)", "",
               "Median position RMS [mm] in cycles 1 / 3 / 10, median force RMS [N] in cycle 10, and how many "
@@ -291,9 +307,19 @@ def markdown(summary: dict[str, dict], linear: list[dict], activity: dict[str, d
               "", "| controller | network | saturated | sign changes per s | force share of var(z) |",
               "|---|---|---|---|---|"]
     for name, networks in activity.items():
-        for key, a in networks.items():
+        for key, a in ((k, a) for k, a in networks.items() if k != "run"):
             lines.append(f"| {labels[name]} | {key} | {100 * a['saturated']:.0f} % | {a['sign_changes_per_s']:.2f} "
                          f"| {100 * a['force_input_share']:.0f} % |")
+    for name, networks in activity.items():
+        f = networks["run"]
+        lines.append(f"\n{labels[name]}, seed 0: |W| (tau, n) {f['W_norm_20s'][0]:.3f}, {f['W_norm_20s'][1]:.3f} at "
+                     f"20 s, {f['W_norm_end'][0]:.3f}, {f['W_norm_end'][1]:.3f} at the end; largest force error in "
+                     f"11-15 s {f['max_force_error_11_15s_N']:.3f} N at {f['at_s']:.3f} s; dominant frequency of the "
+                     f"force error {f['force_error_frequency_0.5_3s_Hz']:.2f} Hz in 0.5-3 s, "
+                     f"{f['force_error_frequency_12_14.5s_Hz']:.2f} Hz in 12-14.5 s.")
+    lines += ["", "Peaks of the raw inputs x = [q1, q2, dq1, dq2, v_tau, v_n, dv_tau, dv_n] under the paper's "
+              "controller (rad, rad/s, m/s, N/s, m/s2, N/s2; the default input_scale rounds the first up): "
+              + "; ".join(f"{name}: [" + ", ".join(f"{v:.3g}" for v in values) + "]" for name, values in peaks.items())]
     return "\n".join(lines) + "\n"
 
 
@@ -350,7 +376,45 @@ def time_figures(controller: Controller, out: Path) -> dict[str, dict[str, float
         result = diagram.simulate()
         activity = network_activity(diagram.blocks["controller"], result)
     write_figures(result, TIME_FIGURES, folder)
-    return activity
+    return {**activity, "run": run_features(result)}
+
+
+def run_features(result: cosim.Result) -> dict[str, float]:
+    """What the README says of the Fig. 3-5 runs: |W| at 20 s and at the end, the largest force
+    error in 11-15 s (after the first reversal) and when, and the dominant frequency of the force
+    error in the two bursts of the first cycle (0.5-3 s, 12-14.5 s)."""
+    t, W, e_n = result.time, result["controller.W_norm"], np.ravel(result["controller.e[1]"])
+    late = (t >= 11.0) & (t <= 15.0)
+    features = {"W_norm_20s": W[np.searchsorted(t, 20.0)].tolist(), "W_norm_end": W[-1].tolist(),
+                "max_force_error_11_15s_N": float(np.abs(e_n[late]).max()),
+                "at_s": float(t[late][np.argmax(np.abs(e_n[late]))])}
+    for start, end in ((0.5, 3.0), (12.0, 14.5)):
+        burst = e_n[(t >= start) & (t <= end)]
+        spectrum = np.abs(np.fft.rfft((burst - burst.mean()) * np.hanning(burst.size)))
+        frequencies = np.fft.rfftfreq(burst.size, t[1] - t[0])
+        features[f"force_error_frequency_{start:g}_{end:g}s_Hz"] = float(frequencies[1 + np.argmax(spectrum[1:])])
+    return features
+
+
+def raw_network_inputs(controller, result: cosim.Result) -> np.ndarray:
+    """x = [q1, q2, dq1, dq2, v_tau, v_n, dv_tau, dv_n] of the run, (samples, 8), unscaled."""
+    p = controller.params
+    Lambda = np.array([p.Lambda_tau, p.Lambda_n])
+    e, s = result["controller.e"], result["controller.s"]
+    v = np.column_stack([result["motion.dc_d"], result["force.dF_d"]]) + Lambda * e  # eq. (12)
+    dv = np.column_stack([result["motion.ddc_d"], result["force.ddF_d"]]) + Lambda * (s - Lambda * e)  # eq. (37)
+    return np.column_stack([result["arm.q"], result["arm.dq"], v, dv])
+
+
+def input_peaks() -> dict[str, list[float]]:
+    """max |x_j| of the paper's controller in its own 50 s scenario (INPUT_SCALE, the default
+    input_scale, rounds these up) and in the study's."""
+    peaks = {}
+    for path in (ROOT / "diagrams" / "gierlak2019.yaml", DIAGRAM):
+        with cosim.load(path) as diagram:
+            result = diagram.simulate()
+            peaks[path.name] = np.abs(raw_network_inputs(diagram.blocks["controller"], result)).max(axis=0).tolist()
+    return peaks
 
 
 def network_activity(controller, result: cosim.Result) -> dict[str, dict[str, float]]:
@@ -358,11 +422,7 @@ def network_activity(controller, result: cosim.Result) -> dict[str, dict[str, fl
     is saturated (|beta/2 z| > 2, S within 4 % of +-1), its sign changes per second, and the
     share of the variance of z that comes from the force inputs v_n, dv_n (means over neurons)."""
     p = controller.params
-    Lambda = np.array([p.Lambda_tau, p.Lambda_n])
-    e, s = result["controller.e"], result["controller.s"]
-    v = np.column_stack([result["motion.dc_d"], result["force.dF_d"]]) + Lambda * e  # eq. (12)
-    dv = np.column_stack([result["motion.ddc_d"], result["force.ddF_d"]]) + Lambda * (s - Lambda * e)  # eq. (37)
-    x = np.column_stack([result["arm.q"], result["arm.dq"], v, dv])
+    x = raw_network_inputs(controller, result)
     if p.normalise_inputs:
         x = x / np.asarray(p.input_scale)
     duration = result.time[-1] - result.time[0]
@@ -408,12 +468,13 @@ def main() -> None:
         if controller.all_surfaces:  # the frozen-time poles move along the run: the best one later too
             linear += linearise(controller, out, (8.0, *LATER_POINTS) if controller.name == "best" else (8.0,))
     activity = {c.name: time_figures(c, out) for c in CONTROLLERS if c.name in ("paper", "normalised", "best")}
+    peaks = input_peaks()
     per_cycle_figure(summary, labels, out / "per_cycle_errors.png")
-    (out / "summary.json").write_text(json.dumps({"summary": summary, "linear": linear, "activity": activity},
-                                                 indent=1) + "\n")
+    (out / "summary.json").write_text(json.dumps({"summary": summary, "linear": linear, "activity": activity,
+                                                  "input_peaks": peaks}, indent=1) + "\n")
     took = f"{time.perf_counter() - started:.0f} s" + (" (sweeps reused)" if args.reuse else "")
     (out / "summary.md").write_text(f"# Controller study: `python examples/controller_study.py` ({took})\n\n"
-                                    + markdown(summary, linear, activity, labels))
+                                    + markdown(summary, linear, activity, peaks, labels))
     print((out / "summary.md").read_text())
     print(f"done in {time.perf_counter() - started:.0f} s; wrote {out}")
 

@@ -52,7 +52,9 @@ class NeuralForcePositionController(SymbolicBlock):
     ``bias`` adds a constant input 1 with weights b_tau, b_n drawn after V (same seed: same V);
     ``adaptation`` is the damping of eq. (20): ``e_modification`` (the paper's k |s| Gamma W),
     ``sigma_modification`` (dW = Gamma (Phi s - sigma W)) or ``projection`` (dW = Gamma Phi s,
-    its outward part removed while |W| >= W_max: dW - (W.dW) W / |W|^2).
+    its outward part (W.dW) W / |W|^2 removed in proportion across the band
+    W_max / sqrt(1 + projection_band) <= |W| <= W_max, wholly on W_max: Lavretsky's continuous
+    projection, so |W| <= W_max and no switch for a variable-step solver).
     ``force_rate``: the force rate in s_n is the dF_n input (``sensor``: wired to the surface's
     ideal Ke dc_n in the paper's diagram) or a dirty derivative of F_n, (F_n - F_f) / tau with
     F_f' = (F_n - F_f) / tau (one more state), for a controller without a force-rate signal.
@@ -103,6 +105,8 @@ class NeuralForcePositionController(SymbolicBlock):
                   description="projection bound on |W_tau|"),
         Parameter("W_max_n", 1.0, unit="N", minimum=0.0, exclusive_minimum=True,
                   description="projection bound on |W_n|"),
+        Parameter("projection_band", 0.1, unit="1", minimum=0.0, exclusive_minimum=True,
+                  description="projection acts from |W| = W_max / sqrt(1 + band) on, fully at W_max"),
     )
     sample_times = frozenset({"continuous", "discrete"})
 
@@ -207,12 +211,15 @@ class NeuralForcePositionController(SymbolicBlock):
         if law == "sigma_modification":
             sigma = p.setdefault(f"sigma_{direction}", sp.Symbol(f"sigma_{direction}", real=True))
             return [gamma * (f * s - sigma * w) for w, f in zip(W, phi)]
-        # projection onto |W| <= W_max: the update's outward component is removed on the bound
+        # projection onto |W| <= W_max (Lavretsky's smooth form): across the band
+        # W_max^2 / (1 + eps) <= |W|^2 <= W_max^2 the update's outward component is removed in
+        # proportion, wholly on the bound. Continuous in W and the update (a variable-step solver,
+        # e.g. CVode in an exported FMU, does not chatter on the bound as it would on a switch).
         bound = p.setdefault(f"W_max_{direction}", sp.Symbol(f"W_max_{direction}", real=True))
+        eps = p.setdefault("projection_band", sp.Symbol("projection_band", real=True))
         update = [gamma * f * s for f in phi]
         norm2 = sum(w * w for w in W)
-        outward = sum(w * d for w, d in zip(W, update))
-        on_bound = sp.And(norm2 >= bound**2, outward > 0)
-        # the denominator is norm2 on the bound; Max keeps it nonzero off it (every branch is evaluated)
-        radial = outward / sp.Max(norm2, bound**2)
-        return [sp.Piecewise((d - radial * w, on_bound), (d, True)) for w, d in zip(W, update)]
+        share = sp.Max(0, sp.Min(1, ((1 + eps) * norm2 - bound**2) / (eps * bound**2)))
+        inner = bound**2 / (1 + eps)  # norm2 where share starts to rise: the division is safe
+        radial = share * sp.Max(0, sum(w * d for w, d in zip(W, update))) / sp.Max(norm2, inner)
+        return [d - radial * w for w, d in zip(W, update)]

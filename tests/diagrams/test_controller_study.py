@@ -39,8 +39,9 @@ def test_every_engine_runs_the_variants_to_the_same_numbers(variant):
 def test_projection_holds_the_weights_on_their_bound():
     result = cosim.load(STUDY, [*BOUNDED, "simulation.t_end=40"]).simulate()
     W = result["controller.W_norm"]
-    # reached, and left only by what one RK4 step adds past it (measured 3.6e-5 and 1.4e-3 relative)
-    assert 0.3 <= W[:, 0].max() < 0.3 * (1 + 1e-4) and 0.8 <= W[:, 1].max() < 0.8 * (1 + 3e-3)
+    # into the band (from 0.3 / sqrt(1.1) = 0.286 on) and up to the bound, past it only by what one
+    # RK4 step adds (measured: 0.29996, and 0.8 + 2.1e-7 relative)
+    assert 0.299 < W[:, 0].max() <= 0.3 * (1 + 1e-6) and 0.799 < W[:, 1].max() <= 0.8 * (1 + 1e-6)
     free = cosim.load(STUDY, [*BOUNDED[:4], "simulation.t_end=40"]).simulate()["controller.W_norm"]
     assert free[:, 0].max() > 0.35 and free[:, 1].max() > 0.9  # without the bound they go further
 
@@ -91,3 +92,35 @@ def test_the_variants_export_as_an_fmu_that_runs_as_the_native_block(tmp_path):
     assert np.abs(result["arm.c"] - native["arm.c"]).max() < 1e-12
     assert np.abs(result["controller.W_norm"] - native["controller.W_norm"]).max() < 1e-10
     assert np.abs(result["surface.F_n"] - native["surface.F_n"]).max() < 1e-9
+
+
+def test_the_exported_variants_run_under_fmpys_cvode_defaults_and_stop_on_the_projection_bound(tmp_path):
+    """The controller FMU alone, inputs held (q at the start, a 1 cm and a 1 N error): dW is then
+    constant, so each W grows straight out (0.0035/s for W_tau: 3.5 by 20 s unbounded) into the
+    projection's band and settles on abs(W) = W_max. fmpy's model-exchange defaults (CVode) against
+    scipy's LSODA on the block's own equations: measured within 6.9e-3 W_max throughout, 1.5e-3 at
+    the end (CVode's default tolerance; LSODA at rtol 1e-10 ends on W_max to 1e-6)."""
+    import fmpy
+    from scipy.integrate import solve_ivp
+
+    from fmu.exporting.export import export_fmu
+
+    diagram = cosim.load(STUDY, BOUNDED)
+    fmu = export_fmu(diagram, ["controller"], tmp_path / "controller.fmu")
+    held = {"q[1]": np.pi / 3, "q[2]": -np.pi / 3, "c[1]": 0.22, "c_d": 0.23, "F_n": -9.0, "lam[2]": -9.0,
+            "F_d": -10.0}
+    run = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=20.0, start_values=held,
+                            output=["W_norm[1]", "W_norm[2]"])
+    block = diagram.blocks["controller"]
+    order = {"q": ["q[1]", "q[2]"], "dq": [None, None], "c": ["c[1]", None], "dc": [None, None], "F_n": ["F_n"],
+             "dF_n": [None], "lam": [None, "lam[2]"], "c_d": ["c_d"], "dc_d": [None], "ddc_d": [None],
+             "F_d": ["F_d"], "dF_d": [None], "ddF_d": [None]}
+    u = tuple(np.array([held.get(k, 0.0) if k else 0.0 for k in keys]) for keys in order.values())
+    exact = solve_ivp(lambda t, x: block.derivatives(t, x, u), (0.0, 20.0), np.zeros(30), method="LSODA",
+                      rtol=1e-10, atol=1e-12, dense_output=True)
+    for k, (bound, part) in enumerate(((0.3, slice(0, 15)), (0.8, slice(15, 30)))):
+        native = np.linalg.norm(exact.sol(run["time"])[part], axis=0)
+        assert native[-1] == pytest.approx(bound, rel=1e-6) and native[1] < 0.9 * bound  # from 0, at 0.02 s
+        fmpy_norm = run[f"W_norm[{k + 1}]"]
+        assert np.max(np.abs(fmpy_norm - native)) < 1e-2 * bound
+        assert fmpy_norm[-1] == pytest.approx(bound, rel=3e-3)

@@ -176,7 +176,7 @@ def test_sigma_modification_leaks_the_weights_at_a_constant_rate():
     assert dW[15:] == pytest.approx(0.2 * (hidden(ctrl.V_n, x) * s[1] - 3.0 * W[15:]), rel=1e-12)
 
 
-def test_projection_adapts_without_damping_inside_the_bound_and_never_outward_on_it():
+def test_projection_adapts_without_damping_inside_its_band_removes_the_outward_part_across_it():
     ctrl = NeuralForcePositionController(seed=3, adaptation="projection", W_max_tau=1.0, W_max_n=2.0)
     u = random_inputs()
     x, s = network_inputs(u)
@@ -191,6 +191,14 @@ def test_projection_adapts_without_damping_inside_the_bound_and_never_outward_on
         assert abs(dW[sl] @ outward[sl]) < 1e-12 * np.linalg.norm(plain[sl]) * np.linalg.norm(outward[sl])
     inward = -outward  # on the bound, the update points inside: unchanged
     assert ctrl.derivatives(0.0, inward, u) == pytest.approx(plain, rel=1e-12)
+    in_band = 0.98 * outward  # |W|^2 = 0.96 W_max^2: inside the band of 0.1, share about 0.56
+    dW = ctrl.derivatives(0.0, in_band, u)
+    for sl, bound in ((slice(0, 15), 1.0), (slice(15, 30), 2.0)):
+        norm2 = in_band[sl] @ in_band[sl]
+        share = (1.1 * norm2 / bound**2 - 1) / 0.1
+        assert 0.5 < share < 0.6
+        radial = (plain[sl] @ in_band[sl]) / norm2 * in_band[sl]
+        assert dW[sl] == pytest.approx(plain[sl] - share * radial, rel=1e-9, abs=1e-15)
     at_zero = ctrl.derivatives(0.0, np.zeros(30), u)  # |W| = 0 must not divide by zero
     assert np.isfinite(at_zero).all() and at_zero == pytest.approx(plain, rel=1e-12)
 

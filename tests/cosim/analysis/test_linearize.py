@@ -175,3 +175,20 @@ def test_a_block_not_differentiable_at_the_point_is_differenced_and_says_so():
     assert methods["arm"] == "symbolic" and np.isfinite(sys.A).all()
     moved = cosim.linearize(diagram, ["controller.u"], ["arm.c"], at=2.0)  # W != 0 by then
     assert moved.linearization["methods"]["controller"] == "symbolic"
+
+
+def test_a_report_written_at_a_computed_operating_point_leaves_it_open_for_more(tmp_path):
+    from cosim.analysis.linearize import operating_point, write_linearization
+
+    diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml")
+    point = operating_point(diagram, 0.5)
+    try:
+        write_linearization(diagram, ["controller.u"], ["arm.q"], point, tmp_path / "a")
+        loop = loop_transfer(diagram, "controller.u[0]", at=point)  # the same point, still usable
+        assert loop.nstates == 4
+    finally:
+        point.close()
+    again = json.loads((tmp_path / "a" / "linear.json").read_text())
+    fresh = linearize(diagram, ["controller.u"], ["arm.q"], at=0.5)
+    assert again["operating_point"]["source"] == "simulation to t = 0.5 s"
+    assert np.array_equal(np.array(again["A"]), fresh.A)
