@@ -10,9 +10,10 @@ from blocks.parameters import Parameter, ParameterError
 from blocks.robot.neural import draw_hidden_biases, draw_input_weights
 from blocks.robot.task_space import (
     CONTROLLER_INPUTS,
+    control_law,
     controller_input_ports,
-    joint_torques,
-    robust_term,
+    controller_output_ports,
+    singularity_guard,
     task_space_error,
 )
 from blocks.symbolic import Equations, SymbolicBlock, element_symbols
@@ -122,18 +123,8 @@ class NeuralForcePositionController(SymbolicBlock):
         return controller_input_ports()
 
     def output_ports(self) -> tuple[Port, ...]:
-        return (
-            Port("u", 2, "N.m", "joint torques J^T U"),
-            Port("U", 2, "N", "task-space control, eq. (15)"),
-            Port("U_pd", 2, "N", "PD part K_D s"),
-            Port("U_nn", 2, "N", "neural compensation f_hat"),
-            Port("U_robust", 2, "N", "robust part -r"),
-            Port("U_lambda", 2, "N", "interaction compensation -lam"),
-            Port("e", 2, None, "tracking error [c_tau_d - c_tau (m), F_d - F_n (N)]"),
-            Port("s", 2, None, "filtered error [s_tau (m/s), s_n (N/s)]"),
-            Port("singularity_margin", 1, "1", "|sin(q2 - q1)| = |det J| / (l1 l2), 0 at the singularity"),
-            Port("W_norm", 2, "1", "[|W_tau|, |W_n|]"),
-        )
+        return (*controller_output_ports(Port("U_nn", 2, "N", "neural compensation f_hat")),
+                Port("W_norm", 2, "1", "[|W_tau|, |W_n|]"))
 
     def states(self) -> tuple[State, ...]:
         w0 = (float(self.params.W0),) * self._n
@@ -158,7 +149,7 @@ class NeuralForcePositionController(SymbolicBlock):
         p.update({str(s): s for key in V for s in V[key].flat})
         inputs = {name: list(sp.symbols(f"{name}_0:{size}", real=True)) for name, size, *_ in CONTROLLER_INPUTS}
         (q1, q2), (dq1, dq2) = inputs["q"], inputs["dq"]
-        F_n, dF_n, lam = inputs["F_n"][0], inputs["dF_n"][0], inputs["lam"]
+        F_n, dF_n = inputs["F_n"][0], inputs["dF_n"][0]
         W = {key: list(sp.symbols(f"{key}_0:{n}", real=True)) for key in ("W_tau", "W_n")}
         states = W["W_tau"] + W["W_n"]
         derivatives_extra = []
@@ -168,7 +159,7 @@ class NeuralForcePositionController(SymbolicBlock):
             dF_n = (F_n - F_filter) / p["force_rate_tau"]
             derivatives_extra.append(dF_n)
         error = task_space_error(inputs, (p["Lambda_tau"], p["Lambda_n"]), dF_n)
-        e, s, v, dv = error.e, error.s, error.v, error.dv
+        s, v, dv = error.s, error.v, error.dv
         x = [q1, q2, dq1, dq2, *v, *dv]
         if self.params.normalise_inputs:
             scale = element_symbols("input_scale", (_N_INPUTS,))
@@ -181,22 +172,14 @@ class NeuralForcePositionController(SymbolicBlock):
         phi = {key: [sp.tanh(p["beta"] / 2 * (sum(V[key][j, i] * x[j] for j in range(_N_INPUTS))  # eqs. (39), (40)
                                              + bias[key][i])) for i in range(n)] for key in V}
         f_hat = [sum(w * f for w, f in zip(W[key], phi[key.replace("W", "V")])) for key in W]  # eq. (17)
-        r = robust_term(s, (p["K_tau"], p["K_n"]), self.params.robust, p["boundary_width"])
-        U_pd = [p["K_D_tau"] * s[0], p["K_D_n"] * s[1]]
-        U_robust = [-r[0], -r[1]]
-        U_lambda = [-lam[0], -lam[1]]
-        U = [U_pd[i] + f_hat[i] + U_lambda[i] + U_robust[i] for i in range(2)]  # eq. (15)
-        torques = joint_torques(inputs["q"], U, p["l1"], p["l2"])
         rates = [rate for i, key in enumerate(W) for rate in self._adaptation(key, W[key], phi[key.replace("W", "V")],
                                                                                s[i], p)]
         return Equations(
             time=sp.Symbol("t", real=True), states=states, inputs=inputs, parameters=p,
-            outputs={"u": torques, "U": U, "U_pd": U_pd, "U_nn": f_hat, "U_robust": U_robust, "U_lambda": U_lambda,
-                     "e": e, "s": s, "singularity_margin": [sp.Abs(sp.sin(q2 - q1))],
+            outputs={**control_law(inputs, error, ("U_nn", f_hat), p, self.params.robust),
                      "W_norm": [sp.sqrt(sum(w**2 for w in W[key])) for key in W]},
             derivatives=rates + derivatives_extra,
-            guards=[(sp.Abs(sp.sin(q2 - q1)) - p["singularity_threshold"],
-                     "near the kinematic singularity")],
+            guards=singularity_guard(inputs["q"], p["singularity_threshold"]),
         )
 
     def _adaptation(self, key: str, W: list[sp.Symbol], phi: list[sp.Expr], s: sp.Expr,

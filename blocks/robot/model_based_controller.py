@@ -11,9 +11,10 @@ from blocks.robot.arm import TABLE_1
 from blocks.robot.controller import NeuralForcePositionController
 from blocks.robot.task_space import (
     CONTROLLER_INPUTS,
+    control_law,
     controller_input_ports,
-    joint_torques,
-    robust_term,
+    controller_output_ports,
+    singularity_guard,
     task_space_error,
     task_space_model,
 )
@@ -56,24 +57,13 @@ class ModelBasedForcePositionController(SymbolicBlock):
         return controller_input_ports()
 
     def output_ports(self) -> tuple[Port, ...]:
-        return (
-            Port("u", 2, "N.m", "joint torques J^T U"),
-            Port("U", 2, "N", "task-space control, eq. (15)"),
-            Port("U_pd", 2, "N", "PD part K_D s"),
-            Port("U_model", 2, "N", "model compensation f + Psi"),
-            Port("U_robust", 2, "N", "robust part -r"),
-            Port("U_lambda", 2, "N", "interaction compensation -lam"),
-            Port("e", 2, None, "tracking error [c_tau_d - c_tau (m), F_d - F_n (N)]"),
-            Port("s", 2, None, "filtered error [s_tau (m/s), s_n (N/s)]"),
-            Port("singularity_margin", 1, "1", "|sin(q2 - q1)| = |det J| / (l1 l2), 0 at the singularity"),
-        )
+        return controller_output_ports(Port("U_model", 2, "N", "model compensation f + Psi"))
 
     def equations(self) -> Equations:
         names = ("Lambda_tau", "Lambda_n", "K_D_tau", "K_D_n", "K_tau", "K_n", "boundary_width", "l1", "l2",
                  "singularity_threshold", *(f"a{i}" for i in range(1, 10)), "xi", "Ke", "friction_width")
         p = {name: sp.Symbol(name, real=True) for name in names}
         inputs = {name: list(sp.symbols(f"{name}_0:{size}", real=True)) for name, size, *_ in CONTROLLER_INPUTS}
-        (q1, q2), lam = inputs["q"], inputs["lam"]
         error = task_space_error(inputs, (p["Lambda_tau"], p["Lambda_n"]), inputs["dF_n"][0])
         model = task_space_model(inputs["q"], inputs["dq"], [p[f"a{i}"] for i in range(1, 10)], p["l1"], p["l2"],
                                  p["xi"], p["friction_width"])
@@ -81,16 +71,9 @@ class ModelBasedForcePositionController(SymbolicBlock):
         f = [sum(model.A[i][j] * E[j] * error.dv[j] + model.H[i][j] * E[j] * error.v[j] for j in range(2))
              + model.B[i] for i in range(2)]  # eq. (13)
         U_model = [f[i] + model.Psi[i] for i in range(2)]
-        r = robust_term(error.s, (p["K_tau"], p["K_n"]), self.params.robust, p["boundary_width"])
-        U_pd = [p["K_D_tau"] * error.s[0], p["K_D_n"] * error.s[1]]
-        U_robust = [-r[0], -r[1]]
-        U_lambda = [-lam[0], -lam[1]]
-        U = [U_pd[i] + U_model[i] + U_lambda[i] + U_robust[i] for i in range(2)]  # eq. (15)
         return Equations(
             time=sp.Symbol("t", real=True), states=[], inputs=inputs, parameters=p,
-            outputs={"u": joint_torques(inputs["q"], U, p["l1"], p["l2"]), "U": U, "U_pd": U_pd,
-                     "U_model": U_model, "U_robust": U_robust, "U_lambda": U_lambda, "e": error.e, "s": error.s,
-                     "singularity_margin": [sp.Abs(sp.sin(q2 - q1))]},
+            outputs=control_law(inputs, error, ("U_model", U_model), p, self.params.robust),
             derivatives=[],
-            guards=[(sp.Abs(sp.sin(q2 - q1)) - p["singularity_threshold"], "near the kinematic singularity")],
+            guards=singularity_guard(inputs["q"], p["singularity_threshold"]),
         )

@@ -12,8 +12,9 @@ import sympy as sp
 from blocks.base import Port
 from blocks.symbolic import smooth_sign
 
-__all__ = ["CONTROLLER_INPUTS", "TaskSpaceError", "TaskSpaceModel", "controller_input_ports", "joint_torques",
-           "robust_term", "task_space_error", "task_space_model"]
+__all__ = ["CONTROLLER_INPUTS", "TaskSpaceError", "TaskSpaceModel", "control_law", "controller_input_ports",
+           "controller_output_ports", "joint_torques", "robust_term", "singularity_guard", "task_space_error",
+           "task_space_model"]
 
 #: (name, size, unit, description) of the inputs both controllers read
 CONTROLLER_INPUTS = (
@@ -30,6 +31,21 @@ CONTROLLER_INPUTS = (
 
 def controller_input_ports() -> tuple[Port, ...]:
     return tuple(Port(name, size, unit, description) for name, size, unit, description in CONTROLLER_INPUTS)
+
+
+def controller_output_ports(compensation: Port) -> tuple[Port, ...]:
+    """The outputs both controllers have, ``compensation`` (f_hat, or the model's f + Psi) among them."""
+    return (
+        Port("u", 2, "N.m", "joint torques J^T U"),
+        Port("U", 2, "N", "task-space control, eq. (15)"),
+        Port("U_pd", 2, "N", "PD part K_D s"),
+        compensation,
+        Port("U_robust", 2, "N", "robust part -r"),
+        Port("U_lambda", 2, "N", "interaction compensation -lam"),
+        Port("e", 2, None, "tracking error [c_tau_d - c_tau (m), F_d - F_n (N)]"),
+        Port("s", 2, None, "filtered error [s_tau (m/s), s_n (N/s)]"),
+        Port("singularity_margin", 1, "1", "|sin(q2 - q1)| = |det J| / (l1 l2), 0 at the singularity"),
+    )
 
 
 @dataclass(frozen=True)
@@ -63,6 +79,28 @@ def robust_term(s: list[sp.Expr], gains: tuple[sp.Expr, sp.Expr], law: str, widt
     if law == "boundary_layer":
         return [-gains[i] * sp.Max(-1, sp.Min(1, s[i] / width)) for i in range(2)]
     return [-gains[i] * sp.sign(s[i]) for i in range(2)]  # eq. (38)
+
+
+def control_law(inputs: dict[str, list[sp.Symbol]], error: TaskSpaceError, compensation: tuple[str, list[sp.Expr]],
+                p: dict[str, sp.Symbol], robust: str) -> dict[str, list[sp.Expr]]:
+    """U = K_D s + compensation - lam - r (eq. (15)), u = J^T U, and their parts, by the names of
+    ``controller_output_ports``; ``compensation`` is (port name, its two expressions)."""
+    name, f = compensation
+    s, lam, (q1, q2) = error.s, inputs["lam"], inputs["q"]
+    r = robust_term(s, (p["K_tau"], p["K_n"]), robust, p["boundary_width"])
+    U_pd = [p["K_D_tau"] * s[0], p["K_D_n"] * s[1]]
+    U_robust = [-r[0], -r[1]]
+    U_lambda = [-lam[0], -lam[1]]
+    U = [U_pd[i] + f[i] + U_lambda[i] + U_robust[i] for i in range(2)]  # eq. (15)
+    return {"u": joint_torques(inputs["q"], U, p["l1"], p["l2"]), "U": U, "U_pd": U_pd, name: f,
+            "U_robust": U_robust, "U_lambda": U_lambda, "e": error.e, "s": s,
+            "singularity_margin": [sp.Abs(sp.sin(q2 - q1))]}
+
+
+def singularity_guard(q: list[sp.Symbol], threshold: sp.Expr) -> list[tuple[sp.Expr, str]]:
+    """Stop where J(q) is nearly singular: |sin(q2 - q1)| < threshold."""
+    q1, q2 = q
+    return [(sp.Abs(sp.sin(q2 - q1)) - threshold, "near the kinematic singularity")]
 
 
 def joint_torques(q: list[sp.Symbol], U: list[sp.Expr], l1: sp.Expr, l2: sp.Expr) -> list[sp.Expr]:
