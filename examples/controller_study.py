@@ -183,6 +183,16 @@ def linearise(controller: Controller, out: Path, times: tuple[float, ...] = (8.0
     return found
 
 
+def surface_summary(rows: list[dict[str, str]]) -> dict[str, object]:
+    """One surface's cases: median position (mm) and force (N) RMS in cycles 1, 3, 10, and how
+    many halve the position error by cycle 3."""
+    pos, force = metric_array(rows, "position_rms_cycle"), metric_array(rows, "force_rms_cycle")
+    return {"position_rms_mm_cycle_1_3_10": [1e3 * np.nanmedian(pos[:, k]) for k in (0, 2, 9)],
+            "force_rms_N_cycle_1_3_10": [float(np.nanmedian(force[:, k])) for k in (0, 2, 9)],
+            "cycle3_at_most_half_cycle1": int(np.sum(pos[:, 2] <= 0.5 * pos[:, 0])),
+            "cases": len(rows)}
+
+
 def summarise(rows_by: dict[str, list[dict[str, str]]]) -> dict[str, dict]:
     """The numbers of the README tables, per controller."""
     paper_rows = at_surface(rows_by["paper"], **PAPER_SURFACE)
@@ -219,18 +229,8 @@ def summarise(rows_by: dict[str, list[dict[str, str]]]) -> dict[str, dict]:
         }
         surfaces = sorted({(float(r["Ke"]), float(r["mu"])) for r in rows})
         if len(surfaces) > 1:
-            entry["by_surface"] = {
-                f"Ke={Ke:g} mu={mu:g}": {
-                    "position_rms_mm_cycle_1_3_10": [1e3 * np.nanmedian(metric_array(at_surface(rows, Ke, mu),
-                                                                                     "position_rms_cycle")[:, k])
-                                                     for k in (0, 2, 9)],
-                    "force_rms_N_cycle_1_3_10": [float(np.nanmedian(metric_array(at_surface(rows, Ke, mu),
-                                                                                 "force_rms_cycle")[:, k]))
-                                                 for k in (0, 2, 9)],
-                    "cycle3_at_most_half_cycle1": int(np.sum(
-                        [p[2] <= 0.5 * p[0] for p in metric_array(at_surface(rows, Ke, mu), "position_rms_cycle")])),
-                    "cases": len(at_surface(rows, Ke, mu)),
-                } for Ke, mu in surfaces}
+            entry["by_surface"] = {f"Ke={Ke:g} mu={mu:g}": surface_summary(at_surface(rows, Ke, mu))
+                                   for Ke, mu in surfaces}
         summary[name] = entry
     return summary
 
@@ -374,9 +374,11 @@ def time_figures(controller: Controller, out: Path) -> dict[str, dict[str, float
     folder.mkdir(parents=True, exist_ok=True)
     with cosim.load(DIAGRAM, controller.overrides) as diagram:
         result = diagram.simulate()
-        activity = network_activity(diagram.blocks["controller"], result)
+        block = diagram.blocks["controller"]
+        activity = network_activity(block, result)
     write_figures(result, TIME_FIGURES, folder)
-    return {**activity, "run": run_features(result)}
+    peaks = np.abs(raw_network_inputs(block, result)).max(axis=0).tolist()
+    return {**activity, "run": {**run_features(result), "input_peaks": peaks}}
 
 
 def run_features(result: cosim.Result) -> dict[str, float]:
@@ -406,15 +408,13 @@ def raw_network_inputs(controller, result: cosim.Result) -> np.ndarray:
     return np.column_stack([result["arm.q"], result["arm.dq"], v, dv])
 
 
-def input_peaks() -> dict[str, list[float]]:
+def input_peaks(study: list[float]) -> dict[str, list[float]]:
     """max |x_j| of the paper's controller in its own 50 s scenario (INPUT_SCALE, the default
-    input_scale, rounds these up) and in the study's."""
-    peaks = {}
-    for path in (ROOT / "diagrams" / "gierlak2019.yaml", DIAGRAM):
-        with cosim.load(path) as diagram:
-            result = diagram.simulate()
-            peaks[path.name] = np.abs(raw_network_inputs(diagram.blocks["controller"], result)).max(axis=0).tolist()
-    return peaks
+    input_scale, rounds these up), beside ``study``'s, those of its Fig. 3-5 run here."""
+    with cosim.load(ROOT / "diagrams" / "gierlak2019.yaml") as diagram:
+        result = diagram.simulate()
+        paper = np.abs(raw_network_inputs(diagram.blocks["controller"], result)).max(axis=0).tolist()
+    return {"gierlak2019.yaml": paper, DIAGRAM.name: study}
 
 
 def network_activity(controller, result: cosim.Result) -> dict[str, dict[str, float]]:
@@ -468,7 +468,7 @@ def main() -> None:
         if controller.all_surfaces:  # the frozen-time poles move along the run: the best one later too
             linear += linearise(controller, out, (8.0, *LATER_POINTS) if controller.name == "best" else (8.0,))
     activity = {c.name: time_figures(c, out) for c in CONTROLLERS if c.name in ("paper", "normalised", "best")}
-    peaks = input_peaks()
+    peaks = input_peaks(activity["paper"]["run"]["input_peaks"])
     per_cycle_figure(summary, labels, out / "per_cycle_errors.png")
     (out / "summary.json").write_text(json.dumps({"summary": summary, "linear": linear, "activity": activity,
                                                   "input_peaks": peaks}, indent=1) + "\n")
