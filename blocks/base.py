@@ -57,6 +57,13 @@ class Port:
     connected signal (the block's ``width``). ``unit`` uses Modelica/FMI unit syntax (``N.m``,
     ``rad/s``, ``1``); ``None`` means the port takes any unit. ``default`` (inputs only) is the
     value used when the input is left unconnected; without one an unconnected input is an error.
+    ``follows`` (inputs only) names another input of the same block: left unconnected, this one
+    is fed by the output of the same name of the block that feeds ``follows`` (a surface's
+    ``ddc_free`` comes with the arm whose ``dc`` it reads: signals that travel together, as the
+    variables of one Modelica connector do). The loader adds that connection and says so.
+    ``tear`` (inputs only): a preferred place to tear an algebraic loop, an input the block's
+    outputs depend on only in some of its modes (a stuck friction's holding force), so that a loop
+    torn there is open, one pass, in the others (as Modelica tools' tearing annotations).
     """
 
     name: str
@@ -64,6 +71,8 @@ class Port:
     unit: str | None = None
     description: str = ""
     default: float | tuple[float, ...] | None = None
+    follows: str | None = None
+    tear: bool = False
 
 
 @dataclass(frozen=True)
@@ -247,6 +256,9 @@ class Block:
 
     #: Set by ``on_event``: the block's discrete modes changed (see there).
     modes_changed: bool = False
+    #: Set by ``on_event``: the block needs another pass of this event, after the master has
+    #: evaluated the diagram again (an FMU in event mode whose discrete update goes on).
+    event_pending: bool = False
 
     @property
     def modes(self) -> np.ndarray:

@@ -22,8 +22,8 @@ from sympy.printing.pycode import PythonCodePrinter
 from blocks.base import Block, ModelError
 
 __all__ = ["MATH", "Equations", "EquationsError", "Mode", "PythonPrinter", "SymbolicBlock", "check_equations",
-           "derived_feedthrough", "element_symbols", "equations_of", "guard_message", "port_symbols",
-           "rates_with_outputs",
+           "derived_feedthrough", "element_symbols", "equations_of", "feedthrough_derivatives", "guard_message",
+           "port_symbols", "rates_with_outputs", "structurally_zero",
            "parameter_value", "smooth_sign", "square_as_product", "symbolic_jacobian"]
 
 
@@ -43,6 +43,28 @@ def symbolic_jacobian(exprs: sp.Matrix, wrt: list[sp.Symbol]) -> sp.Matrix:
         return sp.zeros(exprs.rows, len(wrt))
     jacobian = exprs.jacobian(wrt).replace(sp.DiracDelta, lambda *args: sp.S.Zero)
     return jacobian.replace(lambda e: isinstance(e, sp.Derivative) and e.expr.func == sp.sign, lambda e: sp.S.Zero)
+
+
+def structurally_zero(expr: sp.Expr) -> sp.Expr:
+    """1 where ``expr`` is 0 by its form in the modes and conditions that hold (a Piecewise branch
+    that is the literal 0: a friction block's dependence on an input it reads only when stuck),
+    else 0. Not a number that happens to be 0 (u2 in d(u1 u2)/du1 at u2 = 0)."""
+    expr = sp.sympify(expr)
+    if expr == 0:
+        return sp.Integer(1)
+    if isinstance(expr, sp.Piecewise):
+        return sp.Piecewise(*[(structurally_zero(e), c) for e, c in expr.args])
+    return sp.Integer(0)
+
+
+def feedthrough_derivatives(eq: Equations, columns: tuple[int, ...]) -> list[sp.Expr]:
+    """d outputs / d inputs of ``eq`` (outputs stacked, by the inputs stacked, only the
+    ``columns`` of them), row-major, in the printable form generated code needs: sgn' = 0 and
+    the step Max and Min leave as a Piecewise (1 where the argument is the larger one)."""
+    inputs = [s for port in eq.inputs.values() for s in port]
+    y = sp.Matrix([e for port in eq.outputs.values() for e in port])
+    jacobian = symbolic_jacobian(y, [inputs[c] for c in columns])
+    return [sp.sympify(e).replace(sp.Heaviside, lambda a, *h: sp.Piecewise((1, a > 0), (0, True))) for e in jacobian]
 
 
 @dataclass(frozen=True)
@@ -299,6 +321,32 @@ class SymbolicBlock(Block):
         modules = [{**MATH, "Heaviside": lambda v, h=0.5: 1.0 if v > 0 else (h if v == 0 else 0.0)}, "math"]
         return [(m.shape, sp.lambdify(eq.arguments(), list(m), modules=modules, cse=True)) for m in matrices]
 
+    def feedthrough_jacobian(self, t, x, u, columns: tuple[int, ...] | None = None) -> list[float]:
+        """dy/du at (t, x, u) (outputs stacked by the ``columns`` of the inputs stacked, all by
+        default), row-major, exact (``feedthrough_derivatives``); an algebraic loop's Newton
+        matrix is made of these (``cosim.engines.loops``)."""
+        if columns is None:
+            columns = tuple(range(sum(len(p) for p in self.symbolic.inputs.values())))
+        cache = self.__dict__.setdefault("_feedthrough_functions", {})
+        function = cache.get(columns)
+        if function is None:
+            exprs = feedthrough_derivatives(self.symbolic, columns)
+            function = cache[columns] = sp.lambdify(self.symbolic.arguments(), exprs, modules=[MATH, "math"],
+                                                    cse=True, printer=PythonPrinter()) if exprs else None
+        return [] if function is None else [float(v) for v in function(*self._args(t, x, u))]
+
+    def feedthrough_open(self, t, x, u, columns: tuple[int, ...]) -> bool:
+        """Whether no output depends on the ``columns`` of the inputs in the modes the block is in
+        (every entry of dy/du there structurally zero): a loop torn at them is open here."""
+        cache = self.__dict__.setdefault("_feedthrough_functions", {})
+        key = ("open", columns)
+        function = cache.get(key)
+        if function is None:
+            exprs = [structurally_zero(e) for e in feedthrough_derivatives(self.symbolic, columns)]
+            function = cache[key] = sp.lambdify(self.symbolic.arguments(), exprs, modules=[MATH, "math"],
+                                                cse=True, printer=PythonPrinter()) if exprs else None
+        return function is None or all(v == 1 for v in function(*self._args(t, x, u)))
+
     def jacobians(self, t, x, u):
         args = self._args(t, x, u)
         out = []
@@ -362,18 +410,21 @@ class SymbolicBlock(Block):
         return None if events is None else np.array(events[0](*self._args(t, x, u)), dtype=float)
 
     def on_event(self, t, x, u):
-        """The modes' updates from the values before the event; where they changed, the states'
-        resets with the new modes. ``modes_changed`` says whether they did (event iteration)."""
+        """The modes' updates from the values before the event, then the states' resets with the
+        new modes (a joint left at rest); the new state where the resets change it, else None.
+        ``modes_changed`` says whether the modes changed (event iteration)."""
         events = self._numeric[5]
         self.modes_changed = False
         if events is None:
             return None
         new = np.array(events[1](*self._args(t, x, u)), dtype=float)
-        if np.array_equal(new, self.modes):
+        if not np.array_equal(new, self.modes):
+            self.modes_changed = True
+            self.modes[:] = new
+        if events[2] is None:
             return None
-        self.modes_changed = True
-        self.modes[:] = new
-        return None if events[2] is None else np.array(events[2](*self._args(t, x, u)), dtype=float)
+        reset = np.array(events[2](*self._args(t, x, u)), dtype=float)
+        return None if np.array_equal(reset, x) else reset
 
     def settle_modes(self, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> np.ndarray:
         """The modes made consistent with (t, x, u) as the master settles them at an event
@@ -384,7 +435,7 @@ class SymbolicBlock(Block):
             new = self.on_event(t, x, u)
             if new is not None:
                 x = new
-            if not self.modes_changed:
+            if not self.modes_changed and new is None:
                 return x
         raise ModelError(f"block '{self.name}': its modes do not settle at t = {t:g} s")
 
@@ -398,7 +449,7 @@ class SymbolicBlock(Block):
         values = function(*args)
         n = sum(len(port) for port in self.symbolic.outputs.values())
         if len(values) > n:  # the rates of the update at this very point (rates_with_outputs)
-            self.__dict__["_rates"] = (args, values[n:])
+            self.__dict__["_rates"] = (args[:1 + len(x)], values[n:])
             values = values[:n]
         out, start = [], 0
         for stop in [*splits, len(values)]:
@@ -418,11 +469,14 @@ class SymbolicBlock(Block):
         updates = self._numeric[4]
         if updates is not None:
             return np.array(updates(*self._args(t, x, u)), dtype=float)
+        # the rates its outputs computed at this hit, from the inputs it sampled then (a sampled loop
+        # evaluates the rest of the loop again after it: the inputs it reads now are the later ones)
         args, rates = self.__dict__.get("_rates", (None, None))
-        if rates is not None and args == self._args(t, x, u):
+        if rates is not None and args == [t, *x.tolist()]:
             return x + self.update_interval * np.asarray(rates, dtype=float)
         return super().update(t, x, u)
 
 
 #: per-instance caches of what is derived from the equations (a probe copy must not share them)
-_DERIVED = ("_symbolic_form", "_numeric_form", "_jacobian_functions", "_parameter_values", "_rates", "_modes")
+_DERIVED = ("_symbolic_form", "_numeric_form", "_jacobian_functions", "_parameter_values", "_rates", "_modes",
+            "_feedthrough_functions")

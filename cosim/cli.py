@@ -361,8 +361,13 @@ def _check(args: argparse.Namespace) -> int:
     with load(args.diagram, args.overrides) as d:
         pass
     n_states = sum(b.initial_state().size for b in d.blocks.values())
-    print(f"ok: {args.diagram}: diagram '{d.name}', {len(d.blocks)} blocks, {len(d.connections)} connections, "
-          f"{n_states} states; order {' -> '.join(d.order)}")
+    derived = [c for c in d.connections if c.follows is not None]
+    print(f"ok: {args.diagram}: diagram '{d.name}', {len(d.blocks)} blocks, {len(d.connections)} connections"
+          f"{f' ({len(derived)} derived)' if derived else ''}, {n_states} states; order {' -> '.join(d.order)}")
+    for c in derived:
+        print(f"  derived: {c.source} -> {c.target} (with {c.follows.source} -> {c.follows.target})")
+    for loop in d.schedule.loops:
+        print(f"  algebraic {loop.describe()}")
     return EXIT_OK
 
 

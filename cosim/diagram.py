@@ -4,6 +4,7 @@ continuous part to python-control. The choice of engine lives in ``cosim.engines
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -51,12 +52,11 @@ class Diagram(BlockDiagram):
         another (``cosim.core.snapshot``; parameter values may differ, the structure may not)."""
         if start is not None and not isinstance(start, SimulationState):
             start = SimulationState.load(start)
-        sim = Simulation(
+        sim = dataclasses.replace(  # every other setting (tolerances, loop solver) as the diagram says
+            self.simulation,
             t_end=self.simulation.t_end if t_end is None else t_end,
             step=self.simulation.step if step is None else step,
             solver=self.simulation.solver if solver is None else solver,
-            record_every=self.simulation.record_every,
-            event_tolerance=self.simulation.event_tolerance,
         )
         return choose.simulate(self, sim, progress=progress, engine=engine, batch=batch, start=start,
                                keep_state=keep_state)

@@ -3,13 +3,19 @@ description: >
   diagrams/gierlak2019.yaml with the plant (arm + surface) replaced by the FMU exported from it.
   Produce the FMU first (README "FMU export"):
     cosim export-fmu diagrams/gierlak2019.yaml --blocks arm,surface -o results/gierlak2019_plant.fmu
-  Model exchange by default (the master integrates the plant's states with everything else);
-  --set plant.interface=cs steps it as a co-simulation unit instead.
+  Model exchange by default (the master integrates the plant's states with everything else and
+  solves the loop plant.lam -> controller -> plant.u at every point); --set plant.interface=cs
+  steps it as a co-simulation unit instead, coupled as co-simulation masters do: the controller
+  reads the contact force as the last doStep left it (direct_feedthrough: false). Solved at each
+  t_k instead, that loop has no solution while the end point sticks inside a step: the controller
+  cancels the measured force (U_lambda = -lam, eq. (15)), so the torque it sends takes away the
+  very holding force it reads.
 blocks:
   plant:
     type: fmu
     path: ../results/gierlak2019_plant.fmu
     interface: me
+    direct_feedthrough: false  # co-simulation only (see above); no effect on model exchange
   motion:
     type: SigmoidMotionProfile
     params: {c0: 0.22, v_max: 0.03, w: 5.0, segments: [[5, 10, 12, 17], [19, 24, 26, 31], [33, 38, 40, 45]]}

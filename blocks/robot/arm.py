@@ -49,8 +49,10 @@ class TwoLinkPlanarArm(SymbolicBlock):
     Exact dry friction (width 0) with ``zero_crossings`` (the default) switches at located events,
     with stiction (README "Friction and contact as events"): each joint is in a mode m_i of
     {-1, +1} (sliding, friction -a m_i) or 0 (stuck: ddq_i = 0, dq_i = 0, the friction holds it).
-    A sliding joint's event is dq_i crossing zero; it then sticks if the dry-friction torque that
-    would hold it, |T_i| <= a_c (1 - stick_margin), else slides on with m_i = sgn(T_i). A stuck joint's
+    A sliding joint's event is dq_i crossing zero (by ``reversal_velocity``, a dead band above the
+    rounding noise of a joint other constraints hold still); it then sticks if the dry-friction
+    torque that would hold it, |T_i| <= a_c (1 - stick_margin), else slides on with m_i = sgn(T_i),
+    from rest. A stuck joint's
     event is |T_i| reaching a_c (indicator a_c - |T_i|); it then slides with m_i = sgn(T_i).
     This is the Filippov solution of eq. (1) with sgn, as Modelica's BearingFriction computes it
     (with equal static and Coulomb friction). ``zero_crossings: false`` evaluates sgn(dq) at every
@@ -70,8 +72,10 @@ class TwoLinkPlanarArm(SymbolicBlock):
                   description="dry-friction sign regularisation: 0 = exact sgn"),
         Parameter("stick_margin", 1e-9, unit="1", minimum=0.0,
                   description="relative margin below the friction limit a sliding joint needs to stick"),
-        Parameter("tip_dynamics", False, "boolean",
-                  description="also output the end point's free acceleration and mobility (a surface with stiction)"),
+        Parameter("reversal_velocity", 1e-12, unit="rad/s", minimum=0.0,
+                  description="a sliding joint reverses where its velocity passes this against its direction"),
+        Parameter("tip_dynamics", True, "boolean",
+                  description="also output the end point's free acceleration and mobility (a surface's stiction)"),
         Parameter("zero_crossings", True, "boolean",
                   description="exact dry friction: located events, with stiction (false: sgn at every stage)"),
     )
@@ -116,7 +120,7 @@ class TwoLinkPlanarArm(SymbolicBlock):
         q1, q2, dq1, dq2 = sp.symbols("q1 q2 dq1 dq2", real=True)
         u1, u2, lam_t, lam_n = sp.symbols("u1 u2 lam_t lam_n", real=True)
         names = ("a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "l1", "l2", "xi", "friction_width",
-                 "stick_margin")
+                 "stick_margin", "reversal_velocity")
         p = {name: sp.Symbol(name, real=True) for name in names}
         a1, a2, a3, a4, a5, a6, a7, a8, a9 = (p[f"a{i}"] for i in range(1, 10))
         l1, l2, xi, w = p["l1"], p["l2"], p["xi"], p["friction_width"]
@@ -153,8 +157,11 @@ class TwoLinkPlanarArm(SymbolicBlock):
                 update = sp.Piecewise((m, sp.And(sp.Ne(m, 0), sp.Eq(sp.sign(dq), m))),
                                       (sp.sign(dq), sp.And(sp.Eq(m, 0), sp.Ne(dq, 0))), (sticks, True))
                 modes.append(Mode(m, update, float(np.sign(v0))))
-                indicators.append(sp.Piecewise((dq, sp.Ne(m, 0)), (limit - sp.Abs(hold), True)))
-            # a joint that sticks, or whose velocity has not the sign of its mode, is at rest
+                # (the dead band: a joint that other constraints hold still has a velocity of rounding noise)
+                indicators.append(sp.Piecewise((dq + m * p["reversal_velocity"], sp.Ne(m, 0)),
+                                               (limit - sp.Abs(hold), True)))
+            # a joint that sticks, or whose velocity has not the sign of its mode (it crossed zero and the
+            # torque drives it on the way it went: it leaves zero that way), is at rest
             resets = [q1, q2, *(sp.Piecewise((0, sp.Ne(sp.sign(dq), m)), (dq, True))
                                 for m, dq in ((m1, dq1), (m2, dq2)))]
         else:

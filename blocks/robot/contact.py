@@ -31,18 +31,31 @@ class FlexibleSurface(SymbolicBlock):
     elastic part: the exact rate would need the acceleration).
     ``friction_width`` > 0 replaces sgn(dc_tau) by tanh(dc_tau / width) (0 = exact sgn).
 
-    With ``zero_crossings`` (the default) the switches are located events: sgn(dc_tau) is a mode
-    m_tau = sgn(dc_tau) set at the events where dc_tau crosses or leaves zero (the surface has no
-    stiction of its own: at dc_tau = 0 its friction is 0, the arm's joints stick); unilateral
-    contact is a mode closed/open, closed while c_n <= height and F_n <= 0 (indicators
-    c_n - height and F_n). ``zero_crossings: false`` evaluates both at every solver stage.
+    With ``zero_crossings`` (the default) the switches are located events. Unilateral contact is
+    a mode closed/open, closed while c_n <= height and F_n <= 0 (indicators c_n - height and F_n).
+    ``zero_crossings: false`` evaluates sgn(dc_tau) and the contact at every solver stage instead.
 
-    ``stiction`` (with located events) lets the end point stick to the surface: from the arm's
-    ``ddc_free`` and ``mobility`` (TwoLinkPlanarArm ``tip_dynamics``) the surface computes the
-    tangential force that holds the end point, H = -(ddc_free_tau + W_tau,n lam_n) / W_tau,tau, and
-    m_tau is 0 (stuck, lam_tau = H) while |H| <= mu |F_n|; else the end point slides (m_tau = -sgn(H)
-    when it starts). Without it, an end point that would stick makes the friction chatter, which the
-    master stops as Zeno-like.
+    ``stiction`` (the default, with located events) is the Filippov solution of eq. (34)'s
+    sgn(dc_tau): static = kinetic = mu, so the sliding phases keep eq. (34) exactly. The arm's
+    ``ddc_free`` and ``mobility`` (TwoLinkPlanarArm's outputs) give the tangential acceleration
+    a = ddc_free_tau + W_tn lam_n + W_tt lam_tau and the force that holds the end point still,
+    H = -(ddc_free_tau + W_tn lam_n) / W_tt; both inputs follow ``dc`` (``Port.follows``): wired
+    from the block that feeds ``dc`` without being written in the diagram. The state machine
+    (README "Friction and contact as events") has m_tau in {+1, -1} (sliding), 0 (stuck,
+    lam_tau = H) and m_start: 1 for a sliding direction chosen at this event, kept only if the
+    acceleration it gives agrees with it; 2 for an end point at rest that holds nothing
+    (lam_tau = 0) because the arm cannot move it (both joints stuck, W_tt = 0) or at the start,
+    which tries the direction of its acceleration as soon as it can move. A sliding end point
+    whose velocity reaches zero tries the other direction (m_start = 1); if that one decelerates
+    it as well (by more than ``stick_margin`` of W_tt mu |F_n|), it sticks. So it sticks exactly
+    where neither sliding direction is consistent: with |H| < mu |F_n| when nothing feeds lam
+    back, never where a controller cancels lam (there the acceleration does not depend on
+    lam_tau: README). A stuck end point slides (m_start = 1, direction -sgn(H)) once
+    |H| > mu |F_n| (indicator mu |F_n| - |H|). Its velocity, located to the event tolerance where
+    it stuck, decays with ``stick_relaxation`` (lam_tau = H - dc_tau / (W_tt tau): Baumgarte's
+    stabilisation of the constraint dc_tau = 0, so that no residual creep is left).
+    ``stiction: false`` keeps m_tau = sgn(dc_tau), which chatters where the end point would stick
+    (the master stops it as Zeno-like).
     """
 
     parameters = (
@@ -60,8 +73,13 @@ class FlexibleSurface(SymbolicBlock):
                   description="friction sign and contact switch at located events (false: at every stage)"),
         Parameter("stick_margin", 1e-9, unit="1", minimum=0.0,
                   description="relative margin below mu |F_n| a sliding end point needs to stick (stiction)"),
-        Parameter("stiction", False, "boolean",
-                  description="the end point sticks (needs the arm's ddc_free and mobility; located events)"),
+        Parameter("stick_relaxation", 0.01, unit="s", minimum=0.0,
+                  description="a stuck end point's residual velocity decays with this time constant (0: kept)"),
+        Parameter("reversal_velocity", 1e-12, unit="m/s", minimum=0.0,
+                  description="an end point leaving zero velocity slides once faster than this (stiction; below "
+                              "it, its velocity is what a stuck phase and rounding left)"),
+        Parameter("stiction", True, "boolean",
+                  description="the end point sticks (Filippov; reads the arm's ddc_free and mobility)"),
     )
 
     def switches_at_events(self) -> bool:
@@ -73,12 +91,14 @@ class FlexibleSurface(SymbolicBlock):
         p = self.params
         exact = p.friction_width == 0
         return np.array([1.0] * (p.contact == "unilateral") + [0.0] * (exact and (p.force_on_arm == "reaction"
-                                                                                    or p.stiction)) + [0.0] * exact)
+                                                                                    or p.stiction))
+                        + [0.0] * exact + [2.0] * (exact and p.stiction))
 
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("c", 2, "m", "end point [c_tau, c_n]"), Port("dc", 2, "m/s", "end-point velocity"),
-                *((Port("ddc_free", 2, "m/s2", "the arm's end-point acceleration were lam zero"),
-                   Port("mobility", 4, "m/(N.s2)", "the arm's d ddc / d lam, row-major"))
+                *((Port("ddc_free", 2, "m/s2", "the arm's end-point acceleration were lam zero", follows="dc",
+                        tear=True),
+                   Port("mobility", 4, "m/(N.s2)", "the arm's d ddc / d lam, row-major", follows="dc", tear=True))
                   if self.params.stiction else ()))
 
     def output_ports(self) -> tuple[Port, ...]:
@@ -90,7 +110,7 @@ class FlexibleSurface(SymbolicBlock):
 
     def equations(self) -> Equations:
         c_tau, c_n, dc_tau, dc_n = sp.symbols("c_tau c_n dc_tau dc_n", real=True)
-        names = ("Ke", "mu", "height", "De", "friction_width", "stick_margin")
+        names = ("Ke", "mu", "height", "De", "friction_width", "stick_margin", "stick_relaxation", "reversal_velocity")
         p = {name: sp.Symbol(name, real=True) for name in names}
         depth = c_n - p["height"]
         force = p["Ke"] * depth + p["De"] * dc_n  # eq. (6)
@@ -112,7 +132,8 @@ class FlexibleSurface(SymbolicBlock):
             pressing = sp.Symbol("m_normal", real=True)  # sgn(F_n): |F_n| is smooth between its events
             modes.append(Mode(pressing, sp.sign(force)))
             indicators.append(force)
-            magnitude = pressing * force
+            # (0 where F_n was exactly zero, as at the start: |F_n| itself until its sign is decided)
+            magnitude = sp.Piecewise((sp.Abs(force), sp.Eq(pressing, 0)), (pressing * force, True))
         friction = sp.Symbol("m_friction", real=True) if exact else smooth_sign(dc_tau, p["friction_width"])
         if self.params.force_on_arm == "literal":
             lam = [p["mu"] * force * friction, force]  # eq. (34)
@@ -123,17 +144,49 @@ class FlexibleSurface(SymbolicBlock):
             inputs["ddc_free"] = list(sp.symbols("ddc_free_tau ddc_free_n", real=True))
             inputs["mobility"] = list(sp.symbols("W_tt W_tn W_nt W_nn", real=True))
         if exact and self.params.stiction:
+            # m_start: 1 the sliding direction was chosen at this event; 2 at rest holding nothing
+            # (the arm cannot move its end point, or nothing decided yet)
+            started = sp.Symbol("m_start", real=True)
+            ddc_free_tau = inputs["ddc_free"][0]
             w_tt, w_tn = inputs["mobility"][:2]
             # the tangential force that keeps the end point still (W_tt = 0: it cannot move that way)
-            hold = -(inputs["ddc_free"][0] + w_tn * lam[1]) / sp.Max(w_tt, sp.Float(1e-300))
+            hold = -(ddc_free_tau + w_tn * lam[1]) / sp.Max(w_tt, sp.Float(1e-300))
             limit = p["mu"] * magnitude
-            grip = sp.Piecewise((limit, sp.Eq(friction, 0)), (limit * (1 - p["stick_margin"]), True))  # as the arm's
-            starts = sp.Piecewise((0, sp.Abs(hold) <= grip), (-sp.sign(hold), True))
-            update = sp.Piecewise((friction, sp.And(sp.Ne(friction, 0), sp.Eq(sp.sign(dc_tau), friction))),
-                                  (starts, True))
-            indicators.append(sp.Piecewise((dc_tau, sp.Ne(friction, 0)), (limit - sp.Abs(hold), True)))
-            lam[0] = sp.Piecewise((hold, sp.Eq(friction, 0)), (lam[0], True))
-            modes.append(Mode(friction, update))
+            sliding = lam[0]
+            # the end point sticks where its velocity crossed zero, located to the event tolerance: the
+            # velocity left (up to that tolerance times the acceleration) decays (Baumgarte's stabilisation)
+            tau = p["stick_relaxation"]
+            relax = sp.Piecewise((dc_tau / (sp.Max(w_tt, sp.Float(1e-300)) * tau), tau > 0), (0, True))
+            resting = sp.Eq(started, 2)
+            lam[0] = sp.Piecewise((0, resting), (hold - relax, sp.Eq(friction, 0)), (sliding, True))
+            # the tangential acceleration as the modes are now (a controller's feedback of lam included)
+            free = ddc_free_tau + w_tn * lam[1]
+            acceleration = free + w_tt * sliding
+            agrees = acceleration * friction > -p["stick_margin"] * w_tt * limit
+            # moving the way it slides: a residual velocity of a stuck phase or of rounding (which
+            # differs between implementations of the same equations) decides nothing
+            moving = dc_tau * friction > p["reversal_velocity"]
+            released = sp.Abs(hold) > limit
+            mobile = w_tt > 0
+            stuck = sp.Piecewise((0, mobile), (2, True))
+            modes.append(Mode(friction, sp.Piecewise(
+                (sp.Piecewise((sp.sign(free), mobile), (0, True)), resting),
+                (sp.Piecewise((-sp.sign(hold), released), (0, True)), sp.Eq(friction, 0)),
+                (sp.Piecewise((friction, moving), (-friction, True)), sp.Eq(started, 0)),
+                (sp.Piecewise((friction, agrees), (0, True)), True))))
+            modes.append(Mode(started, sp.Piecewise(
+                (sp.Piecewise((sp.Piecewise((1, sp.Ne(free, 0)), (2, True)), mobile), (2, True)), resting),
+                (sp.Piecewise((1, released), (0, True)), sp.Eq(friction, 0)),
+                (sp.Piecewise((0, moving), (1, True)), sp.Eq(started, 0)),
+                (sp.Piecewise((sp.Piecewise((0, moving), (1, True)), agrees), (stuck, True)), True)), 2.0))
+            # a direction chosen, not yet moving (m_start 1): the event where it moves that way faster
+            # than the dead band (its velocity at release is a residue, not a direction)
+            # at rest, free to move but not driven (a joint released where its net torque is zero):
+            # free, left at zero, so that it is looked at again a little later, driven then
+            indicators.append(sp.Piecewise((dc_tau * friction - p["reversal_velocity"], sp.Eq(started, 1)),
+                                           (dc_tau, sp.Ne(friction, 0)),
+                                           (sp.Piecewise((free, mobile), (1, True)), resting),
+                                           (limit - sp.Abs(hold), True)))
         elif exact:
             modes.append(Mode(friction, sp.sign(dc_tau)))
             indicators.append(dc_tau)

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from blocks.base import Block, Port
+from cosim.core.schedule import Evaluation, Schedule
 
 __all__ = ["BlockDiagram", "Connection", "Endpoint", "Simulation"]
 
@@ -43,8 +44,12 @@ class Endpoint:
 
 @dataclass(frozen=True)
 class Connection:
+    """``source`` output feeds ``target`` input. ``follows``: a connection the loader derived
+    (``Port.follows``), the one it came with; None for a connection the diagram writes."""
+
     source: Endpoint
     target: Endpoint
+    follows: Connection | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -56,6 +61,9 @@ class Simulation:
     solver: str = "rk4"
     record_every: int = 1  # record every k-th communication point (and the last)
     event_tolerance: float = 1e-10  # s: how close a located state event is to its exact time
+    loop_solver: str = "newton"  # algebraic loops: newton, or none (rejected at load time)
+    loop_tolerance: float = 1e-10  # relative change of a torn value at which a loop is solved
+    loop_max_iterations: int = 20  # Newton iterations before a loop fails
 
 
 @dataclass
@@ -69,6 +77,8 @@ class BlockDiagram:
     simulation: Simulation
     order: list[str]
     record: list[Endpoint]
+    #: the evaluations at a point and the algebraic loops (default: each block once, in ``order``)
+    schedule: Schedule | None = None
     description: str = ""
     source: str = "<string>"
     sha256: str = ""
@@ -77,6 +87,10 @@ class BlockDiagram:
     block_types: dict[str, str] = field(default_factory=dict)
     #: what engines built for this diagram (generated code), kept with it; never compared
     artefacts: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.schedule is None:
+            self.schedule = Schedule(tuple(Evaluation(name) for name in self.order))
 
     def output_port(self, endpoint: Endpoint) -> Port:
         return next(p for p in self.blocks[endpoint.block].output_ports() if p.name == endpoint.port)

@@ -82,7 +82,8 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
         return result
     if engine == "compiled":
         raise ValueError(f"the compiled engine cannot run diagram '{diagram.name}': {reason}")
-    if engine == "auto" and same_solver and why_not_hybrid(diagram) is None and has_c_compiler():
+    not_hybrid = why_not_hybrid(diagram) if engine == "auto" and same_solver else None
+    if engine == "auto" and same_solver and not_hybrid is None and has_c_compiler():
         model = generated_model(diagram, "hybrid")
         if start is not None:
             start.check(diagram, simulation, "hybrid")
@@ -104,5 +105,8 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
     if start is not None:
         start.check(diagram, simulation, "interpreted")
     result = Master(diagram, simulation).run(progress=progress, **snapshot)
-    result.info.update(engine="interpreted", python_because=reason or f"engine={engine}")
+    because = reason or f"engine={engine}"
+    if not_hybrid is not None and reason is not None and "algebraic loop" in not_hybrid:
+        because = f"{reason}; nothing compiles beside it: {not_hybrid}"
+    result.info.update(engine="interpreted", python_because=because)
     return result

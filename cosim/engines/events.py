@@ -13,14 +13,21 @@ repeated (event iteration, at most ``MAX_ITERATIONS`` times). The modes of symbo
 settled the same way once at t = 0 (``initialize``). A zero indicator just after an event takes
 the sign it moves to (the ball on the ground, just bounced); where a block with modes has one
 that leaves zero (a joint released from sticking, the end point starting to slide), its modes
-follow a step of ``LEAVE`` tolerances later. An indicator whose sign changed at a communication
-point (a held input jumped there: a sampled controller's torque) is an event at that point.
-Events that accumulate (three switching events of one block in a row, each closer
-than ``ZENO`` times the tolerance, or more than ``MAX_EVENTS`` in one communication step:
-Zeno-like behaviour) stop the run, naming the block and the time.
+follow a step of ``LEAVE`` tolerances later (where it is zero still there: the time it leaves zero,
+bisected to the tolerance).
+Where a held signal changed at a communication
+point (a sampled controller's new torque, a co-simulation FMU's outputs, a step source), every
+block's modes are decided anew from the new inputs by event iteration before integration goes
+on, as Modelica does with pre() values: an event there where a mode changed ("input jump").
+Events that accumulate (ten switching events of one block in a row, each closer
+than ``ZENO`` times the tolerance, or than ``ZENO_WIDE`` times it and nearer than the one before
+it, as a bouncing ball's; or more than ``MAX_EVENTS`` in one communication step: Zeno-like
+behaviour) stop the run, naming the block and the time.
 
-The compiled engine's C (``codegen.c_events``) performs the same operations in the same order;
-the Python engine runs this class over its generated functions (``codegen.python_events``).
+The C runtime (``cosim/engines/runtime/cosim_runtime.c``: the compiled engine's and every
+exported FMU's) performs the same operations in the same order, with the same constants
+(``cosim.engines.constants``); the Python engine runs this class over its generated functions
+(``codegen.python_events``).
 """
 
 from __future__ import annotations
@@ -31,14 +38,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from blocks.base import Block, ModelError
+from cosim.engines.constants import (
+    ILLINOIS_ITERATIONS,
+    LEAVE,
+    MAX_EVENTS,
+    MAX_ITERATIONS,
+    ZENO,
+    ZENO_EVENTS,
+    ZENO_WIDE,
+)
 
 __all__ = ["LEAVE", "MAX_EVENTS", "MAX_ITERATIONS", "ZENO", "ZENO_EVENTS", "EventLocator"]
-
-MAX_EVENTS = 1000  # in one communication step
-ZENO = 100  # events of one block closer than ZENO x the time tolerance ...
-ZENO_EVENTS = 3  # ... ZENO_EVENTS times in a row: they accumulate (one close pair is a brief stick)
-MAX_ITERATIONS = 20  # event iterations at one event
-LEAVE = 10  # an indicator left at zero is looked at LEAVE x the time tolerance later
 
 
 @dataclass
@@ -52,6 +62,9 @@ class EventLocator:
     master: object
     blocks: list[tuple[str, Block, np.ndarray, np.ndarray, tuple, tuple]]
     tolerance: float
+    #: the signals held between communication points (outputs of sampled blocks, co-simulation
+    #: FMUs, sources fixed in minor steps): where one changed at t_k, every mode is decided anew
+    held: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
     times: list[float] = field(default_factory=list)  # of the events
     #: per block whose modes an event changed: (t, block, cause, modes before, modes after)
     log: list[tuple[float, str, str, tuple, tuple]] = field(default_factory=list)
@@ -96,7 +109,7 @@ class EventLocator:
             if z_hi is None or (z_hi[i] > 0) == (g_lo > 0):
                 continue  # it crosses after the earliest one found
             g_hi = z_hi[i]
-            for _ in range(200):
+            for _ in range(ILLINOIS_ITERATIONS):
                 if hi - lo <= self.tolerance:
                     break
                 t = hi - g_hi * (hi - lo) / (g_hi - g_lo) if g_hi != g_lo else 0.5 * (lo + hi)
@@ -141,12 +154,16 @@ class EventLocator:
                     block.modes[:] = old
                     x[:] = before
                     continue
-                if new is not None:
+                if new is not None:  # its states reset (a joint left at rest): evaluated again
                     x[:] = new
+                    changed = True
                 if block.modes_changed:
                     changed = True
                     history.append(block.modes.copy())
                     self.log.append((t, name, cause, tuple(old.tolist()), tuple(block.modes.tolist())))
+                changed = changed or block.event_pending
+            if not changed and not opaque:  # nothing switched: the stage outputs are those already evaluated
+                break
             master.stage_outputs(t)
             if opaque:
                 changed = changed or not np.array_equal(master.S, signals, equal_nan=True)
@@ -167,6 +184,7 @@ class EventLocator:
         logged = len(self.log)
         self.handle(t, "", "start", only_modes=True)
         self._z_end = self.indicators(t)
+        self._held_end = np.take(self.master.S, self.held)
         if len(self.log) > logged:
             self.times.append(t)
             return True
@@ -178,12 +196,13 @@ class EventLocator:
         finite numbers: X becomes not finite, and the run stops as diverged at t_next (where C,
         which raises no such error, finds it too)."""
         try:
-            self._advance(t, t_next)
+            end = self._advance(t, t_next)
         except (ValueError, OverflowError, ZeroDivisionError):
             self.master.X[:] = [math.nan] * len(self.master.X)
             self._z_end = None
             return
-        self._z_end = self.indicators(t_next)
+        self._z_end = end if end is not None else self.indicators(t_next)
+        self._held_end = np.take(self.master.S, self.held)
 
     def _event(self, t_event: float, who: str, what: str, count: int, since: float, only_modes: bool = False) -> int:
         """The event at t_event caused by block ``who`` ("": by an indicator leaving zero; then
@@ -197,20 +216,27 @@ class EventLocator:
             if not rows:
                 return count
             who = rows[0][1]
-        previous = self._last.get(who)
+        previous, gap = self._last.get(who), self._gap.get(who)
         self.times.append(t_event)
         count += 1
         # an event that switched nothing (a velocity left a hair off zero, crossing back) cannot chatter
         switched = any(row[3] != row[4] or not row[3] for row in rows)
         if switched:
             self._last[who] = t_event
+            if previous is not None:
+                self._gap[who] = t_event - previous
         # leaving zero follows the event that left it there (a velocity reversing through exactly 0), and a
         # time event is where the block asked for it (an FMU looking where an indicator left at zero goes):
-        # only counted
-        close = (switched and not left and what != "time event" and previous is not None
-                 and t_event - previous < ZENO * self.tolerance)
-        if switched and not left and what != "time event":  # consecutive close switches of this block
-            self._close[who] = self._close.get(who, 0) + 1 if close else 0
+        # only counted. Close: within ZENO tolerances, or within ZENO_WIDE and nearer than the gap before
+        # (the events of a bouncing ball, each gap a fraction of the last)
+        dt = None if previous is None else t_event - previous
+        close = dt is not None and (dt < ZENO * self.tolerance
+                                    or (dt < ZENO_WIDE * self.tolerance and gap is not None and dt < gap))
+        if switched and what != "time event":  # consecutive close switches of this block
+            if not left:
+                self._close[who] = self._close.get(who, 0) + 1 if close else 0
+            elif not close:  # (leaving zero, an input jump: not counted, but one far from the last ends a row)
+                self._close[who] = 0
         if count > MAX_EVENTS or self._close.get(who, 0) >= ZENO_EVENTS:
             self.master.where[:] = [who, t_event]
             raise ModelError(f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t_event:.12g} s, "
@@ -223,26 +249,31 @@ class EventLocator:
         first = crossings[0][0]
         return self.blocks[first][0], ", ".join(f"indicator {i}" for b, i in crossings if b == first)
 
-    def _advance(self, t: float, t_next: float) -> None:
+    def _advance(self, t: float, t_next: float) -> list | None:
+        """``advance``; the indicators at t_next where the last sub-step computed them, else None."""
         X = self.master.X
         start, t0, count = X.copy(), t, 0
         z0 = self.indicators(t0)
         fresh = True  # the outputs at t were evaluated by the step's first phase
-        jumped = self._crossings(self._z_end, z0) if self._z_end is not None else []
-        if jumped:  # held inputs (a sampled controller's torque) changed at t: an event there
-            count = self._event(t0, *self._what(jumped), count, t)
-            start = X.copy()
-            z0 = self.indicators(t0)
+        jumped = self._held_end is not None and (
+            not np.array_equal(np.take(self.master.S, self.held), self._held_end)
+            or bool(self._crossings(self._z_end, z0)))
+        if jumped:  # held inputs (a sampled controller's torque) changed at t: every mode decided anew
+            logged = len(self.log)
+            count = self._event(t0, "", "input jump", count, t)
+            if len(self.log) > logged or not np.array_equal(X, start):  # (else x and the indicators are as they were)
+                start = X.copy()
+                z0 = self.indicators(t0)
         while True:
+            t_leave = t0  # where the zero indicators were looked at last
             if any(z is not None and np.any(z == 0.0) for z in z0):  # the sign it takes, LEAVE tolerances on
                 t_leave = min(t_next, t0 + LEAVE * self.tolerance)
                 later = self._state_at(start, t0, t_leave, fresh)
                 fresh = False
-                if any(block.modes.size and np.any((z == 0.0) & (w != 0.0))
-                       for (_, block, *_), z, w in zip(self.blocks, z0, later) if z is not None):
+                if self._leaving(z0, later):
                     count = self._event(t_leave, "", "leaves zero", count, t, only_modes=True)  # modes follow
                     if t_leave >= t_next:
-                        return
+                        return None
                     start, t0 = X.copy(), t_leave
                     z0 = self.indicators(t0)
                     continue
@@ -253,7 +284,17 @@ class EventLocator:
                                     default=(math.inf, ""))
             crossings = self._crossings(z0, z1)
             if not crossings and not t0 < time_event <= t_next:
-                return
+                if self._leaving(z0, z1):
+                    # zero still where it was looked at, not at the step's end: where it leaves zero, to the
+                    # tolerance (a rest ending by rounding, F_n = Ke (c_n - height) at a standstill), whatever h is
+                    t_event = self._leaves_zero(start, t0, t_leave, t_next, z0)
+                    count = self._event(t_event, "", "leaves zero", count, t, only_modes=True)
+                    if t_event >= t_next:
+                        return None
+                    start, t0 = X.copy(), t_event
+                    z0 = self.indicators(t0)
+                    continue
+                return z1  # the indicators where the step ends
             t_event = self._locate(start, t0, t_next, z0, z1, crossings) if crossings else t_next
             if t0 < time_event <= t_event:
                 t_event = time_event
@@ -261,25 +302,47 @@ class EventLocator:
             who, what = (timed, "time event") if t_event == time_event else self._what(crossings)
             count = self._event(t_event, who, what, count, t)
             if t_event >= t_next:
-                return
+                return None
             start, t0 = X.copy(), t_event
             z0 = self.indicators(t0)
+
+    def _leaving(self, z0: list, z1: list) -> bool:
+        """Whether an indicator of a block with modes that is zero in ``z0`` is not in ``z1``."""
+        return any(block.modes.size and np.any((z == 0.0) & (w != 0.0))
+                   for (_, block, *_), z, w in zip(self.blocks, z0, z1) if z is not None)
+
+    def _leaves_zero(self, start: np.ndarray, t0: float, lo: float, hi: float, z0: list) -> float:
+        """The first time after ``lo`` (zero there still) at which an indicator zero at t0 is not, by
+        bisection to the tolerance (hi: not zero); X is left there."""
+        while hi - lo > self.tolerance:
+            mid = lo + 0.5 * (hi - lo)
+            if self._leaving(z0, self._state_at(start, t0, mid)):
+                hi = mid
+            else:
+                lo = mid
+        self._state_at(start, t0, hi)
+        return hi
 
     def state(self) -> dict:
         """What the locator keeps between communication points (a snapshot, JSON values)."""
         return {"times": list(self.times), "log": [[t, b, c, list(m0), list(m1)] for t, b, c, m0, m1 in self.log],
-                "last": dict(self._last), "close": dict(self._close),
-                "z_end": None if self._z_end is None else [None if z is None else z.tolist() for z in self._z_end]}
+                "last": dict(self._last), "close": dict(self._close), "gap": dict(self._gap),
+                "z_end": None if self._z_end is None else [None if z is None else z.tolist() for z in self._z_end],
+                "held_end": None if self._held_end is None else self._held_end.tolist()}
 
     def restore(self, saved: dict) -> None:
         """Take back ``state()``: the run goes on as if it had not stopped."""
         self.times[:] = saved["times"]
         self.log[:] = [(t, b, c, tuple(m0), tuple(m1)) for t, b, c, m0, m1 in saved["log"]]
-        self._last, self._close = dict(saved["last"]), dict(saved["close"])
+        self._last, self._close, self._gap = dict(saved["last"]), dict(saved["close"]), dict(saved.get("gap", {}))
         z_end = saved["z_end"]
         self._z_end = None if z_end is None else [None if z is None else np.array(z, dtype=float) for z in z_end]
+        held = saved.get("held_end")
+        self._held_end = None if held is None else np.array(held, dtype=float)
 
     def __post_init__(self) -> None:
         self._last: dict[str, float] = {}  # each block's last event time
-        self._close: dict[str, int] = {}  # each block's switching events in a row closer than ZENO tolerances
+        self._close: dict[str, int] = {}  # each block's close switching events in a row (``_event``)
+        self._gap: dict[str, float] = {}  # the time between each block's last two switching events
         self._z_end: list | None = None  # the indicators where the last step ended
+        self._held_end: np.ndarray | None = None  # the held signals where the last step ended

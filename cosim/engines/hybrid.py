@@ -13,7 +13,7 @@ from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.result import Result
 from cosim.core.snapshot import SimulationState
 from cosim.engines.codegen.c import CompiledModel
-from cosim.engines.codegen.model import EV, FAILURES, EventState, compiled_blocks
+from cosim.engines.codegen.model import FAILURES, EventState, compiled_blocks
 
 __all__ = ["Kernel", "run_with_slaves"]
 
@@ -28,7 +28,9 @@ class Kernel:
         values = model.values(diagram)
         self.p, self.every = values.p, values.every
         self.kept = np.zeros(model.kept_size())
-        self.events = EventState(model.manifest, values.m, diagram.simulation.event_tolerance)
+        sim = diagram.simulation
+        self.events = EventState(model.manifest, values.m, sim.event_tolerance, sim.loop_max_iterations,
+                                 sim.loop_tolerance)
         self._arrays = (X, D, self.p, values.r, S, self.every, self.kept)  # kept alive: pointed into below
         self._x, self._d, self._p, self._r, self._S, self._ev, self._kept = (
             ctypes.c_void_p(a.ctypes.data) for a in self._arrays)
@@ -36,9 +38,9 @@ class Kernel:
         self._located()
 
     def _located(self) -> None:
-        """Pointers to the event state (again after the log grew)."""
-        self._m, self._evs, self._log = (ctypes.c_void_p(a.ctypes.data) for a in
-                                         (self.events.m, self.events.evs, self.events.log))
+        """Pointers to the event state (again after the log grew or a snapshot was restored)."""
+        self._m = ctypes.c_void_p(self.events.m.ctypes.data)
+        self._events = ctypes.cast(self.events.pointer, ctypes.c_void_p)
 
     def info(self) -> dict:
         """The events the kernel located (as ``Result.info`` has them)."""
@@ -52,22 +54,23 @@ class Kernel:
     def outputs(self, k: int, t: float) -> tuple[str, float, str] | None:
         """The compiled blocks' outputs at t_k; (block, t, message) where a guard failed."""
         failure = self.model._lib.cosim_outputs(k, t, self._x, self._d, self._p, self._r, self._S, self._ev,
-                                                self._kept, self._m, self._evs, self._log)
+                                                self._kept, self._m, self._events, *self.events.loop_settings)
         return None if failure == -1 else self._failure(failure, t)
 
     def step(self, k: int, t: float, h: float) -> tuple[str, float, str] | None:
         """The compiled blocks' updates at t_k, then X from t_k to t_k + h (the others held in S)."""
-        evs = self.events.evs
-        if evs[EV["rows"]] * 2 > evs[EV["capacity"]]:
+        struct = self.events.struct
+        if struct.rows * 2 > struct.capacity:
             self.events.grow()
             self._located()
         failure = self.model._lib.cosim_step(k, t, self._x, self._d, self._p, self._r, self._S, self._ev, h,
-                                             self._kept, ctypes.byref(self._t_failure), self._m, self._evs, self._log)
+                                             self._kept, ctypes.byref(self._t_failure), self._m, self._events,
+                                             *self.events.loop_settings)
         return None if failure == -1 else self._failure(failure, self._t_failure.value)
 
     def _failure(self, index: int, t: float) -> tuple[str, float, str]:
-        if index in (FAILURES["zeno"], FAILURES["unsettled"]):
-            return self.model._event_failure(index, self.events)
+        if index in (FAILURES["zeno"], FAILURES["unsettled"], FAILURES["loop"], FAILURES["loop_singular"]):
+            return self.events.failure(index)
         block, text = self.model._guard_failure(index, t, self.kept, self.p)
         return block, t, text
 

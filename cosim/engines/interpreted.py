@@ -21,7 +21,22 @@ from cosim.core.result import Result
 from cosim.core.snapshot import SimulationState, StateError, structure_digest
 from cosim.engines.events import EventLocator
 from cosim.engines.hybrid import Kernel
-from cosim.engines.step import failed_message, interrupted_message, plan_step, progress_bar, where_not_finite
+from cosim.engines.loops import (
+    LoopSolver,
+    LoopStep,
+    feedthrough_jacobian,
+    feedthrough_open,
+    loop_statistics,
+    with_loops,
+)
+from cosim.engines.step import (
+    failed_message,
+    held_signals,
+    interrupted_message,
+    plan_step,
+    progress_bar,
+    where_not_finite,
+)
 
 __all__ = ["Master"]
 
@@ -39,6 +54,12 @@ class _Eval:
     every: int  # evaluate at steps k with k % every == 0 (1: every step, 0: never after start)
     continuous: bool  # its states join the ODE
     at_stages: bool  # also evaluated at the solver's stages
+
+
+def _range(S: np.ndarray, view: np.ndarray) -> tuple[int, int]:
+    """The indices of S that the view ``view`` of it covers."""
+    start = (view.__array_interface__["data"][0] - S.__array_interface__["data"][0]) // S.itemsize
+    return start, start + view.size
 
 
 class _Stop(Exception):
@@ -61,6 +82,7 @@ class Master:
         self.steps = self.plan.steps
         self._build()
         self.where = ["?", 0.0]  # the block and time being evaluated, for a stop's message
+        self.k = 0  # the communication point being evaluated
         self.kernel = None
         inside: set[str] = set()
         if kernel is not None:
@@ -73,30 +95,37 @@ class Master:
             self.derivs = [d for d in self.derivs if d[0].name not in inside]
             self.updates = [u for u in self.updates if u[0].name not in inside]
             self.completions = [c for c in self.completions if c[0].name not in inside]
+            # (the kernel solves its own loops; no loop has a block outside it: those are held, not feedthrough)
+            for name in ("program", "stage_program"):
+                setattr(self, name, [p for p in getattr(self, name) if (p.name not in inside if type(p) is _Eval
+                                                                        else p.steps[0].block not in inside)])
         self.events = self._event_locator(inside)  # the kernel locates its blocks' events itself
 
     # -- planning --------------------------------------------------------------------------------
     def _build(self) -> None:
         """Views of the signal vector S, the continuous state X (its stage copy Xs, the stage
-        derivatives K) and the discrete state D for every block, in the plan's order."""
+        derivatives K) and the discrete state D for every block, in the plan's order; the
+        evaluations at t_k and at the stages (a block may be evaluated more than once), with
+        the algebraic loops' solvers over their spans."""
         d, plan = self.diagram, self.plan
         shared = signal_layout(d)
         self.signals = shared.signals
         self.input_slots = shared.slots  # input element -> signal index
         self.S = np.zeros(shared.size)
         n_x = sum(d.blocks[name].initial_state().size for name in plan.continuous)
-        n_d = sum(d.blocks[t.name].initial_state().size for t in plan.outputs if not t.continuous)
+        n_d = sum(d.blocks[t.name].initial_state().size for t in plan.blocks if not t.continuous)
         self.X, self.D = np.zeros(n_x), np.zeros(n_d)
         self.Xs = self.X.copy()
         self.K = [np.zeros_like(self.X) for _ in plan.weights]
         self.state_names: list[tuple[str, str]] = []
         self.discrete_state_names: list[tuple[str, str]] = []
-        evals, derivs, starts, completions = [], [], [], []
+        derivs, starts, completions = [], [], []
         self._x_views: dict[str, np.ndarray] = {}  # each continuous block's part of X
         updates: dict[str, tuple] = {}
         due = {t.name: t for t in plan.updates}
+        views: dict[str, tuple] = {}
         x_at = d_at = 0
-        for timing in plan.outputs:
+        for timing in plan.blocks:
             name = timing.name
             block = d.blocks[name]
             inputs, gathers = self._inputs(name, block, shared.slots)
@@ -117,24 +146,79 @@ class Master:
                 self.discrete_state_names += [(name, s) for s in block.state_names()]
                 if name in due:
                     updates[name] = (block, x, inputs, gathers, due[name])
-            evals.append(_Eval(name, block, x, inputs, outputs, gathers, timing.every, timing.continuous,
-                               timing.at_stages))
+            views[name] = (block, x, inputs, outputs, gathers)
+        evals = [_Eval(t.name, *views[t.name][:2], *views[t.name][2:4], views[t.name][4], t.every, t.continuous,
+                       t.at_stages) for t in plan.outputs]
         self.evals = evals
-        self.constant_evals = [e for e in evals if e.every == 0]
-        self.minor_evals = [e for e in evals if e.at_stages]
-        self.continuous_evals = [e for e in evals if e.continuous]
+        self.constant_evals = [_Eval(t.name, *views[t.name][:2], *views[t.name][2:4], views[t.name][4], t.every,
+                                     t.continuous, t.at_stages) for t in plan.constants]
+        self.minor_evals = [e for e, t in zip(evals, plan.outputs) if t.at_stages and t.after is None]
+        self.continuous_evals = [next(e for e in evals if e.name == t.name) for t in plan.blocks if t.continuous]
         self.derivs = derivs
         self.updates = [updates[t.name] for t in plan.updates]
         self.starts = starts  # (block, where its initial state goes)
         self.completions = completions
         columns, self.signal_infos = shared.recorded(d)
         self.record_index = np.array(columns, dtype=np.intp)
+        self.loops = [self._loop_solver(loop, evals) for loop in plan.loops]
+        self.stage_loops = [self._loop_solver(loop, self.minor_evals) for loop in plan.stage_loops]
+        self.program = with_loops(evals, plan.loops, self.loops)
+        self.stage_program = with_loops(self.minor_evals, plan.stage_loops, self.stage_loops)
+
+    def _loop_solver(self, loop, evals: list[_Eval]) -> LoopSolver:
+        """A loop's solver over ``evals[span]``: each step evaluates its block where it is due (at
+        the point being evaluated, ``self.k``) and gives its dy/du by the inputs that come from
+        inside the loop."""
+        first, stop = loop.span
+        span = evals[first:stop]
+        written = {i for e in span for view in e.y for i in range(*_range(self.S, view))}
+        torn = []
+        for block, port, index in loop.tears:
+            start, size = self.signals[(block, port)]
+            torn += [start + index] if index is not None else list(range(start, start + size))
+        inside = written | set(torn)
+        steps = []
+        for e in span:
+            slots = [s for port in e.block.input_ports() for s in self.input_slots[(e.name, port.name)]]
+            columns = tuple(j for j, s in enumerate(slots) if s in inside)
+            outputs = [i for view in e.y for i in range(*_range(self.S, view))]
+            reads = tuple(j for j, s in enumerate(slots) if s in set(torn))
+            steps.append(LoopStep(e.name, lambda e=e: self._evaluate(e), [slots[j] for j in columns], outputs,
+                                  lambda e=e, c=columns: feedthrough_jacobian(e.block, self.where[1], e.x, e.u, c),
+                                  lambda e=e: e.every == 1 or (e.every > 0 and self.k % e.every == 0),
+                                  lambda e=e, c=reads: feedthrough_open(e.block, self.where[1], e.x, e.u, c)))
+        return LoopSolver(loop.text, torn, steps, self.sim.loop_tolerance, self.sim.loop_max_iterations)
+
+    def _evaluate(self, e: _Eval) -> None:
+        """One block's outputs at the time ``where`` names."""
+        S, where = self.S, self.where
+        where[0] = e.name
+        for buffer, pos, idx in e.gathers:
+            buffer[pos] = S[idx]
+        for view, value in zip(e.y, e.block.outputs(where[1], e.x, e.u)):
+            view[:] = value
+
+    def _outputs(self, t: float, k: int) -> None:
+        """1. The outputs at t_k, the loops solved where they are."""
+        S, where = self.S, self.where
+        self.k = k
+        where[1] = t
+        for e in self.program:
+            if type(e) is not _Eval:
+                e.solve(S, t)
+            elif e.every == 1 or (e.every and k % e.every == 0):  # Timing.due, inlined: the hot loop
+                where[0] = e.name
+                for buffer, pos, idx in e.gathers:
+                    buffer[pos] = S[idx]
+                for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
+                    view[:] = value
 
     def _event_locator(self, inside: set[str]) -> EventLocator | None:
         """Event location where a continuous block can have events (modes, a model-exchange FMU)."""
         blocks = [(e.name, e.block, e.x, self._x_views[e.name], e.u, e.gathers) for e in self.continuous_evals
                   if e.block.has_state_events() and e.at_stages and e.name not in inside]
-        return EventLocator(self, blocks, self.sim.event_tolerance) if blocks else None
+        return EventLocator(self, blocks, self.sim.event_tolerance, held_signals(self.diagram, self.plan)) \
+            if blocks else None
 
     def _inputs(self, name: str, block: Block, slots: dict) -> tuple[tuple, tuple]:
         """Each input port as a view of S where its elements are contiguous there, else a
@@ -172,7 +256,7 @@ class Master:
         times = np.zeros(len(points))
         row = 0
         ridx = self.record_index
-        evals, updates = self.evals, self.updates
+        updates = self.updates
         completions, kernel = self.completions, self.kernel
         events = self.events
         status, message, error, state = "completed", "", None, None
@@ -205,13 +289,10 @@ class Master:
             for k in range(first, self.steps + 1):
                 t = now = k * h
                 Xs[:] = X
-                for e in evals:  # 1. outputs
-                    if e.every == 1 or (e.every and k % e.every == 0):  # Timing.due, inlined: the hot loop
-                        current = e.name
-                        for buffer, pos, idx in e.gathers:
-                            buffer[pos] = S[idx]
-                        for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
-                            view[:] = value
+                try:
+                    self._outputs(t, k)  # 1. outputs
+                finally:
+                    current = self.where[0]
                 if kernel is not None and (failure := kernel.outputs(k, t)) is not None:
                     current, now, text = failure
                     raise ModelError(text)
@@ -221,12 +302,10 @@ class Master:
                     finally:
                         current, now = self.where
                     if settled:  # the modes settled: the outputs again
-                        for e in evals:
-                            if e.every:
-                                current = e.name
-                                self.gather(e.gathers)
-                                for view, value in zip(e.y, e.block.outputs(t, e.x, e.u)):
-                                    view[:] = value
+                        try:
+                            self._outputs(t, k)
+                        finally:
+                            current = self.where[0]
                 if not math.isfinite(S.sum() + X.sum() + self.D.sum()) and not self._finite():
                     raise _Stop("diverged", self._where_not_finite(t))
                 if plan.recorded(k):  # 2. record
@@ -296,10 +375,21 @@ class Master:
                 bar.close()
         wall = clock.perf_counter() - started
         info = {} if events is None else {"events": len(events.times), "event_log": list(events.log)}
+        if self.loops or self.stage_loops:
+            info["loops"] = self._loop_info()
         if kernel is not None:
             info.update(kernel.info())
         return Result(times[:done], rows[:done], self.signal_infos, status=status, message=message,
                       wall_time=wall, error=error, info=info, state=state)
+
+    def _loop_info(self) -> list[dict]:
+        """Each solved loop's tear and its Newton statistics, at t_k and at the stages together."""
+        def tears(plan) -> list[str]:
+            return [f"{b}.{p}" + ("" if i is None else f"[{i}]") for b, p, i in plan.tears]
+
+        return loop_statistics([(plan.index, plan.text, tears(plan), solver) for plans, solvers in
+                                ((self.plan.loops, self.loops), (self.plan.stage_loops, self.stage_loops))
+                                for plan, solver in zip(plans, solvers)])
 
     def _blocks_outside_kernel(self) -> list[tuple[str, Block]]:
         inside = self.kernel.names if self.kernel is not None else set()
@@ -319,8 +409,8 @@ class Master:
         if self.kernel is not None:
             state.engine = "hybrid"
             events = self.kernel.events
-            state.arrays.update({"kernel_m": events.m.copy(), "kernel_evs": events.evs.copy(),
-                                 "kernel_log": events.log.copy()})
+            state.arrays.update({"kernel_m": events.m.copy(),
+                                 **{f"kernel_{k}": v for k, v in events.state().items()}})
         return state
 
     def _restore(self, state: SimulationState) -> None:
@@ -337,7 +427,7 @@ class Master:
         if self.kernel is not None:
             events = self.kernel.events
             events.m[:] = state.arrays["kernel_m"]
-            events.evs, events.log = state.arrays["kernel_evs"].copy(), state.arrays["kernel_log"].copy()
+            events.restore({k[len("kernel_"):]: v for k, v in state.arrays.items() if k.startswith("kernel_events_")})
             self.kernel._located()
 
     def stage_outputs(self, t: float) -> None:
@@ -365,10 +455,13 @@ class Master:
             X += (dt * bi) * ki
 
     def _outputs_at(self, t: float) -> None:
-        """The stage blocks' outputs at t from the stage state Xs."""
+        """The stage blocks' outputs at t from the stage state Xs, the loops among them solved."""
         S, where = self.S, self.where
         where[1] = t
-        for e in self.minor_evals:
+        for e in self.stage_program:
+            if type(e) is not _Eval:
+                e.solve(S, t)
+                continue
             where[0] = e.name
             for buffer, pos, idx in e.gathers:
                 buffer[pos] = S[idx]

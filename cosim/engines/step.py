@@ -31,9 +31,11 @@ import numpy as np
 
 from blocks.base import Block
 from cosim.core.diagram import BlockDiagram, Simulation
+from cosim.core.layout import signal_layout
 from cosim.core.solvers import SOLVER_TABLEAUS, Tableau
 
-__all__ = ["Stage", "StepPlan", "Timing", "diverged_message", "failed_message", "interrupted_message",
+__all__ = ["LoopPlan", "Stage", "StepPlan", "Timing", "diverged_message", "failed_message", "held_signals",
+           "interrupted_message",
            "plan_step", "progress_bar", "where_not_finite"]
 
 
@@ -47,6 +49,9 @@ class Timing:
     every: int
     continuous: bool
     at_stages: bool = False
+    #: a second evaluation of a sampled loop (``cosim.core.schedule``): with the new outputs of
+    #: this sampled block, at its hits (``every`` is its)
+    after: str | None = None
 
     def due(self, k: int) -> bool:
         """Whether the block's outputs (or its update) are computed at t_k."""
@@ -64,26 +69,43 @@ class Stage:
 
 
 @dataclass(frozen=True)
+class LoopPlan:
+    """An algebraic loop solved by Newton's method where its evaluations ``span`` = (first,
+    stop) of a sequence (``StepPlan.outputs`` at t_k, ``StepPlan.minor`` at the stages) run:
+    the unknowns are the values of the ``tears`` (source block, port, element or None: the whole
+    port) as their consumers read them."""
+
+    index: int  # in the diagram's schedule (``cosim.core.schedule.Loop``)
+    span: tuple[int, int]
+    tears: tuple[tuple[str, str, int | None], ...]
+    text: str
+
+
+@dataclass(frozen=True)
 class StepPlan:
     """One communication step of a diagram, for any engine."""
 
     h: float
     steps: int  # communication points 0..steps
     record_every: int
-    outputs: tuple[Timing, ...]  # every block, in evaluation order
-    updates: tuple[Timing, ...]  # blocks with a discrete update, in evaluation order
-    continuous: tuple[str, ...]  # blocks whose states join the ODE, in evaluation order
+    blocks: tuple[Timing, ...]  # every block once, in order (their states are laid out so)
+    outputs: tuple[Timing, ...]  # the evaluations at t_k, in order (a block may be evaluated twice)
+    updates: tuple[Timing, ...]  # blocks with a discrete update, in order
+    continuous: tuple[str, ...]  # blocks whose states join the ODE, in order
     stages: tuple[Stage, ...]
     weights: tuple[float, ...]  # b_i
     tableau: Tableau
+    loops: tuple[LoopPlan, ...] = ()  # solved at t_k: spans in ``outputs``
+    stage_loops: tuple[LoopPlan, ...] = ()  # solved at the stages: spans in ``minor``
 
     @property
     def minor(self) -> tuple[Timing, ...]:
-        return tuple(t for t in self.outputs if t.at_stages)
+        """The evaluations at a Runge-Kutta stage (and at an event), in order."""
+        return tuple(t for t in self.outputs if t.at_stages and t.after is None)
 
     @property
     def constants(self) -> tuple[Timing, ...]:
-        return tuple(t for t in self.outputs if t.every == 0)
+        return tuple(t for t in self.blocks if t.every == 0)
 
     def recorded(self, k: int) -> bool:
         return k % self.record_every == 0 or k == self.steps
@@ -107,14 +129,54 @@ def plan_step(diagram: BlockDiagram, simulation: Simulation) -> StepPlan:
     h = float(simulation.step)
     tableau = SOLVER_TABLEAUS[simulation.solver]
     at_stages = _needed_at_stages(diagram)
-    outputs = tuple(dataclasses.replace(t, at_stages=t.name in at_stages)
-                    for t in (timing(name, diagram.blocks[name], h) for name in diagram.order))
-    updates = tuple(t for t in outputs if not t.continuous and t.every and diagram.blocks[t.name].has_update())
-    continuous = tuple(t.name for t in outputs if t.continuous)
+    blocks = {name: dataclasses.replace(timing(name, diagram.blocks[name], h), at_stages=name in at_stages)
+              for name in diagram.order}
+    outputs = tuple(blocks[e.block] if e.after is None else
+                    dataclasses.replace(blocks[e.block], every=blocks[e.after].every, after=e.after)
+                    for e in diagram.schedule.evaluations)
+    updates = tuple(t for t in blocks.values()
+                    if not t.continuous and t.every and diagram.blocks[t.name].has_update())
+    continuous = tuple(t.name for t in blocks.values() if t.continuous)
     stages = tuple(Stage(i, tableau.c[i], tuple((j, a) for j, a in enumerate(tableau.a[i]) if a))
                    for i in range(len(tableau.b)))
-    return StepPlan(h, int(round(simulation.t_end / h)), max(1, int(simulation.record_every)), outputs, updates,
-                    continuous, stages, tableau.b, tableau)
+    loops, stage_loops = _loop_plans(diagram, outputs)
+    return StepPlan(h, int(round(simulation.t_end / h)), max(1, int(simulation.record_every)),
+                    tuple(blocks.values()), outputs, updates, continuous, stages, tableau.b, tableau, loops,
+                    stage_loops)
+
+
+def _loop_plans(diagram: BlockDiagram, outputs: tuple[Timing, ...]) -> tuple[tuple[LoopPlan, ...], ...]:
+    """The solved loops' spans at t_k, and at the stages those whose evaluations all run there
+    (a loop through a held block is no loop between communication points)."""
+    at_k, at_stages = [], []
+    minor_index = {}  # position in outputs -> position in minor
+    for i, t in enumerate(outputs):
+        if t.at_stages and t.after is None:
+            minor_index[i] = len(minor_index)
+    for loop in diagram.schedule.loops:
+        if not loop.solved:
+            continue
+        tears = tuple((c.source.block, c.source.port, c.source.index) for c in loop.tears)
+        first, stop = loop.span
+        at_k.append(LoopPlan(loop.index, loop.span, tears, loop.cycle))
+        if all(i in minor_index for i in range(first, stop)):
+            at_stages.append(LoopPlan(loop.index, (minor_index[first], minor_index[stop - 1] + 1), tears, loop.cycle))
+    return tuple(at_k), tuple(at_stages)
+
+
+def held_signals(diagram: BlockDiagram, plan: StepPlan) -> np.ndarray:
+    """The indices in the signal vector of the outputs held between communication points that
+    can change during a run (of sampled and fixed-in-minor-step blocks; constants cannot):
+    where one changed at t_k, the modes of the switching blocks are decided anew there."""
+    layout = signal_layout(diagram)
+    held = []
+    for t in plan.blocks:
+        if t.continuous or t.every == 0:
+            continue
+        for port in diagram.blocks[t.name].output_ports():
+            start, size = layout.signals[(t.name, port.name)]
+            held += range(start, start + size)
+    return np.array(held, dtype=np.intp)
 
 
 def _needed_at_stages(diagram: BlockDiagram) -> set[str]:

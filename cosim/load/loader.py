@@ -14,11 +14,13 @@ from blocks.base import Block, Port, SampleTimeError
 from blocks.library import UnknownBlockType, resolve
 from blocks.parameters import ParameterError
 from cosim.core.diagram import Connection, Endpoint, Simulation
-from cosim.core.graph import AlgebraicLoop, FeedthroughEdge, evaluation_order
+from cosim.core.graph import AlgebraicLoop
+from cosim.core.schedule import Schedule, ScheduleError, schedule
 from cosim.core.units import compatible
 from cosim.diagram import Diagram
 from cosim.errors import DiagramError
-from cosim.load.schema import SOLVERS, validate_structure
+from cosim.load.follows import derived_connections
+from cosim.load.schema import LOOP_SOLVERS, SOLVERS, validate_structure
 from cosim.load.yaml_source import Locations, read_yaml
 from cosim.ssp.archive import DEFAULT_SSD
 from cosim.ssp.importing import import_ssp
@@ -151,10 +153,12 @@ class _Builder:
         blocks = {name: self._block(name, spec) for name, spec in data["blocks"].items()}
         connections = [self._connection(i, self._pair(i, item), blocks)
                        for i, item in enumerate(data.get("connections") or [])]
+        connections += derived_connections(blocks, connections, self.where, self.locations)
         self._resolve_widths(blocks, connections)
         ports = {name: (self._ports(b.input_ports()), self._ports(b.output_ports())) for name, b in blocks.items()}
         self._check_connections(blocks, ports, connections)
-        order = self._order(blocks, connections)
+        plan = self._schedule(blocks, connections, simulation)
+        order = plan.order
         self._check_periods(blocks, simulation)
         record = self._record(data.get("record"), blocks, ports)
         self._check_figures(data.get("figures") or {}, record)
@@ -166,6 +170,7 @@ class _Builder:
             simulation=simulation,
             order=order,
             record=record,
+            schedule=plan,
             source=self.source,
             sha256=sha256,
             parameters=dict(self.named),
@@ -205,7 +210,7 @@ class _Builder:
     def _simulation(self, section: dict[str, Any]) -> Simulation:
         values = {k: self._substitute(v, ("simulation", k)) for k, v in section.items()}
         sim = Simulation(**{k: v for k, v in values.items()})
-        for key in ("t_end", "step", "event_tolerance"):
+        for key in ("t_end", "step", "event_tolerance", "loop_tolerance"):
             value = getattr(sim, key)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 or value == float("inf"):
                 raise DiagramError(self.where(("simulation", key)), f"simulation.{key} must be a number > 0 in s, "
@@ -216,6 +221,14 @@ class _Builder:
             raise DiagramError(self.where(("simulation", "record_every")),
                                f"simulation.record_every must be a whole number >= 1, got {every!r}")
         sim.record_every = int(every)
+        limit = sim.loop_max_iterations
+        if isinstance(limit, bool) or not isinstance(limit, (int, float)) or limit < 1 or int(limit) != limit:
+            raise DiagramError(self.where(("simulation", "loop_max_iterations")),
+                               f"simulation.loop_max_iterations must be a whole number >= 1, got {limit!r}")
+        sim.loop_max_iterations = int(limit)
+        if sim.loop_solver not in LOOP_SOLVERS:
+            raise DiagramError(self.where(("simulation", "loop_solver")), f"unknown loop solver {sim.loop_solver!r}",
+                               f"expected one of {', '.join(LOOP_SOLVERS)}")
         if sim.solver not in SOLVERS:
             raise DiagramError(self.where(("simulation", "solver")), f"unknown solver {sim.solver!r}",
                                f"expected one of {', '.join(SOLVERS)}")
@@ -384,19 +397,18 @@ class _Builder:
                                        f"input {name}.{port.name}{missing} of block '{name}' is not connected",
                                        f"connect it: - [SOURCE.PORT, {name}.{port.name}]")
 
-    def _order(self, blocks: dict[str, Block], connections: list[Connection]) -> list[str]:
-        direct = {name: {i for deps in b.feedthrough().values() for i in deps} for name, b in blocks.items()}
-        edges = [
-            FeedthroughEdge(c.source.block, c.source.port, c.target.block, c.target.port, i)
-            for i, c in enumerate(connections)
-            if c.target.port in direct[c.target.block] and blocks[c.target.block].sample_time.kind != "constant"
-        ]
+    def _schedule(self, blocks: dict[str, Block], connections: list[Connection], sim: Simulation) -> Schedule:
+        """The evaluations at a point and the algebraic loops (``cosim.core.schedule``)."""
         try:
-            return evaluation_order(list(blocks), edges)
+            return schedule(blocks, connections, solve_loops=sim.loop_solver != "none")
         except AlgebraicLoop as loop:
-            hint = "break it with a block without direct feedthrough (e.g. UnitDelay, Integrator)"
+            hint = ("remove simulation.loop_solver: none to solve it by Newton's method, or break it with a block "
+                    "without direct feedthrough (e.g. UnitDelay, Integrator)")
             raise DiagramError(self.where(("connections", loop.edges[0].index)), f"algebraic loop: {loop}",
                                hint) from None
+        except ScheduleError as error:
+            raise DiagramError(self.where(("connections", error.connection)), str(error),
+                               "break it with a block without direct feedthrough (e.g. UnitDelay)") from None
 
     def _check_periods(self, blocks: dict[str, Block], sim: Simulation) -> None:
         for name, block in blocks.items():

@@ -11,11 +11,12 @@ import jsonschema
 from cosim.errors import DiagramError
 from cosim.load.yaml_source import Locations
 
-__all__ = ["IDENTIFIER", "RESERVED_NAMES", "SOLVERS", "diagram_schema", "validate_structure"]
+__all__ = ["IDENTIFIER", "LOOP_SOLVERS", "RESERVED_NAMES", "SOLVERS", "diagram_schema", "validate_structure"]
 
 IDENTIFIER = r"^[A-Za-z_][A-Za-z0-9_]*$"
 ENDPOINT = r"^[A-Za-z_][A-Za-z0-9_]*\.[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?$"
 SOLVERS = ("rk4", "heun", "euler")
+LOOP_SOLVERS = ("newton", "none")
 RESERVED_NAMES = ("simulation", "parameters", "time")
 
 _REFERENCE = {"type": "string", "pattern": r"\$\{[A-Za-z_][A-Za-z0-9_]*\}", "description": "${name}"}
@@ -38,7 +39,8 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
                                                               "model exchange"},
             "instance_name": {"type": "string", "description": "type fmu: the FMU instance's name"},
             "direct_feedthrough": {"type": "boolean", "description": "type fmu, co-simulation: false reads the "
-                                   "outputs as the last doStep left them (inputs act from the next step on)"},
+                                   "outputs as the last doStep left them (inputs act from the next step on); "
+                                   "no effect on model exchange"},
             "sample_time": {
                 "anyOf": [{"enum": ["continuous", "fixed_in_minor_step", "constant"]},
                           {"type": "number", "exclusiveMinimum": 0}],
@@ -98,6 +100,13 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
                     "record_every": {"anyOf": [{"type": "integer", "minimum": 1}, {"$ref": "#/$defs/reference"}],
                                      "description": "record every k-th communication point (and the last)"},
                     "event_tolerance": dict(_POSITIVE, description="time tolerance of located state events [s]"),
+                    "loop_solver": {"enum": list(LOOP_SOLVERS), "description": "algebraic loops: newton (solved "
+                                    "at every point) or none (an error, as before)"},
+                    "loop_tolerance": dict(_POSITIVE, description="an algebraic loop is solved when each torn "
+                                                                  "value changes by less than this, relative"),
+                    "loop_max_iterations": {"anyOf": [{"type": "integer", "minimum": 1},
+                                                      {"$ref": "#/$defs/reference"}],
+                                            "description": "Newton iterations before an algebraic loop fails"},
                 },
             },
             "record": {"type": "array", "items": endpoint, "description": "signals to record"},
@@ -219,9 +228,9 @@ def _describe(error: jsonschema.ValidationError, where: Locations) -> DiagramErr
                                                "{from: output, to: input}")
     if kind == "minProperties":
         return DiagramError(where.where(path), f"{name} is empty")
-    if kind == "anyOf" and path and path[-1] in ("t_end", "step", "event_tolerance"):
+    if kind == "anyOf" and path and path[-1] in ("t_end", "step", "event_tolerance", "loop_tolerance"):
         return DiagramError(where.where(path), f"{name} must be a number > 0, got {error.instance!r}")
-    if kind == "anyOf" and path and path[-1] == "record_every":
+    if kind == "anyOf" and path and path[-1] in ("record_every", "loop_max_iterations"):
         return DiagramError(where.where(path), f"{name} must be a whole number >= 1, got {error.instance!r}")
     if kind == "anyOf" and path and path[-1] == "sample_time":
         allowed = "continuous, fixed_in_minor_step, constant or a period > 0 in s"

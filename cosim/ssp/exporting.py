@@ -193,7 +193,7 @@ def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[st
             if isinstance(diagram.blocks[b], FmuBlock):
                 raise SspError(f"group '{name}': block '{b}' is an FMU; it is a component of its own")
     order = []
-    for name in diagram.order:
+    for name in diagram.blocks:  # as the diagram declares them (its evaluation order puts loops together)
         key = grouped.get(name, name)
         if key not in order:
             order.append(key)

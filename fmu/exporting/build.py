@@ -14,12 +14,16 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
+from cosim.core.solvers import SOLVER_TABLEAUS, Tableau
 from cosim.core.units import UnitError, parse_unit
+from cosim.engines.codegen.c import RUNTIME as ENGINE_RUNTIME
+from cosim.engines.constants import c_defines
 from cosim.errors import CosimError
 
 __all__ = ["FmuSpec", "FmuVariable", "build_fmu"]
 
 RUNTIME = Path(__file__).parent / "c"
+EVENT_TOLERANCE = 1e-10  # s: located events are bracketed to this (the master's default)
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
@@ -63,6 +67,18 @@ class FmuSpec:
     jacobian: tuple[list[str], list[str]] | None = None
     #: DefaultExperiment's tolerance: the relative tolerance importers' variable-step solvers use by default
     tolerance: float | None = None
+    #: the event units (an exported model's blocks with modes), for the C runtime: name, first mode
+    #: (from the first mode variable, ``first_mode_vr``), modes, first indicator, first state, states;
+    #: None: ``c_code`` gives model_event, one opaque unit (a hand-written model); an exporter's
+    #: model without modes gives an empty list (its hooks are model_mode_updates, model_unit_apply)
+    units: list[dict] | None = None
+    first_mode_vr: int = 0
+    #: the Runge-Kutta method of doStep's sub-steps (the diagram's solver)
+    tableau: Tableau = field(default_factory=lambda: SOLVER_TABLEAUS["rk4"])
+    #: the C defines of the model's algebraic loops (``fmu.exporting.loops.loop_defines``); None: none
+    loop_defines: str | None = None
+    #: s: how closely doStep locates its state events (an exporter gives its diagram's)
+    event_tolerance: float = EVENT_TOLERANCE
 
     def variable(self, name: str) -> FmuVariable:
         return next(v for v in self.variables if v.name == name)
@@ -274,11 +290,48 @@ def model_source(spec: FmuSpec, fmi_version: int = 2) -> str:
         "#else",
         "#define JACOBIAN_FUNCTION",
         "#endif",
+        *_runtime_defines(spec, counts["Real"]),
         f'#include "fmi{fmi_version}_runtime.c"',
         "",
         spec.c_code,
         "",
     ])
+
+
+def _runtime_defines(spec: FmuSpec, n_reals: int) -> list[str]:
+    """The sizes, tables and constants the C runtime (cosim_runtime.c) reads: the event units, the
+    inputs held over a step, the tableau."""
+    inputs = [v.vr for v in spec.variables if v.causality == "input" and v.type == "Real"]
+    generated = spec.units is not None
+    units = spec.units or [{"name": "model", "first_mode": 0, "n_modes": 0, "first_indicator": 0, "first_state": 0,
+                            "n_states": len(spec.states)}]
+    n_modes = [u["n_modes"] for u in units]
+    tableau = spec.tableau
+    n = len(tableau.b)
+
+    def table(values) -> str:
+        return "{" + ", ".join(str(v) for v in values) + "}"
+
+    rows = ", ".join(table(repr(float(a)) for a in list(row) + [0.0] * (n - len(row))) for row in tableau.a)
+    names = ", ".join('"' + u["name"].replace('"', "") + '"' for u in units)
+    return [c_defines(), spec.loop_defines or "#define CR_NT 0",
+            f"#define EVENT_TOLERANCE {float(spec.event_tolerance)!r}",
+            "#define CR_NX N_STATES", "#define CR_NZ N_EVENT_INDICATORS",
+            f"#define CR_NH {len(inputs)}", f"#define CR_HELD_VRS {table(inputs or [0])}",
+            f"#define CR_NS {0 if generated else n_reals}", f"#define CR_NM {max(1, sum(n_modes))}",
+            f"#define CR_NB {len(units)}", f"#define CR_MAXM {max([1, *n_modes])}",
+            f"#define CR_LOGW {3 + 2 * max([1, *n_modes])}", "#define CR_FMU_LOG_ROWS 64", f"#define CR_NSTAGES {n}",
+            *(["#define CR_UNITS 1", f"#define CR_FIRST_MODE_VR {spec.first_mode_vr}"] if generated else []),
+            f"static const int CR_UNIT_M[{len(units)}] = {table(u['first_mode'] for u in units)};",
+            f"static const int CR_UNIT_NM[{len(units)}] = {table(n_modes)};",
+            f"static const int CR_UNIT_Z[{len(units) + 1}] = "
+            f"{table([*(u['first_indicator'] for u in units), spec.n_event_indicators])};",
+            f"static const int CR_UNIT_X[{len(units)}] = {table(u['first_state'] for u in units)};",
+            f"static const int CR_UNIT_NX[{len(units)}] = {table(u['n_states'] for u in units)};",
+            f"static const char *unit_names[{len(units)}] = {{{names}}};",
+            f"static const double CR_A[CR_NSTAGES][CR_NSTAGES] = {{{rows}}};",
+            f"static const double CR_B[CR_NSTAGES] = {table(repr(float(b)) for b in tableau.b)};",
+            f"static const double CR_C[CR_NSTAGES] = {table(repr(float(c)) for c in tableau.c)};"]
 
 
 def _jacobian_defines(spec: FmuSpec, by_name: dict[str, FmuVariable], fmi_version: int) -> list[str]:
@@ -307,6 +360,8 @@ def build_fmu(spec: FmuSpec, out: str | Path, identifier: str | None = None,
         for name in ("_runtime.c", *headers):
             shutil.copy(RUNTIME / f"fmi{fmi_version}{name}", sources / f"fmi{fmi_version}{name}")
         shutil.copy(RUNTIME / "runtime_common.c", sources / "runtime_common.c")
+        for name in ("cosim_runtime.h", "cosim_runtime.c"):  # the engines' C runtime, the same files
+            shutil.copy(ENGINE_RUNTIME / name, sources / name)
         (sources / f"{identifier}.c").write_text(model_source(spec, fmi_version))
         for name, text in spec.extra_sources.items():
             (sources / name).write_text(text)

@@ -18,12 +18,11 @@ import sympy as sp
 
 from blocks.symbolic import equations_of, parameter_value
 from cosim.core.diagram import BlockDiagram
-from cosim.engines.events import LEAVE, MAX_ITERATIONS
+from cosim.core.solvers import SOLVER_TABLEAUS
 from cosim.errors import CosimError
 from fmu.exporting.build import FmuSpec, FmuVariable, build_fmu
+from fmu.exporting.loops import Tear, loop_defines, torn_inputs
 from fmu.exporting.program import Links, c_assignments
-
-EVENT_TOLERANCE = 1e-10  # s, as the runtime's (runtime_common.c) and the master's default
 
 __all__ = ["ExportError", "export_fmu", "fmu_ports", "plant_spec"]
 
@@ -44,6 +43,10 @@ class _Composed:
     events: list[_BlockEvents] = field(default_factory=list)
     #: the connections inside the selection: each input's placeholder = its source's output
     links: Links | None = None
+    #: the torn inputs of its algebraic loops (fmu.exporting.loops), what each must equal, the cycles
+    tears: list[Tear] = field(default_factory=list)
+    tear_values: list[sp.Expr] = field(default_factory=list)
+    cycles: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -92,11 +95,15 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
     if any(c.source.index is not None or c.target.index is not None for c in feeds.values()):
         raise ExportError("connections of single elements inside the selection do not export yet")
     ports = fmu_ports(diagram, names)
+    try:
+        torn, cycles = torn_inputs(diagram, names, feeds)
+    except CosimError as error:
+        raise ExportError(str(error)) from None
 
     def fmu_name(block: str, port: str) -> str:
         return ports[(block, port)]
 
-    composed = _Composed([], [], [], [], [], time, [])
+    composed = _Composed([], [], [], [], [], time, [], cycles=cycles)
     values: dict[tuple[str, str], list[sp.Expr]] = {}
     links: dict[sp.Symbol, tuple[str, str, int]] = {}  # placeholder -> (source block, port, element)
     for name in selected:
@@ -130,7 +137,11 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
                 for i, symbol in enumerate(symbols):
                     placeholder = sp.Symbol(f"link.{name}.{port.name}[{i}]", real=True)
                     subs[symbol] = placeholder
-                    links[placeholder] = (source.source.block, source.source.port, i)
+                    if (name, port.name) in torn:  # an unknown of a loop, solved in model_outputs
+                        composed.tears.append(Tear(placeholder, (source.source.block, source.source.port, i),
+                                                   _element_names(f"loop.{name}.{port.name}", port.size)[i]))
+                    else:
+                        links[placeholder] = (source.source.block, source.source.port, i)
                 continue
             default = port.default if port.default is not None else 0.0
             defaults = list(default) if isinstance(default, (list, tuple)) else [default] * port.size
@@ -155,6 +166,8 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
         composed.links = Links({p: values[(b, port)][i] for p, (b, port, i) in links.items()}, "the selection")
     except CosimError as error:
         raise ExportError(str(error)) from None
+    composed.tear_values = [values[(b, port)][i] for b, port, i in (t.source for t in composed.tears)]
+    composed.links.unknowns([t.unknown for t in composed.tears], composed.tear_values)
     return composed
 
 
@@ -184,84 +197,65 @@ def _guard_checks(guards: list[tuple[sp.Expr, str]], names: dict[sp.Symbol, sp.E
     return f"    double g[{len(guards)}];\n{body}\n{checks}"
 
 
-def _event_code(c: _Composed, names: dict[sp.Symbol, sp.Expr], indicator_vars: list[FmuVariable]) -> str:
-    """model_event_indicators and model_event of the selection: at an event each block's modes
-    are updated from the values before the pass (all blocks alike), a block whose modes return to
-    ones it had at this event keeps its last (as the master's event iteration), the states of a
-    block whose modes changed are reset, and again until no mode changes. An indicator left at
-    exactly zero schedules a time event LEAVE tolerances later, where the modes follow the sign
-    it takes (the master looks there too)."""
+def _tear_code(c: _Composed, names: dict[sp.Symbol, sp.Expr]) -> str:
+    """model_tear_values (what each torn value must equal, from the values now) and
+    model_tear_jacobian (their derivatives by the torn values, row-major) for ``solve_tears``."""
+    if not c.tears:
+        return ""
+    unknowns = [t.unknown for t in c.tears]
+    entries, definitions = c.links.jacobian(c.tear_values, unknowns)
+    return ("static void model_tear_values(ModelInstance *M, double *g) {\n"
+            + c_assignments([f"g[{k}]" for k in range(len(unknowns))], c.tear_values, names,
+                            definitions=c.links.definitions)
+            + "\n}\nstatic void model_tear_jacobian(ModelInstance *M, double *J) {\n"
+            + c_assignments([f"J[{k}]" for k in range(len(entries))], entries, names, "    (void)M; (void)J;",
+                            definitions, share=False) + "\n}\n")
+
+
+def _event_code(c: _Composed, names: dict[sp.Symbol, sp.Expr]) -> str:
+    """model_event_indicators, model_mode_updates and model_unit_apply of the selection, the hooks
+    the C runtime's event iteration calls (``runtime/cosim_runtime.c``, as the engines): every
+    block's new modes from the values before a pass, then one block's applied and its states reset
+    where they changed."""
     if not c.events:
         return ("static void model_event_indicators(ModelInstance *M, double *z) { (void)M; (void)z; }\n"
-                "static void model_event(ModelInstance *M) { (void)M; }")
+                "static void model_mode_updates(ModelInstance *M, double *mn) { (void)M; (void)mn; }\n"
+                "static int model_unit_apply(ModelInstance *M, int unit, const double *mn) "
+                "{ (void)M; (void)unit; (void)mn; return 0; }")
     indicators = [z for events in c.events for z in events.indicators]
     text = ("static void model_event_indicators(ModelInstance *M, double *z) {\n"
             + c_assignments([f"z[{k}]" for k in range(len(indicators))], indicators, names,
                             definitions=c.links.definitions) + "\n}\n")
-    width = max(len(events.modes) for events in c.events)
-    # all blocks' new modes from the values before the pass, then applied block by block
     updates = [e for events in c.events for e in events.updates]
-    text += ("static void mode_updates(ModelInstance *M, double *mn) {\n"
+    text += ("static void model_mode_updates(ModelInstance *M, double *mn) {\n"
              + c_assignments([f"mn[{k}]" for k in range(len(updates))], updates, names,
                              definitions=c.links.definitions) + "\n}\n")
-    apply, first = [], 0
+    cases, first = [], 0
     for b, events in enumerate(c.events):
         slots = [str(names[symbol]) for _, symbol, _ in events.modes]
-        n = len(slots)
         resets = c_assignments([f"xn[{k}]" for k in range(len(events.resets))], [e for _, e in events.resets], names,
                                "    (void)xn;", c.links.definitions)
-        write = "\n".join(f"    if ({names[x]} != xn[{k}]) {{ {names[x]} = xn[{k}]; "
-                          "M->v.valuesOfContinuousStatesChanged = 1; }" for k, (x, _) in enumerate(events.resets))
-        same_as = " && ".join(f"mn[{first + k}] == seen[j][{k}]" for k in range(n))
+        write = "\n".join(f"    {names[x]} = xn[{k}];" for k, (x, _) in enumerate(events.resets))
         differs = " || ".join(f"mn[{first + k}] != {slot}" for k, slot in enumerate(slots))
-        assign = " ".join(f"{slot} = mn[{first + k}]; seen[*n_seen][{k}] = mn[{first + k}];"
-                          for k, slot in enumerate(slots))
-        text += f"""/* block {events.block}: its new modes (from mn) applied, its states reset; whether they changed */
-static int block_event_{b}(ModelInstance *M, const double *mn, double seen[][{width}], int *n_seen) {{
+        assign = " ".join(f"{slot} = mn[{first + k}];" for k, slot in enumerate(slots))
+        reset = " || ".join(f"{names[x]} != xn[{k}]" for k, (x, _) in enumerate(events.resets)) or "0"
+        text += f"""/* block {events.block}: its new modes applied, its states reset: 1 where its modes changed, 2 where
+   only its states did (as the compiled engine's on_event) */
+static int unit_apply_{b}(ModelInstance *M, const double *mn) {{
     double xn[{max(1, len(events.resets))}];
-    int j;
-    if (!({differs})) return 0;
-    for (j = 0; j < *n_seen; j++) if ({same_as}) return 0;  /* back to modes it had at this event: it keeps its last */
-    {assign}
-    (*n_seen)++;
+    int changed = {differs}, reset;
+    if (changed) {{ {assign} }}
 {resets}
+    reset = {reset};
 {write}
-    return 1;
+    (void)reset;
+    return changed ? 1 : reset ? 2 : 0;
 }}
 """
-        apply.append((b, slots, first))
-        first += n
-    declare = "\n".join(f"    double seen_{b}[{MAX_ITERATIONS + 1}][{width}];\n    int n_seen_{b} = 1;"
-                        for b, *_ in apply)
-    start = "\n".join(f"    {'; '.join(f'seen_{b}[0][{k}] = {slot}' for k, slot in enumerate(slots))};"
-                      for b, slots, _ in apply)
-    one_pass = "\n".join(f"        changed += block_event_{b}(M, mn, seen_{b}, &n_seen_{b});" for b, *_ in apply)
-    zeros = " || ".join(f"M->v.r[{v.vr}] == 0.0" for v in indicator_vars)
-    text += f"""static void model_event(ModelInstance *M) {{
-{declare}
-    double mn[{len(updates)}];
-    int it, changed;
-    M->v.valuesOfContinuousStatesChanged = 0;
-{start}
-    for (it = 0; it < {MAX_ITERATIONS}; it++) {{
-        changed = 0;
-        mode_updates(M, mn);
-{one_pass}
-        model_outputs(M);
-        if (!changed) break;
-    }}
-    if (it == {MAX_ITERATIONS})
-        log_message(M, fmi2Warning, "logEvents", "the modes do not settle at t = %g", M->v.time);
-    if (M->v.leavePending && M->v.time >= M->v.nextEventTime) {{  /* this was the look */
-        M->v.leavePending = 0;
-        M->v.nextEventTimeDefined = 0;
-    }} else if (!M->v.leavePending && ({zeros})) {{  /* where the zero goes: a look a little later */
-        M->v.leavePending = 1;
-        M->v.nextEventTimeDefined = 1;
-        M->v.nextEventTime = M->v.time + {LEAVE} * {EVENT_TOLERANCE!r};
-    }}
-}}
-"""
+        cases.append(f"    case {b}: return unit_apply_{b}(M, mn);")
+        first += len(slots)
+    text += ("static int model_unit_apply(ModelInstance *M, int unit, const double *mn) {\n    switch (unit) {\n"
+             + "\n".join(cases) + "\n    }\n    return 0;\n}\n")
     return text
 
 
@@ -299,18 +293,28 @@ def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None =
                        for v in state_vars]
     output_vars = [add(FmuVariable(name, 0, causality="output", initial="calculated", unit=unit,
                                    description=description)) for name, _, unit, description in c.outputs]
-    mode_vars, indicator_vars = [], []
-    for events in c.events:
+    tear_vars = [add(FmuVariable(t.name, 0, initial="calculated",
+                                 description=f"torn value of an algebraic loop: {t.source[0]}.{t.source[1]} "
+                                             f"solved by Newton's method"), t.unknown) for t in c.tears]
+    mode_vars, indicator_vars, units = [], [], []
+    for events in c.events:  # the modes contiguous (the runtime reads them as one array), then the indicators
+        units.append({"name": events.block, "first_mode": len(mode_vars), "n_modes": len(events.modes),
+                      "first_indicator": sum(len(e.indicators) for e in c.events[:len(units)])})
         for name, symbol, value in events.modes:
             mode_vars.append(add(FmuVariable(name, 0, variability="discrete", initial="exact", start=value,
                                              description=f"mode of block '{events.block}' (changes at events)"),
                                  symbol))
+    for events in c.events:
         for k in range(len(events.indicators)):
             indicator_vars.append(add(FmuVariable(f"{events.block}.indicator[{k + 1}]", 0, initial="calculated",
                                                   description=f"event indicator of block '{events.block}'")))
+    state_index = {symbol: k for k, (_, symbol, _, _) in enumerate(c.states)}
+    for unit, events in zip(units, c.events):  # the states a block resets are its own, contiguous
+        own = sorted(state_index[x] for x, _ in events.resets) or [0]
+        unit.update(first_state=own[0], n_states=len(events.resets))
     step = add(FmuVariable("solver_step", 0, causality="parameter", variability="tunable", initial="exact",
                            start=float(solver_step or diagram.simulation.step), unit="s",
-                           description="co-simulation: fixed RK4 sub-step of doStep (at most this long)"))
+                           description="co-simulation: the Runge-Kutta sub-step of doStep (at most this long)"))
     time_slot = sp.Symbol("M->v.time")
     names_c = _c_name(slot)
     names_c[c.time] = time_slot
@@ -338,19 +342,20 @@ def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None =
     initial_dependencies.update({v.name: initial_deps(e) for v, e in zip(derivative_vars, c.derivatives)})
     initial_dependencies.update({v.name: [st.name] for v, st in zip(state_vars, starts)})
     guard_code = _guard_checks(c.guards, names_c, c.links)
-    settle = "\n    model_outputs(M);\n    model_event(M);  /* the modes settled at the start */" if c.events else ""
     defaults = "\n".join(f"    M->v.r[{v.vr}] = {float(v.start)!r};" for v in variables if v.start is not None)
     init = "\n".join(f"    M->v.r[{s.vr}] = M->v.r[{st.vr}];" for s, st in zip(state_vars, starts))
+    solve = "    if (solve_tears(M)) return;  /* (model_check reports it) */\n" if c.tears else ""
     code = f"""
 static void model_defaults(ModelInstance *M) {{
 {defaults}
 {init}
 }}
-static void model_initialize(ModelInstance *M) {{
-{init or "    (void)M;"}{settle}
+static void model_initialize(ModelInstance *M) {{  /* (the runtime settles the modes after it) */
+{init or "    (void)M;"}
 }}
+{_tear_code(c, names_c)}
 static void model_outputs(ModelInstance *M) {{
-{c_assignments([f"M->v.r[{v.vr}]" for v in output_vars] + [f"M->v.r[{v.vr}]" for v in indicator_vars],
+{solve}{c_assignments([f"M->v.r[{v.vr}]" for v in output_vars] + [f"M->v.r[{v.vr}]" for v in indicator_vars],
                [e for _, e, _, _ in c.outputs] + [z for events in c.events for z in events.indicators], names_c,
                definitions=c.links.definitions)}
 }}
@@ -358,9 +363,10 @@ static void model_derivatives(ModelInstance *M) {{
 {c_assignments([f"M->v.r[{v.vr}]" for v in derivative_vars], c.derivatives, names_c,
                definitions=c.links.definitions)}
 }}
-{_event_code(c, names_c, indicator_vars)}
+{_event_code(c, names_c)}
 static fmi2Status model_check(ModelInstance *M) {{
     int k;
+    if (M->v.loopFailed) return fmi2Error;
 {guard_code}
     for (k = 0; k < N_REALS; k++) {{
         if (!isfinite(M->v.r[k])) {{
@@ -374,9 +380,14 @@ static fmi2Status model_check(ModelInstance *M) {{
     # the exact Jacobian of (derivatives, outputs) by (states, inputs), for GetDirectionalDerivative
     knowns = [s for _, s, _, _ in c.states] + [s for _, s, *_ in c.inputs]
     unknowns = list(c.derivatives) + [e for _, e, _, _ in c.outputs]
-    jacobian, definitions = c.links.jacobian(unknowns, knowns)
-    body = c_assignments([f"J[{k}]" for k in range(len(jacobian))], jacobian, names_c, "    (void)M; (void)J;",
-                         definitions, share=False)
+    # with loops: by the torn values too, the implicit part added by the runtime (tear_jacobian)
+    jacobian, definitions = c.links.jacobian(unknowns + c.tear_values, knowns + [t.unknown for t in c.tears])
+    target = "B" if c.tears else "J"
+    body = c_assignments([f"{target}[{k}]" for k in range(len(jacobian))], jacobian, names_c,
+                         "    (void)M; (void)J;", definitions, share=False)
+    if c.tears:
+        body = (f"    double B[{len(jacobian)}];  /* d(unknowns, tear values)/d(knowns, torn values) */\n"
+                f"{body}\n    tear_jacobian(B, {len(unknowns)}, {len(knowns)}, J);")
     # thousands of single-operation locals: gcc -O2 spends seconds on this one function, which
     # importers call rarely (linearisation, an implicit solver's Newton matrix); optimised less
     code += "JACOBIAN_FUNCTION static void model_jacobian(ModelInstance *M, double *J) {\n" + body + "\n}\n"
@@ -391,7 +402,12 @@ static fmi2Status model_check(ModelInstance *M) {{
                    tolerance=1e-10 if indicator_vars else None,
                    dependencies=dependencies, initial_dependencies=initial_dependencies, cs_substep=step.name,
                    description=description, jacobian=jacobian_names,
-                   generation_tool="robot-cosim fmu.exporting.export")
+                   generation_tool="robot-cosim fmu.exporting.export", units=units,
+                   first_mode_vr=mode_vars[0].vr if mode_vars else 0,
+                   tableau=SOLVER_TABLEAUS[diagram.simulation.solver],
+                   event_tolerance=diagram.simulation.event_tolerance,
+                   loop_defines=loop_defines(len(c.tears), [v.vr for v in tear_vars], c.cycles,
+                                             diagram.simulation.loop_tolerance, diagram.simulation.loop_max_iterations))
 
 
 def export_fmu(diagram: BlockDiagram, names: list[str], out: str | Path, fmi_version: int = 2,

@@ -57,7 +57,8 @@ def _in_order(definitions: Sequence[Definition], roots: Iterable[sp.Expr], what:
     return order
 
 
-_PRINTER = C99CodePrinter()  # one printer: building one per statement costs more than printing
+# one printer: building one per statement costs more than printing
+_PRINTER = C99CodePrinter({"user_functions": {"_Weighted": "cr_weighted"}})
 
 
 def c_assignments(targets: list[str], exprs: list[sp.Expr], names: dict[sp.Symbol, sp.Expr],
@@ -83,6 +84,26 @@ def c_assignments(targets: list[str], exprs: list[sp.Expr], names: dict[sp.Symbo
 def _smooth_part(derivative: sp.Expr) -> sp.Expr:
     """sgn' = 0, as ``blocks.symbolic.symbolic_jacobian`` (dry friction linearised away from zero velocity)."""
     return derivative.replace(sp.DiracDelta, lambda *args: sp.S.Zero)
+
+
+def _product(weight: sp.Expr, partial: sp.Expr) -> sp.Expr:
+    """weight * partial, and 0 where the weight is 0: the straight-line code evaluates every
+    branch of a Piecewise, and an untaken one's derivative may be inf or NaN where it is (a stuck
+    end point's 1/W_tt at W_tt = 0, a sliding one's mode); its weight, the branch's selector, is
+    0 there and must stay 0, as 0 * inf would not."""
+    if weight.is_Number or partial.is_Number:
+        return weight * partial
+    return _Weighted(weight, partial)
+
+
+class _Weighted(sp.Function):
+    """w * p that is 0 where w is 0 (``_product``; C: ``cr_weighted`` in c/runtime_common.c)."""
+
+    @classmethod
+    def eval(cls, weight, partial):  # numbers (a check, sympy's own evaluation): the product, 0 where w is
+        if weight.is_Number and partial.is_Number:
+            return sp.S.Zero if weight == 0 else weight * partial
+        return None
 
 
 class _Tape:
@@ -140,7 +161,7 @@ class _Tape:
             for argument, partial in self._partials[node]:
                 into = adjoint if argument in self._position else found if argument in wrt else None
                 if into is not None:
-                    into[argument] = into.get(argument, sp.S.Zero) + bar * partial
+                    into[argument] = into.get(argument, sp.S.Zero) + _product(bar, partial)
         return found
 
 
@@ -152,6 +173,20 @@ class Links:
     def __init__(self, definitions: dict[sp.Symbol, sp.Expr], what: str) -> None:
         self.definitions = _in_order(list(definitions.items()), list(definitions), what)
         self._uses: dict[sp.Symbol, frozenset[sp.Symbol]] = {}
+        for symbol, expr in self.definitions:
+            self._uses[symbol] = self.closure(expr)
+
+    def unknowns(self, symbols: list[sp.Symbol], values: list[sp.Expr]) -> None:
+        """The torn values of the selection's loops (``fmu.exporting.loops``): each depends on
+        what the ``values`` it must equal depend on (all its loops' together: a superset where
+        there are several), and so does every link that reads one."""
+        if not symbols:
+            return
+        uses: set[sp.Symbol] = set()
+        for value in values:
+            uses |= self.closure(value)
+        for symbol in symbols:
+            self._uses[symbol] = frozenset(uses - set(symbols))
         for symbol, expr in self.definitions:
             self._uses[symbol] = self.closure(expr)
 
@@ -180,7 +215,7 @@ class Links:
                     terms.setdefault(column[s], []).append(partial)
                 else:
                     for k, d in derivative[s].items():
-                        terms.setdefault(k, []).append(partial * d)
+                        terms.setdefault(k, []).append(_product(partial, d))
             return {k: sp.Add(*t) for k, t in terms.items()}
 
         for symbol, expr in self.definitions:

@@ -5,7 +5,10 @@
   sets the inputs again (now all computed) and calls doStep(t_k, h). A ``sample_time`` period
   steps it every period instead. ``direct_feedthrough=False`` reads the outputs as the last
   doStep left them whatever the model structure says (the inputs set at t_k act from the next
-  step on), as libcosim's and FMPy's masters do: it breaks loops of co-simulation FMUs.
+  step on), as libcosim's and FMPy's masters do: it breaks loops of co-simulation FMUs. It
+  says how to couple the FMU where it is stepped; as a model-exchange unit (the same diagram
+  with ``interface: me``) its outputs are functions of its states and inputs at every point,
+  and the setting has no effect there.
 * model exchange (``me``): continuous; its states join the master's ODE. ``outputs`` and
   ``derivatives`` set time, states and inputs, then read. The master locates state events
   (``cosim.engines.events``) and steps onto time events; ``on_event`` runs the FMU's event
@@ -16,18 +19,17 @@
 from __future__ import annotations
 
 import math
-from ctypes import POINTER, byref, c_double, c_uint
+from ctypes import POINTER, c_double, c_uint
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from fmpy import fmi2, fmi3
-from fmpy.logging import addLoggerProxy
 
 from blocks.base import Block, ModelError, Port, SampleTime, SampleTimeError, State
 from fmu.importing.archive import ExtractedFmu, FmuError
+from fmu.importing.instance import new_instance
 from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface, to_integer
-from fmu.importing.logs import FmuLog, fmu_logging_on, route, set_fmu_logging, status_text
+from fmu.importing.logs import FmuLog, set_fmu_logging, status_text
 from fmu.importing.slave import model_handle, slave_handle
 from fmu.importing.state import fmu_restore, fmu_snapshot
 
@@ -47,8 +49,6 @@ class FmuBlock(Block):
         try:
             self.fmu_interface: FmuInterface = read_interface(self.archive)
             self._choose_interface(interface)
-            if not direct_feedthrough and self.kind != "cs":
-                raise FmuError(f"{path}: direct_feedthrough: false applies to co-simulation only")
             super().__init__(name, sample_time, **(params or {}))
         except BaseException:
             self.archive.close()
@@ -119,7 +119,7 @@ class FmuBlock(Block):
                 else 0.0 for v in self.fmu_interface.states]
 
     def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        if not self.direct_feedthrough:  # outputs as the last doStep left them
+        if not self.direct_feedthrough and self.kind == "cs":  # outputs as the last doStep left them
             return {port: () for port in self.fmu_interface.feedthrough}
         return dict(self.fmu_interface.feedthrough)
 
@@ -142,28 +142,8 @@ class FmuBlock(Block):
     restore = fmu_restore
 
     def _instantiate(self):
-        iface = self.fmu_interface
-        md = iface.description
-        args = dict(guid=md.guid, unzipDirectory=str(self.archive.folder), modelIdentifier=self.identifier,
-                    instanceName=self.instance_name)
-        logging_on, own = fmu_logging_on(), self._log
-        if iface.version.startswith("2"):
-            fmu = (fmi2.FMU2Slave if self.kind == "cs" else fmi2.FMU2Model)(**args)
-            callbacks = fmi2.fmi2CallbackFunctions()
-            callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(
-                lambda env, inst, status, category, message: route(inst, own).write(status, category, message))
-            callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
-            callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
-            try:
-                addLoggerProxy(byref(callbacks))
-            except Exception:  # without the proxy, messages arrive unformatted
-                pass
-            self._callbacks = callbacks
-            fmu.instantiate(visible=False, callbacks=callbacks, loggingOn=logging_on)
-        else:
-            fmu = (fmi3.FMU3Slave if self.kind == "cs" else fmi3.FMU3Model)(**args)
-            fmu.instantiate(visible=False, loggingOn=logging_on,
-                            logMessage=lambda env, status, category, message: own.write(status, category, message))
+        fmu, self._callbacks = new_instance(self.fmu_interface, str(self.archive.folder), self.identifier,
+                                            self.instance_name, self.kind, self._log)
         return fmu
 
     def _initialize(self) -> None:
@@ -179,6 +159,7 @@ class FmuBlock(Block):
         fmu.exitInitializationMode()
         self._initialized = True
         self._stepped = False
+        self.event_pending = False
         self._next_event = math.inf
         if self.kind == "me":
             self._event_iteration()
@@ -326,7 +307,7 @@ class FmuBlock(Block):
     def _sync(self, t: float, x: np.ndarray, u) -> None:
         fmu = self._instance
         fmu.setTime(t)
-        if x.size:
+        if x.size and not self.event_pending:  # (in event mode the states are the FMU's)
             self._set_states(x)
         self._set_inputs(u)
 
@@ -421,12 +402,37 @@ class FmuBlock(Block):
         return self._next_event if self.kind == "me" else math.inf
 
     def on_event(self, t, x, u) -> np.ndarray | None:
-        """The event at t, located by the master: the states it changed, or None."""
+        """One pass of the event at t, located by the master: event mode (entered at the first
+        pass), one discrete update from the inputs now, the states it changed or None. While the
+        FMU needs another pass (``event_pending``) it stays in event mode and the master
+        evaluates the diagram again first: a loop through the FMU (its torque from a controller
+        that reads its contact force) is solved between the passes, as for native blocks, so the
+        FMU decides its modes from consistent inputs."""
         if self.kind != "me":
             return None
+        fmu = self._instance
         try:
-            self._sync(t, x, u)
-            return self._event(x)
+            if not self.event_pending:
+                self._sync(t, x, u)
+                fmu.enterEventMode()
+                self.event_pending = True
+            else:  # (states are set in continuous-time mode only: they are the FMU's own here)
+                fmu.setTime(t)
+                self._set_inputs(u)
+            update = fmu.newDiscreteStates if self.fmu_interface.version.startswith("2") else fmu.updateDiscreteStates
+            need, terminate, _nominals, values_changed, next_defined, next_time = update()
+            if terminate:
+                raise ModelError("the FMU asked to terminate the simulation")
+            if not need:
+                self.event_pending = False
+                self._next_event = next_time if next_defined else math.inf
+                fmu.enterContinuousTimeMode()
+                self._indicators = self._event_indicators()
+            if values_changed and x.size:
+                new = np.zeros(x.size)
+                self._get_states(new)
+                return new
+            return None
         except ModelError:
             raise
         except Exception as exc:

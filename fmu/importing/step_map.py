@@ -34,12 +34,14 @@ def _outputs_after(block: FmuBlock, state, t0: float, step: float, u0: np.ndarra
 
 
 def step_map_linearization(block: FmuBlock, u0: Sequence[float], step: float, at: float = 0.0,
-                           rows: int = 20, order: int | None = None, tolerance: float = 1e-8,
+                           rows: int = 20, order: int | None = None, tolerance: float = 1e-6,
                            delta: float = 1e-6) -> control.StateSpace:
     """The co-simulation FMU ``block`` linearised about the state it reaches from its start
     under the constant input ``u0`` (all input ports stacked) at time ``at`` (s). ``order``
     fixes the realisation's order; by default the singular values above ``tolerance`` times the
-    largest decide. Returns a discrete ``control.StateSpace`` (dt = ``step``)."""
+    largest decide (1e-6: central differences over ``delta`` = 1e-6 leave a noise floor near
+    1e-8 of the largest where the operating point's own motion is large, and the FMU's rounding
+    decides where in it a spurious mode lands). Returns a discrete ``control.StateSpace`` (dt = ``step``)."""
     if block.kind != "cs":
         raise CosimError(f"block '{block.name}' is a model-exchange FMU: use cosim.analysis.linearize")
     md = block.fmu_interface.description

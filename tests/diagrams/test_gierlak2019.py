@@ -27,9 +27,12 @@ def test_the_scenario_runs_50_s_with_bounded_weights_away_from_the_singularity(r
     assert result["arm.c"][0].tolist() == pytest.approx([0.22, 0.0], abs=1e-12)
 
 
-def test_the_papers_controller_is_bit_identical_to_before_its_variants_existed(reference):
-    """Every signal at every second of the 50 s run equals the run at commit 2f556ff (the rounding
-    is amplified to 0.5 mm by 20 s, so one changed operation anywhere would show)."""
+def test_the_papers_run_is_bit_identical_to_its_reference(reference):
+    """Every signal at every second of the 50 s run equals the reference file (the rounding is
+    amplified to 0.5 mm by 20 s, so one changed operation anywhere would show). Written at commit
+    2f556ff, before the controller variants of issue #18 (they did not change it); rewritten for
+    issue #25, whose end-point stiction changed the surface's expressions (1.9e-11 m over 3 s from
+    the run without it)."""
     _, result = reference
     golden = REFERENCE / "gierlak2019_paper_default.csv"
     columns = golden.read_text().splitlines()[2].split(",")
@@ -100,13 +103,17 @@ def test_the_controller_can_run_sampled_at_the_communication_step():
     assert not np.array_equal(held[1:], held[:-1])
 
 
-def test_a_sampled_controller_with_exact_friction_stops_where_the_end_point_chatters_naming_block_and_time():
-    """Its torque jumps at every sample; at 2.284 s a joint released by a jump slides the end
-    point, whose friction (no stiction of its own: FlexibleSurface) stops it again at once."""
-    for engine in ("compiled", "interpreted"):
-        result = cosim.load(DIAGRAM, ["controller.sample_time=0.001", "simulation.t_end=3"]).simulate(engine=engine)
-        assert result.status == "failed" and 2.28 < result.time[-1] < 2.29
-        assert result.message.startswith("block 'arm' at t = 2.284 s: events accumulate (Zeno-like)")
+def test_a_sampled_controller_sticks_the_end_point_between_samples_alike_on_every_engine():
+    """Its torque jumps at every sample (before issue #25: Zeno-like on 'arm' at 2.284 s). Now the
+    modes are decided anew at each jump, the end point sticks where the held torque cannot slide
+    it, and the compiled and interpreted engines give the same bits and the same event log."""
+    diagram = cosim.load(DIAGRAM, ["controller.sample_time=0.001", "simulation.t_end=3"])
+    compiled, interpreted = diagram.simulate(engine="compiled"), diagram.simulate(engine="interpreted")
+    assert compiled.status == interpreted.status == "completed"
+    assert np.array_equal(compiled.data, interpreted.data)
+    assert compiled.info["event_log"] == interpreted.info["event_log"]
+    assert any(row[1] == "surface" and row[4][-2:] == (0.0, 0.0) for row in compiled.info["event_log"])
+    assert any(row[2] == "input jump" for row in compiled.info["event_log"])
 
 
 def test_driving_into_the_singularity_stops_with_time_and_configuration(tmp_path, capsys):

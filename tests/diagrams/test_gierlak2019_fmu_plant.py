@@ -2,34 +2,50 @@
 
 from __future__ import annotations
 
+import logging
+import re
+
 import numpy as np
 import pytest
 
 import cosim
 from cosim.analysis.metrics import max_abs_difference
 from cosim.cli import main
+from fmu.importing.logs import set_fmu_logging
 from tests.conftest import DIAGRAMS
 from tests.diagrams.conftest import cycle_rms
 
 FMU_DIAGRAM = DIAGRAMS / "gierlak2019_fmu_plant.yaml"
-#: the plant's sgn evaluated at every stage, in the FMU and natively (with its switches located as
-#: events inside the FMU, co-simulation stops at 2.53 s: README "Friction and contact as events")
-SIGN_AT_STAGES = ["arm.zero_crossings=false", "surface.zero_crossings=false"]
+#: the plant without the end point's stiction and the arm's tip dynamics (its outputs then do not
+#: depend on the torque: no algebraic loop through the controller), for the tests of the compiled
+#: loop stepping and integrating FMUs, which runs no loop through an external block
+PLAIN = ["arm.tip_dynamics=false", "surface.stiction=false"]
+#: the plant stepped by the compiled loop (the diagram's direct_feedthrough: false has the Python
+#: master step it, reading its outputs as the last doStep left them)
+COMPILED_STEPS = ["plant.direct_feedthrough=true"]
 
 
-@pytest.fixture(scope="module")
-def plant(tmp_path_factory):
-    """The README's way to produce the FMU the diagram names."""
-    out = tmp_path_factory.mktemp("plant") / "gierlak2019_plant.fmu"
-    sets = [text for override in SIGN_AT_STAGES for text in ("--set", override)]
-    assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), *sets, "--blocks", "arm,surface", "-o",
-                 str(out)]) == 0
+def _export(out, *overrides: str, fmi: str = "2"):
+    sets = [text for override in overrides for text in ("--set", override)]
+    assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), *sets, "--blocks", "arm,surface", "--fmi", fmi,
+                 "-o", str(out)]) == 0
     return out
 
 
 @pytest.fixture(scope="module")
+def plant(tmp_path_factory):
+    """The README's way to produce the FMU the diagram names (end-point stiction, events located)."""
+    return _export(tmp_path_factory.mktemp("plant") / "gierlak2019_plant.fmu")
+
+
+@pytest.fixture(scope="module")
+def plain_plant(tmp_path_factory):
+    return _export(tmp_path_factory.mktemp("plain") / "plain_plant.fmu", *PLAIN)
+
+
+@pytest.fixture(scope="module")
 def reference():
-    return None, cosim.load(DIAGRAMS / "gierlak2019.yaml", SIGN_AT_STAGES).simulate()
+    return None, cosim.load(DIAGRAMS / "gierlak2019.yaml").simulate()
 
 
 def _run(plant, *overrides):
@@ -38,36 +54,79 @@ def _run(plant, *overrides):
 
 
 def test_through_model_exchange_the_fmu_plant_reproduces_the_native_run(plant, reference):
+    """The loop plant.lam -> controller -> plant.u (the stuck end point's holding force depends on
+    the torque) solved by the interpreted master through the FMU, its event mode one pass per
+    pass of the master's event iteration; measured over 3 s: 5.6e-11 m, 7.4e-8 N."""
     _, native = reference
-    result = _run(plant)
-    assert result.status == "completed"
-    assert max_abs_difference(native.time, native["arm.c"], result.time, result["plant.c"], until=3.0) <= 1e-6
+    result = _run(plant, "simulation.t_end=3")
+    assert result.status == "completed", result.message
+    assert result.info["engine"] == "interpreted"
+    assert result.info["loops"][0]["loop"] == "plant.lam -> controller.lam -> controller.u -> plant.u"
+    assert max_abs_difference(native.time, native["arm.c"], result.time, result["plant.c"], until=3.0) <= 1e-9
     assert max_abs_difference(native.time, native["surface.F_n"], result.time, result["plant.F_n"], until=3.0) <= 1e-6
-    ratio = cycle_rms(result) / cycle_rms(native)
-    assert np.all(np.abs(ratio - 1.0) < 0.15), ratio
 
 
-def test_through_co_simulation_at_the_same_step_the_difference_is_the_held_torque(plant, reference):
+def test_through_co_simulation_the_plant_runs_50_s_and_differs_by_the_held_torque(plant, reference):
     _, native = reference
     result = _run(plant, "plant.interface=cs")
-    assert result.status == "completed"
-    # measured: 2.3e-4 m and 0.075 N over the first 3 s; the per-cycle RMS errors grow by up to 17 %
-    assert max_abs_difference(native.time, native["arm.c"], result.time, result["plant.c"], until=3.0) <= 1e-3
+    assert result.status == "completed" and result.time[-1] == 50.0, result.message
+    # measured: 5.3e-5 m and 0.070 N over the first 3 s; the per-cycle RMS errors within 7 %
+    assert max_abs_difference(native.time, native["arm.c"], result.time, result["plant.c"], until=3.0) <= 5e-4
     assert max_abs_difference(native.time, native["surface.F_n"], result.time, result["plant.F_n"], until=3.0) <= 0.3
     ratio = cycle_rms(result) / cycle_rms(native)
-    assert np.all(np.abs(ratio - 1.0) < 0.3), ratio
+    assert np.all(np.abs(ratio - 1.0) < 0.2), ratio
 
 
-def test_with_the_torque_held_in_both_co_simulation_matches_the_native_plant_to_rounding(plant):
-    sampled = ["controller.sample_time=0.001", "simulation.t_end=3"]
-    fmu = _run(plant, "plant.interface=cs", *sampled)
-    native = cosim.load(DIAGRAMS / "gierlak2019.yaml", [*sampled, *SIGN_AT_STAGES]).simulate()
+def _fmu_events(records) -> list[tuple[float, str]]:
+    """(time, block) of each event the FMU logged (logEvents), from its last initialisation on
+    (the master initialises an FMU twice: once for its start values, once for the run)."""
+    rows = []
+    for record in records:
+        found = re.search(r"event at t = (\S+) s: block (\w+)", record.getMessage())
+        if found:
+            rows.append((float(found.group(1)), found.group(2)))
+    first = max(i for i, row in enumerate(rows) if row == rows[0])
+    return rows[first:]
+
+
+def test_with_the_torque_held_in_both_co_simulation_matches_the_native_plant_to_rounding(tmp_path, caplog):
+    """A 1 kHz controller in both: the FMU's doStep (its inputs held, its modes decided anew where
+    they jump, its events located) and the native master run one event runtime. Events located to
+    1e-13 s (the exported FMU takes the diagram's event_tolerance): measured over 3 s 3.3e-16 m,
+    4.4e-13 N, the same 31 events at the same times. (At the default 1e-10 s: 6.3e-14 m, event
+    times within 8.1e-11 s, the tolerance: the FMU sums the composed equations in another order,
+    and an Illinois iterate where |dc_tau| ~ 1e-17 falls on the other side.)"""
+    tight = "simulation.event_tolerance=1e-13"
+    plant = _export(tmp_path / "plant.fmu", tight)
+    sampled = ["controller.sample_time=0.001", "simulation.t_end=3", tight]
+    set_fmu_logging(True)
+    try:
+        with caplog.at_level(logging.DEBUG, logger="cosim.fmu"):
+            fmu = _run(plant, "plant.interface=cs", *sampled)
+    finally:
+        set_fmu_logging(False)
+    native = cosim.load(DIAGRAMS / "gierlak2019.yaml", sampled).simulate()
+    assert fmu.status == native.status == "completed"
     assert max_abs_difference(native.time, native["arm.c"], fmu.time, fmu["plant.c"], until=3.0) <= 1e-9
     assert max_abs_difference(native.time, native["surface.F_n"], fmu.time, fmu["plant.F_n"], until=3.0) <= 1e-9 * 1333
+    logged = _fmu_events(caplog.records)
+    events = [(float(t), block) for t, block, *_ in native.info["event_log"]]
+    assert len(logged) == len(events) > 20
+    assert [b for _, b in logged] == [b for _, b in events]
+    assert max(abs(a - b) for (a, _), (b, _) in zip(logged, events)) <= 1e-12
 
 
-def test_with_a_co_simulation_plant_the_rest_runs_compiled_and_equals_the_python_master(plant):
-    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "plant.interface=cs", "simulation.t_end=3"]) as diagram:
+def test_the_default_plant_in_a_loop_runs_interpreted_and_says_why(plant):
+    """The compiled loop solves no loop through an external block: the interpreted master runs it."""
+    result = _run(plant, "simulation.t_end=0.01")
+    assert result.info["engine"] == "interpreted" and result.status == "completed"
+    assert "block 'plant' (FmuBlock) is in an algebraic loop" in result.info["python_because"]
+
+
+def test_with_a_co_simulation_plant_the_rest_runs_compiled_and_equals_the_python_master(plain_plant):
+    # (2 s: the plain plant's end point, without stiction, chatters once it would stick, at 2.24 s)
+    with cosim.load(FMU_DIAGRAM, [f"plant.path={plain_plant}", "plant.interface=cs", *COMPILED_STEPS,
+                                  "simulation.t_end=2"]) as diagram:
         hybrid = diagram.simulate()
         python = diagram.simulate(engine="interpreted")
     assert hybrid.info["engine"] == "hybrid" and hybrid.info["compiled_blocks"] == ["controller", "force", "motion"]
@@ -78,8 +137,9 @@ def test_with_a_co_simulation_plant_the_rest_runs_compiled_and_equals_the_python
     assert np.max(np.abs(hybrid.data - python.data) / scale) <= 1e-12
 
 
-def test_a_guard_in_the_compiled_rest_stops_a_hybrid_run_like_the_python_master(plant):
-    overrides = [f"plant.path={plant}", "plant.interface=cs", "motion.c0=0.45", "simulation.t_end=10"]
+def test_a_guard_in_the_compiled_rest_stops_a_hybrid_run_like_the_python_master(plain_plant):
+    overrides = [f"plant.path={plain_plant}", "plant.interface=cs", *COMPILED_STEPS, "motion.c0=0.45",
+                 "simulation.t_end=10"]
     with cosim.load(FMU_DIAGRAM, overrides) as diagram:
         hybrid = diagram.simulate()
         python = diagram.simulate(engine="interpreted")
@@ -100,7 +160,8 @@ def _failing_and_whole(monkeypatch, handle: str, failing, overrides: list[str]):
         return failed, diagram.simulate()
 
 
-def test_an_fmu_call_failing_inside_the_compiled_loop_stops_the_run_naming_block_call_and_time(plant, monkeypatch):
+def test_an_fmu_call_failing_inside_the_compiled_loop_stops_the_run_naming_block_call_and_time(plain_plant,
+                                                                                                 monkeypatch):
     """fmi2DoStep wrapped to return fmi2Error from t = 0.5 s: the run stops there, keeps the
     rows before, and the message names the block, the FMI call and the time."""
     import ctypes
@@ -120,17 +181,19 @@ def test_an_fmu_call_failing_inside_the_compiled_loop_stops_the_run_naming_block
         return handle
 
     failed, full = _failing_and_whole(monkeypatch, "fmi2_slave", failing_from_half_a_second,
-                                      [f"plant.path={plant}", "plant.interface=cs", "simulation.t_end=1"])
+                                      [f"plant.path={plain_plant}", "plant.interface=cs", *COMPILED_STEPS,
+                                       "simulation.t_end=1"])
     assert failed.info["external_blocks_stepped_by"] == "compiled loop"
     assert failed.status == "failed" and failed.message.startswith("block 'plant' at t = 0.5 s: ")
     assert "fmi2DoStep returned ERROR" in failed.message
     assert failed.time[-1] == 0.5 and np.array_equal(failed.data, full.data[:len(failed.time)])
 
 
-def test_a_model_exchange_plant_is_integrated_by_the_compiled_loop_bit_for_bit_as_the_python_master(plant):
+def test_a_model_exchange_plant_is_integrated_by_the_compiled_loop_bit_for_bit_as_the_python_master(tmp_path):
     """The ME FMU (no event indicators: the plant's sgn at every stage) is called through its
     entry points by the compiled loop at every Runge-Kutta stage, where the interpreted master
     calls it (set time, states, inputs; get outputs or derivatives; completedIntegratorStep)."""
+    plant = _export(tmp_path / "signs.fmu", *PLAIN, "arm.zero_crossings=false", "surface.zero_crossings=false")
     with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "simulation.t_end=3"]) as diagram:
         hybrid = diagram.simulate()
         python = diagram.simulate(engine="interpreted")
@@ -139,14 +202,11 @@ def test_a_model_exchange_plant_is_integrated_by_the_compiled_loop_bit_for_bit_a
     assert np.array_equal(hybrid.data, python.data)
 
 
-def test_the_default_plant_with_event_indicators_has_them_located_by_the_compiled_loop_bit_for_bit(tmp_path):
-    """The paper's default export: the plant's switches are the FMU's event indicators. The C
-    locator locates them, steps onto the FMU's time events and runs its event mode, as the
-    interpreted master does: the same numbers and the same event log (measured over 50 s too:
-    248 events, bit-identical)."""
-    plant = tmp_path / "plant.fmu"
-    assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), "--blocks", "arm,surface", "-o", str(plant)]) == 0
-    with cosim.load(FMU_DIAGRAM, [f"plant.path={plant}", "simulation.t_end=3"]) as diagram:
+def test_a_plant_with_event_indicators_has_them_located_by_the_compiled_loop_bit_for_bit(plain_plant):
+    """The plant's switches are the FMU's event indicators. The C locator locates them, steps onto
+    the FMU's time events and runs its event mode, as the interpreted master does: the same
+    numbers and the same event log."""
+    with cosim.load(FMU_DIAGRAM, [f"plant.path={plain_plant}", "simulation.t_end=3"]) as diagram:
         hybrid = diagram.simulate()
         python = diagram.simulate(engine="interpreted")
     assert hybrid.info["engine"] == "hybrid" and hybrid.info["external_blocks_stepped_by"] == "compiled loop"
@@ -157,7 +217,7 @@ def test_the_default_plant_with_event_indicators_has_them_located_by_the_compile
     assert np.array_equal(hybrid.data, python.data)
 
 
-def test_a_model_exchange_call_failing_inside_the_compiled_loop_names_block_call_and_time(plant, monkeypatch):
+def test_a_model_exchange_call_failing_inside_the_compiled_loop_names_block_call_and_time(plain_plant, monkeypatch):
     """fmi2GetDerivatives wrapped to return fmi2Error from t = 0.5 s."""
     import ctypes
 
@@ -184,24 +244,22 @@ def test_a_model_exchange_call_failing_inside_the_compiled_loop_names_block_call
         return handle
 
     failed, full = _failing_and_whole(monkeypatch, "fmi2_model", failing_from_half_a_second,
-                                      [f"plant.path={plant}", "simulation.t_end=1"])
+                                      [f"plant.path={plain_plant}", "simulation.t_end=1"])
     assert failed.info["external_blocks_stepped_by"] == "compiled loop"
     assert failed.status == "failed" and failed.message.startswith("block 'plant' at t = 0.5")
     assert "fmi2GetDerivatives returned ERROR" in failed.message
     assert len(failed.time) >= 500 and np.array_equal(failed.data, full.data[:len(failed.time)])
 
 
-def test_an_fmi3_co_simulation_plant_is_stepped_by_the_compiled_loop_as_the_fmi2_one(plant, tmp_path):
+def test_an_fmi3_co_simulation_plant_is_stepped_by_the_compiled_loop_as_the_fmi2_one(plain_plant, tmp_path):
     """FMI 3.0 (fmi3SetFloat64 / GetFloat64 / DoStep through the same handle): the same numbers as
     the interpreted engine and as the FMI 2.0 export of the same plant. Its scalar u[1], u[2]
     group into the port u as FMI 2.0's do."""
-    plant3 = tmp_path / "plant3.fmu"
-    sets = [text for override in SIGN_AT_STAGES for text in ("--set", override)]
-    assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), *sets, "--blocks", "arm,surface", "--fmi", "3",
-                 "-o", str(plant3)]) == 0
+    plant3 = _export(tmp_path / "plant3.fmu", *PLAIN, fmi="3")
     runs = {}
-    for name, path in (("fmi3", plant3), ("fmi2", plant)):
-        with cosim.load(FMU_DIAGRAM, [f"plant.path={path}", "plant.interface=cs", "simulation.t_end=2"]) as diagram:
+    for name, path in (("fmi3", plant3), ("fmi2", plain_plant)):
+        with cosim.load(FMU_DIAGRAM, [f"plant.path={path}", "plant.interface=cs", *COMPILED_STEPS,
+                                      "simulation.t_end=2"]) as diagram:
             runs[name] = diagram.simulate()
             if name == "fmi3":
                 runs["interpreted"] = diagram.simulate(engine="interpreted")
@@ -211,11 +269,7 @@ def test_an_fmi3_co_simulation_plant_is_stepped_by_the_compiled_loop_as_the_fmi2
 
 
 def test_an_fmi3_model_exchange_plant_with_its_events_runs_in_the_compiled_loop_as_the_fmi2_one(tmp_path):
-    plants = {}
-    for version in ("2", "3"):
-        plants[version] = tmp_path / f"plant{version}.fmu"
-        assert main(["export-fmu", str(DIAGRAMS / "gierlak2019.yaml"), "--blocks", "arm,surface", "--fmi", version,
-                     "-o", str(plants[version])]) == 0
+    plants = {version: _export(tmp_path / f"plant{version}.fmu", *PLAIN, fmi=version) for version in ("2", "3")}
     runs = {}
     for version, path in plants.items():
         with cosim.load(FMU_DIAGRAM, [f"plant.path={path}", "simulation.t_end=2"]) as diagram:

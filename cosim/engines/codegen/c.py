@@ -14,12 +14,15 @@ import numpy as np
 from cosim.core.diagram import BlockDiagram
 from cosim.engines.codegen.c_source import c_source
 from cosim.engines.codegen.lowering import lower
-from cosim.engines.codegen.model import EV, FAILURES, EventState, GeneratedModel, Outcome, Values
+from cosim.engines.codegen.model import FAILURES, EventState, GeneratedModel, Outcome, Values
 from cosim.engines.step import failed_message
 from cosim.errors import CosimError
 from fmu.importing.slave import Fmi2Model, Fmi2Slave
 
-__all__ = ["CompiledModel"]
+__all__ = ["RUNTIME", "CompiledModel"]
+
+#: the C runtime every generated library and exported FMU is built on
+RUNTIME = Path(__file__).resolve().parents[1] / "runtime"
 
 #: the FMI calls of external blocks by FMI version, in the order of the codes the loop reports (c_externals)
 CALLS = {2: ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2SetTime", "fmi2SetContinuousStates",
@@ -47,8 +50,8 @@ class CompiledModel(GeneratedModel):
         c_file = artefact.with_suffix(f".{os.getpid()}.c")  # processes compiling the same key (sweep workers)
         c_file.write_text(source)
         try:
-            done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-o", str(temporary), str(c_file),
-                                   "-lm"], capture_output=True, text=True)
+            done = subprocess.run(["gcc", "-O2", "-shared", "-fPIC", "-std=c99", "-I", str(RUNTIME), "-o",
+                                   str(temporary), str(c_file), "-lm"], capture_output=True, text=True)
         except FileNotFoundError:
             raise CosimError("the compiled engine needs gcc on PATH; engine='python' runs without a compiler") from None
         if done.returncode != 0:
@@ -60,18 +63,16 @@ class CompiledModel(GeneratedModel):
         real = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
         index = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
         long, double, address = ctypes.c_long, ctypes.c_double, ctypes.c_void_p
+        events = ctypes.c_void_p  # a CrEvents (EventState.pointer)
         lib.cosim_run.argtypes = [real, real, real, index, real, long, long, long, double, long, index, long, real,
-                                  long, real, ctypes.POINTER(long), ctypes.POINTER(double), real, real, real, real]
+                                  long, real, ctypes.POINTER(long), ctypes.POINTER(double), real, real, events, double,
+                                  long, ctypes.POINTER(Fmi2Slave), ctypes.POINTER(Fmi2Model), address]
         lib.cosim_constants.argtypes = [address] * 5
-        lib.cosim_outputs.argtypes = [long, double, *[address] * 10]
-        lib.cosim_step.argtypes = [long, double, *[address] * 6, double, address, ctypes.POINTER(double),
-                                   *[address] * 3]
+        lib.cosim_outputs.argtypes = [long, double, *[address] * 8, events, double, long]
+        lib.cosim_step.argtypes = [long, double, *[address] * 6, double, address, ctypes.POINTER(double), address,
+                                   events, double, long]
         for entry in (lib.cosim_run, lib.cosim_constants, lib.cosim_outputs, lib.cosim_step):
             entry.restype = long
-        if hasattr(lib, "cosim_run_slaves"):
-            lib.cosim_run_slaves.argtypes = [*lib.cosim_run.argtypes, ctypes.POINTER(Fmi2Slave),
-                                             ctypes.POINTER(Fmi2Model), index]
-            lib.cosim_run_slaves.restype = long
 
     def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves,
                  events: EventState, first: int = 0, S: np.ndarray | None = None) -> Outcome:
@@ -96,14 +97,16 @@ class CompiledModel(GeneratedModel):
             while first <= steps:
                 last = min(steps, first + self.CHUNK - 1)
                 due = last // record_every + 1 + (1 if last == steps and steps % record_every else 0) - before
-                located = (events.m, events.evs, events.log)
+                located = (events.m, ctypes.cast(events.pointer, ctypes.c_void_p), events.loop_settings)
                 if slaves is None:
                     row = self._lib.cosim_run(x, d, p, ev, r, first, last, steps, *common, row, S,
-                                              ctypes.byref(failure), ctypes.byref(t_failure), kept, *located)
+                                              ctypes.byref(failure), ctypes.byref(t_failure), kept, located[0],
+                                              located[1], *located[2], None, None, None)
                 else:
-                    row = self._lib.cosim_run_slaves(x, d, p, ev, r, first, last, steps, *common, row, S,
-                                                     ctypes.byref(failure), ctypes.byref(t_failure), kept, *located,
-                                                     handles, models, slave_failure)
+                    row = self._lib.cosim_run(x, d, p, ev, r, first, last, steps, *common, row, S,
+                                              ctypes.byref(failure), ctypes.byref(t_failure), kept, located[0],
+                                              located[1], *located[2], handles, models,
+                                              slave_failure.ctypes.data)
                     for model, slave in zip(models, slaves):  # the time events the loop found
                         if isinstance(slave, Fmi2Model):
                             slave.next_event = model.next_event
@@ -116,7 +119,7 @@ class CompiledModel(GeneratedModel):
                                                                                           str(error)))
                 if failure.value == FAILURES["log_full"]:  # a larger log, and on from that step
                     events.grow()
-                    first, failure.value = int(events.evs[EV["resume"]]), -1
+                    first, failure.value = int(events.struct.resume), -1
                     continue
                 if failure.value != -1 or row < due:
                     break

@@ -1,29 +1,32 @@
-"""The C text of a diagram: the step of ``cosim.engines.step`` printed over the lowered block
-equations (``lowering``), operation by operation as the interpreted engine performs it, so both
-round alike.
+"""The C text of a diagram: its blocks' functions over the lowered equations (``lowering``), the
+evaluations of ``cosim.engines.step``'s plan in order, and the tables the C runtime reads; the
+step, the located events and the loops are the runtime's (``cosim/engines/runtime``: the
+sub-step from the tableau, the locator, the loop solver in ``cosim_runtime.c``, the loop over
+communication points in ``cosim_engine.c``), the same files every exported FMU builds on.
 
-Entry points of the library: ``cosim_run`` (communication points first..last, recording rows),
-``cosim_run_slaves`` (the same with FMUs stepped or integrated inside the loop: ``c_externals``),
-``cosim_constants`` (constant blocks, once before a run), and for a hybrid run under the Python
-master ``cosim_outputs`` (outputs at t_k) and ``cosim_step`` (updates and one Runge-Kutta step).
+Entry points of the library (``cosim_engine.c``): ``cosim_run`` (communication points
+first..last, recording rows; external blocks through their handles), ``cosim_constants``
+(constant blocks, once before a run), and for a hybrid run under the Python master
+``cosim_outputs`` (outputs at t_k) and ``cosim_step`` (updates and one step).
 """
 
 from __future__ import annotations
 
-from cosim.engines.codegen.c_events import event_functions, event_locator, rk_step_text
-from cosim.engines.codegen.c_externals import EXTERNAL_TYPES, model_functions, slave_functions
+from cosim.engines.codegen.c_events import event_functions, event_hooks
+from cosim.engines.codegen.c_externals import model_functions, slave_functions
+from cosim.engines.codegen.c_loops import loop_maxima, loop_name, loop_tables
 from cosim.engines.codegen.lowering import (
     CPrinter,
     ExternalBlock,
     Lowered,
     LoweredBlock,
+    always,
     c_reference,
     print_assignments,
 )
-from cosim.engines.codegen.model import DIVERGED, EV, FAILURES, GENERATOR
-from cosim.engines.step import StepPlan
-
-EV_ROWS, EV_CAPACITY = f"evs[{EV['rows']}]", f"evs[{EV['capacity']}]"
+from cosim.engines.codegen.model import GENERATOR
+from cosim.engines.constants import c_defines
+from cosim.engines.step import Timing
 
 __all__ = ["c_source"]
 
@@ -74,6 +77,70 @@ def _hit(lb: LoweredBlock, held: list[str]) -> str:
     return f"n % ev[{held.index(lb.name)}] == 0"
 
 
+def _sequence(lowered: Lowered, sequence: tuple[Timing, ...], loops, held: list[str], at_point: bool) -> list[str]:
+    """The evaluations of ``sequence`` in order (at a point: held blocks at their hits, model-exchange
+    FMUs where the plan evaluates them), each loop's span replaced by the runtime's solve of it."""
+    blocks = {lb.name: lb for lb in lowered.blocks}
+    models = {block.name: e for e, block in enumerate(lowered.externals) if block.continuous}
+    spans = {loop.span[0]: loop for loop in loops}
+    # at a point, the stage blocks evaluated before any held one read what the step's last sub-step
+    # read at this very point (the same state and held inputs): their outputs are there (M->current)
+    first_held = next((k for k, t in enumerate(sequence) if not t.continuous or t.after is not None), len(sequence))
+    reused = {k for k in range(first_held) if at_point and sequence[k].at_stages
+              and not any(a <= k < b for a, b in (loop.span for loop in loops))}
+    lines, i = [], 0
+    while i < len(sequence):
+        if i in spans:
+            loop = spans[i]
+            lines.append(f"    if ((f = cr_solve_loop(M, M->E, &{loop_name(loop)}, S, t, x, M->loop_tolerance, "
+                         "M->loop_max_iterations)) != CR_OK) return f;")
+            i = loop.span[1]
+            continue
+        timing = sequence[i]
+        i += 1
+        if timing.name in models:
+            lines.append(f"    me_outputs_{models[timing.name]}(t, x, S);")
+        lb = blocks.get(timing.name)
+        if lb is None or timing.every == 0:
+            continue
+        call = f"outputs_{lb.index}(t, x, d, m, p, r, S, g);"
+        if i - 1 in reused:
+            call = f"if (!M->current) {call}"
+        if always(timing) or not at_point:
+            lines.append(f"    {call}")
+        else:
+            lines.append(f"    if (n % ev[{held.index(timing.after or timing.name)}] == 0) {call}")
+    return lines
+
+
+def _slave_hooks(externals: list[ExternalBlock]) -> str:
+    """engine_slave_outputs, engine_slave_steps and engine_completed: the co-simulation slaves read
+    and stepped at their hits, the model-exchange FMUs' completed steps (nothing without them)."""
+    fail = ("{{ M->slave_failure[0] = {e}; M->slave_failure[1] = call; M->slave_failure[2] = status; return 1; }}")
+    held = [e for e, block in enumerate(externals) if not block.continuous]
+    outputs = "".join(f"\n    call = 0;\n    if (n % M->slaves[{e}].every == 0 && "
+                      f"(status = slave_outputs_{e}(&M->slaves[{e}], M->S)) > 1) " + fail.format(e=e) for e in held)
+    steps = "".join(f"\n    if (n % M->slaves[{e}].every == 0 && "
+                    f"(status = slave_step_{e}(&M->slaves[{e}], M->S, t, &call)) > 1) " + fail.format(e=e)
+                    for e in held)
+    completed = "".join(f"\n    me_completed_{e}(t, M->x);" for e, block in enumerate(externals) if block.continuous)
+    return f"""
+static int engine_slave_outputs(Engine *M, long n) {{
+    int status = 0, call = 0;
+    (void)M; (void)n; (void)status; (void)call;{outputs}
+    return 0;
+}}
+static int engine_slave_steps(Engine *M, long n, double t) {{
+    int status = 0, call = 0;
+    (void)M; (void)n; (void)t; (void)status; (void)call;{steps}
+    return 0;
+}}
+static void engine_completed(Engine *M, double t) {{
+    (void)M; (void)t;{completed}
+}}
+"""
+
+
 def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
     """The whole C file of a diagram called ``name``; ``held`` names the blocks whose hits
     depend on the run-time ``ev`` array, in its order."""
@@ -82,32 +149,27 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
     functions = [_block_functions(lb) for lb in lowered.blocks]
     functions += [model_functions(e, block) if block.continuous else slave_functions(e, block)
                   for e, block in enumerate(lowered.externals)]
-    models = {block.name: e for e, block in enumerate(lowered.externals) if block.continuous}
     call = "    outputs_{0}(t, x, d, m, p, r, S, g);"
     constants = [call.format(blocks[t.name].index) for t in plan.constants if t.name in blocks]
-    outputs = []
-    for timing in plan.outputs:
-        lb = blocks.get(timing.name)
-        if timing.name in models:  # a model-exchange FMU, where the plan evaluates it
-            outputs.append(f"    me_outputs_{models[timing.name]}(t, x, S);")
-        if lb is None or timing.every == 0:
-            continue
-        line = call.format(lb.index)
-        outputs.append(line if timing.continuous else f"    if ({_hit(lb, held)}) {line.strip()}")
-    stage_outputs = [call.format(blocks[t.name].index) if t.name in blocks
-                     else f"    me_outputs_{models[t.name]}(t, x, S);" for t in plan.minor
-                     if t.name in blocks or t.name in models]
+    at_k = [loop for loop in lowered.loops if not loop.stage]
+    at_stages = [loop for loop in lowered.loops if loop.stage]
+    outputs = _sequence(lowered, plan.outputs, at_k, held, True)
+    stage_outputs = _sequence(lowered, plan.minor, at_stages, held, False)
     derivatives = [f"    derivatives_{lb.index}(t, x, d, m, p, r, S, dx);" for lb in lowered.blocks
                    if lb.timing.continuous and lb.derivatives.reduced]
     derivatives += [f"    me_derivatives_{e}(t, x, S, dx);" for e, block in enumerate(lowered.externals)
                     if block.continuous and block.n_states]
-    updates = [f"    if ({_hit(blocks[t.name], held)}) update_{blocks[t.name].index}(t, x, d, p, r, S);"
+    updates = [f"    if (n % ev[{held.index(t.name)}] == 0) update_{blocks[t.name].index}(t, x, d, p, r, S);"
                for t in plan.updates if t.name in blocks and blocks[t.name].has_update]
-    stop = "if ((*failure = failed(g)) >= 0) { *t_failure = ti; keep(kept, S, xs, d, g); return row; }"
-    stages, advance = rk_step_text(plan, "        ", "h", stop)
-    kernel_stages, kernel_advance = rk_step_text(plan, "    ", "h", stop)
-    n_slaves = len(lowered.externals)
-    text = f"""/* diagram {name}: generated by {GENERATOR}; {plan.tableau.name} */
+    tables, event_code = event_hooks(lowered)
+    tableau = plan.tableau
+    n = len(tableau.b)
+    rows = ", ".join("{" + ", ".join(repr(float(a)) for a in list(row) + [0.0] * (n - len(row))) + "}"
+                     for row in tableau.a)
+    unpack = ("    double *d = M->d, *m = M->m, *r = M->r, *S = M->S, *g = M->g;\n    const double *p = M->p;\n"
+              "    const long *ev = M->ev;\n    long f = CR_OK;\n"
+              "    (void)d; (void)m; (void)r; (void)S; (void)g; (void)p; (void)ev; (void)f;")
+    return f"""/* diagram {name}: generated by {GENERATOR}; {tableau.name} */
 #include <math.h>
 #include <stddef.h>
 #ifndef M_PI
@@ -121,200 +183,72 @@ def c_source(name: str, lowered: Lowered, held: list[str]) -> str:
 #define NM {lowered.n_m}
 #define NZ {lowered.n_z}
 #define DIM(n) ((n) > 0 ? (n) : 1)
+{c_defines()}
+#define CR_NX NX
+#define CR_NZ NZ
+#define CR_NS NS
+#define CR_NH {len(lowered.held_signals)}
+#define CR_NSTAGES {n}
+{loop_maxima(lowered)}
+{tables}
+#include "cosim_runtime.h"
+#include "cosim_handles.h"
+#include "cosim_engine.h"
 
-{EXTERNAL_TYPES}
+/* the tableau ({tableau.name}) */
+static const double CR_A[CR_NSTAGES][CR_NSTAGES] = {{{rows}}};
+static const double CR_B[CR_NSTAGES] = {{{", ".join(repr(float(b)) for b in tableau.b)}}};
+static const double CR_C[CR_NSTAGES] = {{{", ".join(repr(float(c)) for c in tableau.c)}}};
+/* the held signals: where one changed at t_k, the modes are decided anew */
+static const int CR_HELD[DIM(CR_NH)] = {{{", ".join(map(str, lowered.held_signals)) or "0"}}};
 {chr(10).join(functions)}
-/* 1. outputs at communication point n, in evaluation order (held blocks at their hits) */
-static void outputs(long n, double t, const double *x, const double *d, const double *m, const double *p, double *r,
-                    double *S, double *g, const long *ev) {{
-    (void)n; (void)ev;
-{chr(10).join(outputs)}
+{loop_tables(lowered)}
+/* the first guard that is not >= 0, else CR_OK */
+static long engine_failed(const Engine *M) {{
+    long i;
+    for (i = 0; i < NG; i++) if (!(M->g[i] >= 0.0)) return i;
+    return me_fail[0] >= 0 ? NG : CR_OK;  /* a model-exchange FMU's call failed: stop (the caller says which) */
 }}
 
-/* outputs of the continuous blocks at a Runge-Kutta stage */
-static void stage_outputs({_ARGS}, double *S, double *g) {{
-    (void)t; (void)x; (void)d; (void)m; (void)p; (void)r; (void)S; (void)g;
+/* constant blocks, once before a run */
+static long engine_constants(Engine *M) {{
+    const double *x = M->x, t = 0.0;
+{unpack}
+{chr(10).join(constants)}
+    return engine_failed(M);
+}}
+
+/* 1. outputs at communication point n, in evaluation order (held blocks at their hits), the loops solved */
+static long engine_outputs(Engine *M, long n, double t) {{
+    const double *x = M->x;
+{unpack}
+    (void)n; (void)x;
+{chr(10).join(outputs)}
+    return CR_OK;
+}}
+
+/* outputs at a Runge-Kutta stage (and at an event), the loops among them solved; then the guards */
+static long cr_model_stage_outputs(Engine *M, double t, const double *x) {{
+{unpack}
 {chr(10).join(stage_outputs)}
+    return engine_failed(M);
 }}
 
 /* 3. discrete updates at their hits */
-static void updates(long n, double t, const double *x, double *d, const double *p, double *r, const double *S,
-                    const long *ev) {{
-    (void)n; (void)t; (void)x; (void)d; (void)p; (void)r; (void)S; (void)ev;
+static void engine_updates(Engine *M, long n, double t) {{
+    const double *x = M->x;
+{unpack}
+    (void)n; (void)x;
 {chr(10).join(updates)}
 }}
 
-static void derivatives({_ARGS}, const double *S, double *dx) {{
-    (void)t; (void)x; (void)d; (void)m; (void)p; (void)r; (void)S; (void)dx;
+static void cr_model_derivatives(Engine *M, double t, const double *x, double *dx) {{
+{unpack}
+    (void)dx;
 {chr(10).join(derivatives)}
 }}
-
-/* the first guard that is not >= 0, or -1 */
-static long failed(const double *g) {{
-    long i;
-    (void)g;
-    for (i = 0; i < NG; i++) if (!(g[i] >= 0.0)) return i;
-    return me_fail[0] >= 0 ? NG : -1;  /* a model-exchange FMU's call failed: stop (the caller says which) */
-}}
-
-static int finite(const double *S, const double *x, const double *d) {{
-    int i;
-    for (i = 0; i < NS; i++) if (!isfinite(S[i])) return 0;
-    for (i = 0; i < NX; i++) if (!isfinite(x[i])) return 0;
-    for (i = 0; i < ND; i++) if (!isfinite(d[i])) return 0;
-    return 1;
-}}
-
-/* where a run stopped: the signals, the states and the guards, for the message */
-static void keep(double *kept, const double *S, const double *x, const double *d, const double *g) {{
-    int i;
-    for (i = 0; i < NS; i++) kept[i] = S[i];
-    for (i = 0; i < NX; i++) kept[NS + i] = x[i];
-    for (i = 0; i < ND; i++) kept[NS + NX + i] = d[i];
-    for (i = 0; i < NG; i++) kept[NS + NX + ND + i] = g[i];
-}}
-
-/* constant blocks, once before a run (t = 0); -1 or the failed guard */
-long cosim_constants(const double *d, const double *p, double *r, double *S, double *kept) {{
-    double g[DIM(NG)], x[DIM(NX)], m[DIM(NM)] = {{0.0}}, t = 0.0;
-    long failure;
-    int i;
-    NO_MODELS;
-    for (i = 0; i < NG; i++) g[i] = 0.0;
-    for (i = 0; i < NX; i++) x[i] = 0.0;
-{chr(10).join(constants)}
-    if ((failure = failed(g)) >= 0) keep(kept, S, x, d, g);
-    return failure;
-}}
-
-"""
-    n_stages = len(plan.weights)
-    events = bool(lowered.n_z)
-    if events:
-        text += event_locator(lowered)
-    text += _kernel_entries(plan, kernel_stages, kernel_advance, events)
-    return text + _run_loop("cosim_run", "", "", "", "\n    NO_MODELS;", stages, advance, n_stages, events) + \
-        (_slave_loop(lowered.externals, stages, advance, n_stages, events) if n_slaves else "")
-
-
-def _kernel_entries(plan: StepPlan, stages: str, advance: str, events: bool) -> str:
-    """cosim_outputs and cosim_step: a hybrid run's kernel (the Python master steps the other
-    blocks and owns S, x and d); with located events the modes are settled at t = 0 in
-    cosim_outputs and cosim_step is the locator's advance. Both return -1, a failed guard or an
-    event failure, and keep the signals, states and guards where a guard failed."""
-    settle = step = ""
-    if events:
-        settle = ("    if (n == 0) {\n"
-                  "        if ((failure = failed(g)) >= 0) { keep(kept, S, x, d, g); return failure; }\n"
-                  "        if ((failure = initialize(t, x, d, m, p, r, S, g, evs, log, &changed, &t_failure, "
-                  "kept)) != -1) return failure;\n"
-                  "        if (changed) outputs(n, t, x, d, m, p, r, S, g, ev);\n"
-                  "    }\n")
-        step = "    return advance(t, (n + 1) * h, x, d, m, p, r, S, g, evs, log, t_failure, kept);\n"
-    else:
-        step = f"{stages}\n{advance}\n    return -1;\n"
-    return f"""
-/* Kernel entry points for a hybrid run: outputs at point n, then updates and one step from t = n h */
-long cosim_outputs(long n, double t, double *x, const double *d, const double *p, double *r, double *S,
-                   const long *ev, double *kept, double *m, double *evs, double *log) {{
-    double g[DIM(NG)], t_failure = t;
-    long failure;
-    int i, changed = 0;
-    (void)m; (void)evs; (void)log; (void)changed; (void)t_failure;
-    NO_MODELS;  /* model-exchange FMUs run in cosim_run_slaves only */
-    for (i = 0; i < NG; i++) g[i] = 0.0;
-    outputs(n, t, x, d, m, p, r, S, g, ev);
-{settle}    if ((failure = failed(g)) >= 0) keep(kept, S, x, d, g);
-    return failure;
-}}
-
-long cosim_step(long n, double t, double *x, double *d, const double *p, double *r, double *S, const long *ev,
-                double h, double *kept, double *t_failure, double *m, double *evs, double *log) {{
-    double xs[DIM(NX)], k[{len(plan.weights)}][DIM(NX)], g[DIM(NG)], ti;
-    long row = -1, *failure = &row;
-    int i;
-    (void)ti; (void)xs; (void)k; (void)failure; (void)m; (void)evs; (void)log;
-    NO_MODELS;
-    for (i = 0; i < NG; i++) g[i] = 0.0;
-    updates(n, t, x, d, p, r, S, ev);
-{step}}}
-"""
-
-
-def _slave_loop(externals: list[ExternalBlock], stages: str, advance: str, n_stages: int, events: bool) -> str:
-    fail = "{{ slave_failure[0] = {e}; slave_failure[1] = call; slave_failure[2] = status; *t_failure = t; " \
-           "return row; }}"
-    held = [e for e, block in enumerate(externals) if not block.continuous]
-    outputs = "".join(f"\n        call = 0;\n        if (n % slaves[{e}].every == 0 && "
-                      f"(status = slave_outputs_{e}(&slaves[{e}], S)) > 1) " + fail.format(e=e)
-                      for e in held)
-    steps = "".join(f"\n        if (n % slaves[{e}].every == 0 && "
-                    f"(status = slave_step_{e}(&slaves[{e}], S, t, &call)) > 1) " + fail.format(e=e)
-                    for e in held)
-    completed = "".join(f"\n        me_completed_{e}((n + 1) * h, x);" for e, block in enumerate(externals)
-                        if block.continuous)
-    if completed:  # a failure there stops the run where the next outputs check it
-        completed += "\n        if (me_fail[0] >= 0) { *t_failure = (n + 1) * h; return row; }"
-    return _run_loop("cosim_run_slaves", ", const Slave *slaves, const Model *models, long *slave_failure", outputs,
-                     steps, "\n    int status = 0, call = 0;\n    me = models;\n    me_fail = slave_failure;",
-                     stages, advance, n_stages, events, completed)
-
-
-def _run_loop(name: str, extra: str, before_outputs: str, before_stages: str, locals_: str, stages: str,
-              advance: str, n_stages: int, events: bool, after_step: str = "") -> str:
-    """cosim_run and, with external blocks, cosim_run_slaves: the same loop, where the external
-    blocks are stepped through their Slave handles as the master steps them. With located
-    events (``events``) the modes are settled at t = 0 and each step is the locator's
-    ``advance``; the loop returns at the top of a step when the event log is half full
-    (failure ``FAILURES["log_full"]``, evs[EV["resume"]] the step to go on from, with a larger log)."""
-    if events:
-        grow = (f"\n        if ({EV_ROWS} * 2 > {EV_CAPACITY}) {{ evs[{EV['resume']}] = n; "
-                f"*failure = {FAILURES['log_full']}; return row; }}")
-        settle = ("\n        if (n == 0) {\n"
-                  "            if ((*failure = failed(g)) >= 0) "
-                  "{ *t_failure = t; keep(kept, S, x, d, g); return row; }\n"
-                  "            if ((f = initialize(t, x, d, m, p, r, S, g, evs, log, &changed, t_failure, kept)) "
-                  "!= -1) "
-                  "{ *failure = f; return row; }\n"
-                  "            if (changed) outputs(n, t, x, d, m, p, r, S, g, ev);\n"
-                  "        }")
-        step = ("        if ((f = advance(t, (n + 1) * h, x, d, m, p, r, S, g, evs, log, t_failure, kept)) != -1) "
-                "{ *failure = f; return row; }")
-        locals_ += "\n    long f;\n    int changed = 0;\n    (void)xs; (void)k;"
-    else:
-        grow = settle = ""
-        step = stages + "\n" + advance
-    return f"""
-/* Communication points first..last of 0..steps, from x and d (advanced in place) and S (the
-   signals, kept by the caller between calls). rows: the signals S[record[j]] at t_k = k h for
-   k a multiple of every, and the last; returns the rows written so far, from row.
-   failure: -1, {DIVERGED} (a value not finite at t_failure), the guard that failed there, or an
-   event failure (cosim.engines.codegen.c_events.FAILURES). m: the modes, evs and log: the event
-   locator's state and log. */
-long {name}(double *x, double *d, const double *p, const long *ev, double *r, long first, long last, long steps,
-               double h,
-               long every, const long *record, long n_record, double *rows, long row, double *S, long *failure,
-               double *t_failure, double *kept, double *m, double *evs, double *log{extra}) {{
-    double xs[DIM(NX)], k[{n_stages}][DIM(NX)], g[DIM(NG)];
-    long n, j;
-    int i;{locals_}
-    (void)m; (void)evs; (void)log;
-    *failure = -1;
-    for (i = 0; i < NG; i++) g[i] = 0.0;
-    for (n = first; n <= last; n++) {{
-        double t = n * h, ti;
-        (void)ti;{grow}{before_outputs}
-        outputs(n, t, x, d, m, p, r, S, g, ev);{settle}
-        if ((*failure = failed(g)) >= 0) {{ *t_failure = t; keep(kept, S, x, d, g); return row; }}
-        if (!finite(S, x, d)) {{ *failure = {DIVERGED}; *t_failure = t; keep(kept, S, x, d, g); return row; }}
-        if (n % every == 0 || n == steps) {{
-            for (j = 0; j < n_record; j++) rows[row * n_record + j] = S[record[j]];
-            row++;
-        }}
-        if (n == steps) break;
-        updates(n, t, x, d, p, r, S, ev);{before_stages}
-{step}{after_step}
-    }}
-    return row;
-}}
+{event_code}
+{_slave_hooks(lowered.externals)}
+#include "cosim_runtime.c"
+#include "cosim_engine.c"
 """

@@ -13,16 +13,32 @@ import numpy as np
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
-from blocks.symbolic import PythonPrinter, equations_of, rates_with_outputs, square_as_product
+from blocks.symbolic import (
+    PythonPrinter,
+    equations_of,
+    feedthrough_derivatives,
+    rates_with_outputs,
+    square_as_product,
+    structurally_zero,
+)
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import SignalLayout, signal_layout
-from cosim.engines.step import StepPlan, Timing, plan_step
+from cosim.engines.step import LoopPlan, StepPlan, Timing, held_signals, plan_step
 
-__all__ = ["BlockEvents", "CPrinter", "LoweredBlock", "NamedPythonPrinter", "c_reference", "lower", "print_assignments"]
+__all__ = ["BlockEvents", "CPrinter", "LoweredBlock", "NamedPythonPrinter", "always", "c_reference", "lower",
+           "print_assignments", "print_branched"]
 
 #: A reference the printers render: ("t",), ("x", j) continuous state, ("d", j) discrete state,
 #: ("m", j) mode, ("p", k) parameter, ("S", i) signal, ("c", value) an unconnected input's default.
 Ref = tuple
+
+
+def always(timing: Timing) -> bool:
+    """Whether generated code evaluates a block at every point without a hit condition: a
+    continuous block's own evaluation. Not ``every == 1``: the code is cached by structure, and a
+    held block's period may be one step in one run and four in the next (its every-value is a
+    run-time argument)."""
+    return timing.continuous and timing.after is None
 
 
 @dataclass
@@ -109,6 +125,35 @@ class ExternalBlock:
 
 
 @dataclass
+class LoopStepCode:
+    """One evaluation of a loop's span: the block (its index in ``Lowered.blocks``), when it is due
+    (None: always; else its position in the held list), the signal slots of its inputs from inside
+    the loop and of its outputs, its dy/du by those inputs (``feedthrough_derivatives``) and, for a
+    step that reads torn values, whether each entry by them is structurally zero in the modes
+    that hold (``structurally_zero``: the loop is open there when all are 1), else None."""
+
+    block: int
+    held: int | None
+    inputs: list[int]
+    outputs: list[int]
+    jacobian: Assignments
+    opens: Assignments | None = None
+
+
+@dataclass
+class LoweredLoop:
+    """A loop solved at t_k (``stage`` false) or at the stages: its number, the torn slots, its steps."""
+
+    index: int
+    stage: bool
+    slots: list[int]
+    steps: list[LoopStepCode]
+    span: tuple[int, int]  # in plan.outputs (t_k) or plan.minor (the stages)
+    text: str = ""  # the cycle, for messages
+    tears: list[str] = field(default_factory=list)  # the torn signals, for run.json
+
+
+@dataclass
 class Lowered:
     blocks: list[LoweredBlock]
     signals: SignalLayout
@@ -122,6 +167,8 @@ class Lowered:
     parameters: list[list[str]] = field(default_factory=list)  # [block, parameter symbol] per p[k]
     #: per guard: [block, message, expression text, [[symbol, reference text], ...]]
     guards: list[list] = field(default_factory=list)
+    loops: list[LoweredLoop] = field(default_factory=list)
+    held_signals: list[int] = field(default_factory=list)  # watched for input jumps (step.held_signals)
 
     def held(self) -> list[str]:
         """The held blocks evaluated at hits (their every-value a run-time argument), in order."""
@@ -150,6 +197,12 @@ class Lowered:
                                  for lb in self.event_units()],
                 "parameters": self.parameters,
                 "guards": self.guards, "held": self.held(), "externals": [block.name for block in self.externals],
+                "held_signals": self.held_signals,
+                "loops": [{"index": loop.index, "stage": loop.stage, "span": list(loop.span), "text": loop.text,
+                           "tears": loop.tears, "block": self.blocks[loop.steps[-1].block].name, "slots": loop.slots,
+                           "steps": [{"block": self.blocks[step.block].name, "inputs": step.inputs,
+                                      "outputs": step.outputs, "held": step.held} for step in loop.steps]}
+                          for loop in self.loops],
                 "continuous_externals": [block.name for block in self.externals if block.continuous]}
 
 
@@ -165,7 +218,7 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
     plan = plan_step(diagram, simulation or diagram.simulation)
     out = Lowered([], layout, plan)
     updating = {t.name for t in plan.updates}
-    for i, timing in enumerate(plan.outputs):
+    for i, timing in enumerate(plan.blocks):
         name = timing.name
         block = diagram.blocks[name]
         n_states = block.initial_state().size
@@ -225,7 +278,50 @@ def lower(diagram: BlockDiagram, simulation: Simulation | None = None) -> Lowere
             out.n_z += len(eq.indicators)
         out.guards += [[name, message, str(expr), sorted([str(v), c_reference(refs[v])] for v in expr.free_symbols
                                                          if v in refs)] for expr, message in eq.guards]
+    out.held_signals = held_signals(diagram, plan).tolist()
+    out.loops = [_lower_loop(diagram, out, loop, plan.outputs, False) for loop in plan.loops]
+    out.loops += [_lower_loop(diagram, out, loop, plan.minor, True) for loop in plan.stage_loops]
     return out
+
+
+def _lower_loop(diagram: BlockDiagram, lowered: Lowered, loop: LoopPlan, sequence: tuple[Timing, ...],
+                stage: bool) -> LoweredLoop:
+    """A loop's span as step code, as the interpreted engine builds its ``LoopSolver``: the inputs
+    from inside the loop are those the span's evaluations write, and the torn slots."""
+    layout = lowered.signals
+    index = {lb.name: k for k, lb in enumerate(lowered.blocks)}
+    held = lowered.held()
+    span = sequence[loop.span[0]:loop.span[1]]
+
+    def outputs(name: str) -> list[int]:
+        block = diagram.blocks[name]
+        return [i for port in block.output_ports() for i in range(*_extent(layout.signals[(name, port.name)]))]
+
+    torn = []
+    for block, port, element in loop.tears:
+        start, size = layout.signals[(block, port)]
+        torn += [start + element] if element is not None else list(range(start, start + size))
+    inside = {i for t in span for i in outputs(t.name)} | set(torn)
+    steps = []
+    for t in span:
+        block = diagram.blocks[t.name]
+        slots = [s for port in block.input_ports() for s in layout.slots[(t.name, port.name)]]
+        columns = tuple(j for j, s in enumerate(slots) if s in inside)
+        exprs = feedthrough_derivatives(equations_of(block), columns)
+        reads = tuple(j for j, s in enumerate(slots) if s in set(torn))
+        opens = None
+        if reads:
+            opens = Assignments.of([structurally_zero(e) for e in
+                                    feedthrough_derivatives(equations_of(block), reads)], 0)
+        steps.append(LoopStepCode(index[t.name], None if always(t) else held.index(t.after or t.name),
+                                  [slots[j] for j in columns], outputs(t.name), Assignments.of(exprs, 0), opens))
+    return LoweredLoop(loop.index, stage, torn, steps, loop.span, loop.text,
+                       [f"{b}.{p}" + ("" if e is None else f"[{e}]") for b, p, e in loop.tears])
+
+
+def _extent(where: tuple[int, int]) -> tuple[int, int]:
+    start, size = where
+    return start, start + size
 
 
 def print_assignments(assignments: Assignments, printer_class: type, render: dict, temporary: str,
@@ -260,7 +356,72 @@ class CPrinter(C99CodePrinter):
         return self.names[symbol] if symbol in self.names else super()._print_Symbol(symbol)
 
     def _print_Pow(self, expr):  # noqa: N802
+        base, exponent = expr.args
+        if exponent in (3, 4) and isinstance(base, sp.Symbol) and self.names.get(base, "").startswith("m["):
+            # a mode (-1, 0, +1) to an integer power: exact as a product, as it is in pow(); pow costs more
+            return "*".join([f"{self.names[base]}"] * int(exponent))
         return square_as_product(self, expr) or super()._print_Pow(expr)
+
+
+def print_branched(assignments: Assignments, printer_class: type, render: dict, temporary: str,
+                   target: str) -> list[str]:
+    """Like ``print_assignments`` in C, but a target that is a Piecewise becomes if / else, and the
+    temporaries only one branch needs are computed inside it: a branch not taken costs nothing (an
+    indicator that is a velocity while sliding, an expensive holding force while stuck). The
+    temporaries and expressions are those of the one cse, so every value is computed by the same
+    operations as where it is shared (and as in the Python that lambdify prints)."""
+    names = {symbol: temporary.format(k) for k, (symbol, _) in enumerate(assignments.common)}
+    local = {**render, **names}
+    printer = printer_class(local)
+    definition = dict(assignments.common)
+    order = {symbol: k for k, (symbol, _) in enumerate(assignments.common)}
+
+    def needed(expr) -> set:
+        """The temporaries ``expr`` uses, transitively."""
+        found, todo = set(), [s for s in sp.sympify(expr).free_symbols if s in definition]
+        while todo:
+            symbol = todo.pop()
+            if symbol not in found:
+                found.add(symbol)
+                todo += [s for s in definition[symbol].free_symbols if s in definition]
+        return found
+
+    def declare(symbols: set, indent: str) -> list[str]:
+        return [f"{indent}const double {names[s]} = {printer.doprint(definition[s])};"
+                for s in sorted(symbols, key=order.__getitem__)]
+
+    top = set().union(*(needed(e) for e in assignments.reduced if not isinstance(e, sp.Piecewise)))
+    lines = declare(top, "    ")
+
+    def assign(expr, where: str, indent: str, have: set) -> None:
+        if not isinstance(expr, sp.Piecewise):
+            lines.extend(declare(needed(expr) - have, indent))
+            lines.append(f"{indent}{where} = {printer.doprint(expr)};")
+            return
+        branches(list(expr.args), where, indent, have)
+
+    def branches(args: list, where: str, indent: str, have: set) -> None:
+        (branch, condition), rest = args[0], args[1:]
+        if condition == sp.true:
+            assign(branch, where, indent, have)
+            return
+        lines.extend(declare(needed(condition) - have, indent))
+        have = have | needed(condition)
+        lines.append(f"{indent}if ({printer.doprint(condition)}) {{")
+        assign(branch, where, indent + "    ", have)
+        if rest:
+            lines.append(f"{indent}}} else {{")
+            branches(rest, where, indent + "    ", have)
+        lines.append(f"{indent}}}")
+
+    for k, expr in enumerate(assignments.reduced):
+        if isinstance(expr, sp.Piecewise):  # in a block of its own: its temporaries are its own
+            lines.append("    {")
+            assign(expr, target.format(assignments.first + k), "        ", top)
+            lines.append("    }")
+        else:
+            assign(expr, target.format(assignments.first + k), "    ", top)
+    return lines
 
 
 class NamedPythonPrinter(PythonPrinter):

@@ -29,25 +29,17 @@ from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout
 from cosim.core.result import Result
 from cosim.core.snapshot import SimulationState, StateError, structure_digest
-from cosim.engines.events import MAX_ITERATIONS
+from cosim.engines.codegen.event_state import EventState
+from cosim.engines.constants import DIVERGED, FAILURES, NO_FAILURE
 from cosim.engines.step import StepPlan, failed_message, interrupted_message, plan_step, where_not_finite
 from cosim.errors import CosimError
 
-__all__ = ["CAUSES", "EV", "EV_HEADER", "FAILURES", "GENERATOR", "EventState", "GeneratedModel", "Outcome",
-           "cause_text", "log_width",
+__all__ = ["DIVERGED", "FAILURES", "GENERATOR", "NO_FAILURE", "EventState", "GeneratedModel", "Outcome",
            "compiled_blocks", "has_symbolic_form", "integrated_by_the_loop", "structure_key",
            "why_not_compiled", "why_not_hybrid"]
 
-GENERATOR = "cosim.engines.codegen/4"
+GENERATOR = "cosim.engines.codegen/5"
 
-#: a stop the generated code reports: no failure, a guard (>= 0), a non-finite value
-NO_FAILURE, DIVERGED = -1, -2
-#: the generated event locator's state (evs) offsets, log causes and failures (``c_events``)
-EV = {"times": 0, "rows": 1, "capacity": 2, "who": 3, "t": 4, "previous": 5, "count": 6, "what": 7,
-      "tolerance": 8, "since": 9, "resume": 10}
-EV_HEADER = len(EV)
-CAUSES = {-1: "start", -2: "iteration", -3: "leaves zero", -4: "time event"}
-FAILURES = {"zeno": -3, "unsettled": -4, "log_full": -5}
 
 
 def has_symbolic_form(block: Block) -> bool:
@@ -76,6 +68,10 @@ def why_not_hybrid(diagram: BlockDiagram) -> str | None:
     stepped by the master; these must be held between communication points (co-simulation FMUs,
     sampled blocks), have no continuous state and no direct feedthrough."""
     external = [n for n in diagram.order if not has_symbolic_form(diagram.blocks[n])]
+    for loop in diagram.schedule.loops:
+        inside = [n for n in loop.blocks if n in external]
+        if inside:
+            return f"block '{inside[0]}' ({type(diagram.blocks[inside[0]]).__name__}) is in an algebraic loop"
     if not external or len(external) == len(diagram.blocks):
         return "nothing to compile" if external else "every block compiles: use the compiled engine"
     for name in external:
@@ -108,12 +104,12 @@ def _class_source_digest(cls: type) -> str:
 
 @cache
 def _generator_digest() -> str:
-    """Every source file of the engines package (the step, lowering, printers, models), of the
-    shared core and of ``blocks/symbolic.py``, and sympy's version (its cse and printers), read
+    """Every source file of the engines package (the step, lowering, printers, models, the C
+    runtime), of the shared core and of ``blocks/symbolic.py``, and sympy's version (its cse and printers), read
     as files: a cache hit needs no sympy import, and moving or adding a file changes the key."""
     engines = Path(__file__).resolve().parents[1]
-    files = sorted([*engines.rglob("*.py"), *(engines.parent / "core").rglob("*.py"),
-                    engines.parents[1] / "blocks" / "symbolic.py"])
+    files = sorted([*engines.rglob("*.py"), *engines.rglob("*.c"), *engines.rglob("*.h"),
+                    *(engines.parent / "core").rglob("*.py"), engines.parents[1] / "blocks" / "symbolic.py"])
     digest = hashlib.sha256(f"{GENERATOR} sympy {version('sympy')}".encode())
     for source in files:
         digest.update(source.name.encode())
@@ -165,62 +161,6 @@ class Values:
     extra: dict | None = None  # a snapshot's engine values, where a run goes on from one
 
 
-def log_width(n_modes: list[int]) -> int:
-    """Doubles per row of the generated event log: t, event block, cause, the block's modes
-    before and after (room for the most modes one block has)."""
-    return 3 + 2 * max(n_modes or [1])
-
-
-def cause_text(cause: int) -> str:
-    """What a logged cause code means, worded as ``EventLocator`` words it: one of ``CAUSES``,
-    else a bit mask of the block's crossing indicators."""
-    return CAUSES.get(cause) or ", ".join(f"indicator {i}" for i in range(53) if cause >> i & 1)
-
-
-class EventState:
-    """What the generated event locator keeps across calls (``c_events``): the modes ``m``,
-    its state ``evs`` and the event log, grown on request (``FAILURES["log_full"]``); laid out
-    from the manifest's ``event_blocks``."""
-
-    ROWS = 1024
-
-    def __init__(self, manifest: dict, m: np.ndarray, tolerance: float) -> None:
-        blocks = manifest.get("event_blocks", [])
-        self.names, self.n_modes = [b["name"] for b in blocks], [b["n_modes"] for b in blocks]
-        n_blocks = len(blocks)
-        self.m, self.width = m, log_width(self.n_modes)
-        # the header, each block's last switching time, the indicators at the last step's end and
-        # whether they are set, each block's close switches in a row
-        self.evs = np.zeros(EV_HEADER + max(1, n_blocks) + manifest.get("n_z", 0) + 1 + max(1, n_blocks))
-        self.evs[EV_HEADER:EV_HEADER + n_blocks] = np.nan  # no block has switched yet
-        self.evs[EV["tolerance"]] = tolerance
-        self.log = np.zeros(self.ROWS * self.width)
-        self.evs[EV["capacity"]] = self.ROWS
-
-    def grow(self) -> None:
-        rows = int(self.evs[EV["capacity"]])
-        self.log = np.concatenate([self.log, np.zeros(rows * self.width)])
-        self.evs[EV["capacity"]] = 2 * rows
-
-    def rows(self) -> list[tuple]:
-        """The log as the interpreted engine's ``EventLocator.log``: (t, block, cause, before, after)."""
-        out = []
-        half = (self.width - 3) // 2
-        for row in self.log[:int(min(self.evs[EV["rows"]], self.evs[EV["capacity"]])) * self.width].reshape(
-                -1, self.width):
-            b = int(row[1])
-            n = self.n_modes[b]
-            out.append((float(row[0]), self.names[b], cause_text(int(row[2])), tuple(row[3:3 + n].tolist()),
-                        tuple(row[3 + half:3 + half + n].tolist())))
-        return out
-
-    def info(self) -> dict:
-        """The located events as ``Result.info`` has them (none without event blocks)."""
-        if not self.names:
-            return {}
-        return {"events": int(self.evs[EV["times"]]), "event_log": self.rows()}
-
-
 @dataclass
 class Outcome:
     """How generated code stopped: rows written, ``failure`` (NO_FAILURE, DIVERGED or the
@@ -232,6 +172,7 @@ class Outcome:
     status: str | None = None
     message: str = ""
     events: tuple[int, list] | None = None  # (event count, log) where the engine kept them itself
+    loops: list | None = None  # the loops' statistics where the engine kept them itself
     extra: dict | None = None  # engine values for a snapshot (the Python locator's state)
 
 
@@ -298,8 +239,8 @@ class GeneratedModel:
         p = np.array([parameter_value(diagram.blocks[block], name) for block, name in self.manifest["parameters"]],
                      dtype=float)
         starts = [diagram.blocks[name].initial_state() for name in plan.continuous]
-        held = [diagram.blocks[t.name].initial_state() for t in plan.outputs if not t.continuous]
-        every = {t.name: t.every for t in plan.outputs}
+        held = [diagram.blocks[t.name].initial_state() for t in plan.blocks if not t.continuous]
+        every = {t.name: t.every for t in plan.blocks}
         modes = [diagram.blocks[b["name"]].mode_starts() for b in self.manifest.get("event_blocks", [])
                  if not b.get("external")]  # (an FMU keeps its modes inside)
         return Values(p, np.ascontiguousarray(np.concatenate(starts) if starts else np.zeros(0), dtype=float),
@@ -331,7 +272,7 @@ class GeneratedModel:
         """Worded as the interpreted engine words it, from the values kept where it stopped."""
         n_y, n_x, n_d = self.manifest["n_y"], self.manifest["n_x"], self.manifest["n_d"]
         continuous = [(n, s) for n in plan.continuous for s in diagram.blocks[n].state_names()]
-        held = [(t_.name, s) for t_ in plan.outputs if not t_.continuous for s in diagram.blocks[t_.name].state_names()]
+        held = [(t_.name, s) for t_ in plan.blocks if not t_.continuous for s in diagram.blocks[t_.name].state_names()]
         return where_not_finite(signal_layout(diagram).signals, kept[:n_y],
                                 [(continuous, kept[n_y:n_y + n_x]), (held, kept[n_y + n_x:n_y + n_x + n_d])], t)
 
@@ -354,7 +295,8 @@ class GeneratedModel:
         record = np.array(columns, dtype=np.int64)
         rows = np.zeros((len(points), len(columns)))
         kept = np.zeros(self.kept_size())
-        events = EventState(self.manifest, values.m, simulation.event_tolerance)
+        events = EventState(self.manifest, values.m, simulation.event_tolerance, simulation.loop_max_iterations,
+                            simulation.loop_tolerance)
         S = np.zeros(max(1, self.manifest["n_y"]))  # held outputs live here between calls
         engine = self.engine if slaves is None else "hybrid"
         if start is not None:
@@ -371,21 +313,23 @@ class GeneratedModel:
             message = failed_message(block, outcome.t, text)
         elif outcome.failure == DIVERGED:
             status, message = "diverged", self._diverged(d, plan, outcome.t, kept)
-        elif outcome.failure in (FAILURES["zeno"], FAILURES["unsettled"]):
-            status, message = "failed", failed_message(*self._event_failure(outcome.failure, events))
+        elif outcome.failure in (FAILURES["zeno"], FAILURES["unsettled"], FAILURES["loop"], FAILURES["loop_singular"]):
+            status, message = "failed", failed_message(*events.failure(outcome.failure))
         elif status == "interrupted":
             message = interrupted_message(outcome.t)
         info = {"engine": self.engine, "compile_s": self.compile_time, "cached": self.cached}
-        if outcome.events is not None:
-            info["events"], info["event_log"] = outcome.events
+        if outcome.events is not None or outcome.loops is not None:
+            if outcome.events is not None:
+                info["events"], info["event_log"] = outcome.events
+            if outcome.loops is not None:
+                info["loops"] = outcome.loops
         else:
             info.update(events.info())
         state = None
         if keep_state and (status or "completed") == "completed":
             state = SimulationState(engine, structure_digest(d), d.name, plan.steps, plan.h,
                                     {"x": values.x.copy(), "d": values.d.copy(), "m": values.m.copy(), "S": S.copy(),
-                                     "r": values.r.copy(), "evs": events.evs.copy(), "log": events.log.copy()},
-                                    {}, outcome.extra or {})
+                                     "r": values.r.copy(), **events.state()}, {}, outcome.extra or {})
             for block in externals:
                 try:
                     if (saved := block.snapshot()) is not None:
@@ -404,23 +348,8 @@ class GeneratedModel:
             raise StateError("the state was taken by the Python master, not by the compiled loop that runs it")
         values.x[:], values.d[:], values.m[:], values.r[:] = arrays["x"], arrays["d"], arrays["m"], arrays["r"]
         S[:] = arrays["S"]
-        events.evs, events.log = arrays["evs"].copy(), arrays["log"].copy()
+        events.restore(arrays)
         for block in externals:
             if block.name in state.blocks:
                 block.restore(state.blocks[block.name])
         values.extra = state.extra
-
-    def _event_failure(self, failure: int, events: EventState) -> tuple[str, float, str]:
-        """(block, t, text) of a Zeno stop or of modes that did not settle, worded as
-        ``EventLocator`` words it."""
-        evs = events.evs
-        if failure == FAILURES["unsettled"]:
-            t, (_, who, _, before, after) = evs[EV["t"]], events.rows()[-1]
-            return who, t, (f"the modes do not settle at t = {t:.12g} s after {MAX_ITERATIONS} event iterations "
-                            f"(block '{who}' switches {before} -> {after})")
-        who, t, previous = events.names[int(evs[EV["who"]])], evs[EV["t"]], evs[EV["previous"]]
-        what = cause_text(int(evs[EV["what"]]))
-        gap = t - previous if not np.isnan(previous) else 0
-        return who, t, (f"events accumulate (Zeno-like): {what} of block '{who}' at t = {t:.12g} s, "
-                        f"{gap:.3g} s after the one before ({int(evs[EV['count']])} events since "
-                        f"t = {evs[EV['since']]:.6g} s)")

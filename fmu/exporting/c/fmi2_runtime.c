@@ -28,6 +28,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "cosim_runtime.h"
 
 #define DIM(n) ((n) > 0 ? (n) : 1)
 
@@ -42,6 +43,13 @@ typedef struct {
     int terminateSimulation;
     int valuesOfContinuousStatesChanged;
     int leavePending;  /* a time event looks where an indicator left at zero goes */
+    int loopFailed;    /* an algebraic loop inside did not converge (logged; every call fails after) */
+    double leaveDelay; /* after how long (longer while it stays zero) */
+    /* the C runtime's event state (cosim_runtime.h) and its arrays, part of an FMU state */
+    CrEvents E;
+    double E_last[DIM(CR_NB)], E_close[DIM(CR_NB)], E_gap[DIM(CR_NB)], E_z_end[DIM(N_EVENT_INDICATORS)], E_held_end[DIM(CR_NH)];
+    double E_stats[3], E_log[CR_FMU_LOG_ROWS * CR_LOGW];  /* the events of one step, for logEvents */
+    double mn[DIM(CR_NM)];  /* every unit's new modes in a pass of the event iteration */
 } ModelValues;
 
 typedef struct {
@@ -51,7 +59,10 @@ typedef struct {
     fmi2Type type;
     int loggingOn;
     double stopTime;
+    CrHistory H;   /* the modes each unit had at the current model-exchange event */
+    int passes;    /* passes of the event iteration at it */
 } ModelInstance;
+typedef ModelInstance CrModel;
 
 #define M_TIME(M) ((M)->v.time)
 
@@ -63,7 +74,17 @@ static void model_initialize(ModelInstance *M);
 static void model_outputs(ModelInstance *M);
 static void model_derivatives(ModelInstance *M);
 static void model_event_indicators(ModelInstance *M, double *z);
+#if CR_NT > 0
+static void model_tear_values(ModelInstance *M, double *g);
+static void model_tear_jacobian(ModelInstance *M, double *J);
+#endif
+#ifdef CR_UNITS
+static void model_mode_updates(ModelInstance *M, double *mn);
+static int model_unit_apply(ModelInstance *M, int unit, const double *mn);
+static void model_event(ModelInstance *M) { (void)M; }
+#else
 static void model_event(ModelInstance *M);
+#endif
 static fmi2Status model_check(ModelInstance *M);
 #ifdef HAS_JACOBIAN
 static void model_jacobian(ModelInstance *M, double *J);
@@ -114,6 +135,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     M->type = fmuType;
     M->loggingOn = loggingOn;
     model_defaults(M);
+    init_events(M);
     return M;
 }
 
@@ -132,11 +154,9 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     ModelInstance *M = (ModelInstance *)c;
     model_initialize(M);
-    model_outputs(M);
-    model_event_indicators(M, M->v.z);
     /* no guard check here: the inputs may not be set yet (a master sets them once every unit's
        initial outputs are known); the first step checks */
-    return fmi2OK;
+    return common_initialize_events(M);
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
@@ -147,6 +167,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
     memset(&M->v, 0, sizeof(M->v));
     M->v.time = t;
     model_defaults(M);
+    init_events(M);
     return fmi2OK;
 }
 
@@ -155,6 +176,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     size_t k;
     if (check_vrs(M, vr, nvr, N_REALS, "Real") != fmi2OK) return fmi2Error;
     model_outputs(M);
+    if (M->v.loopFailed) return fmi2Error;
     if (N_STATES > 0) model_derivatives(M);
     for (k = 0; k < nvr; k++) value[k] = M->v.r[vr[k]];
     return fmi2OK;
@@ -222,6 +244,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     if (!state) return fmi2Error;
     memcpy(&((ModelInstance *)c)->v, state, sizeof(ModelValues));
+    bind_events((ModelInstance *)c);  /* (the state may come from another instance or process) */
     return fmi2OK;
 }
 
@@ -287,12 +310,17 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 
 /* ---- model exchange ------------------------------------------------------------------ */
 
-fmi2Status fmi2EnterEventMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    common_enter_event_mode((ModelInstance *)c);
+    return fmi2OK;
+}
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
     ModelInstance *M = (ModelInstance *)c;
-    handle_event(M);
-    info->newDiscreteStatesNeeded = fmi2False;
+    int needed = 0;
+    fmi2Status status = common_new_discrete_states(M, &needed);
+    if (status != fmi2OK) return status;
+    info->newDiscreteStatesNeeded = needed ? fmi2True : fmi2False;
     info->terminateSimulation = M->v.terminateSimulation;
     info->nominalsOfContinuousStatesChanged = fmi2False;
     info->valuesOfContinuousStatesChanged = M->v.valuesOfContinuousStatesChanged;

@@ -15,6 +15,7 @@
 #include <string.h>
 
 #include "fmi3Functions.h"
+#include "cosim_runtime.h"
 
 /* the hooks are written against FMI 2.0 status names */
 typedef fmi3Status fmi2Status;
@@ -40,6 +41,13 @@ typedef struct {
     int terminateSimulation;
     int valuesOfContinuousStatesChanged;
     int leavePending;  /* a time event looks where an indicator left at zero goes */
+    int loopFailed;    /* an algebraic loop inside did not converge (logged; every call fails after) */
+    double leaveDelay; /* after how long (longer while it stays zero) */
+    /* the C runtime's event state (cosim_runtime.h) and its arrays, part of an FMU state */
+    CrEvents E;
+    double E_last[DIM(CR_NB)], E_close[DIM(CR_NB)], E_gap[DIM(CR_NB)], E_z_end[DIM(N_EVENT_INDICATORS)], E_held_end[DIM(CR_NH)];
+    double E_stats[3], E_log[CR_FMU_LOG_ROWS * CR_LOGW];  /* the events of one step, for logEvents */
+    double mn[DIM(CR_NM)];  /* every unit's new modes in a pass of the event iteration */
 } ModelValues;
 
 typedef struct {
@@ -49,7 +57,10 @@ typedef struct {
     char instanceName[256];
     int isCS;
     int loggingOn;
+    CrHistory H;   /* the modes each unit had at the current model-exchange event */
+    int passes;    /* passes of the event iteration at it */
 } ModelInstance;
+typedef ModelInstance CrModel;
 
 static const int state_vrs[DIM(N_STATES)] = STATE_VRS;
 static const int derivative_vrs[DIM(N_STATES)] = DERIVATIVE_VRS;
@@ -61,7 +72,17 @@ static void model_initialize(ModelInstance *M);
 static void model_outputs(ModelInstance *M);
 static void model_derivatives(ModelInstance *M);
 static void model_event_indicators(ModelInstance *M, double *z);
+#if CR_NT > 0
+static void model_tear_values(ModelInstance *M, double *g);
+static void model_tear_jacobian(ModelInstance *M, double *J);
+#endif
+#ifdef CR_UNITS
+static void model_mode_updates(ModelInstance *M, double *mn);
+static int model_unit_apply(ModelInstance *M, int unit, const double *mn);
+static void model_event(ModelInstance *M) { (void)M; }
+#else
 static void model_event(ModelInstance *M);
+#endif
 static fmi2Status model_check(ModelInstance *M);
 
 static void log_message(ModelInstance *M, fmi3Status status, const char *category, const char *format, ...);
@@ -90,6 +111,7 @@ static fmi3Instance instantiate(fmi3String instanceName, fmi3String token, fmi3B
     M->loggingOn = loggingOn;
     strncpy(M->instanceName, instanceName ? instanceName : "", sizeof(M->instanceName) - 1);
     model_defaults(M);
+    init_events(M);
     return M;
 }
 
@@ -136,20 +158,22 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     ModelInstance *M = (ModelInstance *)c;
     model_initialize(M);
-    model_outputs(M);
-    model_event_indicators(M, M->v.z);
     /* no guard check here: the inputs may not be set yet (a master sets them once every unit's
        initial outputs are known); the first step checks */
-    return fmi3OK;
+    return common_initialize_events(M);
 }
 
-fmi3Status fmi3EnterEventMode(fmi3Instance c) { return fmi3OK; }
+fmi3Status fmi3EnterEventMode(fmi3Instance c) {
+    common_enter_event_mode((ModelInstance *)c);
+    return fmi3OK;
+}
 fmi3Status fmi3Terminate(fmi3Instance c) { return fmi3OK; }
 
 fmi3Status fmi3Reset(fmi3Instance c) {
     ModelInstance *M = (ModelInstance *)c;
     memset(&M->v, 0, sizeof(M->v));
     model_defaults(M);
+    init_events(M);
     return fmi3OK;
 }
 
@@ -158,6 +182,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     size_t k, n = 0;
     int j;
     model_outputs(M);
+    if (M->v.loopFailed) return fmi3Error;
     if (N_STATES > 0) model_derivatives(M);
     for (k = 0; k < nvr; k++) {
         if (vr[k] == TIME_VR) {
@@ -282,6 +307,7 @@ fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
     if (!state) return fmi3Error;
     memcpy(&((ModelInstance *)c)->v, state, sizeof(ModelValues));
+    bind_events((ModelInstance *)c);  /* (the state may come from another instance or process) */
     return fmi3OK;
 }
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
@@ -339,8 +365,10 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
     ModelInstance *M = (ModelInstance *)c;
-    handle_event(M);
-    *discreteStatesNeedUpdate = fmi3False;
+    int needed = 0;
+    fmi3Status status = common_new_discrete_states(M, &needed);
+    if (status != fmi3OK) return status;
+    *discreteStatesNeedUpdate = needed ? fmi3True : fmi3False;
     *terminateSimulation = M->v.terminateSimulation;
     *nominalsOfContinuousStatesChanged = fmi3False;
     *valuesOfContinuousStatesChanged = M->v.valuesOfContinuousStatesChanged;

@@ -1,8 +1,194 @@
 /*
  * The parts of fmi2_runtime.c and fmi3_runtime.c that do not depend on the FMI version: the
- * event handling and the co-simulation RK4 step with located events. Included by both after ModelInstance, the
- * state tables and the model hooks are declared.
+ * model's hooks offered to the C runtime of robot-cosim (cosim_runtime.c: the sub-step from the
+ * tableau, the event locator, the event iteration, the Zeno rule, the modes decided anew where the
+ * inputs jump), so that an exported FMU steps, locates and decides its modes with the same code as
+ * the compiled engine. Included by both after ModelInstance, the state tables and the model hooks
+ * are declared.
+ *
+ * The model's hooks work on the instance's values (M->v.r: time, states, inputs in their slots):
+ * model_outputs, model_derivatives, model_event_indicators; with CR_UNITS (an exported model: its
+ * blocks are the event units) model_mode_updates(M, mn) gives every unit's new modes from the values
+ * now and model_unit_apply(M, unit, mn) applies one unit's (its states reset): whether they changed;
+ * without (a hand-written model) model_event(M) is one opaque unit's event, as an FMU keeps it.
  */
+
+static const int held_vrs[CR_DIM(CR_NH)] = CR_HELD_VRS;
+
+/* w * p, and 0 where w is 0: a derivative through an untaken branch (its weight 0) may be inf or NaN
+   where that branch is (fmu.exporting.program._product) */
+static double cr_weighted(double w, double p) { return w == 0.0 ? 0.0 : w * p; }
+
+static void bind_events(ModelInstance *M) {
+    CrEvents *E = &M->v.E;
+    E->log = M->v.E_log;
+    E->last = M->v.E_last;
+    E->close = M->v.E_close;
+    E->z_end = M->v.E_z_end;
+    E->held_end = M->v.E_held_end;
+    E->loop_stats = M->v.E_stats;
+    E->gap = M->v.E_gap;
+}
+
+/* the locator's state at instantiation and reset: no event yet, no log (the importer has none) */
+static void init_events(ModelInstance *M) {
+    int b;
+    memset(&M->v.E, 0, sizeof(M->v.E));
+    M->v.E.tolerance = EVENT_TOLERANCE;
+    M->v.E.capacity = CR_FMU_LOG_ROWS;
+    for (b = 0; b < CR_NB; b++) { M->v.E_last[b] = NAN; M->v.E_close[b] = 0.0; M->v.E_gap[b] = NAN; }
+    bind_events(M);
+}
+
+static void gather_states(ModelInstance *M, double *x) {
+    int k;
+    for (k = 0; k < N_STATES; k++) x[k] = M->v.r[state_vrs[k]];
+}
+
+static void scatter_states(ModelInstance *M, const double *x) {
+    int k;
+    for (k = 0; k < N_STATES; k++) M->v.r[state_vrs[k]] = x[k];
+}
+
+static void sync(ModelInstance *M, double t, const double *x) {
+    M->v.time = t;
+    scatter_states(M, x);
+}
+
+/* ---- the runtime's hooks --------------------------------------------------------------------- */
+
+static long cr_model_stage_outputs(ModelInstance *M, double t, const double *x) {
+    sync(M, t, x);
+    model_outputs(M);
+    return CR_OK;
+}
+
+static void cr_model_derivatives(ModelInstance *M, double t, const double *x, double *dx) {
+    int k;
+    sync(M, t, x);
+    model_outputs(M);
+    model_derivatives(M);
+    for (k = 0; k < N_STATES; k++) dx[k] = M->v.r[derivative_vrs[k]];
+}
+
+static void cr_model_indicators(ModelInstance *M, double t, const double *x, double *z) {
+    sync(M, t, x);
+    model_outputs(M);
+    model_event_indicators(M, z);
+}
+
+static void cr_model_held(ModelInstance *M, double *h) {
+    int k;
+    for (k = 0; k < CR_NH; k++) h[k] = M->v.r[held_vrs[k]];
+}
+
+static void cr_model_failed_at(ModelInstance *M, double t, const double *x) { (void)M; (void)t; (void)x; }
+
+#ifdef CR_UNITS
+static void cr_model_pass_begin(ModelInstance *M, double t, const double *x) {
+    sync(M, t, x);
+    model_mode_updates(M, M->v.mn);  /* every unit's new modes from the values before the pass */
+}
+
+static int cr_model_event(ModelInstance *M, int unit, double t, double *x) {
+    int changed;
+    sync(M, t, x);
+    changed = model_unit_apply(M, unit, M->v.mn);
+    gather_states(M, x);  /* (its states reset where its modes changed) */
+    return changed;
+}
+
+static double *cr_model_modes(ModelInstance *M) { return M->v.r + CR_FIRST_MODE_VR; }
+static const double *cr_model_signals(ModelInstance *M) { (void)M; return NULL; }
+static double cr_model_time_event(ModelInstance *M, int *unit) { (void)M; *unit = -1; return INFINITY; }
+#else
+static void cr_model_pass_begin(ModelInstance *M, double t, const double *x) { (void)M; (void)t; (void)x; }
+
+/* one opaque unit: the model's own event (its discrete update); what it changed shows in the values */
+static int cr_model_event(ModelInstance *M, int unit, double t, double *x) {
+    (void)unit;
+    sync(M, t, x);
+    M->v.valuesOfContinuousStatesChanged = 0;
+    model_event(M);
+    model_outputs(M);
+    gather_states(M, x);
+    return 0;
+}
+
+static double *cr_model_modes(ModelInstance *M) { return M->v.mn; }
+static const double *cr_model_signals(ModelInstance *M) { return M->v.r; }
+static double cr_model_time_event(ModelInstance *M, int *unit) {
+    *unit = 0;
+    return CR_NB > 0 && M->v.nextEventTimeDefined ? M->v.nextEventTime : INFINITY;
+}
+#endif
+
+#include "cosim_runtime.c"
+
+/* ---- algebraic loops inside the model (fmu.exporting.loops) ----------------------------------- */
+
+#if CR_NT > 0
+static const int tear_vrs[CR_NT] = CR_TEAR_VRS;
+
+/* The torn values in M->v.r solved by Newton's method from what they hold (LoopSolver.solve):
+   |g - x| <= LOOP_TOLERANCE (1 + |x|) for each, g what the loop computes from them. 0; or 1 where
+   it does not converge or its matrix is singular (logged, M->v.loopFailed set). */
+static int solve_tears(ModelInstance *M) {
+    double g[CR_NT], J[CR_NT * CR_NT], a[CR_LOOP_MAX_N][CR_LOOP_MAX_N], r[CR_NT], dx[CR_NT], worst;
+    int i, j, converged;
+    long iteration;
+    if (M->v.loopFailed) return 1;
+    for (iteration = 0;; iteration++) {
+        model_tear_values(M, g);
+        for (converged = 1, worst = 0.0, i = 0; i < CR_NT; i++) {
+            const double x = M->v.r[tear_vrs[i]];
+            r[i] = g[i] - x;
+            converged = converged && fabs(r[i]) <= LOOP_TOLERANCE * (1.0 + fabs(x));
+            if (!(fabs(r[i]) <= worst)) worst = fabs(r[i]);
+        }
+        if (converged) return 0;
+        if (iteration == LOOP_MAX_ITERATIONS) {
+            log_message(M, fmi2Error, "logStatusError", "algebraic loop %s does not converge at t = %.12g s: "
+                        "residual %.3g after %d Newton iterations", LOOP_TEXT, M->v.time, worst, LOOP_MAX_ITERATIONS);
+            M->v.loopFailed = 1;
+            return 1;
+        }
+        model_tear_jacobian(M, J);
+        for (i = 0; i < CR_NT; i++) for (j = 0; j < CR_NT; j++) a[i][j] = (i == j ? 1.0 : 0.0) - J[i * CR_NT + j];
+        if (!cr_lu_solve(CR_NT, a, r, dx)) {
+            log_message(M, fmi2Error, "logStatusError", "algebraic loop %s has no unique solution at t = %.12g s "
+                        "(its Newton matrix is singular; residual %.3g)", LOOP_TEXT, M->v.time, worst);
+            M->v.loopFailed = 1;
+            return 1;
+        }
+        for (i = 0; i < CR_NT; i++) M->v.r[tear_vrs[i]] = M->v.r[tear_vrs[i]] + dx[i];
+    }
+}
+
+/* J (rows x cols) = dy/dk of the unknowns by the knowns with the torn values solved: from B, their
+   derivatives with the torn values held ((rows + n) x (cols + n), the last n rows what the torn
+   values must equal, the last n columns by the torn values): dy/dk = B_yk + B_yx dx/dk, where
+   (I - B_gx) dx/dk = B_gk. */
+static void tear_jacobian(const double *B, int rows, int cols, double *J) {
+    const int w = cols + CR_NT;
+    double a[CR_LOOP_MAX_N][CR_LOOP_MAX_N], b[CR_NT], dxdk[CR_NT];
+    int i, j, k;
+    for (k = 0; k < cols; k++) {
+        for (i = 0; i < CR_NT; i++) {
+            for (j = 0; j < CR_NT; j++) a[i][j] = (i == j ? 1.0 : 0.0) - B[(rows + i) * w + cols + j];
+            b[i] = B[(rows + i) * w + k];
+        }
+        if (!cr_lu_solve(CR_NT, a, b, dxdk)) for (i = 0; i < CR_NT; i++) dxdk[i] = 0.0;
+        for (i = 0; i < rows; i++) {
+            double s = B[i * w + k];
+            for (j = 0; j < CR_NT; j++) s += B[i * w + cols + j] * dxdk[j];
+            J[i * cols + k] = s;
+        }
+    }
+}
+#endif
+
+/* ---- FMI calls ------------------------------------------------------------------------------- */
 
 static void handle_event(ModelInstance *M) {
     M->v.valuesOfContinuousStatesChanged = 0;
@@ -11,42 +197,63 @@ static void handle_event(ModelInstance *M) {
     model_event_indicators(M, M->v.z);
 }
 
-static void derivative_at(ModelInstance *M, double t, const double *x, double *dx) {
+/* the events the runtime logged since the last flush, one logEvents message each (with logging
+   on): time, block, cause (a mask of its crossing indicators, or a CR_CAUSE_ code), its modes */
+static void flush_event_log(ModelInstance *M) {
+    CrEvents *E = &M->v.E;
+    long j, n = (long)E->rows < (long)E->capacity ? (long)E->rows : (long)E->capacity;
     int k;
-    M->v.time = t;
-    for (k = 0; k < N_STATES; k++) M->v.r[state_vrs[k]] = x[k];
-    model_outputs(M);
-    model_derivatives(M);
-    for (k = 0; k < N_STATES; k++) dx[k] = M->v.r[derivative_vrs[k]];
-}
-
-static void rk4_step(ModelInstance *M, double t, double h) {
-    double x[DIM(N_STATES)], xs[DIM(N_STATES)];
-    double k1[DIM(N_STATES)], k2[DIM(N_STATES)], k3[DIM(N_STATES)], k4[DIM(N_STATES)];
-    int k;
-    for (k = 0; k < N_STATES; k++) x[k] = M->v.r[state_vrs[k]];
-    derivative_at(M, t, x, k1);
-    for (k = 0; k < N_STATES; k++) xs[k] = x[k] + 0.5 * h * k1[k];
-    derivative_at(M, t + 0.5 * h, xs, k2);
-    for (k = 0; k < N_STATES; k++) xs[k] = x[k] + 0.5 * h * k2[k];
-    derivative_at(M, t + 0.5 * h, xs, k3);
-    for (k = 0; k < N_STATES; k++) xs[k] = x[k] + h * k3[k];
-    derivative_at(M, t + h, xs, k4);
-    for (k = 0; k < N_STATES; k++) M->v.r[state_vrs[k]] = x[k] + h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]);
-    M->v.time = t + h;
-    model_outputs(M);
-}
-
-static int state_event(ModelInstance *M) {
-    double z[DIM(N_EVENT_INDICATORS)];
-    int k, crossed = 0;
-    if (N_EVENT_INDICATORS == 0) return 0;
-    model_event_indicators(M, z);
-    for (k = 0; k < N_EVENT_INDICATORS; k++) {
-        if ((M->v.z[k] > 0) != (z[k] > 0)) crossed = 1;
-        M->v.z[k] = z[k];
+    if (M->loggingOn) {
+        for (j = 0; j < n; j++) {
+            const double *row = E->log + j * CR_LOGW;
+            char modes[32 * 2 * CR_MAXM + 8];
+            size_t used = 0;
+            for (k = 0; k < 2 * CR_MAXM && used + 32 < sizeof(modes); k++)
+                used += (size_t)snprintf(modes + used, sizeof(modes) - used, k == CR_MAXM ? " -> %g" : " %g",
+                                         row[3 + k]);
+            log_message(M, fmi2OK, "logEvents", "event at t = %.17g s: block %s, cause %g, modes%s", row[0],
+                        unit_names[(int)row[1]], row[2], modes);
+        }
+        if ((long)E->rows > n)
+            log_message(M, fmi2OK, "logEvents", "(%ld more events not shown)", (long)E->rows - n);
     }
-    return crossed;
+    E->rows = 0;
+}
+
+/* why the runtime stopped, logged where the importer reads it */
+static void log_failure(ModelInstance *M, long f) {
+    CrEvents *E = &M->v.E;
+    if (f == CR_FAIL_ZENO)
+        log_message(M, fmi2Error, "logStatusError", "events accumulate (Zeno-like): unit %s at t = %.12g s, %.3g s "
+                    "after the one before (%d events in this step)", unit_names[(int)E->fail_unit], E->fail_t,
+                    isnan(E->fail_previous) ? 0.0 : E->fail_t - E->fail_previous, (int)E->fail_count);
+    else if (f == CR_FAIL_UNSETTLED)
+        log_message(M, fmi2Error, "logStatusError", "the modes do not settle at t = %.12g s after %d event "
+                    "iterations", E->fail_t, CR_MAX_ITERATIONS);
+    else
+        log_message(M, fmi2Error, "logStatusError", "the step failed (code %ld) at t = %.12g s", f, E->fail_t);
+}
+
+/* the modes settled at the start (exitInitializationMode), the inputs as they are held then */
+static fmi2Status common_initialize_events(ModelInstance *M) {
+    double x[CR_DIM(N_STATES)];
+    int changed = 0;
+    long f;
+    gather_states(M, x);
+    if (CR_NZ > 0) {
+        if ((f = cr_initialize(M, &M->v.E, M->v.time, x, &changed)) != CR_OK) {
+            log_failure(M, f);
+            return fmi2Error;
+        }
+        flush_event_log(M);
+        scatter_states(M, x);
+    } else {
+        cr_model_held(M, M->v.E.held_end);
+        M->v.E.ends_set = 1.0;
+    }
+    model_outputs(M);
+    model_event_indicators(M, M->v.z);
+    return fmi2OK;
 }
 
 static fmi2Status common_set_states(ModelInstance *M, const double x[], size_t nx) {
@@ -67,6 +274,7 @@ static fmi2Status common_get_derivatives(ModelInstance *M, double dx[], size_t n
     size_t k;
     if (nx != N_STATES) return fmi2Error;
     model_outputs(M);
+    if (M->v.loopFailed) return fmi2Error;
     model_derivatives(M);
     for (k = 0; k < nx; k++) dx[k] = M->v.r[derivative_vrs[k]];
     return fmi2OK;
@@ -76,6 +284,7 @@ static fmi2Status common_get_event_indicators(ModelInstance *M, double z[], size
     if (n != N_EVENT_INDICATORS) return fmi2Error;
     if (n > 0) {
         model_outputs(M);
+        if (M->v.loopFailed) return fmi2Error;
         model_event_indicators(M, z);
     }
     return fmi2OK;
@@ -86,109 +295,98 @@ static void common_nominals(double x[], size_t nx) {
     for (k = 0; k < nx; k++) x[k] = 1.0;
 }
 
-#define EVENT_TOLERANCE 1e-10  /* s: located events are bracketed to this (the master's default) */
-#define MAX_EVENTS 1000        /* in one RK4 sub-step: more is Zeno-like */
+/* ---- model exchange: the importer locates the events; the modes decided one pass per call ---- */
 
-static void indicators_now(ModelInstance *M, double *z) {
+/* enterEventMode: a new event (the modes each unit had are remembered for it) */
+static void common_enter_event_mode(ModelInstance *M) {
+    cr_history_begin(M, &M->v.E, &M->H);
+    M->passes = 0;
+}
+
+/* newDiscreteStates / updateDiscreteStates: one pass of the event iteration from the values now (the
+   importer sets the inputs in between: a loop through this FMU is solved between the passes, as the
+   master does for its own blocks); *needed while modes changed. An event that is over counts for
+   the Zeno rule, and an indicator it leaves at zero schedules a look where it goes. */
+static fmi2Status common_new_discrete_states(ModelInstance *M, int *needed) {
+#ifdef CR_UNITS
+    double x[CR_DIM(N_STATES)], before[CR_DIM(N_STATES)];
+    int k, changed, zero = 0;
+    long count = 0, f;
+    int look = M->v.leavePending && M->v.time >= M->v.nextEventTime;  /* this event is the scheduled look */
+    gather_states(M, x);
+    for (k = 0; k < N_STATES; k++) before[k] = x[k];
+    M->v.valuesOfContinuousStatesChanged = 0;
+    changed = cr_event_pass(M, &M->v.E, &M->H, M->v.time, -1, M->passes ? CR_CAUSE_ITERATION : CR_CAUSE_START, 0,
+                            x);
+    scatter_states(M, x);
+    for (k = 0; k < N_STATES; k++) if (x[k] != before[k]) M->v.valuesOfContinuousStatesChanged = 1;
     model_outputs(M);
-    model_event_indicators(M, z);
-}
-
-/* the states from x0 at t0 advanced to t by one RK4 step; the indicators there */
-static void state_at(ModelInstance *M, const double *x0, double t0, double t, double *z) {
-    int k;
-    for (k = 0; k < N_STATES; k++) M->v.r[state_vrs[k]] = x0[k];
-    M->v.time = t0;
-    if (t > t0 && N_STATES > 0) rk4_step(M, t0, t - t0);
-    M->v.time = t;
-    indicators_now(M, z);
-}
-
-static int crossed(const double *z0, const double *z1, int k) {
-    return (z0[k] > 0) != (z1[k] > 0) && z0[k] != 0.0 && isfinite(z1[k]);
-}
-
-/* the earliest crossing in (t0, t1] (z1 at t1), by Illinois' regula falsi on re-stepped states */
-static double locate(ModelInstance *M, const double *x0, double t0, double t1, const double *z0, const double *z1) {
-    double zs[DIM(N_EVENT_INDICATORS)], earliest = t1, lo, hi, g_lo, g_hi, t, g;
-    int k, it, side;
-    for (k = 0; k < N_EVENT_INDICATORS; k++) {
-        if (!crossed(z0, z1, k)) continue;
-        lo = t0; hi = earliest; g_lo = z0[k]; side = 0;
-        if (hi == t1) g_hi = z1[k];
-        else { state_at(M, x0, t0, hi, zs); g_hi = zs[k]; }
-        if ((g_hi > 0) == (g_lo > 0)) continue;
-        for (it = 0; it < 200 && hi - lo > EVENT_TOLERANCE; it++) {
-            t = g_hi != g_lo ? hi - g_hi * (hi - lo) / (g_hi - g_lo) : 0.5 * (lo + hi);
-            if (!(lo < t && t < hi)) t = 0.5 * (lo + hi);
-            state_at(M, x0, t0, t, zs);
-            g = zs[k];
-            if ((g > 0) == (g_lo > 0)) { lo = t; g_lo = g; if (side == -1) g_hi /= 2; side = -1; }
-            else { hi = t; g_hi = g; if (side == 1) g_lo /= 2; side = 1; }
-        }
-        earliest = hi;
+    model_event_indicators(M, M->v.z);
+    M->passes++;
+    *needed = changed;
+    if (changed && M->passes >= CR_MAX_ITERATIONS) {
+        log_message(M, fmi2Error, "logStatusError", "the modes do not settle at t = %.12g s after %d event "
+                    "iterations", M->v.time, CR_MAX_ITERATIONS);
+        return fmi2Error;
     }
-    return earliest;
-}
-
-/* the states from t0 (in M) to t1, inputs held, every state and time event on the way located
-   and handled; 0, or -1 when events accumulate (Zeno-like) */
-static int advance_located(ModelInstance *M, double t0, double t1) {
-    double x0[DIM(N_STATES)], z0[DIM(N_EVENT_INDICATORS)], z1[DIM(N_EVENT_INDICATORS)];
-    double t_event, t_time;
-    int k, any, count = 0;
-    for (k = 0; k < N_STATES; k++) x0[k] = M->v.r[state_vrs[k]];
-    M->v.time = t0;
-    indicators_now(M, z0);
-    for (;;) {
-        t_time = M->v.nextEventTimeDefined && M->v.nextEventTime > t0 && M->v.nextEventTime <= t1
-            ? M->v.nextEventTime : INFINITY;
-        state_at(M, x0, t0, t1, z1);
-        for (any = 0, k = 0; k < N_EVENT_INDICATORS; k++) any = any || crossed(z0, z1, k);
-        if (!any && t_time > t1) return 0;
-        t_event = any ? locate(M, x0, t0, t1, z0, z1) : t1;
-        if (t_time <= t_event) t_event = t_time;
-        state_at(M, x0, t0, t_event, z1);
-        handle_event(M);
-        if (++count > MAX_EVENTS) {
-            log_message(M, fmi2Error, "logStatusError", "events accumulate (Zeno-like) at t = %.12g", t_event);
-            return -1;
-        }
-        if (t_event >= t1) return 0;
-        for (k = 0; k < N_STATES; k++) x0[k] = M->v.r[state_vrs[k]];
-        t0 = t_event;
-        for (k = 0; k < N_EVENT_INDICATORS; k++) z0[k] = M->v.z[k];
+    if (changed) return fmi2OK;
+    flush_event_log(M);
+    if (M->H.switched && (f = cr_count_event(&M->v.E, M->v.time, M->H.first_switched,
+                                             look ? CR_CAUSE_TIME_EVENT : CR_CAUSE_ITERATION, 1, 0, &count,
+                                             M->v.time)) != CR_OK) {
+        log_failure(M, f);
+        return fmi2Error;
     }
+    for (k = 0; k < N_EVENT_INDICATORS; k++) zero = zero || M->v.z[k] == 0.0;
+    if (zero) {  /* where the zero goes: a look a little later (ten times later each time it is zero still) */
+        M->v.leaveDelay = look ? 10.0 * M->v.leaveDelay : CR_LEAVE * EVENT_TOLERANCE;
+        M->v.leavePending = 1;
+        M->v.nextEventTimeDefined = 1;
+        M->v.nextEventTime = M->v.time + M->v.leaveDelay;
+    } else if (look) {  /* this was the look */
+        M->v.leavePending = 0;
+        M->v.nextEventTimeDefined = 0;
+    }
+    return fmi2OK;
+#else
+    handle_event(M);
+    *needed = 0;
+    return fmi2OK;
+#endif
 }
 
-/* doStep: RK4 sub-steps of at most the CS_SUBSTEP_VR parameter, inputs held, state events
-   located inside them (as the master locates them) and time events stepped onto; an indicator
-   whose sign the new inputs changed is an event at the step's start. *terminated is set when
-   the model asks to stop. Returns model_check's status. */
+/* ---- co-simulation: doStep with the runtime's sub-steps --------------------------------------- */
+
+/* doStep: sub-steps of at most the CS_SUBSTEP_VR parameter, inputs held; the modes decided anew
+   where the inputs jumped at the step's start, state events located inside the sub-steps and time
+   events stepped onto, as the master does. *terminated is set when the model asks to stop.
+   Returns model_check's status. */
 static fmi2Status common_do_step(ModelInstance *M, double t0, double step, int *terminated) {
     double h_max = CS_SUBSTEP_VR >= 0 ? M->v.r[CS_SUBSTEP_VR > 0 ? CS_SUBSTEP_VR : 0] : step;
-    double h, z[DIM(N_EVENT_INDICATORS)];
-    int n, k, jumped = 0;
+    double h, x[CR_DIM(N_STATES)];
+    int n, k, ended;
+    long f;
     fmi2Status status;
     *terminated = 0;
     if (!(h_max > 0)) h_max = step;
     n = (int)ceil(step / h_max - 1e-9);
     if (n < 1) n = 1;
     h = step / n;
-    if (N_EVENT_INDICATORS > 0) {
-        M->v.time = t0;
-        indicators_now(M, z);
-        for (k = 0; k < N_EVENT_INDICATORS; k++) jumped = jumped || crossed(M->v.z, z, k);
-        if (jumped) handle_event(M);
-    }
+    gather_states(M, x);
     for (k = 0; k < n; k++) {
         double t = t0 + k * h, t_end = (k == n - 1) ? t0 + step : t + h;
-        if (N_EVENT_INDICATORS > 0 || M->v.nextEventTimeDefined) {
-            if (advance_located(M, t, t_end) < 0) return fmi2Error;
-        } else if (N_STATES > 0) {
-            rk4_step(M, t, h);
+        if (CR_NZ > 0 || M->v.nextEventTimeDefined) {
+            if ((f = cr_model_stage_outputs(M, t, x)) == CR_OK) f = cr_advance(M, &M->v.E, t, t_end, x, &ended);
+        } else {
+            f = N_STATES > 0 ? cr_substep(M, t, t_end - t, x, 0) : CR_OK;
         }
-        M->v.time = t_end;
+        flush_event_log(M);
+        if (f != CR_OK) {
+            scatter_states(M, x);
+            log_failure(M, f);
+            return fmi2Error;
+        }
+        sync(M, t_end, x);
         model_outputs(M);
         if (N_EVENT_INDICATORS > 0) model_event_indicators(M, M->v.z);
         status = model_check(M);

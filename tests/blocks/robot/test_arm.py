@@ -52,13 +52,46 @@ def test_the_block_solves_equation_1(q, dq, u, lam):
 @pytest.mark.parametrize("q, dq, u, lam", STATES[:5])
 def test_kinematics_and_jacobian_agree_with_central_differences(q, dq, u, lam):
     arm = TwoLinkPlanarArm()
-    _, _, c, dc = arm.outputs(0.0, np.concatenate((q, dq)), (u, lam))
+    c, dc = arm.outputs(0.0, np.concatenate((q, dq)), (u, lam))[2:4]
     assert c == pytest.approx(end_point(q, L1, L2), abs=1e-15)
     delta = 1e-6
     numeric_dc = (end_point(q + delta * dq, L1, L2) - end_point(q - delta * dq, L1, L2)) / (2 * delta)
     assert dc == pytest.approx(numeric_dc, rel=1e-8, abs=1e-10)
     numeric_dJ = (jacobian(q + delta * dq, L1, L2) - jacobian(q - delta * dq, L1, L2)) / (2 * delta)
     assert jacobian_rate(q, dq, L1, L2) == pytest.approx(numeric_dJ, rel=1e-8, abs=1e-10)
+
+
+@pytest.mark.parametrize("stuck", [(), (0,), (1,), (0, 1)])
+@pytest.mark.parametrize("q, dq, u, lam", STATES[:5])
+def test_the_tip_dynamics_give_the_end_point_acceleration_of_equation_1(q, dq, u, lam, stuck):
+    """ddc = J ddq + dJ/dt dq = ddc_free + W lam (FlexibleSurface's stiction reads them), for
+    sliding and for stuck joints (they do not move: their rows of W are zero)."""
+    arm = TwoLinkPlanarArm()
+    dq = dq.copy()
+    dq[list(stuck)] = 0.0
+    x = np.concatenate((q, dq))
+    arm.modes[:] = [0.0 if j in stuck else np.sign(dq[j]) for j in range(2)]
+    ddc_free, mobility = arm.outputs(0.0, x, (u, lam))[4:6]
+    ddq = arm.derivatives(0.0, x, (u, lam))[2:]
+    ddc = jacobian(q, L1, L2) @ ddq + jacobian_rate(q, dq, L1, L2) @ dq
+    assert np.asarray(ddc_free) + np.reshape(mobility, (2, 2)) @ lam == pytest.approx(ddc, rel=1e-10, abs=1e-12)
+    if stuck == (0, 1):
+        assert np.asarray(mobility).tolist() == [0.0, 0.0, 0.0, 0.0]
+
+
+def test_a_joint_whose_velocity_crossed_zero_and_slides_on_leaves_zero_from_rest():
+    """The torque drives it on the way it was going (its hold torque is above the limit): its mode
+    stays and its velocity is set to exactly 0 (the Filippov motion leaves zero that way). The
+    indicator's dead band (reversal_velocity) keeps the rounding noise of a joint that other
+    constraints hold still from crossing."""
+    arm = TwoLinkPlanarArm(a4=0, a5=0, a8=0, a9=0, xi=0, a2=0)
+    x, lam = np.array([1.0, -1.0, -1e-13, 0.3]), np.zeros(2)
+    arm.modes[:] = (1, 1)
+    new = arm.on_event(0.0, x, (np.array([0.5, 0.0]), lam))  # pushed on: |T1| = 0.5 > a6
+    assert arm.modes.tolist() == [1, 1] and not arm.modes_changed
+    assert new.tolist() == [1.0, -1.0, 0.0, 0.3]
+    z = arm.event_indicators(0.0, np.array([1.0, -1.0, -1e-20, 0.3]), (np.zeros(2), lam))
+    assert z[0] == pytest.approx(1e-12) and z[0] > 0  # rounding noise is no reversal
 
 
 def test_dry_friction_opposes_motion_and_vanishes_at_rest():

@@ -9,6 +9,8 @@ from blocks.robot import FlexibleSurface
 
 
 def contact(c, dc, **params):
+    """eq. (34) itself: sgn(dc_tau) without the stuck mode (``stiction`` below)."""
+    params.setdefault("stiction", False)
     surface, inputs = FlexibleSurface(**params), (np.array(c, float), np.array(dc, float))
     surface.settle_modes(0.0, np.zeros(0), inputs)  # the switches as the master sets them at an event
     lam, F_n, dF_n = surface.outputs(0.0, np.zeros(0), inputs)
@@ -45,3 +47,47 @@ def test_damping_height_and_sign_regularisation():
     lam, F_n, _ = contact([0.0, -0.001], [0.001, 0.0], friction_width=0.01)
     assert lam[0] == pytest.approx(0.04 * F_n * np.tanh(0.1))
     assert contact([0.0, -0.001], [0.0, 0.0])[0][0] == 0.0  # sgn(0) = 0
+
+
+def stiction(dc_tau, ddc_free_tau, modes, lam_n_sign=-1.0, W=(1.3, 0.1, 0.1, 2.0)):
+    """The default surface (literal eq. (34), stiction), pressed in (F_n = -4 N: |limit| = 0.16 N),
+    its modes [m_normal, m_tau, m_start] set, after one event pass: its modes and lam."""
+    surface = FlexibleSurface()
+    c, dc = np.array([0.1, -0.003]), np.array([dc_tau, 0.0])
+    inputs = (c, dc, np.array([ddc_free_tau, 0.0]), np.array(W))
+    surface.modes[:] = modes
+    surface.on_event(0.0, np.zeros(0), inputs)
+    return surface.modes.tolist(), np.asarray(surface.outputs(0.0, np.zeros(0), inputs)[0], float)
+
+
+@pytest.mark.parametrize("ddc_free_tau", [-0.5, -0.1, 0.0, 0.1, 0.5])
+def test_an_end_point_whose_velocity_crossed_zero_tries_the_other_way_then_sticks_where_neither_is_consistent(
+        ddc_free_tau):
+    """Filippov: with H = -(ddc_free_tau + W_tn lam_n) / W_tt it sticks where |H| < mu |F_n|, else
+    it slides the way the acceleration goes; each decision by the acceleration the trial mode gives."""
+    W_tt, W_tn, lam_n, limit = 1.3, 0.1, 1333 * -0.003, 0.04 * 1333 * 0.003
+    hold = -(ddc_free_tau + W_tn * lam_n) / W_tt
+    modes, _ = stiction(-1e-12, ddc_free_tau, [-1.0, 1.0, 0.0])  # sliding +, its velocity crossed zero
+    assert modes == [-1.0, -1.0, 1.0]  # the other direction tried first
+    for _ in range(3):  # (the event iteration: each pass from the values its modes give)
+        modes, lam = stiction(-1e-12, ddc_free_tau, modes)
+    if abs(hold) < limit:
+        assert modes[1:] == [0.0, 0.0] and lam[0] == pytest.approx(hold - (-1e-12) / (W_tt * 0.01) * -1, rel=1e-6)
+    else:
+        assert modes[1] == -np.sign(hold) and lam[0] == pytest.approx(0.04 * lam_n * modes[1])
+
+
+def test_a_stuck_end_point_slides_once_the_holding_force_exceeds_mu_f_n():
+    modes, _ = stiction(0.0, -1.0, [-1.0, 0.0, 0.0])  # H = -(-1 + 0.1 (-4)) / 1.3 = 1.08 > 0.16
+    assert modes == [-1.0, -1.0, 1.0]
+    modes, _ = stiction(0.0, 0.5, [-1.0, 0.0, 0.0])  # H = -(0.5 - 0.4) / 1.3 = -0.08: within the limit
+    assert modes == [-1.0, 0.0, 0.0]
+
+
+def test_an_end_point_the_arm_cannot_move_rests_holding_nothing_and_tries_when_it_can():
+    """Both joints stuck (W = 0): at rest, lam_tau = 0 (the joints hold the load); once the arm can
+    move it (W_tt > 0), it tries the direction of its acceleration."""
+    modes, lam = stiction(0.0, 0.0, [-1.0, 1.0, 1.0], W=(0.0, 0.0, 0.0, 0.0))
+    assert modes == [-1.0, 0.0, 2.0] and lam[0] == 0.0
+    modes, _ = stiction(0.0, 0.6, modes)  # its acceleration 0.6 + 0.1 (-4) > 0
+    assert modes == [-1.0, 1.0, 1.0]

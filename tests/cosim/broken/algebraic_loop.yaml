@@ -7,3 +7,4 @@ connections:
   - [ref.y, error.u1]
   - [error.y, gain.u]
   - [gain.y, error.u2]
+simulation: {loop_solver: none}

@@ -72,13 +72,16 @@ def test_a_state_file_continued_in_a_new_process_gives_the_same_numbers(tmp_path
 def plants(tmp_path_factory):
     folder = tmp_path_factory.mktemp("plants")
     paper = cosim.load(PAPER)
+    # without the end point's stuck mode: its lam does not depend on u, so no loop keeps the compiled loop away
+    plain = cosim.load(PAPER, ["arm.tip_dynamics=false", "surface.stiction=false"])
     return {"events": export_fmu(paper, ["arm", "surface"], folder / "events.fmu"),
+            "plain": export_fmu(plain, ["arm", "surface"], folder / "plain.fmu"),
             "sign": export_fmu(cosim.load(PAPER, SIGN_AT_STAGES), ["arm", "surface"], folder / "sign.fmu")}
 
 
 @pytest.mark.parametrize("plant, interface, engine", [
     ("events", "me", "interpreted"),  # the FMU's switches located by the master, its modes in its FMU state
-    ("events", "me", "hybrid"),  # ... located by the compiled loop
+    ("plain", "me", "hybrid"),  # ... located by the compiled loop
     ("sign", "cs", "hybrid"),  # the CS FMU stepped by the compiled loop
     ("sign", "me", "hybrid"),  # the ME FMU integrated by the compiled loop
     ("sign", "cs", "interpreted"),

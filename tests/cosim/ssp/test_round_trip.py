@@ -79,7 +79,8 @@ def test_fmpy_reads_the_ssp(paper_ssp):
     with cosim.load(PAPER) as diagram:  # one SSD connection per connected element
         elements = sum(diagram.output_port(c.source).size if c.source.index is None else 1
                        for c in diagram.connections)
-    assert len(ssd.system.connections) == elements == 27
+    # 27 written, 6 derived (the surface's ddc_free[2] and mobility[4]: other tools need them written)
+    assert len(ssd.system.connections) == elements == 33
 
 
 def test_libcosim_runs_the_exported_ssp_as_we_do(tmp_path):

@@ -88,7 +88,7 @@ def test_a_worker_killed_in_the_middle_of_a_sweep_still_yields_every_row(tmp_pat
     from distributed import Client
 
     spec = sweep_file(tmp_path, "    controller.Kp: [10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0]\n",
-                      t_end=40.0, engine="python")  # about 0.3 s a case
+                      t_end=15.0, engine="python")  # a few seconds a case: the kill lands mid-sweep
     table = tmp_path / "out" / "cases.csv"
     with Client(cluster) as client:
         victim = next(iter(client.run(os.getpid).values()))

@@ -46,7 +46,8 @@ def test_the_fmu_has_the_open_ports_the_parameters_and_a_complete_model_structur
     by_name = {v.name: v for v in md.modelVariables}
     assert [v.name for v in md.modelVariables if v.causality == "input"] == ["u[1]", "u[2]"]
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
-    assert outputs == ["q[1]", "q[2]", "dq[1]", "dq[2]", "c[1]", "c[2]", "dc[1]", "dc[2]", "lam[1]", "lam[2]",
+    assert outputs == ["q[1]", "q[2]", "dq[1]", "dq[2]", "c[1]", "c[2]", "dc[1]", "dc[2]", "ddc_free[1]",
+                       "ddc_free[2]", "mobility[1]", "mobility[2]", "mobility[3]", "mobility[4]", "lam[1]", "lam[2]",
                        "F_n", "dF_n"]
     a1, ke = by_name["arm.a1"], by_name["surface.Ke"]
     assert (a1.causality, a1.variability, float(a1.start), a1.unit) == ("parameter", "tunable", 0.036, "kg.m2")
@@ -55,7 +56,9 @@ def test_the_fmu_has_the_open_ports_the_parameters_and_a_complete_model_structur
     assert md.numberOfContinuousStates == 4 and len(md.derivatives) == 4
     deps = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
     assert deps["c[2]"] == ["arm.q[1]", "arm.q[2]"]  # c depends on q only: no direct feedthrough from u
-    assert all("u[1]" not in d for d in deps.values())
+    # the torque acts on the end point's free acceleration, and through it on the tangential force that
+    # holds the end point stuck (lam[1]); the normal force is the surface's deflection alone
+    assert [name for name, d in deps.items() if "u[1]" in d] == ["ddc_free[1]", "ddc_free[2]", "lam[1]"]
     der = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.derivatives}
     assert "u[1]" in der["der(arm.dq[1])"] and der["der(arm.q[1])"] == ["arm.dq[1]"]
     assert len(md.initialUnknowns) >= 16 and all(u.dependencies is not None for u in md.initialUnknowns)

@@ -19,16 +19,18 @@ def plant(force: str, t_end: float = 10.0):
     return cosim.load_text(PLANT_ALONE.replace("FORCE", force).replace("t_end: 5.0", f"t_end: {t_end}"))
 
 
-@pytest.mark.parametrize("force, indicators", [("literal", 3), ("reaction", 4)])
+@pytest.mark.parametrize("force, indicators", [("literal", 4), ("reaction", 4)])
 def test_the_plant_declares_the_joints_and_the_surface_switches(tmp_path, force, indicators):
+    """dq1, dq2 (or the stuck joints' torques), sgn F_n (the stick limit needs |F_n| with either
+    sign convention), the end point's tangential switch (velocity, holding force, ...)."""
     fmu2 = export_fmu(plant(force), ["arm", "surface"], tmp_path / "plant2.fmu")
     fmu3 = export_fmu(plant(force), ["arm", "surface"], tmp_path / "plant3.fmu", fmi_version=3)
     md2, md3 = read_model_description(str(fmu2)), read_model_description(str(fmu3))
-    assert md2.numberOfEventIndicators == indicators  # dq1, dq2 (or stuck torques), [sgn F_n], sgn dc_tau
+    assert md2.numberOfEventIndicators == indicators
     assert len(md3.eventIndicators) == indicators
     assert float(md2.defaultExperiment.tolerance) == 1e-10
     modes = [v.name for v in md2.modelVariables if v.variability == "discrete"]
-    assert modes[:2] == ["arm.m1", "arm.m2"] and modes[-1] == "surface.m_friction"
+    assert modes == ["arm.m1", "arm.m2", "surface.m_normal", "surface.m_friction", "surface.m_start"]
 
 
 @pytest.mark.parametrize("force, bound", [("literal", 1e-6), ("reaction", 1e-9)])

@@ -128,16 +128,25 @@ simulation: {{t_end: 1.0, step: 0.01}}
     assert np.array_equal(result["scale.y"][:, 0], 10.0 * y)
 
 
-def test_a_loop_through_fmu_feedthrough_is_an_algebraic_loop(fmus, fmu_diagram):
-    path = fmu_diagram(f"""
+def test_a_loop_through_fmu_feedthrough_is_solved_and_with_loop_solver_none_refused(fmus, fmu_diagram):
+    """u = 1 - 0.5 y, y = 2 u + x, x' = -x + u: y = 1 + 0.2 (1 - exp(-1.25 t))."""
+    text = f"""
 diagram: loop
 blocks:
-  lag: {{type: fmu, path: {fmus["lag"]}}}
-  back: {{type: Gain, params: {{k: -0.5}}}}
-connections: [[lag.y, back.u], [back.y, lag.u]]
-""")
-    with pytest.raises(cosim.DiagramError, match=r"algebraic loop: lag.y -> back.u -> back.y -> lag.u"):
-        cosim.load(path)
+  one: {{type: Constant, params: {{value: 1.0}}}}
+  error: {{type: Sum, params: {{signs: "+-"}}}}
+  lag: {{type: fmu, path: {fmus["lag"]}, interface: me}}
+  back: {{type: Gain, params: {{k: 0.5}}}}
+connections: [[one.y, error.u1], [back.y, error.u2], [error.y, lag.u], [lag.y, back.u]]
+simulation: {{t_end: 2.0, step: 0.01}}
+"""
+    with cosim.load(fmu_diagram(text)) as diagram:
+        result = diagram.simulate()
+    assert result.status == "completed"
+    expected = 1.0 + 0.2 * (1.0 - np.exp(-1.25 * result.time))
+    assert np.max(np.abs(result["lag.y"].ravel() - expected)) <= 1e-9
+    with pytest.raises(cosim.DiagramError, match=r"algebraic loop: .*lag.y -> back.u -> back.y -> error.u2"):
+        cosim.load(fmu_diagram(text.replace("step: 0.01}", "step: 0.01, loop_solver: none}")))
 
 
 def test_integer_and_boolean_ports_follow_the_documented_conversion(fmus, fmu_diagram):

@@ -34,7 +34,7 @@ def test_the_papers_scenario_compiled_equals_the_interpreted_master_over_its_fir
     diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml", overrides=["simulation.t_end=3"])
     assert why_not_compiled(diagram) is None
     compiled, interpreted = diagram.simulate(), diagram.simulate(engine="interpreted")
-    assert compiled.info["engine"] == "compiled" and len(compiled.columns) == 38
+    assert compiled.info["engine"] == "compiled" and len(compiled.columns) == 44  # with ddc_free, mobility
     assert scaled_difference(compiled, interpreted) <= 1e-12
 
 
@@ -65,6 +65,31 @@ def test_values_are_run_time_arguments_and_structure_is_the_cache_key():
     assert not np.allclose(on_base_code["surface.F_n"], model.run(sim)["surface.F_n"])
     with pytest.raises(cosim.CosimError, match="does not have the structure"):
         model.run(sim, layer)
+
+
+HELD_SINE = """
+diagram: held_sine
+blocks:
+  wave: {type: Sine, params: {amplitude: 1.0, frequency_hz: 3.0}}
+  held: {type: ZeroOrderHold, params: {period: 0.001}}
+  memory: {type: Integrator}
+  limit: {type: Saturation, params: {lower: -1.0e-4, upper: 1.0e-4}}
+connections:
+  - [wave.y, held.u]
+  - [held.y, memory.u]
+  - [memory.y, limit.u]
+simulation: {t_end: 0.05, step: 0.001}
+"""
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_a_held_block_whose_period_is_one_step_in_one_run_and_four_in_the_next_holds_in_both(engine):
+    """The generated code is cached by structure; the hit of a held block is a run-time value."""
+    diagram = cosim.load_text(HELD_SINE)
+    for step in (0.001, 0.00025, 0.001):
+        ours, reference = diagram.simulate(step=step, engine=engine), diagram.simulate(step=step, engine="interpreted")
+        assert np.array_equal(ours.data, reference.data)
+        assert np.array_equal(ours["held.y"][1:4].ravel(), [0.0, 0.0, 0.0]) == (step < 0.001)
 
 
 def test_element_connections_and_unconnected_defaults_compile():

@@ -27,7 +27,7 @@ def test_the_benchmark_model_on_the_python_engine_is_bit_identical_to_compiled_a
 def test_the_papers_scenario_on_the_python_engine_equals_the_other_engines_over_its_first_3_s():
     diagram = cosim.load(DIAGRAMS / "gierlak2019.yaml", overrides=["simulation.t_end=3"])
     python = diagram.simulate(engine="python")
-    assert len(python.columns) == 38
+    assert len(python.columns) == 44  # with ddc_free, mobility
     assert np.array_equal(python.data, diagram.simulate(engine="compiled").data)
     assert np.array_equal(python.data, diagram.simulate(engine="interpreted").data)
 
