@@ -114,16 +114,14 @@ def test_no_module_over_500_lines(module):
 LOWER = sorted(m for m in MODULES if m.split(".")[0] in ("blocks", "fmu"))
 
 
-def test_every_module_of_the_lower_packages_imports_on_its_own():
+@pytest.mark.parametrize("module", LOWER)
+def test_every_module_of_the_lower_packages_imports_on_its_own(module):
     """A package's __init__ runs before any of its modules: a lower module that reached into
-    ``cosim`` would run cosim's initialisation, which imports it back, half built."""
+    ``cosim`` would run cosim's initialisation, which imports it back, half built. (One test per
+    module, so that the workers share them.)"""
     import subprocess
     import sys
 
     script = "import importlib, sys\nimportlib.import_module(sys.argv[1])\n"
-    failed = []
-    for module in LOWER:
-        done = subprocess.run([sys.executable, "-c", script, module], cwd=ROOT, capture_output=True, text=True)
-        if done.returncode:
-            failed.append(f"{module}: {done.stderr.strip().splitlines()[-1]}")
-    assert not failed, "\n".join(failed)
+    done = subprocess.run([sys.executable, "-c", script, module], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, f"{module}: {(done.stderr.strip().splitlines() or [''])[-1]}"
