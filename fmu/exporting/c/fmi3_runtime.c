@@ -67,24 +67,6 @@ static const int derivative_vrs[DIM(N_STATES)] = DERIVATIVE_VRS;
 static const int f64_offsets[DIM(N_F64_VARS)] = F64_OFFSETS;
 static const int f64_sizes[DIM(N_F64_VARS)] = F64_SIZES;
 
-static void model_defaults(ModelInstance *M);
-static void model_initialize(ModelInstance *M);
-static void model_outputs(ModelInstance *M);
-static void model_derivatives(ModelInstance *M);
-static void model_event_indicators(ModelInstance *M, double *z);
-#if CR_NT > 0
-static void model_tear_values(ModelInstance *M, double *g);
-static void model_tear_jacobian(ModelInstance *M, double *J);
-#endif
-#ifdef CR_UNITS
-static void model_mode_updates(ModelInstance *M, double *mn);
-static int model_unit_apply(ModelInstance *M, int unit, const double *mn);
-static void model_event(ModelInstance *M) { (void)M; }
-#else
-static void model_event(ModelInstance *M);
-#endif
-static fmi2Status model_check(ModelInstance *M);
-
 static void log_message(ModelInstance *M, fmi3Status status, const char *category, const char *format, ...);
 #include "runtime_common.c"
 

@@ -3,8 +3,8 @@
  * model's hooks offered to the C runtime of robot-cosim (cosim_runtime.c: the sub-step from the
  * tableau, the event locator, the event iteration, the Zeno rule, the modes decided anew where the
  * inputs jump), so that an exported FMU steps, locates and decides its modes with the same code as
- * the compiled engine. Included by both after ModelInstance, the state tables and the model hooks
- * are declared.
+ * the compiled engine. Included by both after ModelInstance and the state tables are declared;
+ * it declares the model's hooks, which the model file defines.
  *
  * The model's hooks work on the instance's values (M->v.r: time, states, inputs in their slots):
  * model_outputs, model_derivatives, model_event_indicators; with CR_UNITS (an exported model: its
@@ -12,6 +12,25 @@
  * now and model_unit_apply(M, unit, mn) applies one unit's (its states reset): whether they changed;
  * without (a hand-written model) model_event(M) is one opaque unit's event, as an FMU keeps it.
  */
+
+/* the model's hooks (the model file defines them; fmi2Status is fmi3Status in an FMI 3.0 build) */
+static void model_defaults(ModelInstance *M);
+static void model_initialize(ModelInstance *M);
+static void model_outputs(ModelInstance *M);
+static void model_derivatives(ModelInstance *M);
+static void model_event_indicators(ModelInstance *M, double *z);
+#if CR_NT > 0
+static void model_tear_values(ModelInstance *M, double *g);
+static void model_tear_jacobian(ModelInstance *M, double *J);
+#endif
+#ifdef CR_UNITS
+static void model_mode_updates(ModelInstance *M, double *mn);
+static int model_unit_apply(ModelInstance *M, int unit, const double *mn);
+static void model_event(ModelInstance *M) { (void)M; }
+#else
+static void model_event(ModelInstance *M);
+#endif
+static fmi2Status model_check(ModelInstance *M);
 
 static const int held_vrs[CR_DIM(CR_NH)] = CR_HELD_VRS;
 

@@ -83,24 +83,30 @@ def test_fmpy_validation_finds_no_problem_and_simulates_it_as_cs_and_me(plant_fm
     assert abs(cs["c[1]"][5] - after_events(me, "c[1]", [0.05])[0]) < 1e-4
 
 
-def test_libcosim_loads_and_steps_it(tmp_path):
+def libcosim_end_point(fmu, torque, t_end: float) -> np.ndarray:
+    """c[1], c[2] of the plant FMU after libcosim (the Open Simulation Platform's master) stepped it
+    at 1 ms to ``t_end`` (s) under the held ``torque`` (u[1], u[2])."""
     import libcosimpy.CosimExecution as libcosim
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
     log_output_level(CosimLogLevel.ERROR)
-    native = cosim.load_text(PLANT_ALONE.replace("FORCE", "reaction"))
-    fmu = export_fmu(native, ["arm", "surface"], tmp_path / "plant_reaction.fmu", interfaces=("cs",))
     execution = libcosim.CosimExecution.from_step_size(step_size=1_000_000)  # ns
     index = execution.add_local_slave(local_slave=CosimLocalSlave(fmu_path=str(fmu), instance_name="plant"))
     refs = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer=observer)
-    execution.real_initial_value(index, refs["u[1]"], 0.06)
-    execution.real_initial_value(index, refs["u[2]"], 0.035)
-    assert execution.simulate_until(target_time=1_000_000_000)
-    c = observer.last_real_values(index, [refs["c[1]"], refs["c[2]"]])
+    execution.real_initial_value(index, refs["u[1]"], float(torque[0]))
+    execution.real_initial_value(index, refs["u[2]"], float(torque[1]))
+    assert execution.simulate_until(target_time=int(round(t_end * 1e9)))
+    return np.array(observer.last_real_values(index, [refs["c[1]"], refs["c[2]"]]))
+
+
+def test_libcosim_loads_and_steps_it(tmp_path):
+    native = cosim.load_text(PLANT_ALONE.replace("FORCE", "reaction"))
+    fmu = export_fmu(native, ["arm", "surface"], tmp_path / "plant_reaction.fmu", interfaces=("cs",))
+    c = libcosim_end_point(fmu, (0.06, 0.035), 1.0)
     reference = native.simulate(t_end=1.0)
     assert np.max(np.abs(np.array(c) - reference["arm.c"][-1])) <= 1e-9
 

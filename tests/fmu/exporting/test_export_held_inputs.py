@@ -18,6 +18,7 @@ import pytest
 import cosim
 from cosim.cli import main
 from tests.conftest import DIAGRAMS
+from tests.fmu.exporting.test_export import libcosim_end_point
 
 PLANT = DIAGRAMS / "plant_held_torque.yaml"
 RNG = np.random.default_rng(25)
@@ -79,21 +80,9 @@ def test_fmpy_co_simulation_runs_10_s_and_equals_the_native_run_at_its_step(expo
 
 
 def test_libcosim_steps_the_default_plant_10_s(exported):
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
     force, fmu = exported
-    execution = CosimExecution.from_step_size(step_size=1_000_000)  # 1 ms, in ns
-    index = execution.add_local_slave(local_slave=CosimLocalSlave(fmu_path=str(fmu), instance_name="plant"))
-    refs = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
-    observer = CosimObserver.create_last_value()
-    execution.add_observer(observer=observer)
-    execution.real_initial_value(index, refs["u[1]"], 0.0)
-    execution.real_initial_value(index, refs["u[2]"], 0.0)
-    assert execution.simulate_until(target_time=10_000_000_000)
-    c = observer.last_real_values(index, [refs["c[1]"], refs["c[2]"]])
-    assert np.max(np.abs(np.array(c) - native(force, (0.0, 0.0), step=0.001)["arm.c"][-1])) <= 1e-9
+    c = libcosim_end_point(fmu, (0.0, 0.0), 10.0)
+    assert np.max(np.abs(c - native(force, (0.0, 0.0), step=0.001)["arm.c"][-1])) <= 1e-9
 
 
 # -- OMSimulator ---------------------------------------------------------------------------------
