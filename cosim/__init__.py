@@ -20,12 +20,14 @@ __all__ = [
     "CosimError",
     "Diagram",
     "DiagramError",
+    "ExportError",
     "Endpoint",
     "Result",
     "Simulation",
     "SweepResult",
     "SweepSpec",
     "__version__",
+    "export_fmu",
     "linearize",
     "load",
     "loop_transfer",
@@ -35,3 +37,14 @@ __all__ = [
     "sweep",
     "to_control",
 ]
+
+
+def __getattr__(name: str):
+    """``cosim.export_fmu`` and ``cosim.ExportError``, imported on first use: fmu.exporting imports
+    cosim's lower layers, so importing it here, while ``cosim`` initialises, would import it half built."""
+    if name in ("export_fmu", "ExportError"):
+        from fmu.exporting import export  # lazy: see the docstring (a cycle through cosim's __init__)
+
+        return getattr(export, name)
+    raise AttributeError(f"module 'cosim' has no attribute '{name}'")
+

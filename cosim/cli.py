@@ -7,7 +7,6 @@ Exit codes: 0 success; 1 a run that diverged or failed (results still written); 
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import logging
 import sys
@@ -19,6 +18,7 @@ from blocks.library import UnknownBlockType, available_blocks, resolve
 from cosim.analysis.drawing import draw_diagram
 from cosim.analysis.linearize import write_linearization
 from cosim.analysis.plotting import plot_signals
+from cosim.block_help import FMU_BLOCK, describe_block
 from cosim.core.result import read_results
 from cosim.engines.batch import parse_batch_values
 from cosim.engines.choose import ENGINES
@@ -26,6 +26,7 @@ from cosim.errors import CosimError, DiagramError
 from cosim.load.format import format_file
 from cosim.load.loader import _closest, load
 from cosim.load.schema import diagram_schema
+from cosim.output_folder import claim
 from cosim.run import run_info, simulate_and_write
 from cosim.ssp.exporting import export_ssp
 from cosim.ssp.importing import import_ssp
@@ -55,6 +56,8 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="simulate a diagram and write results")
     p.add_argument("diagram", type=Path)
     p.add_argument("--out", type=Path, help="output folder (default: results/<diagram name>)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="reuse an output folder that holds another run (its files are removed first)")
     p.add_argument("--plot", action="store_true", help="also write plot.png of every recorded signal")
     p.add_argument("--events-out", action="store_true",
                    help="also write events.csv: every located event (time, block, indicator, modes before/after)")
@@ -274,11 +277,11 @@ def _run(args: argparse.Namespace) -> int:
         result, figures = simulate_and_write(diagram, out, args.overrides, plot=args.plot,
                                              progress=not args.no_progress, engine=args.engine,
                                              events=args.events_out, save_state=args.save_state,
-                                             from_state=args.from_state)
+                                             from_state=args.from_state, overwrite=args.overwrite)
     t_stop = result.time[-1] if len(result.time) else 0.0
     t_start = result.time[0] if len(result.time) else 0.0
     print(f"{result.status}: {len(result.time)} samples, t = {t_start:.6g} .. {t_stop:.6g} s, "
-          f"{result.wall_time:.2f} s wall ({result.info.get('engine')} engine); wrote {out / 'results.csv'}"
+          f"{result.wall_time:.2f} s wall ({_engine_said(result.info)}); wrote {out / 'results.csv'}"
           + (f" and {len(figures)} figure(s)" if figures else "")
           + (f"; {result.info['events']} located events" if "events" in result.info else "")
           + (f"; state at t = {t_stop:.6g} s in {args.save_state}" if result.state is not None else ""))
@@ -292,11 +295,17 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _engine_said(info: dict) -> str:
+    """The engine that ran, and why not the compiled one where it fell back (as run.json says)."""
+    engine, because = info.get("engine"), info.get("python_because")
+    return f"{engine} engine" if not because or because == f"engine={engine}" else f"{engine} engine: {because}"
+
+
 def _run_batch(args: argparse.Namespace) -> int:
 
     batch = dict(parse_batch_values(text) for text in args.batch)
     with load(args.diagram, args.overrides) as diagram:
-        out = args.out or Path("results") / diagram.name
+        out = claim(args.out or Path("results") / diagram.name, args.overwrite)
         results = diagram.simulate(batch=batch, engine=args.engine)
         table = results.write_csv(out / "batch.csv")
         if args.keep_series:
@@ -376,6 +385,10 @@ def _blocks(args: argparse.Namespace) -> int:
     if args.name is None:
         for name, cls in available_blocks().items():
             print(describe_block(name, cls, brief=True))
+        print(FMU_BLOCK.splitlines()[0] + " (`cosim blocks fmu`)")
+        return EXIT_OK
+    if args.name == "fmu":  # not a class: the FMU's own variables are its ports and parameters
+        print(FMU_BLOCK)
         return EXIT_OK
     try:
         cls = resolve(args.name)
@@ -385,61 +398,6 @@ def _blocks(args: argparse.Namespace) -> int:
         raise CosimError(f"{exc}" + (f"; {hint}" if hint else "")) from None
     print(describe_block(args.name, cls, brief=False))
     return EXIT_OK
-
-
-def describe_block(name: str, cls: type, brief: bool) -> str:
-    """The text of ``cosim blocks [NAME]``: ports with sizes and units, parameters, states."""
-    lines = []
-    try:
-        block = cls(name=name)
-    except Exception:  # required parameters: port sizes depend on them
-        block = None
-    doc = inspect.getdoc(cls) or ""
-    summary = doc.splitlines()[0] if doc else ""
-    lines.append(f"{name}: {summary}")
-
-    def port_text(p) -> str:
-        size = "n" if p.size is None else str(p.size)
-        unit = f" [{p.unit}]" if p.unit else ""
-        return f"{p.name}({size}){unit}"
-
-    if block is not None:
-        ins = ", ".join(port_text(p) for p in block.input_ports()) or "-"
-        outs = ", ".join(port_text(p) for p in block.output_ports()) or "-"
-        lines.append(f"  inputs: {ins}    outputs: {outs}")
-    else:
-        lines.append("  ports: sizes depend on the parameters")
-    params = ", ".join(
-        f"{p.name}={'<required>' if p.required else _short(p.default)}" for p in cls.parameters
-    )
-    lines.append(f"  parameters: {params or '-'}")
-    if brief:
-        return "\n".join(lines)
-    lines.append(f"  sample times: {', '.join(sorted(cls.sample_times))}"
-                 + (f" (default {block.sample_time})" if block is not None else ""))
-    if block is not None:
-        for kind, ports in (("input", block.input_ports()), ("output", block.output_ports())):
-            for p in ports:
-                extra = f", default {p.default}" if p.default is not None else ""
-                lines.append(f"  {kind:6} {port_text(p):24} {p.description}{extra}")
-        for s in block.states():
-            lines.append(f"  state  {s.name}({s.size})" + (f" [{s.unit}]" if s.unit else "") + f"  {s.description}")
-        direct = {o: d for o, d in block.feedthrough().items() if d}
-        lines.append("  direct feedthrough: " + ("; ".join(f"{o} <- {', '.join(d)}" for o, d in direct.items())
-                                                 or "none"))
-    for p in cls.parameters:
-        unit = f" [{p.unit}]" if p.unit else ""
-        rng = f" ({p.range_text()})" if p.range_text() else ""
-        default = "required" if p.required else f"default {_short(p.default)}"
-        lines.append(f"  param  {p.name}: {p.kind}{unit}, {default}{rng}  {p.description}")
-    if doc:
-        lines += ["", *("  " + line for line in doc.splitlines())]
-    return "\n".join(lines)
-
-
-def _short(value) -> str:
-    text = json.dumps(value.tolist() if hasattr(value, "tolist") else value)
-    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _schema(args: argparse.Namespace) -> int:

@@ -13,6 +13,7 @@ from cosim.analysis.drawing import svg_text
 from cosim.analysis.linearize import to_control
 from cosim.core.diagram import BlockDiagram, Connection, Endpoint, Simulation
 from cosim.core.result import Result
+from cosim.core.settings import checked_simulation
 from cosim.core.snapshot import SimulationState
 from cosim.engines import choose
 from cosim.engines.batch import BatchResult
@@ -52,12 +53,13 @@ class Diagram(BlockDiagram):
         another (``cosim.core.snapshot``; parameter values may differ, the structure may not)."""
         if start is not None and not isinstance(start, SimulationState):
             start = SimulationState.load(start)
-        sim = dataclasses.replace(  # every other setting (tolerances, loop solver) as the diagram says
+        # every other setting (tolerances, loop solver) as the diagram says; checked as the loader checks
+        sim = checked_simulation(dataclasses.replace(
             self.simulation,
             t_end=self.simulation.t_end if t_end is None else t_end,
             step=self.simulation.step if step is None else step,
             solver=self.simulation.solver if solver is None else solver,
-        )
+        ))
         return choose.simulate(self, sim, progress=progress, engine=engine, batch=batch, start=start,
                                keep_state=keep_state)
 

@@ -10,6 +10,7 @@ from cosim.analysis.plotting import plot_signals, write_figures
 from cosim.core.result import Result
 from cosim.diagram import Diagram
 from cosim.load.loader import load
+from cosim.output_folder import claim, files_written
 from cosim.version import __version__
 
 __all__ = ["run", "run_info", "simulate_and_write"]
@@ -37,29 +38,32 @@ def run_info(diagram: Diagram, overrides: Iterable[str] = ()) -> dict:
 def simulate_and_write(
     diagram: Diagram, out: str | Path, overrides: Iterable[str] = (), plot: bool = False, progress: bool = False,
     engine: str = "auto", events: bool = False, save_state: str | Path | None = None,
-    from_state: str | Path | None = None,
+    from_state: str | Path | None = None, overwrite: bool = False,
 ) -> tuple[Result, list[Path]]:
     """Simulate and write ``out/results.csv``, ``out/run.json``, the figures the diagram declares
     and, with ``plot``, ``out/plot.png`` of every recorded signal, whatever the run's status;
     with ``events``, ``out/events.csv`` (``Result.write_events``). ``engine``: see ``Diagram.simulate``.
     ``from_state``: go on from that state file; ``save_state``: write the state at the end there
-    (a completed run only)."""
+    (a completed run only). A folder that holds another run is refused before the simulation
+    starts unless ``overwrite`` (``cosim.output_folder.claim``)."""
+    out = claim(out, overwrite)
     result = diagram.simulate(progress=progress, engine=engine, keep_state=save_state is not None, start=from_state)
-    out = Path(out)
     info = run_info(diagram, overrides)
     if from_state is not None:
         info["from_state"] = str(from_state)
     if save_state is not None and result.state is not None:
         info["saved_state"] = str(result.state.save(save_state))
     result.write(out, info)
+    written = [out / "results.csv"]
     if events:
         result.write_events(out / "events.csv")
+        written.append(out / "events.csv")
     figures: list[Path] = []
     if len(result.time) > 1:
-
         figures = write_figures(result, diagram.figures, out)
         if plot:
             figures.append(plot_signals(result, list(result.signals), out / "plot.png"))
+    files_written(out, written + figures)
     return result, figures
 
 
@@ -73,9 +77,11 @@ def run(
     events: bool = False,
     save_state: str | Path | None = None,
     from_state: str | Path | None = None,
+    overwrite: bool = False,
 ) -> Result:
     """Load the diagram at ``path`` (with ``--set``-style ``overrides``) and simulate it; with
-    ``out``, write the results there (see ``simulate_and_write``). Check ``result.status``.
+    ``out``, write the results there (see ``simulate_and_write``; ``overwrite``: replace the run
+    a folder holds). Check ``result.status``.
     ``from_state``/``save_state``: go on from / write a whole-simulation state file."""
     overrides = list(overrides)
     with load(path, overrides) as diagram:
@@ -86,4 +92,5 @@ def run(
                 result.state.save(save_state)
             return result
         return simulate_and_write(diagram, out, overrides, plot=plot, progress=progress, engine=engine,
-                                  events=events, save_state=save_state, from_state=from_state)[0]
+                                  events=events, save_state=save_state, from_state=from_state,
+                                  overwrite=overwrite)[0]

@@ -32,9 +32,13 @@ simulation: {t_end: 2.0, step: 0.001}
 
 @pytest.fixture(autouse=True, scope="session")
 def compiled_cache(tmp_path_factory):
-    """Compiled diagrams go to a fresh cache: the tests build them, and leave ~/.cache alone."""
+    """Compiled diagrams go to a fresh cache of this test session, which the xdist workers share
+    (its writes are atomic renames): the tests build them once, and leave ~/.cache alone."""
     previous = os.environ.get("COSIM_CACHE")
-    os.environ["COSIM_CACHE"] = str(tmp_path_factory.mktemp("cosim_cache"))
+    base = tmp_path_factory.getbasetemp()
+    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "cosim_cache_session"
+    shared.mkdir(exist_ok=True)
+    os.environ["COSIM_CACHE"] = str(shared)
     yield
     if previous is None:
         os.environ.pop("COSIM_CACHE", None)

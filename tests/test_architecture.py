@@ -21,7 +21,7 @@ LAYERS = [
     ("cosim.analysis", "fmu.exporting", "cosim.ssp"),
     ("cosim.diagram",),
     ("cosim.load",),
-    ("cosim.sweeps", "cosim.run"),
+    ("cosim.sweeps", "cosim.run", "cosim.output_folder", "cosim.block_help"),
     ("cosim.cli",),
     ("cosim",),
 ]
@@ -102,7 +102,10 @@ def test_imports_at_module_top_unless_a_lazy_third_party_one_says_why(module):
     for function in (f for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))):
         for node in (n for n in ast.walk(function) if isinstance(n, (ast.Import, ast.ImportFrom))):
             name = node.module if isinstance(node, ast.ImportFrom) else node.names[0].name
-            assert name.split(".")[0] not in PACKAGES, f"{module}:{node.lineno}: project import inside a function"
+            facade = module == "cosim" and function.name == "__getattr__"  # cosim.export_fmu: fmu.exporting
+            # imports cosim's lower layers, so cosim's __init__ can import it only after it has run
+            assert facade or name.split(".")[0] not in PACKAGES, \
+                f"{module}:{node.lineno}: project import inside a function"
             assert "#" in lines[node.lineno - 1], f"{module}:{node.lineno}: a lazy import without the reason"
 
 

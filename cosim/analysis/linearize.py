@@ -16,6 +16,7 @@ result (``sys.linearization["methods"]``).
 
 from __future__ import annotations
 
+import difflib
 import json
 import warnings
 from dataclasses import dataclass, field
@@ -131,7 +132,10 @@ def _signal_indices(master: Master, names: list[str]) -> tuple[list[int], list[s
             raise CosimError(str(exc)) from None
         if (end.block, end.port) not in master.signals:
             known = sorted({f"{b}.{p}" for b, p in master.signals})
-            raise CosimError(f"no signal '{name}' (signals are block outputs: {', '.join(known[:12])}, ...)")
+            close = difflib.get_close_matches(f"{end.block}.{end.port}", known, n=3, cutoff=0.5)
+            hint = f"did you mean: {', '.join(close)}?" if close else \
+                f"signals are block outputs: {', '.join(known[:12])}{', ...' if len(known) > 12 else ''}"
+            raise CosimError(f"no signal '{name}'\n  {hint}")
         start, size = master.signals[(end.block, end.port)]
         if end.index is not None:
             if end.index >= size:

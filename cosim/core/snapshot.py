@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -96,7 +97,10 @@ class SimulationState:
                 arrays = {name: data[name] for name in data.files if name != "__meta__"}
         except OSError as exc:
             raise StateError(f"{path}: cannot read it ({exc.strerror or exc})") from None
-        except (ValueError, KeyError, json.JSONDecodeError):
+        except zipfile.BadZipFile:  # cut short (a copy or a disk that filled up), or never one
+            raise StateError(f"{path}: not a whole state file (truncated or damaged: its archive does not "
+                             "read); write it again with --save-state") from None
+        except (ValueError, KeyError, json.JSONDecodeError, EOFError):
             raise StateError(f"{path}: not a state file (one written by --save-state or state.save)") from None
         if meta.get("format") != FORMAT:
             raise StateError(f"{path}: not a state file of this version ({meta.get('format')!r}, expected {FORMAT})")

@@ -32,10 +32,20 @@ from cosim.engines.codegen.model import (
 from cosim.engines.codegen.python import PythonModel
 from cosim.engines.hybrid import run_with_slaves
 from cosim.engines.interpreted import Master
+from cosim.errors import CosimError
 
-__all__ = ["ENGINES", "generated_engine", "generated_model", "has_c_compiler", "simulate"]
+__all__ = ["ENGINES", "EngineError", "generated_engine", "generated_model", "has_c_compiler", "simulate"]
 
-ENGINES = ("auto", "compiled", "python", "interpreted")
+ENGINES = ("auto", "compiled", "python", "hybrid", "interpreted")
+
+
+class EngineError(CosimError):
+    """An engine asked for by name that cannot run the diagram (the reason, and what can)."""
+
+
+def _cannot(engine: str, diagram: BlockDiagram, reason: str) -> EngineError:
+    return EngineError(f"the {engine} engine cannot run diagram '{diagram.name}': {reason}\n"
+                       f"  --engine auto (or engine='auto') runs it on the fastest engine that can")
 
 
 def has_c_compiler() -> bool:
@@ -64,12 +74,18 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
     """Run ``diagram`` under ``simulation`` on ``engine`` (see the module docstring); from the
     snapshot ``start``, and keeping the one at the end (``keep_state``: ``result.state``)."""
     if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+        raise EngineError(f"unknown engine {engine!r}\n  expected one of {', '.join(ENGINES)}")
     same_solver = simulation.solver == diagram.simulation.solver
-    reason = why_not_compiled(diagram) if same_solver else "another solver than the diagram's"
+    reason = why_not_compiled(diagram) if same_solver else (
+        f"solver {simulation.solver} is not the diagram's {diagram.simulation.solver} (generated code has the "
+        f"diagram's; set simulation.solver in the diagram, or --set simulation.solver={simulation.solver})")
+    if engine in ("compiled", "python") and reason is not None:
+        raise _cannot(engine, diagram, reason)
     if batch is not None:
         if start is not None or keep_state:
             raise ValueError("a batch run neither starts from nor keeps a snapshot (a sweep's `start:` does)")
+        if engine == "hybrid":
+            raise EngineError("a batch runs on the compiled, python or interpreted engine, not hybrid")
         return run_batch(diagram, batch, simulation, engine, reason, generated_engine(engine))
     snapshot = {"start": start, "keep_state": keep_state}
     if engine in ("compiled", "auto", "python") and reason is None:
@@ -80,16 +96,23 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
         if chosen == "python":
             result.info["python_because"] = "engine=python" if engine == "python" else "no C compiler (gcc)"
         return result
-    if engine == "compiled":
-        raise ValueError(f"the compiled engine cannot run diagram '{diagram.name}': {reason}")
-    not_hybrid = why_not_hybrid(diagram) if engine == "auto" and same_solver else None
-    if engine == "auto" and same_solver and not_hybrid is None and has_c_compiler():
+    if engine == "hybrid":
+        not_hybrid = (why_not_hybrid(diagram) if same_solver else reason) or (
+            None if has_c_compiler() else "no C compiler (gcc)")
+        if not_hybrid is not None:
+            raise _cannot(engine, diagram, not_hybrid)
+    else:
+        not_hybrid = why_not_hybrid(diagram) if engine == "auto" and same_solver else None
+    if engine in ("auto", "hybrid") and same_solver and not_hybrid is None and has_c_compiler():
         model = generated_model(diagram, "hybrid")
         if start is not None:
             start.check(diagram, simulation, "hybrid")
         result = run_with_slaves(model, diagram, simulation, **snapshot)
         stepped_by = "compiled loop"
         if result is None and any(integrated_by_the_loop(diagram.blocks[n]) for n in model.manifest["externals"]):
+            if engine == "hybrid":
+                raise _cannot(engine, diagram, "an external block cannot be called from the compiled loop (its "
+                                               "ports are not all Real / Float64)")
             if start is not None:  # (a state of the loop does not fit the interpreted master)
                 start.check(diagram, simulation, "interpreted")
             result = Master(diagram, simulation).run(progress=progress, **snapshot)

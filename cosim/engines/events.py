@@ -161,6 +161,11 @@ class EventLocator:
                     changed = True
                     history.append(block.modes.copy())
                     self.log.append((t, name, cause, tuple(old.tolist()), tuple(block.modes.tolist())))
+                if (new is not None and block.modes.size) or block.modes_changed:
+                    # the next block decides from what these new modes give (Gauss-Seidel): two blocks
+                    # whose modes depend on each other (a joint and the end point both at rest) never
+                    # each decide from the other's old modes
+                    master.stage_outputs(t)
                 changed = changed or block.event_pending
             if not changed and not opaque:  # nothing switched: the stage outputs are those already evaluated
                 break

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import re
@@ -16,11 +17,12 @@ from blocks.parameters import ParameterError
 from cosim.core.diagram import Connection, Endpoint, Simulation
 from cosim.core.graph import AlgebraicLoop
 from cosim.core.schedule import Schedule, ScheduleError, schedule
+from cosim.core.settings import SettingError, checked_simulation
 from cosim.core.units import compatible
 from cosim.diagram import Diagram
 from cosim.errors import DiagramError
 from cosim.load.follows import derived_connections
-from cosim.load.schema import LOOP_SOLVERS, SOLVERS, validate_structure
+from cosim.load.schema import validate_structure
 from cosim.load.yaml_source import Locations, read_yaml
 from cosim.ssp.archive import DEFAULT_SSD
 from cosim.ssp.importing import import_ssp
@@ -106,8 +108,10 @@ def _apply_override(data: dict[str, Any], where: Locations, override: str) -> No
     if len(parts) == 1:
         path: tuple[Any, ...] = ("parameters", parts[0])
         if parts[0] not in (data.get("parameters") or {}):
-            raise DiagramError(argument, f"the diagram has no parameter '{parts[0]}'",
-                               _closest(parts[0], data.get("parameters") or {}))
+            settings = [f.name for f in dataclasses.fields(Simulation)]
+            hint = (f"did you mean: simulation.{parts[0]}? (a master setting)" if parts[0] in settings
+                    else _closest(parts[0], data.get("parameters") or {}))
+            raise DiagramError(argument, f"the diagram has no parameter '{parts[0]}'", hint)
         data["parameters"][parts[0]] = value
     elif len(parts) == 2 and parts[0] in ("simulation", "parameters"):
         section = data.get(parts[0])
@@ -209,36 +213,10 @@ class _Builder:
 
     def _simulation(self, section: dict[str, Any]) -> Simulation:
         values = {k: self._substitute(v, ("simulation", k)) for k, v in section.items()}
-        sim = Simulation(**{k: v for k, v in values.items()})
-        for key in ("t_end", "step", "event_tolerance", "loop_tolerance"):
-            value = getattr(sim, key)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 or value == float("inf"):
-                raise DiagramError(self.where(("simulation", key)), f"simulation.{key} must be a number > 0 in s, "
-                                                                    f"got {value!r}")
-            setattr(sim, key, float(value))
-        every = sim.record_every
-        if isinstance(every, bool) or not isinstance(every, (int, float)) or every < 1 or int(every) != every:
-            raise DiagramError(self.where(("simulation", "record_every")),
-                               f"simulation.record_every must be a whole number >= 1, got {every!r}")
-        sim.record_every = int(every)
-        limit = sim.loop_max_iterations
-        if isinstance(limit, bool) or not isinstance(limit, (int, float)) or limit < 1 or int(limit) != limit:
-            raise DiagramError(self.where(("simulation", "loop_max_iterations")),
-                               f"simulation.loop_max_iterations must be a whole number >= 1, got {limit!r}")
-        sim.loop_max_iterations = int(limit)
-        if sim.loop_solver not in LOOP_SOLVERS:
-            raise DiagramError(self.where(("simulation", "loop_solver")), f"unknown loop solver {sim.loop_solver!r}",
-                               f"expected one of {', '.join(LOOP_SOLVERS)}")
-        if sim.solver not in SOLVERS:
-            raise DiagramError(self.where(("simulation", "solver")), f"unknown solver {sim.solver!r}",
-                               f"expected one of {', '.join(SOLVERS)}")
-        if sim.step > sim.t_end:
-            raise DiagramError(self.where(("simulation", "step")), f"step {sim.step:g} s exceeds t_end {sim.t_end:g} s")
-        steps = sim.t_end / sim.step
-        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
-            raise DiagramError(self.where(("simulation", "t_end")),
-                               f"t_end {sim.t_end:g} s is not a whole number of steps of {sim.step:g} s")
-        return sim
+        try:
+            return checked_simulation(Simulation(**values))
+        except SettingError as exc:
+            raise DiagramError(self.where(("simulation", exc.key)), exc.message, exc.hint) from None
 
     # -- blocks --------------------------------------------------------------------------------
     def _block(self, name: str, spec: dict[str, Any]) -> Block:
@@ -251,10 +229,10 @@ class _Builder:
             raise DiagramError(self.where((*path, fmu_keys[0]), key=True),
                                f"block '{name}': '{fmu_keys[0]}' belongs to blocks of type fmu")
         try:
-            cls = resolve(type_name)
+            cls = resolve(type_name, self.base_dir)
         except UnknownBlockType as exc:
             raise DiagramError(self.where((*path, "type")), f"block '{name}': {exc}",
-                               _closest(type_name, exc.known) if exc.known else "") from None
+                               exc.hint or (_closest(type_name, exc.known) if exc.known else "")) from None
         params = self._substitute(spec.get("params") or {}, (*path, "params"))
         declared = [p.name for p in cls.parameters]
         for key in params:
@@ -288,6 +266,13 @@ class _Builder:
         file = Path(spec["path"])
         if not file.is_absolute():
             file = self.base_dir / file
+        if not file.exists():
+            relative = "" if Path(spec["path"]).is_absolute() else " (relative to the diagram's folder)"
+            beside = sorted(p.name for p in file.parent.glob("*.fmu")) if file.parent.is_dir() else []
+            close = _closest(file.name, beside) if beside else ""
+            raise DiagramError(self.where((*path, "path")), f"block '{name}' (fmu): no FMU file {file}{relative}",
+                               close if close.startswith("did you mean") else
+                               (f"FMUs there: {', '.join(beside)}" if beside else f"no .fmu files in {file.parent}"))
         try:
             return FmuBlock(name, file, interface=spec.get("interface"), params=params,
                             instance_name=spec.get("instance_name"),

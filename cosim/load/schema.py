@@ -8,6 +8,7 @@ from typing import Any
 
 import jsonschema
 
+from cosim.core.settings import LOOP_SOLVERS, SOLVERS
 from cosim.errors import DiagramError
 from cosim.load.yaml_source import Locations
 
@@ -15,8 +16,6 @@ __all__ = ["IDENTIFIER", "LOOP_SOLVERS", "RESERVED_NAMES", "SOLVERS", "diagram_s
 
 IDENTIFIER = r"^[A-Za-z_][A-Za-z0-9_]*$"
 ENDPOINT = r"^[A-Za-z_][A-Za-z0-9_]*\.[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?$"
-SOLVERS = ("rk4", "heun", "euler")
-LOOP_SOLVERS = ("newton", "none")
 RESERVED_NAMES = ("simulation", "parameters", "time")
 
 _REFERENCE = {"type": "string", "pattern": r"\$\{[A-Za-z_][A-Za-z0-9_]*\}", "description": "${name}"}

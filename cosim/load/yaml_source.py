@@ -98,6 +98,9 @@ def read_yaml(text: str, source: str) -> tuple[Any, Locations]:
                                f"write it as: {standard}   (cosim format FILE --in-place rewrites a file)") from None
         mark = exc.problem_mark or exc.context_mark
         where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark else source
+        if "'\\t'" in str(exc.problem):  # YAML allows no tab in indentation, nor before a token
+            raise DiagramError(where, "a tab character where YAML allows only spaces (indentation, between items)",
+                               "replace the tab by spaces") from None
         raise DiagramError(where, f"invalid YAML: {exc.problem or exc.context}") from None
     except yaml.YAMLError as exc:
         raise DiagramError(source, f"invalid YAML: {exc}") from None

@@ -140,6 +140,8 @@ def _ssd(diagram: BlockDiagram, components: list[_Component], version: str) -> e
         for start, end in zip(starts, ends):
             _e("ssd", "Connection", connections, startElement=source.name, startConnector=start,
                endElement=target.name, endConnector=end)
+    if not len(connections):  # the schema's Connections holds one Connection or more: none, no element
+        system.remove(connections)
     if units:
         declared = _e("ssd", "Units", root)
         for name, (factor, dims) in units.items():

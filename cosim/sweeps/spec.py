@@ -25,6 +25,7 @@ parameter values, which ``--resume`` uses to skip what is done.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -37,11 +38,12 @@ from typing import Any
 import numpy as np
 
 from cosim.analysis.metrics import Metric, parse_metrics
+from cosim.core.diagram import Simulation
 from cosim.core.snapshot import SimulationState, StateError, structure_digest
 from cosim.engines.batch import parse_batch_values
 from cosim.engines.choose import ENGINES
 from cosim.errors import CosimError, DiagramError
-from cosim.load.loader import load
+from cosim.load.loader import _closest, load
 from cosim.load.schema import ENDPOINT
 from cosim.load.yaml_source import Locations, read_yaml
 
@@ -135,6 +137,26 @@ def _key(key: str, where: str) -> str:
     return key
 
 
+def _missing_parameter(diagram, key: str) -> tuple[str, str] | None:
+    """What ``--set key=...`` would say of a key that is no parameter of ``diagram`` (message,
+    did-you-mean), or None."""
+    block, _, name = key.rpartition(".")
+    if not block:
+        if key in diagram.parameters:
+            return None
+        return f"the diagram has no parameter '{key}'", _closest(key, diagram.parameters)
+    if block == "simulation":
+        known = [f.name for f in dataclasses.fields(Simulation)]
+        return None if name in known else (f"there is no setting simulation.{name}", _closest(name, known))
+    if block not in diagram.blocks:
+        return f"the diagram has no block '{block}'", _closest(block, diagram.blocks)
+    declared = [*diagram.blocks[block].params, "sample_time"]
+    if name in declared:
+        return None
+    return (f"block '{block}' ({diagram.block_types.get(block, type(diagram.blocks[block]).__name__)}) has no "
+            f"parameter '{name}'", _closest(name, declared))
+
+
 @dataclass
 class SweepSpec:
     """A sweep: ``diagram`` (a path), ``overrides`` for every case, ``grid`` (key: values),
@@ -176,10 +198,16 @@ class SweepSpec:
         return [*self.grid, *(k for k in self.random if k not in self.grid)]
 
     def check(self) -> int:
-        """Load the diagram (with ``overrides``) and check the metrics' signals in it; the number
-        of cases. Bad input raises here, before anything runs."""
-
+        """Load the diagram (with ``overrides``), check that every grid and random key is one of
+        its parameters and the metrics' signals are in it; the number of cases. Bad input raises
+        here, before anything runs or is written (a bad value is a case's row: ``status`` error)."""
+        cases = self.cases()
         with load(self.diagram, self.overrides) as base:
+            for key in self.parameters:
+                origin = "--grid/grid:" if key in self.grid else "--random/random:"
+                problem = _missing_parameter(base, key)
+                if problem:
+                    raise DiagramError(f"sweep parameter '{key}' ({origin} {self.diagram})", *problem)
             for metric in self.metrics.values():
                 metric.check(base)
             if self.start is not None:
@@ -187,7 +215,7 @@ class SweepSpec:
                 if state.digest != structure_digest(base):
                     raise StateError(f"start: {self.start} was saved from diagram '{state.diagram}', whose "
                                      f"structure differs from {self.diagram}")
-        return len(self.cases())
+        return len(cases)
 
     def add_grid(self, text: str) -> None:
         """``block.param=v1,v2,...`` or ``block.param=a:b[:step]`` (the ``--grid`` form)."""

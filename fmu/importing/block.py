@@ -196,7 +196,7 @@ class FmuBlock(Block):
                 if kind in _INTEGER_TYPES:
                     return fmu.setInteger, fmu.getInteger
                 return fmu.setBoolean, fmu.getBoolean
-            name = {"Float64": "Float64", "Float32": "Float32", "Boolean": "Boolean"}.get(kind, kind)
+            name = {"Enumeration": "Int64"}.get(kind, kind)  # FMI 3.0 sets enumerations with fmi3SetInt64
             return getattr(fmu, "set" + name), getattr(fmu, "get" + name)
 
         self._setters = []

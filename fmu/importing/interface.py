@@ -85,7 +85,34 @@ class FmuInterface:
             if not ok:
                 raise FmuError(f"{self.path}: cannot set '{name}': it {why}", variable=name)
             checked[name] = self.typed(variable, value)
+            self.check_range(variable, checked[name])
         return checked
+
+    @staticmethod
+    def check_range(variable: Any, value: Any) -> None:
+        """A number within the variable's declared ``min`` / ``max`` (its own, else its type's)."""
+        if isinstance(value, list):
+            for v in value:
+                FmuInterface.check_range(variable, v)
+            return
+        if isinstance(value, (bool, str)):
+            return
+        declared = variable.declaredType
+        for bound, word, outside in (("min", "minimum", lambda b: value < b), ("max", "maximum", lambda b: value > b)):
+            text = getattr(variable, bound, None)
+            if text in (None, "") and declared is not None:
+                text = getattr(declared, bound, None)
+            if text in (None, ""):
+                continue
+            try:
+                limit = float(text)
+            except ValueError:
+                continue
+            if outside(limit):
+                raise FmuError(f"'{variable.name}' = {value:g} is below its {word} {limit:g} (the FMU's {bound})"
+                               if bound == "min" else
+                               f"'{variable.name}' = {value:g} is above its {word} {limit:g} (the FMU's {bound})",
+                               variable=variable.name)
 
     def typed(self, variable: Any, value: Any) -> Any:
         """``value`` as the variable's type takes it (an enumeration's item name: its number)."""

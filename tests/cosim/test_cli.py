@@ -92,3 +92,148 @@ def test_plot_draws_chosen_signals(tmp_path, capsys):
     assert (tmp_path / "p.png").stat().st_size > 1000
     assert main(["plot", str(tmp_path), "plant.z"]) == 2
     assert "no recorded signal 'plant.z'" in capsys.readouterr().err
+
+
+SPRING_MODULE = '''
+import sympy as sp
+from blocks import Parameter, Port
+from blocks.symbolic import Equations, SymbolicBlock
+
+
+class Spring(SymbolicBlock):
+    parameters = (Parameter("k", 100.0, unit="N/m", minimum=0.0, description="stiffness"),)
+
+    def input_ports(self):
+        return (Port("x", 1, "m", "position"),)
+
+    def output_ports(self):
+        return (Port("F", 1, "N", "spring force"),)
+
+    def equations(self):
+        t, x, k = sp.symbols("t x k", real=True)
+        return Equations(time=t, states=[], inputs={"x": [x]}, parameters={"k": k}, outputs={"F": [-k * x]})
+'''
+
+
+def _cli(args, cwd):
+    """The command line in a process of its own, as a user's shell starts it (no PYTHONPATH)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    return subprocess.run([sys.executable, "-c", "import sys; from cosim.cli import main; sys.exit(main())", *args],
+                          cwd=cwd, env=env, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("cwd", ["project", "elsewhere"])
+def test_a_diagram_finds_the_block_modules_beside_it(tmp_path, cwd):
+    """README "Blocks": ``type: mypackage.springs:Spring`` with ``mypackage/`` beside the diagram."""
+    project = tmp_path / "project"
+    (project / "springpack_cli").mkdir(parents=True)
+    (project / "springpack_cli" / "__init__.py").write_text("")
+    (project / "springpack_cli" / "springs.py").write_text(SPRING_MODULE)
+    (tmp_path / "elsewhere").mkdir()
+    (project / "spring.yaml").write_text(
+        "diagram: spring\nblocks:\n  x: {type: Constant, params: {value: 0.01}}\n"
+        "  spring: {type: 'springpack_cli.springs:Spring', params: {k: 50.0}}\n"
+        "connections: [[x.y, spring.x]]\nsimulation: {t_end: 0.01, step: 0.001}\n")
+    done = _cli(["run", str(project / "spring.yaml"), "--out", str(tmp_path / "out"), "--no-progress"],
+                tmp_path / cwd)
+    assert done.returncode == 0, done.stderr
+    rows = (tmp_path / "out" / "results.csv").read_text().splitlines()
+    assert rows[0].split(",")[-1].startswith("spring.F") and float(rows[-1].split(",")[-1]) == pytest.approx(-0.5)
+
+
+def test_a_block_module_found_nowhere_says_where_it_looked(tmp_path):
+    (tmp_path / "lost.yaml").write_text("diagram: lost\nblocks:\n  spring: {type: 'nowhere_pkg.springs:Spring'}\n")
+    done = _cli(["check", str(tmp_path / "lost.yaml")], tmp_path)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "module 'nowhere_pkg' is not installed nor in the diagram's folder" in done.stderr
+    assert "PYTHONPATH" in done.stderr and "lost.yaml:3:" in done.stderr
+
+
+def test_a_module_beside_the_diagram_never_hides_an_installed_one(tmp_path):
+    import importlib.util
+
+    (tmp_path / "springpack_shadow").mkdir()
+    (tmp_path / "springpack_shadow" / "__init__.py").write_text("")
+    (tmp_path / "springpack_shadow" / "springs.py").write_text(SPRING_MODULE)
+    (tmp_path / "numpy.py").write_text("raise SystemExit('the diagram folder shadowed numpy')\n")
+    (tmp_path / "d.yaml").write_text("diagram: d\nblocks:\n  x: {type: Constant}\n"
+                                     "  s: {type: 'springpack_shadow.springs:Spring'}\nconnections: [[x.y, s.x]]\n")
+    assert type(cosim.load(tmp_path / "d.yaml").blocks["s"]).__name__ == "Spring"
+    assert str(tmp_path) not in importlib.util.find_spec("numpy").origin
+
+
+def test_a_folder_that_holds_another_run_is_refused_before_the_run(tmp_path, capsys):
+    out = tmp_path / "out"
+    spring = str(DIAGRAMS / "spring_mass.yaml")
+    assert main(["run", spring, "--out", str(out), "--plot", "--events-out", "--set", "simulation.t_end=2"]) == 0
+    first = (out / "results.csv").read_text()
+    capsys.readouterr()
+    assert main(["run", spring, "--out", str(out), "--set", "simulation.t_end=1"]) == 2
+    err = capsys.readouterr().err
+    assert "holds another run" in err and "--overwrite" in err and len(err.strip().splitlines()) <= 2
+    assert (out / "results.csv").read_text() == first  # nothing of it touched
+
+
+def test_overwrite_leaves_only_the_new_runs_files_and_the_users_own(tmp_path, capsys):
+    out = tmp_path / "out"
+    spring = str(DIAGRAMS / "spring_mass.yaml")
+    assert main(["run", spring, "--out", str(out), "--plot", "--events-out", "--set", "simulation.t_end=2"]) == 0
+    (out / "notes.txt").write_text("mine")
+    assert {"plot.png", "events.csv"} <= set(json.loads((out / "run.json").read_text())["files"])
+    assert main(["run", spring, "--out", str(out), "--overwrite", "--set", "simulation.t_end=1"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "results.csv", "run.json"]
+    info = json.loads((out / "run.json").read_text())
+    assert info["t_end"] == 1.0 and info["files"] == ["results.csv", "run.json"]
+    assert cosim.read_results(out).time[-1] == 1.0
+
+
+def test_the_python_api_refuses_the_same_folder(tmp_path):
+    from cosim.output_folder import OutputFolderError
+
+    cosim.run(DIAGRAMS / "spring_mass.yaml", out=tmp_path, overrides=["simulation.t_end=1"])
+    with pytest.raises(OutputFolderError, match="holds another run"):
+        cosim.run(DIAGRAMS / "spring_mass.yaml", out=tmp_path, overrides=["simulation.t_end=1"])
+    cosim.run(DIAGRAMS / "spring_mass.yaml", out=tmp_path, overrides=["simulation.t_end=2"], overwrite=True)
+    assert cosim.read_results(tmp_path).time[-1] == 2.0
+
+
+def test_a_run_json_never_points_overwrite_outside_its_folder(tmp_path, capsys):
+    outside = tmp_path / "precious.txt"
+    outside.write_text("keep")
+    out = tmp_path / "out"
+    assert main(["run", str(DIAGRAMS / "spring_mass.yaml"), "--out", str(out), "--set", "simulation.t_end=1"]) == 0
+    info = json.loads((out / "run.json").read_text())
+    info["files"] += ["../precious.txt", str(outside)]
+    (out / "run.json").write_text(json.dumps(info))
+    assert main(["run", str(DIAGRAMS / "spring_mass.yaml"), "--out", str(out), "--overwrite",
+                 "--set", "simulation.t_end=1"]) == 0
+    assert outside.read_text() == "keep"
+
+
+def test_cosim_blocks_fmu_explains_the_fmu_block(capsys):
+    assert main(["blocks", "fmu"]) == 0
+    out = capsys.readouterr().out
+    assert "type: fmu" in out and "path: FILE.fmu" in out and "did you mean" not in out
+    assert main(["blocks"]) == 0
+    assert "fmu: an FMI 2.0 / 3.0 FMU as a block" in capsys.readouterr().out
+
+
+def test_linearize_names_the_closest_signal(capsys):
+    assert main(["linearize", str(DIAGRAMS / "spring_mass.yaml"), "--inputs", "sprng.y", "--outputs", "plant.y"]) == 2
+    assert "no signal 'sprng.y'\n  did you mean: plant.y?" in capsys.readouterr().err
+
+
+def test_a_truncated_state_file_is_said_so_not_an_internal_error(tmp_path, capsys):
+    state = tmp_path / "s.npz"
+    spring = str(DIAGRAMS / "spring_mass.yaml")
+    assert main(["run", spring, "--out", str(tmp_path / "a"), "--set", "simulation.t_end=1",
+                 "--save-state", str(state)]) == 0
+    state.write_bytes(state.read_bytes()[: state.stat().st_size // 2])
+    capsys.readouterr()
+    assert main(["run", spring, "--out", str(tmp_path / "b"), "--from-state", str(state)]) == 2
+    err = capsys.readouterr().err
+    assert "not a whole state file (truncated or damaged" in err and "internal error" not in err

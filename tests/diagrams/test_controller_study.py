@@ -79,11 +79,16 @@ def test_a_block_type_is_swapped_from_the_command_line_and_a_stale_parameter_is_
         cosim.load(DIAGRAMS / "gierlak2019.yaml", ["controller.type=ModelBasedForcePositionController"])
 
 
-def test_the_variants_export_as_an_fmu_that_runs_as_the_native_block(tmp_path):
-    """The controller alone (normalised, bias, projection) as a model-exchange FMU in the loop."""
-    from fmu.exporting.export import export_fmu
+@pytest.fixture(scope="module")
+def controller_fmu(tmp_path_factory):
+    """The study's controller (normalised, bias, projection) exported alone, once for the module."""
+    return cosim.export_fmu(cosim.load(STUDY, BOUNDED), ["controller"],
+                            tmp_path_factory.mktemp("study") / "controller.fmu")
 
-    fmu = export_fmu(cosim.load(STUDY, BOUNDED), ["controller"], tmp_path / "controller.fmu")
+
+def test_the_variants_export_as_an_fmu_that_runs_as_the_native_block(controller_fmu):
+    """The controller alone (normalised, bias, projection) as a model-exchange FMU in the loop."""
+    fmu = controller_fmu
     native = cosim.load(STUDY, [*BOUNDED, "simulation.t_end=3"]).simulate()
     swapped = ["simulation.t_end=3", "controller.type=fmu", f"controller.path={fmu}", "controller.interface=me"]
     with cosim.load(STUDY, swapped) as diagram:
@@ -94,7 +99,7 @@ def test_the_variants_export_as_an_fmu_that_runs_as_the_native_block(tmp_path):
     assert np.abs(result["surface.F_n"] - native["surface.F_n"]).max() < 1e-9
 
 
-def test_the_exported_variants_run_under_fmpys_cvode_defaults_and_stop_on_the_projection_bound(tmp_path):
+def test_the_exported_variants_run_under_fmpys_cvode_defaults_and_stop_on_the_projection_bound(controller_fmu):
     """The controller FMU alone, inputs held (q at the start, a 1 cm and a 1 N error): dW is then
     constant, so each W grows straight out (0.0035/s for W_tau: 3.5 by 20 s unbounded) into the
     projection's band and settles on abs(W) = W_max. fmpy's model-exchange defaults (CVode) against
@@ -103,10 +108,8 @@ def test_the_exported_variants_run_under_fmpys_cvode_defaults_and_stop_on_the_pr
     import fmpy
     from scipy.integrate import solve_ivp
 
-    from fmu.exporting.export import export_fmu
-
     diagram = cosim.load(STUDY, BOUNDED)
-    fmu = export_fmu(diagram, ["controller"], tmp_path / "controller.fmu")
+    fmu = controller_fmu
     held = {"q[1]": np.pi / 3, "q[2]": -np.pi / 3, "c[1]": 0.22, "c_d": 0.23, "F_n": -9.0, "lam[2]": -9.0,
             "F_d": -10.0}
     run = fmpy.simulate_fmu(str(fmu), fmi_type="ModelExchange", stop_time=20.0, start_values=held,

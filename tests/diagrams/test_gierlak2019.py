@@ -116,6 +116,23 @@ def test_a_sampled_controller_sticks_the_end_point_between_samples_alike_on_ever
     assert any(row[2] == "input jump" for row in compiled.info["event_log"])
 
 
+@pytest.mark.parametrize("variant", [
+    ["controller.force_rate=dirty_derivative"],
+    ["controller.force_rate=dirty_derivative", "surface.force_on_arm=reaction"],
+    ["controller.sample_time=0.004"], ["controller.sample_time=0.02"],
+], ids=["dirty-derivative", "dirty-derivative-reaction", "sampled-4ms", "sampled-20ms"])
+def test_variants_where_a_joint_and_the_end_point_come_to_rest_together_run_50_s(variant):
+    """A joint that stops at the event where the end point does: each block decides its modes from
+    what the other's new modes give (the event iteration is Gauss-Seidel). Before, the surface
+    decided from the joint's old modes, stuck where the controller cancels lam, and the
+    dirty-derivative run stopped at 49.98 s on a singular loop."""
+    result = cosim.load(DIAGRAM, variant).simulate()
+    assert result.status == "completed" and result.time[-1] == 50.0, result.message
+    log = result.info["event_log"]
+    together = {row[0] for row in log if row[1] == "arm"} & {row[0] for row in log if row[1] == "surface"}
+    assert together  # events where both switched at one time
+
+
 def test_driving_into_the_singularity_stops_with_time_and_configuration(tmp_path, capsys):
     code = main(["run", str(DIAGRAM), "--out", str(tmp_path), "--no-progress",
                  "--set", "motion.c0=0.45", "--set", "simulation.t_end=10"])

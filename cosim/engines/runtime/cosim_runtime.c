@@ -196,6 +196,7 @@ static int cr_event_pass(CrModel *M, CrEvents *E, CrHistory *H, double t, int wh
         if (result == 0) continue;
         if (result == 2) {  /* its states reset only (a joint left at rest): evaluated again */
             changed = 1;
+            if (CR_UNIT_NM[b] > 0) (void)cr_model_stage_outputs(M, t, x);  /* (see below) */
             continue;
         }
         for (j = 0; j < H->n_seen[b]; j++) {  /* back to modes it had at this event: it keeps its last */
@@ -216,6 +217,10 @@ static int cr_event_pass(CrModel *M, CrEvents *E, CrHistory *H, double t, int wh
         }
         cr_log_row(E, (long)E->rows, t, b, cause, H->seen[b][H->n_seen[b] - 2], H->seen[b][H->n_seen[b] - 1]);
         if (b == who) H->logged_who = 1;
+        /* the next unit decides from what these new modes give (Gauss-Seidel): two units whose modes
+           depend on each other (a joint and the end point both at rest) never each decide from the
+           other's old modes. (A failure here shows again where the caller evaluates them.) */
+        (void)cr_model_stage_outputs(M, t, x);
     }
     return changed;
 }

@@ -15,8 +15,6 @@ import cosim
 from blocks.library import available_blocks
 from cosim.cli import main
 
-pytestmark = pytest.mark.usefixtures("fresh_cache")
-
 #: parameters a block needs (or that make it interesting) in the test diagram
 PARAMS = {
     "StateSpace": {"A": [[0.0, 1.0], [-4.0, -0.6]], "B": [[0.0], [1.0]], "C": [[1.0, 0.0]], "D": [[0.3]],
@@ -44,8 +42,9 @@ def listed_blocks() -> list[str]:
     with redirect_stdout(io.StringIO()) as out:
         assert main(["blocks"]) == 0
     names = [line.split(":")[0] for line in out.getvalue().splitlines() if line and not line.startswith(" ")]
-    assert set(names) == set(available_blocks())
-    return names
+    assert names[-1] == "fmu"  # (type: fmu, no class: `cosim blocks fmu` explains it)
+    assert set(names[:-1]) == set(available_blocks())
+    return names[:-1]
 
 
 def small_diagram(name: str, sample_time: float | None = None) -> str:

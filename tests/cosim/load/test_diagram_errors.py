@@ -10,6 +10,7 @@ import pytest
 
 import cosim
 from cosim.cli import main
+from tests.conftest import DIAGRAMS
 
 BROKEN = Path(__file__).parents[1] / "broken"
 
@@ -39,6 +40,8 @@ CASES = [
     ("not_a_mapping.yaml", 1, "a diagram is a mapping"),
     ("bad_sample_time.yaml", 6, "Gain cannot run constant"),
     ("unknown_block_key.yaml", 5, "unknown key 'parms'"),
+    ("tab_indent.yaml", 4, "a tab character where YAML allows only spaces"),
+    ("missing_fmu.yaml", 6, "VanDerPoll.fmu (relative to the diagram's folder)\n  did you mean: VanDerPol.fmu?"),
 ]
 
 
@@ -84,3 +87,9 @@ def test_the_column_points_at_the_offending_key():
     with pytest.raises(cosim.DiagramError) as info:
         cosim.load(BROKEN / "unknown_parameter.yaml")
     assert info.value.where.endswith(":7:7")
+
+
+def test_a_master_setting_given_as_a_parameter_points_to_simulation(capsys):
+    assert main(["check", str(DIAGRAMS / "spring_mass.yaml"), "--set", "t_end=5"]) == 2
+    assert "did you mean: simulation.t_end?" in capsys.readouterr().err
+

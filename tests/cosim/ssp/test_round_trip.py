@@ -108,3 +108,21 @@ def test_libcosim_runs_the_exported_ssp_as_we_do(tmp_path):
     # few last bits apart: measured 6.3e-12 m (2.8e-16 m for the paper without events)
     assert np.max(np.abs(np.array(c) - ours["plant.c"][1:])) <= 1e-10
     assert np.ptp(ours["plant.c"][:, 0]) > 1e-5
+
+
+@pytest.mark.parametrize("interface", ["me", "cs"])
+def test_a_diagram_of_one_fmu_and_no_connections_exports_a_valid_ssp_that_runs_as_it(tmp_path, interface):
+    from tests.fmu.models import BOUNCING_BALL, build_fmu
+
+    ball = build_fmu(BOUNCING_BALL, tmp_path / "BouncingBall.fmu")
+    diagram = cosim.load_text(f"diagram: ball\nblocks:\n  ball: {{type: fmu, path: {ball}, interface: {interface}}}\n"
+                              "simulation: {t_end: 1.0, step: 0.001}\n")
+    ssp = export_ssp(diagram, tmp_path / "ball.ssp")  # the schema checks what it writes, or it raises
+    with zipfile.ZipFile(ssp) as archive:
+        root = etree.fromstring(archive.read("SystemStructure.ssd"))
+    assert schema_errors(root, "SystemStructure.ssd") == []
+    assert not list(root.iter("{*}Connections"))
+    with cosim.load(ssp) as again:
+        result = again.simulate()
+    assert result.status == "completed"
+    assert np.array_equal(result["ball.h"], diagram.simulate()["ball.h"])

@@ -4,6 +4,7 @@ same rows whatever runs them, nothing lost to a dead worker, a failing case or a
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
 import re
@@ -88,7 +89,7 @@ def test_a_worker_killed_in_the_middle_of_a_sweep_still_yields_every_row(tmp_pat
     from distributed import Client
 
     spec = sweep_file(tmp_path, "    controller.Kp: [10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0]\n",
-                      t_end=15.0, engine="python")  # a few seconds a case: the kill lands mid-sweep
+                      t_end=8.0, engine="python")  # a second or two a case: the kill lands mid-sweep
     table = tmp_path / "out" / "cases.csv"
     with Client(cluster) as client:
         victim = next(iter(client.run(os.getpid).values()))
@@ -110,7 +111,11 @@ def test_a_worker_killed_in_the_middle_of_a_sweep_still_yields_every_row(tmp_pat
         client.wait_for_workers(2, timeout=60)  # the nanny started a new one
         assert killed and victim not in client.run(os.getpid).values()
     assert len(result.rows) == 8 and not result.failed()
-    assert table_rows(result) == one_by_one(spec)
+    # every engine gives the same numbers: the rows against the cases run one by one, compiled (fast)
+    engine = result.columns.index("engine")
+    assert {row[engine] for row in table_rows(result)} == {"python"}
+    again = one_by_one(dataclasses.replace(spec, engine="compiled"))
+    assert [r[:engine] + r[engine + 1:] for r in table_rows(result)] == [r[:engine] + r[engine + 1:] for r in again]
 
 
 def test_a_result_lost_with_a_dead_worker_is_waited_for_again_not_written_as_an_error(tmp_path, cluster,
@@ -253,3 +258,40 @@ def test_a_diagram_parameter_is_swept_by_its_name_and_min_abs_is_a_metric(tmp_pa
     assert float(row["min_singularity_margin"]) == margin.min() and margin.min() < margin.max()
     with pytest.raises(cosim.CosimError, match="--grid 'Ke': expected"):
         spec.add_grid("Ke")
+
+
+@pytest.mark.parametrize(("option", "key", "words"), [
+    ("--grid", "controller.kp=10,20", "block 'controller' (JointPDGravityController) has no parameter 'kp'\n"
+                                      "  did you mean: Kp?"),
+    ("--grid", "controler.Kp=10,20", "the diagram has no block 'controler'\n  did you mean: controller?"),
+    ("--random", "controller.Kd=uniform(1, 3)", None),
+    ("--random", "controller.kd=uniform(1, 3)", "has no parameter 'kd'\n  did you mean: Kd?"),
+    ("--grid", "simulation.t_edn=1,2", "there is no setting simulation.t_edn\n  did you mean: t_end?"),
+    ("--grid", "simulation.t_end=1,2", None),
+    ("--grid", "controller.sample_time=0.001,0.002", None),
+])
+def test_every_sweep_key_is_checked_against_the_diagram_before_a_case_runs(tmp_path, capsys, option, key, words):
+    out = tmp_path / "out"
+    spec = SweepSpec.from_file(BENCHMARK)
+    spec.add_grid(key) if option == "--grid" else spec.add_random(key)
+    spec.samples = 2
+    if words is None:
+        assert spec.check() >= 2
+        return
+    with pytest.raises(DiagramError) as caught:
+        spec.check()
+    assert words in str(caught.value) and f"{option}/" in str(caught.value)
+    capsys.readouterr()
+    assert main(["sweep", str(BENCHMARK), option, key, "--samples", "2", "--out", str(out)]) == 2
+    assert words.splitlines()[0] in capsys.readouterr().err
+    assert not out.exists()  # nothing that refuses the corrected sweep
+
+
+def test_cosim_check_of_a_sweep_file_checks_its_keys(tmp_path, capsys):
+    path = tmp_path / "sweep.yaml"
+    path.write_text(f"sweep:\n  diagram: {DIAGRAMS / 'gierlak2019.yaml'}\n  grid:\n    controller.sed: [0, 1]\n")
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "has no parameter 'sed'" in err and "did you mean: seed?" in err
+    path.write_text(f"sweep:\n  diagram: {DIAGRAMS / 'gierlak2019.yaml'}\n  grid:\n    controller.seed: [0, 1]\n")
+    assert main(["check", str(path)]) == 0

@@ -89,10 +89,10 @@ def both_joints_reverse_and_stick(log) -> bool:
 
 def fmpy_errors_under_held_sines(fmu, native) -> tuple[float, float]:
     """Max |c - native c| (m) of fmpy's model exchange (CVode, its defaults) and co-simulation
-    over 10 s of the held sine torques, at the native run's 1 ms points."""
-    times, errors = native.time[::4], []
+    over the native run's span of the held sine torques, at its 1 ms points."""
+    times, errors, t_end = native.time[::4], [], float(native.time[-1])
     for kind in ("ModelExchange", "CoSimulation"):
-        run = fmpy.simulate_fmu(str(fmu), fmi_type=kind, stop_time=10.0, input=held_sines_table(),
+        run = fmpy.simulate_fmu(str(fmu), fmi_type=kind, stop_time=t_end, input=held_sines_table(t_end),
                                 output=["c[1]", "c[2]"], output_interval=0.001)
         # model exchange reports both sides of an event at its time: the value after it
         c = [after_events(run, n, times) if kind == "ModelExchange" else np.interp(times, run["time"], run[n])
@@ -103,10 +103,12 @@ def fmpy_errors_under_held_sines(fmu, native) -> tuple[float, float]:
 
 def test_fmpy_cvode_follows_a_torque_profile_that_reverses_and_sticks_both_joints(tmp_path):
     """The sine torques held over 1 ms (as fmpy's input table with a step at each t_k gives
-    them to the FMU): 572 friction events in 10 s, both joints reversing and sticking. Measured
-    6.0e-7 m against the native run at 0.25 ms (whose own error at 1 ms is 4.7e-6 m); the
-    co-simulation side, its RK4 sub-step 0.25 ms too (``solver_step``), 6.2e-10 m."""
-    native = cosim.load_text(HELD_SINES).simulate(step=2.5e-4)
+    them to the FMU), 5 s of them: both joints reversing and sticking (572 friction events in
+    10 s). Measured over 10 s: 6.0e-7 m against the native run at 0.25 ms (whose own error at
+    1 ms is 4.7e-6 m); the co-simulation side, its RK4 sub-step 0.25 ms too (``solver_step``),
+    6.2e-10 m. (5 s, not 10, keeps the suite under 10 minutes: fmpy restarts CVode at each of
+    the table's steps.)"""
+    native = cosim.load_text(HELD_SINES).simulate(step=2.5e-4, t_end=5.0)
     assert both_joints_reverse_and_stick(native.info["event_log"])
     fmu = export_fmu(cosim.load_text(HELD_SINES), ["arm", "surface"], tmp_path / "plant.fmu", solver_step=2.5e-4)
     me, cs = fmpy_errors_under_held_sines(fmu, native)
@@ -122,10 +124,10 @@ HELD_SINES_STICTION = HELD_SINES.replace(
 
 def test_the_reaction_plant_with_end_point_stiction_follows_the_profile_in_fmpy_cvode_and_cs(tmp_path):
     """The physical plant (reaction force, the end point sticking to the surface: it needs the
-    arm's tip dynamics inside the FMU) under the same profile: 101 events in 10 s, both joints
-    reverse and stick, the end point sticks. Measured against the native run at 0.25 ms: fmpy
-    CVode 5.4e-9 m, fmpy co-simulation 2.6e-11 m."""
-    native = cosim.load_text(HELD_SINES_STICTION).simulate(step=2.5e-4)
+    arm's tip dynamics inside the FMU) under the same profile, 5 s of it: both joints reverse and
+    stick, the end point sticks (101 events in 10 s). Measured over 10 s against the native run
+    at 0.25 ms: fmpy CVode 5.4e-9 m, fmpy co-simulation 2.6e-11 m."""
+    native = cosim.load_text(HELD_SINES_STICTION).simulate(step=2.5e-4, t_end=5.0)
     log = native.info["event_log"]
     assert both_joints_reverse_and_stick(log) and any(row[4][-1] == 0 for row in log if row[1] == "surface")
     fmu = export_fmu(cosim.load_text(HELD_SINES_STICTION), ["arm", "surface"], tmp_path / "plant.fmu")

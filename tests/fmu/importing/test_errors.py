@@ -48,7 +48,8 @@ def _check_fails(path: str, capsys, line_fragment: str, message: str) -> str:
 
 def test_missing_file(fmu_diagram, capsys):
     path = _diagram(fmu_diagram, "path: nowhere/plant.fmu")
-    _check_fails(path, capsys, "block 'plant' (fmu)", "no such FMU file")
+    err = _check_fails(path, capsys, "block 'plant' (fmu)", "no FMU file")
+    assert "nowhere/plant.fmu (relative to the diagram's folder)" in err
 
 
 def test_not_a_zip(tmp_path, fmu_diagram, capsys):
@@ -98,6 +99,31 @@ def test_start_values_are_typed_by_the_model_description(fmus, fmu_diagram, caps
                  "'verbose' is Boolean", "expected true or false")
     _check_fails(_diagram(fmu_diagram, f"path: {fmus['msd']}, params: {{k: stiff}}"), capsys,
                  "'k' is Real", "expected a number")
+
+
+@pytest.fixture
+def bounded_ball(fmus, tmp_path):
+    """The bouncing ball with e declared min="0.5" max="1" (as the Reference FMU declares it)."""
+    def bounded(text: str) -> str:
+        return text.replace('<Real start="0.7"', '<Real min="0.5" max="1" start="0.7"', 1)
+
+    return _rewrite(Path(fmus["ball"]), tmp_path / "BoundedBall.fmu", replace={"modelDescription.xml": bounded})
+
+
+@pytest.mark.parametrize(("value", "words"), [
+    (0.3, "'e' = 0.3 is below its minimum 0.5 (the FMU's min)"),
+    (1.2, "'e' = 1.2 is above its maximum 1 (the FMU's max)"),
+    (0.5, None), (1.0, None), (0.7, None),
+])
+def test_an_fmus_min_and_max_bound_its_params_and_set_values(bounded_ball, fmu_diagram, capsys, value, words):
+    path = _diagram(fmu_diagram, f"path: {bounded_ball}, params: {{e: {value}}}")
+    if words is None:
+        assert main(["check", path]) == 0
+        return
+    _check_fails(path, capsys, "block 'plant' (fmu)", words)
+    plain = _diagram(fmu_diagram, f"path: {bounded_ball}")
+    assert main(["check", plain, "--set", f"plant.e={value}"]) == 2
+    assert words in capsys.readouterr().err
 
 
 def test_a_missing_interface_is_named(fmus, fmu_diagram, capsys):

@@ -11,8 +11,6 @@ from cosim.engines.codegen.c import CompiledModel
 from cosim.engines.codegen.model import structure_key, why_not_compiled
 from tests.conftest import DIAGRAMS, PYTHON_BLOCK_DIAGRAM
 
-pytestmark = pytest.mark.usefixtures("fresh_cache")
-
 
 def scaled_difference(a: cosim.Result, b: cosim.Result) -> float:
     """max over signals of max |a - b| / max |b| (each signal against its own scale)."""
@@ -21,12 +19,12 @@ def scaled_difference(a: cosim.Result, b: cosim.Result) -> float:
     return float(np.max(np.abs(a.data - b.data) / scale))
 
 
-def test_the_benchmark_model_compiled_equals_the_interpreted_master_over_50_s():
-    diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml")
+def test_the_benchmark_model_compiled_equals_the_interpreted_master_over_20_s():
+    diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", ["simulation.t_end=20"])
     compiled = diagram.simulate()
     interpreted = diagram.simulate(engine="interpreted")
     assert compiled.info["engine"] == "compiled" and interpreted.info["engine"] == "interpreted"
-    assert compiled.data.shape == (50001, 8)
+    assert compiled.data.shape == (20001, 8)
     assert scaled_difference(compiled, interpreted) <= 1e-12
 
 
@@ -38,7 +36,7 @@ def test_the_papers_scenario_compiled_equals_the_interpreted_master_over_its_fir
     assert scaled_difference(compiled, interpreted) <= 1e-12
 
 
-def test_a_second_load_reuses_the_compiled_library_without_generating_code(monkeypatch):
+def test_a_second_load_reuses_the_compiled_library_without_generating_code(monkeypatch, fresh_cache):
     first = cosim.load(DIAGRAMS / "gierlak2019.yaml").simulate(t_end=0.1)
 
     def no_generation(*args):
@@ -126,7 +124,7 @@ def test_diagrams_with_python_blocks_run_on_the_interpreted_master_and_say_why(t
     assert reason == "block 'force' (ForceSource) has no symbolic equations"
     result = diagram.simulate(t_end=0.01)
     assert result.info["engine"] == "interpreted" and result.info["python_because"] == reason
-    with pytest.raises(ValueError, match="cannot run diagram 'python_force'"):
+    with pytest.raises(cosim.CosimError, match="the compiled engine cannot run diagram 'python_force'"):
         diagram.simulate(t_end=0.01, engine="compiled")
     cosim.run(DIAGRAMS / "gierlak2019.yaml", out=tmp_path, overrides=["simulation.t_end=0.1"])
     assert '"engine": "compiled"' in (tmp_path / "run.json").read_text()

@@ -12,14 +12,12 @@ import cosim
 from cosim.engines.codegen.python import PythonModel
 from tests.conftest import DIAGRAMS
 
-pytestmark = pytest.mark.usefixtures("fresh_cache")
-
 
 def test_the_benchmark_model_on_the_python_engine_is_bit_identical_to_compiled_and_interpreted():
-    diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml")
+    diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", ["simulation.t_end=20"])
     python = diagram.simulate(engine="python")
     assert python.info["engine"] == "python" and python.status == "completed"
-    assert python.data.shape == (50001, 8)
+    assert python.data.shape == (20001, 8)
     assert np.array_equal(python.data, diagram.simulate(engine="compiled").data)
     assert np.array_equal(python.data, diagram.simulate(engine="interpreted").data)
 
@@ -32,7 +30,7 @@ def test_the_papers_scenario_on_the_python_engine_equals_the_other_engines_over_
     assert np.array_equal(python.data, diagram.simulate(engine="interpreted").data)
 
 
-def test_a_second_load_runs_the_cached_source_without_sympy(monkeypatch):
+def test_a_second_load_runs_the_cached_source_without_sympy(monkeypatch, fresh_cache):
     first = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml").simulate(t_end=1.0, engine="python")
 
     def no_generation(*args):

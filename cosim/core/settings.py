@@ -1,0 +1,63 @@
+"""The master's settings checked once, for the YAML ``simulation:`` section, ``--set`` and
+``Diagram.simulate(...)`` alike: the same rules and the same words wherever they come from."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from cosim.core.diagram import Simulation
+from cosim.errors import CosimError
+
+__all__ = ["LOOP_SOLVERS", "SOLVERS", "SettingError", "checked_simulation"]
+
+SOLVERS = ("rk4", "heun", "euler")  # the default first; each a SOLVER_TABLEAUS entry
+LOOP_SOLVERS = ("newton", "none")
+
+_POSITIVE = ("t_end", "step", "event_tolerance", "loop_tolerance")  # seconds or relative, > 0 and finite
+_WHOLE = ("record_every", "loop_max_iterations")  # counts >= 1
+
+
+class SettingError(CosimError):
+    """A master setting that cannot run: ``key`` is its name in ``simulation:``, ``hint`` a
+    second line (the values it accepts)."""
+
+    def __init__(self, key: str, message: str, hint: str = "") -> None:
+        self.key, self.message, self.hint = key, message, hint
+        super().__init__(f"{message}\n  {hint}" if hint else message)
+
+
+def _number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float))
+
+
+def checked_simulation(sim: Simulation) -> Simulation:
+    """``sim`` with its numbers as float / int, or the first setting that is wrong as a
+    ``SettingError``: t_end, step and the tolerances > 0 and finite, whole counts >= 1, known
+    solvers, and t_end a whole number of steps (a fixed-step master ends on a step)."""
+    values: dict[str, Any] = {}
+    for key in _POSITIVE:
+        value = getattr(sim, key)
+        if not _number(value) or not value > 0 or not math.isfinite(value):
+            unit = " in s" if key in ("t_end", "step", "event_tolerance") else ""
+            raise SettingError(key, f"simulation.{key} must be a number > 0{unit}, got {value!r}")
+        values[key] = float(value)
+    for key in _WHOLE:
+        value = getattr(sim, key)
+        if not _number(value) or not math.isfinite(value) or value < 1 or int(value) != value:
+            raise SettingError(key, f"simulation.{key} must be a whole number >= 1, got {value!r}")
+        values[key] = int(value)
+    if sim.solver not in SOLVERS:
+        raise SettingError("solver", f"unknown solver {sim.solver!r}", f"expected one of {', '.join(SOLVERS)}")
+    if sim.loop_solver not in LOOP_SOLVERS:
+        raise SettingError("loop_solver", f"unknown loop solver {sim.loop_solver!r}",
+                           f"expected one of {', '.join(LOOP_SOLVERS)}")
+    t_end, step = values["t_end"], values["step"]
+    if step > t_end:
+        raise SettingError("step", f"step {step:g} s exceeds t_end {t_end:g} s")
+    steps = t_end / step
+    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+        raise SettingError("t_end", f"t_end {t_end:g} s is not a whole number of steps of {step:g} s",
+                           f"the nearest are {math.floor(steps) * step:g} s and {math.ceil(steps) * step:g} s")
+    return dataclasses.replace(sim, **values)
