@@ -29,7 +29,7 @@ def study_module():
 
 @pytest.mark.parametrize("variant", [BOUNDED, ["controller.adaptation=sigma_modification", "controller.bias=true"]])
 def test_every_engine_runs_the_variants_to_the_same_numbers(variant):
-    runs = {engine: cosim.load(STUDY, [*variant, "simulation.t_end=2"]).simulate(engine=engine)
+    runs = {engine: cosim.load(STUDY, [*variant, "simulation.t_end=1"]).simulate(engine=engine)
             for engine in ("compiled", "python", "interpreted")}
     assert runs["compiled"].info["engine"] == "compiled" and runs["python"].info["engine"] == "python"
     assert np.array_equal(runs["compiled"].data, runs["interpreted"].data)

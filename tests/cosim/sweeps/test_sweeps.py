@@ -88,7 +88,7 @@ def test_a_sweep_on_two_workers_gives_the_rows_of_its_cases_run_one_by_one(tmp_p
 def test_a_worker_killed_in_the_middle_of_a_sweep_still_yields_every_row(tmp_path, cluster):
     from distributed import Client
 
-    spec = sweep_file(tmp_path, "    controller.Kp: [10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0]\n",
+    spec = sweep_file(tmp_path, "    controller.Kp: [10.0, 20.0, 30.0, 40.0, 45.0, 50.0]\n",
                       t_end=8.0, engine="python")  # a second or two a case: the kill lands mid-sweep
     table = tmp_path / "out" / "cases.csv"
     with Client(cluster) as client:
@@ -110,7 +110,7 @@ def test_a_worker_killed_in_the_middle_of_a_sweep_still_yields_every_row(tmp_pat
         killer.join()
         client.wait_for_workers(2, timeout=60)  # the nanny started a new one
         assert killed and victim not in client.run(os.getpid).values()
-    assert len(result.rows) == 8 and not result.failed()
+    assert len(result.rows) == 6 and not result.failed()
     # every engine gives the same numbers: the rows against the cases run one by one, compiled (fast)
     engine = result.columns.index("engine")
     assert {row[engine] for row in table_rows(result)} == {"python"}

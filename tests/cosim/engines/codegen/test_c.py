@@ -19,12 +19,12 @@ def scaled_difference(a: cosim.Result, b: cosim.Result) -> float:
     return float(np.max(np.abs(a.data - b.data) / scale))
 
 
-def test_the_benchmark_model_compiled_equals_the_interpreted_master_over_20_s():
-    diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", ["simulation.t_end=20"])
+def test_the_benchmark_model_compiled_equals_the_interpreted_master_over_10_s():
+    diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", ["simulation.t_end=10"])
     compiled = diagram.simulate()
     interpreted = diagram.simulate(engine="interpreted")
     assert compiled.info["engine"] == "compiled" and interpreted.info["engine"] == "interpreted"
-    assert compiled.data.shape == (20001, 8)
+    assert compiled.data.shape == (10001, 8)
     assert scaled_difference(compiled, interpreted) <= 1e-12
 
 

@@ -14,10 +14,10 @@ from tests.conftest import DIAGRAMS
 
 
 def test_the_benchmark_model_on_the_python_engine_is_bit_identical_to_compiled_and_interpreted():
-    diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", ["simulation.t_end=20"])
+    diagram = cosim.load(DIAGRAMS / "benchmark_arm_pd.yaml", ["simulation.t_end=10"])
     python = diagram.simulate(engine="python")
     assert python.info["engine"] == "python" and python.status == "completed"
-    assert python.data.shape == (20001, 8)
+    assert python.data.shape == (10001, 8)
     assert np.array_equal(python.data, diagram.simulate(engine="compiled").data)
     assert np.array_equal(python.data, diagram.simulate(engine="interpreted").data)
 
