@@ -11,6 +11,7 @@ exported FMU keeps them tunable.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -61,10 +62,19 @@ def feedthrough_derivatives(eq: Equations, columns: tuple[int, ...]) -> list[sp.
     """d outputs / d inputs of ``eq`` (outputs stacked, by the inputs stacked, only the
     ``columns`` of them), row-major, in the printable form generated code needs: sgn' = 0 and
     the step Max and Min leave as a Piecewise (1 where the argument is the larger one)."""
-    inputs = [s for port in eq.inputs.values() for s in port]
-    y = sp.Matrix([e for port in eq.outputs.values() for e in port])
-    jacobian = symbolic_jacobian(y, [inputs[c] for c in columns])
-    return [sp.sympify(e).replace(sp.Heaviside, lambda a, *h: sp.Piecewise((1, a > 0), (0, True))) for e in jacobian]
+    inputs = tuple(s for port in eq.inputs.values() for s in port)
+    outputs = tuple(sp.sympify(e) for port in eq.outputs.values() for e in port)
+    return list(_feedthrough_derivatives(inputs, outputs, tuple(columns)))
+
+
+@functools.lru_cache(maxsize=256)
+def _feedthrough_derivatives(inputs: tuple, outputs: tuple, columns: tuple[int, ...]) -> tuple[sp.Expr, ...]:
+    # kept by the expressions themselves: every diagram a process builds with the same block
+    # equations (a test suite's or a sweep's variants) differentiates them once; sympy's answer
+    # for the same expressions is the same, so the generated code is too
+    jacobian = symbolic_jacobian(sp.Matrix(list(outputs)), [inputs[c] for c in columns])
+    return tuple(sp.sympify(e).replace(sp.Heaviside, lambda a, *h: sp.Piecewise((1, a > 0), (0, True)))
+                 for e in jacobian)
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -117,10 +121,6 @@ class Spring(SymbolicBlock):
 
 def _cli(args, cwd):
     """The command line in a process of its own, as a user's shell starts it (no PYTHONPATH)."""
-    import os
-    import subprocess
-    import sys
-
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     return subprocess.run([sys.executable, "-c", "import sys; from cosim.cli import main; sys.exit(main())", *args],
                           cwd=cwd, env=env, capture_output=True, text=True, timeout=120)
@@ -154,8 +154,6 @@ def test_a_block_module_found_nowhere_says_where_it_looked(tmp_path):
 
 
 def test_a_module_beside_the_diagram_never_hides_an_installed_one(tmp_path):
-    import importlib.util
-
     (tmp_path / "springpack_shadow").mkdir()
     (tmp_path / "springpack_shadow" / "__init__.py").write_text("")
     (tmp_path / "springpack_shadow" / "springs.py").write_text(SPRING_MODULE)
