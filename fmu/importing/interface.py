@@ -98,20 +98,16 @@ class FmuInterface:
         if isinstance(value, (bool, str)):
             return
         declared = variable.declaredType
-        for bound, word, outside in (("min", "minimum", lambda b: value < b), ("max", "maximum", lambda b: value > b)):
+        for bound, word, side, sign in (("min", "minimum", "below", -1), ("max", "maximum", "above", 1)):
             text = getattr(variable, bound, None)
             if text in (None, "") and declared is not None:
                 text = getattr(declared, bound, None)
-            if text in (None, ""):
-                continue
             try:
                 limit = float(text)
-            except ValueError:
+            except (TypeError, ValueError):  # not declared (None, ""), or not a number
                 continue
-            if outside(limit):
-                raise FmuError(f"'{variable.name}' = {value:g} is below its {word} {limit:g} (the FMU's {bound})"
-                               if bound == "min" else
-                               f"'{variable.name}' = {value:g} is above its {word} {limit:g} (the FMU's {bound})",
+            if sign * (value - limit) > 0:
+                raise FmuError(f"'{variable.name}' = {value:g} is {side} its {word} {limit:g} (the FMU's {bound})",
                                variable=variable.name)
 
     def typed(self, variable: Any, value: Any) -> Any:
