@@ -79,6 +79,9 @@ class FmuSpec:
     loop_defines: str | None = None
     #: s: how closely doStep locates its state events (an exporter gives its diagram's)
     event_tolerance: float = EVENT_TOLERANCE
+    #: the times at which sources switch (a Step's t_step): ``c_code`` then defines
+    #: model_time_events(M, te), and the earliest after the present is the next time event
+    n_time_events: int = 0
 
     def variable(self, name: str) -> FmuVariable:
         return next(v for v in self.variables if v.name == name)
@@ -315,7 +318,7 @@ def _runtime_defines(spec: FmuSpec, n_reals: int) -> list[str]:
     rows = ", ".join(table(repr(float(a)) for a in list(row) + [0.0] * (n - len(row))) for row in tableau.a)
     names = ", ".join('"' + u["name"].replace('"', "") + '"' for u in units)
     return [c_defines(), spec.loop_defines or "#define CR_NT 0",
-            f"#define EVENT_TOLERANCE {float(spec.event_tolerance)!r}",
+            f"#define EVENT_TOLERANCE {float(spec.event_tolerance)!r}", f"#define CR_NTE {spec.n_time_events}",
             "#define CR_NX N_STATES", "#define CR_NZ N_EVENT_INDICATORS",
             f"#define CR_NH {len(inputs)}", f"#define CR_HELD_VRS {table(inputs or [0])}",
             f"#define CR_NS {0 if generated else n_reals}", f"#define CR_NM {max(1, sum(n_modes))}",

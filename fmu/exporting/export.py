@@ -47,6 +47,8 @@ class _Composed:
     tears: list[Tear] = field(default_factory=list)
     tear_values: list[sp.Expr] = field(default_factory=list)
     cycles: list[str] = field(default_factory=list)
+    #: the times (expressions of the parameters) at which sources switch: the FMU's time events
+    time_events: list[sp.Expr] = field(default_factory=list)
 
 
 @dataclass
@@ -59,6 +61,60 @@ class _BlockEvents:
     updates: list[sp.Expr]
     indicators: list[sp.Expr]
     resets: list[tuple[sp.Symbol, sp.Expr]]
+
+
+def _port_size(diagram: BlockDiagram, block: str, port: str) -> int:
+    return next(p.size for p in diagram.blocks[block].input_ports() if p.name == port)
+
+
+def _is_timed_source(block) -> bool:
+    """A block without states or inputs whose outputs switch at given times (a ``Step``, run at
+    communication points by the master): exported with its switches as time events."""
+    return (block.sample_time.kind in ("fixed_in_minor_step", "continuous") and not block.initial_state().size
+            and not block.input_ports() and equations_of(block) is not None)
+
+
+class _TimeModes:
+    """The relations of time in a source's outputs (``time < t_step``) as modes: each changes only
+    at the time event where its relation flips, as a Modelica relation does, so that no solver
+    stage on either side of the switch sees the other value."""
+
+    def __init__(self, block: str, time: sp.Symbol) -> None:
+        self.block, self.time = block, time
+        self.modes: list[tuple[str, sp.Symbol, sp.Expr]] = []  # (FMU name, symbol, relation)
+        self.updates: list[sp.Expr] = []
+        self.thresholds: list[sp.Expr] = []
+
+    def held(self, expr: sp.Expr) -> sp.Expr:
+        """``expr`` with each relation of time replaced by its mode; ExportError where time
+        enters otherwise (a ramp, a sine: those are continuous blocks)."""
+        for relation in sorted(expr.atoms(sp.core.relational.Relational), key=sp.default_sort_key):
+            if self.time in relation.free_symbols:
+                expr = expr.xreplace({relation: sp.Gt(self._mode(relation), sp.Rational(1, 2))})
+        if self.time in expr.free_symbols:
+            raise ExportError(f"block '{self.block}': its output depends on time other than through switches at "
+                              "given times; run it continuous to export it")
+        return expr
+
+    def _mode(self, relation: sp.Expr) -> sp.Symbol:
+        for _, symbol, known in self.modes:
+            if known == relation:
+                return symbol
+        gap = sp.expand(relation.lhs - relation.rhs)
+        slope = sp.diff(gap, self.time)
+        if slope not in (1, -1) or self.time in (gap - slope * self.time).free_symbols:
+            raise ExportError(f"block '{self.block}': the switch {relation} is not at a given time")
+        symbol = sp.Symbol(f"{self.block}.time_mode{len(self.modes) + 1}", real=True)
+        self.modes.append((str(symbol), symbol, relation))
+        self.updates.append(sp.Piecewise((sp.Float(1.0), relation), (sp.Float(0.0), True)))
+        self.thresholds.append(-(gap - slope * self.time) / slope)  # the time where the relation flips
+        return symbol
+
+    def mode_list(self, values: dict[sp.Symbol, float]) -> list[tuple[str, sp.Symbol, float]]:
+        """The modes with their values at t = 0 (the parameters' ``values``)."""
+        at_start = {self.time: 0.0, **values}
+        return [(name, symbol, 1.0 if bool(relation.xreplace(at_start)) else 0.0)
+                for name, symbol, relation in self.modes]
 
 
 def _element_names(name: str, size: int) -> list[str]:
@@ -84,16 +140,21 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
         if name not in diagram.blocks:
             raise ExportError(f"the diagram has no block '{name}'")
         block = diagram.blocks[name]
-        if block.sample_time.kind not in ("continuous", "constant"):  # a constant is continuous too
-            raise ExportError(f"block '{name}' runs {block.sample_time}; only continuous blocks export")
         if equations_of(block) is None:
             raise ExportError(f"block '{name}' ({type(block).__name__}) has no exportable form: its equations are "
                               "Python code, not symbolic (no equations())")
+        if block.sample_time.kind not in ("continuous", "constant") and not _is_timed_source(block):
+            raise ExportError(f"block '{name}' runs {block.sample_time}; only continuous blocks and sources that "
+                              "switch at given times (Step) export")
     time = sp.Symbol("time", real=True)
     feeds = {(c.target.block, c.target.port): c for c in diagram.connections
              if c.target.block in names and c.source.block in names}
-    if any(c.source.index is not None or c.target.index is not None for c in feeds.values()):
-        raise ExportError("connections of single elements inside the selection do not export yet")
+    for c in feeds.values():  # one element of a vector output into a whole scalar input: a link of that element
+        if c.target.index is not None or (c.source.index is not None and
+                                          _port_size(diagram, c.target.block, c.target.port) != 1):
+            raise ExportError(f"connection {c.source} -> {c.target}: connections into single elements of an input "
+                              "inside the selection do not export yet (connect whole ports, or a source element to "
+                              "a scalar input)")
     ports = fmu_ports(diagram, names)
     try:
         torn, cycles = torn_inputs(diagram, names, feeds)
@@ -138,10 +199,11 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
                     placeholder = sp.Symbol(f"link.{name}.{port.name}[{i}]", real=True)
                     subs[symbol] = placeholder
                     if (name, port.name) in torn:  # an unknown of a loop, solved in model_outputs
-                        composed.tears.append(Tear(placeholder, (source.source.block, source.source.port, i),
+                        composed.tears.append(Tear(placeholder, (source.source.block, source.source.port,
+                                                               i + (source.source.index or 0)),
                                                    _element_names(f"loop.{name}.{port.name}", port.size)[i]))
                     else:
-                        links[placeholder] = (source.source.block, source.source.port, i)
+                        links[placeholder] = (source.source.block, source.source.port, i + (source.source.index or 0))
                 continue
             default = port.default if port.default is not None else 0.0
             defaults = list(default) if isinstance(default, (list, tuple)) else [default] * port.size
@@ -149,11 +211,19 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
                 fresh = sp.Symbol(f"in.{element}", real=True)
                 subs[symbol] = fresh
                 composed.inputs.append((element, fresh, port.unit, port.description, float(value)))
+        timed = _TimeModes(name, time) if _is_timed_source(block) and block.sample_time.kind != "continuous" \
+            else None
         for port in block.output_ports():
             exprs = [sp.sympify(e).xreplace(subs) for e in eq.outputs[port.name]]
+            if timed is not None:  # its switches at given times: modes set by time events (a Step)
+                exprs = [timed.held(e) for e in exprs]
             values[(name, port.name)] = exprs
             for element, expr in zip(_element_names(fmu_name(name, port.name), port.size), exprs):
                 composed.outputs.append((element, expr, port.unit, port.description))
+        if timed is not None and timed.modes:
+            at = {symbol: value for _, symbol, value, *_ in composed.parameters}
+            composed.events.append(_BlockEvents(name, timed.mode_list(at), timed.updates, [], []))
+            composed.time_events += timed.thresholds
         if eq.modes:
             # (xreplace substitutes simultaneously: the old modes in updates, the new ones in resets)
             composed.events.append(_BlockEvents(
@@ -257,6 +327,16 @@ static int unit_apply_{b}(ModelInstance *M, const double *mn) {{
     text += ("static int model_unit_apply(ModelInstance *M, int unit, const double *mn) {\n    switch (unit) {\n"
              + "\n".join(cases) + "\n    }\n    return 0;\n}\n")
     return text
+
+
+def _time_event_code(c: _Composed, names: dict[sp.Symbol, sp.Expr]) -> str:
+    """model_time_events: the times at which the sources switch, from the parameters now (the
+    runtime schedules the earliest after the present as the FMU's next time event)."""
+    if not c.time_events:
+        return ""
+    return ("static void model_time_events(ModelInstance *M, double *te) {\n"
+            + c_assignments([f"te[{k}]" for k in range(len(c.time_events))], c.time_events, names,
+                            definitions=c.links.definitions) + "\n}\n")
 
 
 def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None = None,
@@ -364,6 +444,7 @@ static void model_derivatives(ModelInstance *M) {{
                definitions=c.links.definitions)}
 }}
 {_event_code(c, names_c)}
+{_time_event_code(c, names_c)}
 static fmi2Status model_check(ModelInstance *M) {{
     int k;
     if (M->v.loopFailed) return fmi2Error;
@@ -405,7 +486,7 @@ static fmi2Status model_check(ModelInstance *M) {{
                    generation_tool="robot-cosim fmu.exporting.export", units=units,
                    first_mode_vr=mode_vars[0].vr if mode_vars else 0,
                    tableau=SOLVER_TABLEAUS[diagram.simulation.solver],
-                   event_tolerance=diagram.simulation.event_tolerance,
+                   event_tolerance=diagram.simulation.event_tolerance, n_time_events=len(c.time_events),
                    loop_defines=loop_defines(len(c.tears), [v.vr for v in tear_vars], c.cycles,
                                              diagram.simulation.loop_tolerance, diagram.simulation.loop_max_iterations))
 

@@ -10,10 +10,12 @@
   with ``interface: me``) its outputs are functions of its states and inputs at every point,
   and the setting has no effect there.
 * model exchange (``me``): continuous; its states join the master's ODE. ``outputs`` and
-  ``derivatives`` set time, states and inputs, then read. The master locates state events
-  (``cosim.engines.events``) and steps onto time events; ``on_event`` runs the FMU's event
+  ``derivatives`` set time, states and continuous inputs, then read. The master locates state
+  events (``cosim.engines.events``) and steps onto time events; ``on_event`` runs the FMU's event
   mode; after each accepted step (``on_step_completed``) it calls completedIntegratorStep and
-  handles the step events the FMU asks for. States an event changes are written back.
+  handles the step events the FMU asks for. States an event changes are written back. A
+  discrete input (FMI: settable only in event mode) that takes a new value is an event of the
+  FMU's own at the first evaluation that sees it (``_discrete_input_event``).
 """
 
 from __future__ import annotations
@@ -161,6 +163,7 @@ class FmuBlock(Block):
         self._stepped = False
         self.event_pending = False
         self._next_event = math.inf
+        self._reset_states = None
         if self.kind == "me":
             self._event_iteration()
             fmu.enterContinuousTimeMode()
@@ -204,6 +207,13 @@ class FmuBlock(Block):
             setter, _ = functions(port.type)
             convert = float if port.type in _REAL_TYPES else (to_integer if port.type in _INTEGER_TYPES else bool)
             self._setters.append((setter, port.value_references, convert))
+        # model exchange: a discrete input (FMI 2.0 Integer, Boolean, discrete Real; FMI 3.0 the
+        # same and every Int/UInt) may change only at an event: in continuous-time mode only the
+        # continuous ones are set, and a new value of a discrete one is an event of the FMU's own
+        self._discrete = [self.kind == "me" and all(v.variability == "discrete" for v in port.variables)
+                          for port in self.fmu_interface.inputs]
+        self._any_discrete = any(self._discrete)
+        self._held_discrete = self._discrete_starts()
         self._getters = []
         for port in self.fmu_interface.outputs:
             _, getter = functions(port.type)
@@ -214,7 +224,7 @@ class FmuBlock(Block):
         self._bulk = None
         self._feeds_through = any(self.feedthrough().values())
         ins, outs = self.fmu_interface.inputs, self.fmu_interface.outputs
-        if v2 and all(p.type in _REAL_TYPES for p in (*ins, *outs)):
+        if v2 and all(p.type in _REAL_TYPES for p in (*ins, *outs)) and not any(self._discrete):
             # all Real (the usual plant): one fmi2SetReal and one fmi2GetReal per call, on
             # preallocated C arrays, instead of one fmpy call (and array build) per port
 
@@ -273,15 +283,50 @@ class FmuBlock(Block):
         return ModelError(f"FMU {self.fmu_interface.path.name}: {what} failed at t = {t:.6g} s: {exc} "
                           f"FMU log: {lines}")
 
-    def _set_inputs(self, u) -> None:
+    def _set_inputs(self, u, discrete: bool = True) -> None:
+        """Set the inputs (``discrete`` False: a model-exchange FMU's continuous ones only)."""
         if self._bulk is not None:
             vrs, n, values = self._bulk[:3]
             if n:
                 values[:n] = [v for port in u for v in port.tolist()]
                 self._instance.fmi2SetReal(self._instance.component, vrs, n, values)
             return
-        for (setter, vrs, convert), value in zip(self._setters, u):
-            setter(vrs, [convert(v) for v in value.tolist()])
+        for i, ((setter, vrs, convert), value) in enumerate(zip(self._setters, u)):
+            if self._discrete[i]:
+                if not discrete:
+                    continue
+                self._held_discrete[i] = tuple(convert(v) for v in value.tolist())
+                setter(vrs, list(self._held_discrete[i]))
+            else:
+                setter(vrs, [convert(v) for v in value.tolist()])
+
+    def _discrete_starts(self) -> list[tuple | None]:
+        """What the FMU holds in each discrete input after initialisation: its start value."""
+        held: list[tuple | None] = []
+        for (_, _, convert), port, discrete in zip(self._setters, self.fmu_interface.inputs, self._discrete):
+            start = self._input_start(port) if discrete else None
+            held.append(None if start is None else tuple(convert(v) for v in start))
+        return held
+
+    def _discrete_inputs_changed(self, u) -> bool:
+        return any(discrete and self._held_discrete[i] != tuple(convert(v) for v in value.tolist())
+                   for i, (discrete, (_, _, convert), value) in enumerate(zip(self._discrete, self._setters, u)))
+
+    def _discrete_input_event(self, t: float, x: np.ndarray, u) -> None:
+        """A discrete input took a new value: the FMU's event at t (event mode, the discrete
+        inputs set, its discrete update until it settles, continuous-time mode). The inputs come
+        from upstream blocks, held over the step: the first evaluation that sees the new value is
+        the one at the step's start. States the update resets are handed to the master at the end
+        of the step (``on_step_completed``)."""
+        fmu = self._instance
+        fmu.enterEventMode()
+        self._set_inputs(u)
+        changed = self._event_iteration()
+        fmu.enterContinuousTimeMode()
+        self._indicators = self._event_indicators()
+        if changed and x.size:
+            self._reset_states = np.zeros(x.size)
+            self._get_states(self._reset_states)
 
     def _read_outputs(self) -> list[list[float]]:
         if self._bulk is not None:
@@ -307,16 +352,21 @@ class FmuBlock(Block):
     def _sync(self, t: float, x: np.ndarray, u) -> None:
         fmu = self._instance
         fmu.setTime(t)
-        if x.size and not self.event_pending:  # (in event mode the states are the FMU's)
+        if self.event_pending:  # in event mode the states are the FMU's, and every input may be set
+            self._set_inputs(u)
+            return
+        if x.size:
             self._set_states(x)
-        self._set_inputs(u)
+        self._set_inputs(u, discrete=False)
+        if self._any_discrete and self._discrete_inputs_changed(u):
+            self._discrete_input_event(t, x, u)
 
     def outputs(self, t, x, u):
         try:
             if self.kind == "me":
                 self._sync(t, x, u)
-            elif self._feeds_through or not self._stepped:  # else update() sets them; initial outputs
-                self._set_inputs(u)  # take the connected initial values (libcosim's initialisation)
+            elif self._feeds_through:  # else update() sets them: the inputs may not be computed yet
+                self._set_inputs(u)  # (a block that does not feed through can come before its sources)
             return self._read_outputs()
         except ModelError:
             raise
@@ -394,9 +444,9 @@ class FmuBlock(Block):
         return self.fmu_interface.n_event_indicators if self.kind == "me" else 0
 
     def has_state_events(self) -> bool:
-        """A model-exchange FMU with event indicators (its time events are then located too;
-        one without indicators has them handled at the first step end at or after them)."""
-        return self.kind == "me" and self.fmu_interface.n_event_indicators > 0
+        """A model-exchange FMU: the master locates its state events and steps onto its time
+        events (which it may state without any event indicator: a Step inside)."""
+        return self.kind == "me"
 
     def next_event_time(self) -> float:
         return self._next_event if self.kind == "me" else math.inf
@@ -413,12 +463,15 @@ class FmuBlock(Block):
         fmu = self._instance
         try:
             if not self.event_pending:
-                self._sync(t, x, u)
+                fmu.setTime(t)
+                if x.size:
+                    self._set_states(x)
+                self._set_inputs(u, discrete=False)
                 fmu.enterEventMode()
                 self.event_pending = True
             else:  # (states are set in continuous-time mode only: they are the FMU's own here)
                 fmu.setTime(t)
-                self._set_inputs(u)
+            self._set_inputs(u)
             update = fmu.newDiscreteStates if self.fmu_interface.version.startswith("2") else fmu.updateDiscreteStates
             need, terminate, _nominals, values_changed, next_defined, next_time = update()
             if terminate:
@@ -456,6 +509,9 @@ class FmuBlock(Block):
         if self.kind != "me":
             return None
         fmu = self._instance
+        if self._reset_states is not None:  # a discrete input's event in the step reset them
+            reset, self._reset_states = self._reset_states, None
+            return reset
         try:
             fmu.setTime(t)
             if x.size:

@@ -87,7 +87,8 @@ def model_handle(block) -> Fmi2Model | None:
     interface = block.fmu_interface
     v3 = interface.version.startswith("3")
     float64 = all(p.type == "Float64" for p in (*interface.inputs, *interface.outputs))
-    if block._instance is None or (block._bulk is None and not (v3 and float64)) or block.kind != "me":
+    if block._instance is None or (block._bulk is None and not (v3 and float64)) or block.kind != "me" \
+            or block._any_discrete:  # (the loop sets every input at every stage: a discrete one only at events)
         return None
     dll, bulk = block._instance.dll, block._bulk
     if not v3:

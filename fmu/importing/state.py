@@ -38,6 +38,7 @@ def fmu_snapshot(block: Block) -> dict:
              "next_event": None if math.isinf(next_event) else next_event}
     if block.kind == "me":
         saved["indicators"] = block._indicators.tolist()
+        saved["discrete_inputs"] = [None if held is None else list(held) for held in block._held_discrete]
     return saved
 
 
@@ -55,3 +56,5 @@ def fmu_restore(block: Block, saved: dict) -> None:
         block._model.next_event = block._next_event
     if block.kind == "me":
         block._indicators = np.array(saved["indicators"], dtype=float)
+        block._held_discrete = [None if held is None else tuple(held)
+                                for held in saved.get("discrete_inputs", block._held_discrete)]

@@ -175,8 +175,33 @@ static fmi2Status model_check(ModelInstance *M) { return fmi2OK; }
 """,
 )
 
+LATCHED_LEVEL = FmuSpec(
+    model_name="LatchedLevel",
+    description="a discrete Real input that acts only through an event: y = the level latched at the "
+                "last event, x' = y (FMI: a discrete input changes only in event mode)",
+    variables=[
+        V("level", 0, causality="input", variability="discrete", start=0.0),
+        V("latched", 1, variability="discrete", initial="calculated"),
+        V("y", 2, causality="output", variability="discrete", initial="calculated"),
+        V("x", 3, causality="output", initial="exact", start=0.0),
+        V("der_x", 4, initial="calculated", derivative_of="x"),
+    ],
+    states=["x"],
+    dependencies={"y": ["level"], "x": ["x"], "der_x": ["level"]},
+    c_code=r"""
+#define R(vr) (M->v.r[vr])
+static void model_defaults(ModelInstance *M) { R(0) = 0.0; R(3) = 0.0; }
+static void model_initialize(ModelInstance *M) { R(1) = R(0); }
+static void model_outputs(ModelInstance *M) { R(2) = R(1); }
+static void model_derivatives(ModelInstance *M) { R(4) = R(1); }
+static void model_event_indicators(ModelInstance *M, double *z) {}
+static void model_event(ModelInstance *M) { R(1) = R(0); }
+static fmi2Status model_check(ModelInstance *M) { return fmi2OK; }
+""",
+)
+
 ALL = {"msd": MASS_SPRING_DAMPER, "lag": LAG_WITH_FEEDTHROUGH, "failing": FAILING, "ticker": TICKER,
-       "ball": BOUNCING_BALL}
+       "ball": BOUNCING_BALL, "latched": LATCHED_LEVEL}
 
 
 def build_all(folder: Path) -> dict[str, Path]:
@@ -211,10 +236,11 @@ static fmi2Status model_check(ModelInstance *M) { return fmi2OK; }
 
 
 def build_fmi3(folder: Path) -> dict[str, Path]:
-    """FMI 3.0 builds: the array model, the mass-spring-damper, the bouncing ball."""
+    """FMI 3.0 builds: the array model, the mass-spring-damper, the bouncing ball, the latched level."""
     return {"array3": build_fmu(ARRAY_GAIN, folder / "ArrayGain3.fmu", fmi_version=3),
             "msd3": build_fmu(MASS_SPRING_DAMPER, folder / "MassSpringDamper3.fmu", fmi_version=3),
-            "ball3": build_fmu(BOUNCING_BALL, folder / "BouncingBall3.fmu", fmi_version=3)}
+            "ball3": build_fmu(BOUNCING_BALL, folder / "BouncingBall3.fmu", fmi_version=3),
+            "latched3": build_fmu(LATCHED_LEVEL, folder / "LatchedLevel3.fmu", fmi_version=3)}
 
 
 class GuardedRamp(SymbolicBlock):

@@ -104,9 +104,9 @@ static int cr_model_event(Engine *M, int unit, double t, double *x) {{
 }}
 
 /* the earliest time event of the units that ask for them (an FMU's next event time), its unit in *unit */
-static double cr_model_time_event(Engine *M, int *unit) {{
+static double cr_model_time_event(Engine *M, double after, int *unit) {{
     double te = INFINITY;
-    (void)M;
+    (void)M; (void)after;  /* (the caller takes the FMUs' next events only where they lie after it) */
     *unit = -1;
 {timed}
     return te;

@@ -14,7 +14,8 @@
  *       2 where only its states did, 0 neither (an opaque unit runs its event mode and returns 0);
  *   double *cr_model_modes(CrModel *M);  const double *cr_model_signals(CrModel *M);
  *   void cr_model_held(CrModel *M, double *h)       the held signals now;
- *   double cr_model_time_event(CrModel *M, int *unit)   the earliest time event (INFINITY: none);
+ *   double cr_model_time_event(CrModel *M, double after, int *unit)   the earliest time event after
+ *       `after` (INFINITY: none);
  *   void cr_model_failed_at(CrModel *M, double t, const double *x)   where a stop happened;
  *   void cr_model_pass_begin(CrModel *M, double t, const double *x)   before each pass of the
  *       event iteration (an FMU computes every unit's new modes there, from the values before it).
@@ -28,7 +29,7 @@ static int cr_model_event(CrModel *M, int unit, double t, double *x);
 static double *cr_model_modes(CrModel *M);
 static const double *cr_model_signals(CrModel *M);
 static void cr_model_held(CrModel *M, double *h);
-static double cr_model_time_event(CrModel *M, int *unit);
+static double cr_model_time_event(CrModel *M, double after, int *unit);
 static void cr_model_failed_at(CrModel *M, double t, const double *x);
 static void cr_model_pass_begin(CrModel *M, double t, const double *x);
 
@@ -364,7 +365,7 @@ static long cr_advance_events(CrModel *M, CrEvents *E, double t, double t_next, 
         }
         if ((f = cr_state_at(M, start, t0, t_next, fresh, x, z1)) != CR_OK) return f;
         fresh = 0;
-        te = cr_model_time_event(M, &timed);
+        te = cr_model_time_event(M, t0, &timed);
         n_cross = cr_crossings(z0, z1, cross);
         if (!n_cross && !(t0 < te && te <= t_next)) {
             if (cr_leaving(z0, z1)) {  /* zero still where it was looked at, not at the step's end: where it leaves */

@@ -43,6 +43,7 @@ typedef struct {
     int leavePending;  /* a time event looks where an indicator left at zero goes */
     int loopFailed;    /* an algebraic loop inside did not converge (logged; every call fails after) */
     double leaveDelay; /* after how long (longer while it stays zero) */
+    double leaveTime;  /* when */
     /* the C runtime's event state (cosim_runtime.h) and its arrays, part of an FMU state */
     CrEvents E;
     double E_last[DIM(CR_NB)], E_close[DIM(CR_NB)], E_gap[DIM(CR_NB)], E_z_end[DIM(N_EVENT_INDICATORS)], E_held_end[DIM(CR_NH)];

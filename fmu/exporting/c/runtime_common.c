@@ -31,6 +31,31 @@ static void model_event(ModelInstance *M) { (void)M; }
 static void model_event(ModelInstance *M);
 #endif
 static fmi2Status model_check(ModelInstance *M);
+#ifdef CR_UNITS
+#if CR_NTE > 0
+static void model_time_events(ModelInstance *M, double *te);
+
+/* the earliest of the sources' switching times after t (INFINITY: none) */
+static double scheduled_after(ModelInstance *M, double t) {
+    double te[CR_NTE], best = INFINITY;
+    int k;
+    model_time_events(M, te);
+    for (k = 0; k < CR_NTE; k++) if (te[k] > t && te[k] < best) best = te[k];
+    return best;
+}
+#else
+static double scheduled_after(ModelInstance *M, double t) { (void)M; (void)t; return INFINITY; }
+#endif
+
+/* the next time event an importer steps onto: the look where an indicator left at zero goes, or
+   the sources' next switch, whichever comes first */
+static void schedule_next_event(ModelInstance *M) {
+    double next = scheduled_after(M, M->v.time);
+    if (M->v.leavePending && M->v.leaveTime < next) next = M->v.leaveTime;
+    M->v.nextEventTimeDefined = isfinite(next) ? 1 : 0;
+    M->v.nextEventTime = isfinite(next) ? next : 0.0;
+}
+#endif
 
 static const int held_vrs[CR_DIM(CR_NH)] = CR_HELD_VRS;
 
@@ -119,7 +144,11 @@ static int cr_model_event(ModelInstance *M, int unit, double t, double *x) {
 
 static double *cr_model_modes(ModelInstance *M) { return M->v.r + CR_FIRST_MODE_VR; }
 static const double *cr_model_signals(ModelInstance *M) { (void)M; return NULL; }
-static double cr_model_time_event(ModelInstance *M, int *unit) { (void)M; *unit = -1; return INFINITY; }
+/* the switches of its sources at given times (model_time_events): the earliest after `after` */
+static double cr_model_time_event(ModelInstance *M, double after, int *unit) {
+    *unit = -1;  /* (every unit decides at a time event) */
+    return scheduled_after(M, after);
+}
 #else
 static void cr_model_pass_begin(ModelInstance *M, double t, const double *x) { (void)M; (void)t; (void)x; }
 
@@ -136,7 +165,8 @@ static int cr_model_event(ModelInstance *M, int unit, double t, double *x) {
 
 static double *cr_model_modes(ModelInstance *M) { return M->v.mn; }
 static const double *cr_model_signals(ModelInstance *M) { return M->v.r; }
-static double cr_model_time_event(ModelInstance *M, int *unit) {
+static double cr_model_time_event(ModelInstance *M, double after, int *unit) {
+    (void)after;
     *unit = 0;
     return CR_NB > 0 && M->v.nextEventTimeDefined ? M->v.nextEventTime : INFINITY;
 }
@@ -259,7 +289,7 @@ static fmi2Status common_initialize_events(ModelInstance *M) {
     int changed = 0;
     long f;
     gather_states(M, x);
-    if (CR_NZ > 0) {
+    if (CR_NZ > 0 || CR_NTE > 0) {  /* (the modes of switches at given times settle here too) */
         if ((f = cr_initialize(M, &M->v.E, M->v.time, x, &changed)) != CR_OK) {
             log_failure(M, f);
             return fmi2Error;
@@ -272,6 +302,9 @@ static fmi2Status common_initialize_events(ModelInstance *M) {
     }
     model_outputs(M);
     model_event_indicators(M, M->v.z);
+#ifdef CR_UNITS
+    schedule_next_event(M);
+#endif
     return fmi2OK;
 }
 
@@ -331,7 +364,7 @@ static fmi2Status common_new_discrete_states(ModelInstance *M, int *needed) {
     double x[CR_DIM(N_STATES)], before[CR_DIM(N_STATES)];
     int k, changed, zero = 0;
     long count = 0, f;
-    int look = M->v.leavePending && M->v.time >= M->v.nextEventTime;  /* this event is the scheduled look */
+    int look = M->v.leavePending && M->v.time >= M->v.leaveTime;  /* this event is the scheduled look */
     gather_states(M, x);
     for (k = 0; k < N_STATES; k++) before[k] = x[k];
     M->v.valuesOfContinuousStatesChanged = 0;
@@ -360,12 +393,11 @@ static fmi2Status common_new_discrete_states(ModelInstance *M, int *needed) {
     if (zero) {  /* where the zero goes: a look a little later (ten times later each time it is zero still) */
         M->v.leaveDelay = look ? 10.0 * M->v.leaveDelay : CR_LEAVE * EVENT_TOLERANCE;
         M->v.leavePending = 1;
-        M->v.nextEventTimeDefined = 1;
-        M->v.nextEventTime = M->v.time + M->v.leaveDelay;
+        M->v.leaveTime = M->v.time + M->v.leaveDelay;
     } else if (look) {  /* this was the look */
         M->v.leavePending = 0;
-        M->v.nextEventTimeDefined = 0;
     }
+    schedule_next_event(M);
     return fmi2OK;
 #else
     handle_event(M);
@@ -394,7 +426,7 @@ static fmi2Status common_do_step(ModelInstance *M, double t0, double step, int *
     gather_states(M, x);
     for (k = 0; k < n; k++) {
         double t = t0 + k * h, t_end = (k == n - 1) ? t0 + step : t + h;
-        if (CR_NZ > 0 || M->v.nextEventTimeDefined) {
+        if (CR_NZ > 0 || CR_NTE > 0 || M->v.nextEventTimeDefined) {
             if ((f = cr_model_stage_outputs(M, t, x)) == CR_OK) f = cr_advance(M, &M->v.E, t, t_end, x, &ended);
         } else {
             f = N_STATES > 0 ? cr_substep(M, t, t_end - t, x, 0) : CR_OK;

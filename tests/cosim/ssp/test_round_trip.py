@@ -126,3 +126,16 @@ def test_a_diagram_of_one_fmu_and_no_connections_exports_a_valid_ssp_that_runs_a
         result = again.simulate()
     assert result.status == "completed"
     assert np.array_equal(result["ball.h"], diagram.simulate()["ball.h"])
+
+
+def test_a_diagram_with_a_step_exports_as_an_ssp_that_runs_as_it(tmp_path):
+    """``diagrams/spring_mass.yaml``: the Step becomes an FMU whose switch is a time event (on
+    the grid here, so the master's Step and the FMU's switch agree), ``plant.y[0]`` a connection
+    of one element."""
+    with cosim.load(DIAGRAMS / "spring_mass.yaml", ["simulation.t_end=2"]) as diagram:
+        native = diagram.simulate()
+        ssp = export_ssp(diagram, tmp_path / "spring_mass.ssp")
+    with cosim.load(ssp) as again:
+        result = again.simulate(t_end=2.0)
+    assert result.status == "completed"
+    np.testing.assert_allclose(result["scale.y"], native["scale.y"], rtol=0, atol=1e-12)

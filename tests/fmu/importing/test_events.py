@@ -77,3 +77,22 @@ def test_events_that_accumulate_stop_the_run_at_the_accumulation_point(fmus, fmu
     stopped = float(result.message.split("at t = ")[1].split(" s")[0])
     assert abs(stopped - zeno) < 1e-4 and result.time[-1] <= zeno  # what was computed is kept
     assert result["ball.h"].min() > -1e-6  # it never fell through the floor
+
+
+@pytest.mark.parametrize("key", ["latched", "latched3"], ids=["FMI 2.0", "FMI 3.0"])
+@pytest.mark.parametrize("t_step", [0.0, 0.25, 0.2549, 0.97])
+def test_a_discrete_input_of_a_model_exchange_fmu_takes_each_new_value_through_an_event(fmus, fmu_diagram,
+                                                                                        key, t_step):
+    """FMI: a discrete input may change only in event mode. The test FMU acts on ``level`` only
+    through its discrete update (``y`` = the level latched at the last event, x' = y): set in
+    continuous-time mode, the new level would never act. It takes effect at the first
+    communication point that sees it."""
+    path = fmu_diagram(f"diagram: latched\nblocks:\n  src: {{type: Step, params: {{t_step: {t_step}, final: 2.0}}}}\n"
+                       f"  fmu: {{type: fmu, path: {fmus[key]}, interface: me}}\n"
+                       "connections:\n  - [src.y, fmu.level]\nsimulation: {t_end: 1.0, step: 0.01}\n")
+    with cosim.load(path) as diagram:
+        result = diagram.simulate()
+    t, y, x = result.time, result["fmu.y"].ravel(), result["fmu.x"].ravel()
+    seen = np.ceil(t_step / 0.01 - 1e-9) * 0.01  # the first grid point at or after the step
+    np.testing.assert_array_equal(y, np.where(t >= seen - 1e-12, 2.0, 0.0))
+    assert x[-1] == pytest.approx(2.0 * (1.0 - seen), rel=1e-12, abs=1e-12)

@@ -165,9 +165,10 @@ simulation: {{t_end: 1.0, step: 0.001}}
     assert result["tick.positive"][-1, 0] == 0.0  # Boolean output as float: w[2] < 0
     count = result["tick.count"][:, 0]
     t = result.time
-    # enabled (0.3 is nonzero, so true) from 0.25 s: time events at 0.3, 0.4, ..., 1.0 add 8
+    # enabled (0.3 is nonzero, so true) from 0.25 s: time events at 0.3, 0.4, ..., 1.0 add 8; each
+    # is stepped onto where the FMU states it: 0.1 + 0.1 + 0.1 = 0.30000000000000004, after the grid's 0.3
     assert count[t < 0.3].max() == 3 and count[-1] == 3 + 8
-    assert count[np.searchsorted(t, 0.3)] == 4 and count[np.searchsorted(t, 0.3) - 1] == 3
+    assert count[np.searchsorted(t, 0.3)] == 3 and count[np.searchsorted(t, 0.3) + 1] == 4
 
 
 def test_fmi3_arrays_form_vector_ports_in_both_interfaces(fmus, fmu_diagram):
