@@ -231,7 +231,7 @@ def paper_scenario(repeat: int) -> dict:
         out["numba_us_per_step"] = 1e6 * numba_s / steps
         until = 3001
         out["first_3s_max_diff_c_m"] = float(np.max(np.abs(compiled["arm.c"][:until] - rows[:until, :2])))
-        out["first_3s_max_diff_F_n_N"] = float(np.max(np.abs(compiled["surface.F_n"][:until, 0] - rows[:until, 2])))
+        out["first_3s_max_diff_F_n_N"] = float(np.max(np.abs(compiled["surface.F_n"][:until] - rows[:until, 2])))
         cycles = [(5.0, 17.0), (19.0, 31.0), (33.0, 45.0)]
         out["cycle_rms_cosim"] = windowed_rms(compiled.time, compiled["controller.e"], cycles).tolist()
         out["cycle_rms_numba"] = windowed_rms(compiled.time, rows[:, 3:5], cycles).tolist()

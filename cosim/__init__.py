@@ -3,7 +3,8 @@
 >>> import cosim
 >>> diagram = cosim.load("diagrams/spring_mass.yaml")
 >>> result = diagram.simulate(t_end=5.0)
->>> result["plant.y"].shape
+>>> result["plant.y"].shape  # a scalar port: (samples,); a vector port: (samples, size)
+(5001,)
 """
 
 from cosim.analysis.linearize import linearize, loop_transfer, to_control

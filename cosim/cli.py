@@ -40,6 +40,14 @@ from fmu.importing.interface import describe, read_interface
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's, with a mistake said in two lines (what is wrong; where the usage is) instead
+    of the whole usage block before it."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n  see: {self.prog} --help\n")
+
+
 def _with_set(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -48,7 +56,7 @@ def _with_set(parser: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cosim", description="Fixed-step co-simulation of YAML block diagrams.")
+    parser = _Parser(prog="cosim", description="Fixed-step co-simulation of YAML block diagrams.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--fmu-log", action="store_true", help="show the log messages of FMUs (debug logging on)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

@@ -46,6 +46,23 @@ def compiled_cache(tmp_path_factory):
         os.environ["COSIM_CACHE"] = previous
 
 
+def built_once(tmp_path_factory, name: str, build) -> Path:
+    """``build(path)`` run by one xdist worker of the session, the others waiting for it and then
+    taking its file (an FMU several modules' tests read): ``path`` under the session's shared
+    base folder, guarded by a lock file."""
+    import fcntl
+
+    base = tmp_path_factory.getbasetemp()
+    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "built_once"
+    shared.mkdir(exist_ok=True)
+    path = shared / name
+    with open(shared / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not path.exists():
+            build(path)
+    return path
+
+
 @pytest.fixture
 def fresh_cache(tmp_path, monkeypatch) -> Path:
     """A cache of generated code of this test's own: what it compiles, it compiles itself."""

@@ -123,20 +123,32 @@ def _span(master: Master, block: str) -> tuple[int, int]:
     return (min(a for a, _ in spans), max(b for _, b in spans)) if spans else (0, 0)
 
 
+def _check_signals(diagram: BlockDiagram, names: list[str]) -> None:
+    """Every name a block's output (or one of its elements), as ``_signal_indices`` says it."""
+    sizes = {(b, port.name): port.size for b, block in diagram.blocks.items() for port in block.output_ports()}
+    _signal_indices_in(sizes, names)
+
+
 def _signal_indices(master: Master, names: list[str]) -> tuple[list[int], list[str]]:
+    return _signal_indices_in(master.signals, names)
+
+
+def _signal_indices_in(signals: dict, names: list[str]) -> tuple[list[int], list[str]]:
+    """``signals``: (block, port) -> (first index, size), or -> size (then the indices are 0)."""
     indices, labels = [], []
     for name in names:
         try:
             end = Endpoint.parse(name)
         except ValueError as exc:
             raise CosimError(str(exc)) from None
-        if (end.block, end.port) not in master.signals:
-            known = sorted({f"{b}.{p}" for b, p in master.signals})
+        if (end.block, end.port) not in signals:
+            known = sorted({f"{b}.{p}" for b, p in signals})
             close = difflib.get_close_matches(f"{end.block}.{end.port}", known, n=3, cutoff=0.5)
             hint = f"did you mean: {', '.join(close)}?" if close else \
                 f"signals are block outputs: {', '.join(known[:12])}{', ...' if len(known) > 12 else ''}"
             raise CosimError(f"no signal '{name}'\n  {hint}")
-        start, size = master.signals[(end.block, end.port)]
+        where = signals[(end.block, end.port)]
+        start, size = where if isinstance(where, tuple) else (0, where)
         if end.index is not None:
             if end.index >= size:
                 raise CosimError(f"index {end.index} out of range: '{end.port_name}' has size {size}")
@@ -208,6 +220,7 @@ def linearize(diagram: BlockDiagram, inputs: list[str], outputs: list[str], at: 
     Returns a ``control.StateSpace`` with named inputs, outputs and states (labels with '_' for
     '.', python-control's delimiter); ``sys.linearization`` holds the results.csv names, the
     operating point and the method used for each block."""
+    _check_signals(diagram, [*inputs, *outputs, *(open_loops or [])])  # before a run to the operating point
     op = at if isinstance(at, OperatingPoint) else operating_point(diagram, at)
     try:
         return _linearize(op, inputs, outputs, open_loops or [])
@@ -377,10 +390,11 @@ def write_linearization(diagram: BlockDiagram, inputs: list[str], outputs: list[
     """What ``cosim linearize`` does: ``out/linear.json`` (and plots); returns the printed report.
     ``at`` may be an OperatingPoint already computed (it is left open for the caller)."""
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     if loop and (len(inputs) != 1):
         raise CosimError("--loop takes exactly one signal in --inputs")
+    _check_signals(diagram, [*inputs, *outputs, *(open_loops or [])])  # before a run to the operating point
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     given = isinstance(at, OperatingPoint)
     op = at if given else operating_point(diagram, at)
     try:

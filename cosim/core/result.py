@@ -34,9 +34,10 @@ class SignalInfo:
 class Result:
     """Recorded signals at the communication points.
 
-    ``result.time`` is (N,) in s; ``result["plant.y"]`` is (N, size); ``result["plant.y[1]"]``
-    is (N,). ``status`` is ``completed``, ``diverged``, ``interrupted`` or ``failed``; for the
-    last three ``message`` says where and why the run stopped (what it computed is kept)."""
+    ``result.time`` is (N,) in s; ``result["arm.q"]`` is (N, size), a scalar port's
+    ``result["surface.F_n"]`` (N,), as is an element ``result["arm.q[1]"]``. ``status`` is
+    ``completed``, ``diverged``, ``interrupted`` or ``failed``; for the last three ``message``
+    says where and why the run stopped (what it computed is kept)."""
 
     time: np.ndarray
     data: np.ndarray
@@ -51,7 +52,8 @@ class Result:
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name in self.signals:
-            return self.data[:, self.signals[name].columns]
+            info = self.signals[name]
+            return self.data[:, info.columns.start] if info.size == 1 else self.data[:, info.columns]
         base, _, rest = name.partition("[")
         if base in self.signals and rest.endswith("]") and rest[:-1].isdigit():
             info = self.signals[base]
@@ -108,6 +110,15 @@ class Result:
                 f"engine {engine or '?'}, {span}, wall time {self.wall_time:.3g} s"
                 f"<table><thead><tr><th>signal</th><th>size</th><th>unit</th><th>description</th></tr></thead>"
                 f"<tbody>{rows}</tbody></table></div>")
+
+    def __repr__(self) -> str:
+        """One line a terminal can show: status, span, engine, the signals and their sizes."""
+        span = f"t = {self.time[0]:g} .. {self.time[-1]:g} s, {len(self.time)} samples" if len(self.time) \
+            else "no samples"
+        signals = ", ".join(s.name if s.size == 1 else f"{s.name}({s.size})" for s in self.signals.values())
+        engine = self.info.get("engine")
+        return (f"<Result {self.status}: {span}" + (f", {engine} engine" if engine else "")
+                + f"; signals: {signals or '-'}>")
 
     def write_csv(self, path: str | Path) -> None:
         """All samples at full double precision (``%.17g`` round-trips every float64)."""

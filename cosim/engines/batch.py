@@ -53,7 +53,8 @@ class BatchResult:
         return iter(self.results)
 
     def stack(self, signal: str) -> np.ndarray:
-        """(variants, samples, width) of one recorded signal (every variant must have completed)."""
+        """(variants, samples, width) of one recorded signal, (variants, samples) of a scalar one
+        (every variant must have completed)."""
         return np.stack([r[signal] for r in self.results])
 
     def write_csv(self, path: str | Path) -> Path:

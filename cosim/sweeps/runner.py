@@ -73,7 +73,7 @@ def run_case(diagram: str, overrides: list[str], case: Case, metrics: dict[str, 
 def _samples(result, e):
     if str(e) in result.signals:
         return result[str(e)].reshape(len(result.time), -1)[:, 0]
-    return result[e.port_name][:, e.index or 0]
+    return result[e.port_name].reshape(len(result.time), -1)[:, e.index or 0]
 
 
 def case_row(row: dict[str, Any], columns: list[str]) -> list[str]:

@@ -21,14 +21,12 @@ from cosim.core.diagram import BlockDiagram
 from cosim.core.solvers import SOLVER_TABLEAUS
 from cosim.errors import CosimError
 from fmu.exporting.build import FmuSpec, FmuVariable, build_fmu
+from fmu.exporting.errors import ExportError
 from fmu.exporting.loops import Tear, loop_defines, torn_inputs
 from fmu.exporting.program import Links, c_assignments
+from fmu.exporting.time_events import TimeModes, is_timed_source, port_size, time_event_code
 
 __all__ = ["ExportError", "export_fmu", "fmu_ports", "plant_spec"]
-
-
-class ExportError(CosimError):
-    """A selection that has no exportable form; names the block and why."""
 
 
 @dataclass
@@ -63,60 +61,6 @@ class _BlockEvents:
     resets: list[tuple[sp.Symbol, sp.Expr]]
 
 
-def _port_size(diagram: BlockDiagram, block: str, port: str) -> int:
-    return next(p.size for p in diagram.blocks[block].input_ports() if p.name == port)
-
-
-def _is_timed_source(block) -> bool:
-    """A block without states or inputs whose outputs switch at given times (a ``Step``, run at
-    communication points by the master): exported with its switches as time events."""
-    return (block.sample_time.kind in ("fixed_in_minor_step", "continuous") and not block.initial_state().size
-            and not block.input_ports() and equations_of(block) is not None)
-
-
-class _TimeModes:
-    """The relations of time in a source's outputs (``time < t_step``) as modes: each changes only
-    at the time event where its relation flips, as a Modelica relation does, so that no solver
-    stage on either side of the switch sees the other value."""
-
-    def __init__(self, block: str, time: sp.Symbol) -> None:
-        self.block, self.time = block, time
-        self.modes: list[tuple[str, sp.Symbol, sp.Expr]] = []  # (FMU name, symbol, relation)
-        self.updates: list[sp.Expr] = []
-        self.thresholds: list[sp.Expr] = []
-
-    def held(self, expr: sp.Expr) -> sp.Expr:
-        """``expr`` with each relation of time replaced by its mode; ExportError where time
-        enters otherwise (a ramp, a sine: those are continuous blocks)."""
-        for relation in sorted(expr.atoms(sp.core.relational.Relational), key=sp.default_sort_key):
-            if self.time in relation.free_symbols:
-                expr = expr.xreplace({relation: sp.Gt(self._mode(relation), sp.Rational(1, 2))})
-        if self.time in expr.free_symbols:
-            raise ExportError(f"block '{self.block}': its output depends on time other than through switches at "
-                              "given times; run it continuous to export it")
-        return expr
-
-    def _mode(self, relation: sp.Expr) -> sp.Symbol:
-        for _, symbol, known in self.modes:
-            if known == relation:
-                return symbol
-        gap = sp.expand(relation.lhs - relation.rhs)
-        slope = sp.diff(gap, self.time)
-        if slope not in (1, -1) or self.time in (gap - slope * self.time).free_symbols:
-            raise ExportError(f"block '{self.block}': the switch {relation} is not at a given time")
-        symbol = sp.Symbol(f"{self.block}.time_mode{len(self.modes) + 1}", real=True)
-        self.modes.append((str(symbol), symbol, relation))
-        self.updates.append(sp.Piecewise((sp.Float(1.0), relation), (sp.Float(0.0), True)))
-        self.thresholds.append(-(gap - slope * self.time) / slope)  # the time where the relation flips
-        return symbol
-
-    def mode_list(self, values: dict[sp.Symbol, float]) -> list[tuple[str, sp.Symbol, float]]:
-        """The modes with their values at t = 0 (the parameters' ``values``)."""
-        at_start = {self.time: 0.0, **values}
-        return [(name, symbol, 1.0 if bool(relation.xreplace(at_start)) else 0.0)
-                for name, symbol, relation in self.modes]
-
-
 def _element_names(name: str, size: int) -> list[str]:
     return [name] if size == 1 else [f"{name}[{i + 1}]" for i in range(size)]
 
@@ -143,7 +87,7 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
         if equations_of(block) is None:
             raise ExportError(f"block '{name}' ({type(block).__name__}) has no exportable form: its equations are "
                               "Python code, not symbolic (no equations())")
-        if block.sample_time.kind not in ("continuous", "constant") and not _is_timed_source(block):
+        if block.sample_time.kind not in ("continuous", "constant") and not is_timed_source(block):
             raise ExportError(f"block '{name}' runs {block.sample_time}; only continuous blocks and sources that "
                               "switch at given times (Step) export")
     time = sp.Symbol("time", real=True)
@@ -151,7 +95,7 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
              if c.target.block in names and c.source.block in names}
     for c in feeds.values():  # one element of a vector output into a whole scalar input: a link of that element
         if c.target.index is not None or (c.source.index is not None and
-                                          _port_size(diagram, c.target.block, c.target.port) != 1):
+                                          port_size(diagram, c.target.block, c.target.port) != 1):
             raise ExportError(f"connection {c.source} -> {c.target}: connections into single elements of an input "
                               "inside the selection do not export yet (connect whole ports, or a source element to "
                               "a scalar input)")
@@ -211,7 +155,7 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
                 fresh = sp.Symbol(f"in.{element}", real=True)
                 subs[symbol] = fresh
                 composed.inputs.append((element, fresh, port.unit, port.description, float(value)))
-        timed = _TimeModes(name, time) if _is_timed_source(block) and block.sample_time.kind != "continuous" \
+        timed = TimeModes(name, time) if is_timed_source(block) and block.sample_time.kind != "continuous" \
             else None
         for port in block.output_ports():
             exprs = [sp.sympify(e).xreplace(subs) for e in eq.outputs[port.name]]
@@ -329,16 +273,6 @@ static int unit_apply_{b}(ModelInstance *M, const double *mn) {{
     return text
 
 
-def _time_event_code(c: _Composed, names: dict[sp.Symbol, sp.Expr]) -> str:
-    """model_time_events: the times at which the sources switch, from the parameters now (the
-    runtime schedules the earliest after the present as the FMU's next time event)."""
-    if not c.time_events:
-        return ""
-    return ("static void model_time_events(ModelInstance *M, double *te) {\n"
-            + c_assignments([f"te[{k}]" for k in range(len(c.time_events))], c.time_events, names,
-                            definitions=c.links.definitions) + "\n}\n")
-
-
 def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None = None,
                solver_step: float | None = None) -> FmuSpec:
     """The FmuSpec of the selected blocks (see the module docstring)."""
@@ -444,7 +378,7 @@ static void model_derivatives(ModelInstance *M) {{
                definitions=c.links.definitions)}
 }}
 {_event_code(c, names_c)}
-{_time_event_code(c, names_c)}
+{time_event_code(c.time_events, c.links, names_c)}
 static fmi2Status model_check(ModelInstance *M) {{
     int k;
     if (M->v.loopFailed) return fmi2Error;

@@ -29,8 +29,10 @@ import numpy as np
 
 from blocks.base import Block, ModelError, Port, SampleTime, SampleTimeError, State
 from fmu.importing.archive import ExtractedFmu, FmuError
+from fmu.importing.discrete_inputs import discrete_input_event, discrete_inputs_changed, discrete_starts
 from fmu.importing.instance import new_instance
 from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface, to_integer
+from fmu.importing.jacobians import directional_jacobians, jacobian_method, provides_jacobian
 from fmu.importing.logs import FmuLog, set_fmu_logging, status_text
 from fmu.importing.slave import model_handle, slave_handle
 from fmu.importing.state import fmu_restore, fmu_snapshot
@@ -300,33 +302,10 @@ class FmuBlock(Block):
             else:
                 setter(vrs, [convert(v) for v in value.tolist()])
 
-    def _discrete_starts(self) -> list[tuple | None]:
-        """What the FMU holds in each discrete input after initialisation: its start value."""
-        held: list[tuple | None] = []
-        for (_, _, convert), port, discrete in zip(self._setters, self.fmu_interface.inputs, self._discrete):
-            start = self._input_start(port) if discrete else None
-            held.append(None if start is None else tuple(convert(v) for v in start))
-        return held
-
-    def _discrete_inputs_changed(self, u) -> bool:
-        return any(discrete and self._held_discrete[i] != tuple(convert(v) for v in value.tolist())
-                   for i, (discrete, (_, _, convert), value) in enumerate(zip(self._discrete, self._setters, u)))
-
-    def _discrete_input_event(self, t: float, x: np.ndarray, u) -> None:
-        """A discrete input took a new value: the FMU's event at t (event mode, the discrete
-        inputs set, its discrete update until it settles, continuous-time mode). The inputs come
-        from upstream blocks, held over the step: the first evaluation that sees the new value is
-        the one at the step's start. States the update resets are handed to the master at the end
-        of the step (``on_step_completed``)."""
-        fmu = self._instance
-        fmu.enterEventMode()
-        self._set_inputs(u)
-        changed = self._event_iteration()
-        fmu.enterContinuousTimeMode()
-        self._indicators = self._event_indicators()
-        if changed and x.size:
-            self._reset_states = np.zeros(x.size)
-            self._get_states(self._reset_states)
+    # a discrete input's new value: an event of the FMU's own (fmu.importing.discrete_inputs)
+    _discrete_starts = discrete_starts
+    _discrete_inputs_changed = discrete_inputs_changed
+    _discrete_input_event = discrete_input_event
 
     def _read_outputs(self) -> list[list[float]]:
         if self._bulk is not None:
@@ -382,38 +361,10 @@ class FmuBlock(Block):
         except Exception as exc:
             raise self._error("getDerivatives", t, exc) from exc
 
-    @property
-    def jacobian_method(self) -> str:
-        return "FMU directional derivatives" if self._provides_jacobian() else "central differences"
-
-    def _provides_jacobian(self) -> bool:
-        iface = self.fmu_interface
-        me = iface.description.modelExchange
-        real = all(p.type in _REAL_TYPES for p in (*iface.inputs, *iface.outputs))
-        return (self.kind == "me" and iface.version.startswith("2") and me is not None
-                and bool(me.providesDirectionalDerivative) and real)
-
-    def jacobians(self, t, x, u):
-        """Exact (A, B, C, D) from fmi2GetDirectionalDerivative where the FMU provides it."""
-        if self._instance is None or not self._provides_jacobian():
-            return None
-        iface = self.fmu_interface
-        md = iface.description
-        unknowns = [d.variable.valueReference for d in md.derivatives]
-        unknowns += [vr for p in iface.outputs for vr in p.value_references]
-        knowns = [v.valueReference for v in iface.states] + [vr for p in iface.inputs for vr in p.value_references]
-        try:
-            self._sync(t, x, u)
-            columns = []
-            for j in range(len(knowns)):
-                seed = [0.0] * len(knowns)
-                seed[j] = 1.0
-                columns.append(self._instance.getDirectionalDerivative(unknowns, knowns, seed))
-        except Exception as exc:
-            raise self._error("getDirectionalDerivative", t, exc) from exc
-        J = np.array(columns, dtype=float).T
-        nx = len(iface.states)
-        return J[:nx, :nx], J[:nx, nx:], J[nx:, :nx], J[nx:, nx:]
+    # exact (A, B, C, D) from fmi2GetDirectionalDerivative where it is provided (fmu.importing.jacobians)
+    jacobian_method = property(jacobian_method)
+    _provides_jacobian = provides_jacobian
+    jacobians = directional_jacobians
 
     def update(self, t, x, u):
         try:
@@ -444,9 +395,9 @@ class FmuBlock(Block):
         return self.fmu_interface.n_event_indicators if self.kind == "me" else 0
 
     def has_state_events(self) -> bool:
-        """A model-exchange FMU: the master locates its state events and steps onto its time
-        events (which it may state without any event indicator: a Step inside)."""
-        return self.kind == "me"
+        """A model-exchange FMU with event indicators (its time events are then located too;
+        one without indicators has them handled at the first step end at or after them)."""
+        return self.kind == "me" and self.fmu_interface.n_event_indicators > 0
 
     def next_event_time(self) -> float:
         return self._next_event if self.kind == "me" else math.inf

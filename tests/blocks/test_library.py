@@ -120,7 +120,7 @@ def test_plugins_come_from_the_cosim_blocks_entry_point_group(monkeypatch, diagr
     monkeypatch.setattr(library, "entry_points", lambda group: [plugin] if group == library.ENTRY_POINT_GROUP else [])
     assert "ForcePlugin" in library.available_blocks()
     diagram = cosim.load(diagram_file("diagram: p\nblocks:\n  f: {type: ForcePlugin, params: {force: 3.0}}\n"))
-    assert diagram.simulate(t_end=0.01)["f.f"][-1, 0] == 3.0
+    assert diagram.simulate(t_end=0.01)["f.f"][-1] == 3.0
 
 
 def test_a_diagram_may_name_a_block_class_by_module_path(diagram_file):
@@ -128,5 +128,5 @@ def test_a_diagram_may_name_a_block_class_by_module_path(diagram_file):
         "diagram: p\nblocks:\n  f: {type: 'tests.cosim.plugin_blocks:ForceSource'}\n"
         "  probe: {type: 'tests.cosim.plugin_blocks:PositionProbe'}\n"))
     result = diagram.simulate(t_end=0.01)
-    assert result["probe.y"][-1, 0] == 0.0  # unconnected input with a default
+    assert result["probe.y"][-1] == 0.0  # unconnected input with a default
     assert result.unit("f.f") == "N"

@@ -12,7 +12,7 @@ import pytest
 import cosim
 from cosim.analysis.metrics import windowed_rms
 from cosim.errors import DiagramError
-from tests.conftest import DIAGRAMS, ROOT
+from tests.conftest import DIAGRAMS, ROOT, built_once
 
 STUDY = DIAGRAMS / "controller_study.yaml"
 BOUNDED = ["controller.normalise_inputs=true", "controller.bias=true", "controller.Gamma_n=0.2",
@@ -81,9 +81,10 @@ def test_a_block_type_is_swapped_from_the_command_line_and_a_stale_parameter_is_
 
 @pytest.fixture(scope="module")
 def controller_fmu(tmp_path_factory):
-    """The study's controller (normalised, bias, projection) exported alone, once for the module."""
-    return cosim.export_fmu(cosim.load(STUDY, BOUNDED), ["controller"],
-                            tmp_path_factory.mktemp("study") / "controller.fmu")
+    """The study's controller (normalised, bias, projection) exported alone, once for the session
+    (its export takes 40 s: one worker builds it, the other waits for it)."""
+    return built_once(tmp_path_factory, "study_controller.fmu",
+                      lambda path: cosim.export_fmu(cosim.load(STUDY, BOUNDED), ["controller"], path))
 
 
 def test_the_variants_export_as_an_fmu_that_runs_as_the_native_block(controller_fmu):

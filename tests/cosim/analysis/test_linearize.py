@@ -116,7 +116,7 @@ def test_the_operating_point_can_be_a_time_of_a_run_or_an_explicit_state():
     diagram = cosim.load(DIAGRAMS / "spring_mass.yaml")
     at_2 = linearize(diagram, ["force.y"], ["scale.y"], at=2.0)
     run = cosim.load(DIAGRAMS / "spring_mass.yaml").simulate(t_end=2.0)
-    assert at_2.linearization["operating_point"]["outputs"]["scale.y"] == pytest.approx(run["scale.y"][-1, 0])
+    assert at_2.linearization["operating_point"]["outputs"]["scale.y"] == pytest.approx(run["scale.y"][-1])
     assert at_2.linearization["operating_point"]["source"] == "simulation to t = 2 s"
     explicit = linearize(diagram, ["force.y"], ["scale.y"], at={"x": [0.5, 0.0]})
     assert explicit.linearization["operating_point"]["x"] == [0.5, 0.0]

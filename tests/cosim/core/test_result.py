@@ -43,3 +43,24 @@ def test_a_diverged_run_shows_where_it_stopped():
     result = cosim.load_text(UNSTABLE_DIAGRAM).simulate()
     assert result.status == "diverged"
     assert result.message in result._repr_html_() and "diverged" in result._repr_html_()
+
+
+def test_a_scalar_port_is_one_column_a_vector_port_a_matrix_an_element_one_column():
+    """As FMPy's results and python-control's squeezed SISO responses: ``result["surface.F_n"]``
+    plots and subtracts as (N,), never broadcasting (N, 1) against (N,) into (N, N)."""
+    result = cosim.load(DIAGRAMS / "gierlak2019.yaml").simulate(t_end=0.05)
+    n = len(result.time)
+    assert result["surface.F_n"].shape == (n,)
+    assert result["arm.q"].shape == (n, 2)
+    assert result["arm.q[1]"].shape == (n,)
+    assert np.array_equal(result["arm.q[1]"], result["arm.q"][:, 1])
+    assert (result["surface.F_n"] - result["arm.q[0]"]).shape == (n,)
+
+
+def test_repr_outside_jupyter_is_one_line_with_status_span_engine_and_signal_sizes():
+    result = cosim.load(DIAGRAMS / "spring_mass.yaml").simulate(t_end=1.0)
+    text = repr(result)
+    assert "\n" not in text and len(text) < 300
+    assert text.startswith("<Result completed: t = 0 .. 1 s, 1001 samples")
+    assert "plant.y" in text and "scale.y" in text and "engine" in text
+    assert "[" not in text  # no array printed

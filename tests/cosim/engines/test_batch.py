@@ -28,7 +28,7 @@ def test_a_seed_batch_on_the_compiled_engine_equals_runs_one_by_one():
         scale = np.maximum(np.abs(python.data).max(axis=0), 1e-300)
         assert np.max(np.abs(result.data - python.data) / scale) <= 1e-12
     assert not np.array_equal(batch[0]["controller.U_nn"], batch[1]["controller.U_nn"])
-    assert batch.stack("surface.F_n").shape == (4, 2001, 1)
+    assert batch.stack("surface.F_n").shape == (4, 2001)  # a scalar signal: (variants, samples)
 
 
 def test_keys_are_zipped_and_a_structural_change_compiles_its_own_library():
@@ -69,6 +69,6 @@ def test_cosim_run_batch_writes_one_row_per_variant(tmp_path, capsys):
     rows = list(csv.DictReader((tmp_path / "batch.csv").open()))
     assert [r["controller.seed"] for r in rows] == ["0", "1", "2"] and {r["status"] for r in rows} == {"completed"}
     second = cosim.read_results(tmp_path / "variant_0001")
-    assert float(rows[1]["final:surface.F_n"]) == second["surface.F_n"][-1, 0]
+    assert float(rows[1]["final:surface.F_n"]) == second["surface.F_n"][-1]
     assert main(["run", str(PAPER), "--out", str(tmp_path), "--batch", "controller.seed"]) == 2
     assert "expected block.param=start:stop" in capsys.readouterr().err

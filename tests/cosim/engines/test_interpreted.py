@@ -31,7 +31,7 @@ def exact_position(t: np.ndarray, t_step: float = 1.0, force: float = 2.0) -> np
 
 def relative_error(result: cosim.Result, signal: str) -> float:
     exact = exact_position(result.time)
-    return float(np.max(np.abs(result[signal][:, 0] - exact)) / np.max(np.abs(exact)))
+    return float(np.max(np.abs(result[signal] - exact)) / np.max(np.abs(exact)))
 
 
 @pytest.mark.parametrize("name, signal", [("spring_mass", "plant.y"), ("spring_mass_integrators", "position.y")])
@@ -45,8 +45,8 @@ def test_mass_spring_damper_matches_the_matrix_exponential_with_fourth_order_con
 
 @pytest.mark.parametrize("solver, order", [("euler", 1), ("heun", 2)])
 def test_lower_order_solvers_converge_at_their_order(solver, order):
-    errors = [relative_error(cosim.load(DIAGRAMS / "spring_mass.yaml").simulate(step=h, solver=solver), "plant.y")
-              for h in (1e-3, 5e-4)]
+    errors = [relative_error(cosim.load(DIAGRAMS / "spring_mass.yaml").simulate(t_end=4.0, step=h, solver=solver),
+                             "plant.y") for h in (1e-3, 5e-4)]
     assert errors[0] / errors[1] == pytest.approx(2.0**order, rel=0.15)
 
 
@@ -65,7 +65,7 @@ simulation: {t_end: 0.1, step: 0.001}
 
 def test_a_discrete_block_with_period_ten_steps_holds_its_output_between_hits():
     result = cosim.load_text(SAMPLED).simulate()
-    held, wave = result["hold.y"][:, 0], result["wave.y"][:, 0]
+    held, wave = result["hold.y"], result["wave.y"]
     for k in range(len(result.time)):
         hit = (k // 10) * 10
         assert held[k] == wave[hit]
@@ -74,7 +74,7 @@ def test_a_discrete_block_with_period_ten_steps_holds_its_output_between_hits():
 
 def test_a_unit_delay_outputs_the_input_of_the_previous_hit():
     result = cosim.load_text(SAMPLED).simulate()
-    delayed, wave = result["delay.y"][:, 0], result["wave.y"][:, 0]
+    delayed, wave = result["delay.y"], result["wave.y"]
     assert np.all(delayed[:10] == 5.0)
     for k in range(10, len(result.time)):
         assert delayed[k] == wave[(k // 10 - 1) * 10]
@@ -90,7 +90,7 @@ connections: [[ramp_rate.y, integral.u]]
 simulation: {t_end: 1.0, step: 0.01}
 """
     result = cosim.load_text(text).simulate()
-    y = result["integral.y"][:, 0]
+    y = result["integral.y"]
     expected, x = [], 0.0
     for k in range(len(result.time)):
         expected.append(x)

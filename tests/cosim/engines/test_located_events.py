@@ -94,8 +94,8 @@ simulation: {t_end: 6.0, step: 0.1}
                   epsabs=1e-14)[0] for end in t]
     located = cosim.load_text(text).simulate()
     evaluated = cosim.load_text(text.replace("upper: 0.5}", "upper: 0.5, zero_crossings: false}")).simulate()
-    assert np.max(np.abs(located["integral.y"][:, 0] - exact)) < 2e-8  # RK4 on the smooth pieces: 8e-9
-    assert np.max(np.abs(evaluated["integral.y"][:, 0] - exact)) > 1e-5
+    assert np.max(np.abs(located["integral.y"] - exact)) < 2e-8  # RK4 on the smooth pieces: 8e-9
+    assert np.max(np.abs(evaluated["integral.y"] - exact)) > 1e-5
     assert located.info["events"] >= 3
     runs = {engine: cosim.load_text(text).simulate(engine=engine) for engine in ENGINES}
     assert all(np.array_equal(r.data, runs["interpreted"].data) for r in runs.values())

@@ -45,7 +45,7 @@ def test_a_bouncing_ball_at_a_10_ms_step_follows_the_exact_solution_over_four_bo
     located = [row[0] for row in result.info["event_log"]]
     assert np.max(np.abs(np.array(located) - times[:4])) <= 1e-9
     height = np.array([exact_height(t, times, speeds) for t in result.time])
-    assert np.max(np.abs(result["ball.h"][:, 0] - height)) <= 1e-8
+    assert np.max(np.abs(result["ball.h"] - height)) <= 1e-8
     assert np.array_equal(result.time, np.arange(201) * 0.01)  # the grid did not move
 
 

@@ -25,7 +25,7 @@ simulation: {{t_end: 10.0, step: 0.001}}
 """)
         result = cosim.run(path)
         assert result.status == "completed"
-        assert np.max(np.abs(result["plant.position"][:, 0] - result["native.y"][:, 0])) <= 1e-8
+        assert np.max(np.abs(result["plant.position"] - result["native.y"])) <= 1e-8
         assert np.ptp(result["native.y"]) > 0.1
 
 
@@ -67,7 +67,7 @@ simulation: {{t_end: 3.0, step: 0.001}}
     with cosim.load(path) as diagram:
         assert diagram.blocks["plant"].kind == "cs"
         result = diagram.simulate()
-    x_fmu, x_native = result["plant.position"][:, 0], result["native.y"][:, 0]
+    x_fmu, x_native = result["plant.position"], result["native.y"][:, 0]
     assert np.max(np.abs(x_fmu - x_native)) <= 1e-10
     assert abs(x_fmu[-1] - 0.2 * 50 / 90) < 5e-3  # settles to r kp / (k + kp)
 
@@ -104,7 +104,7 @@ connections: [[one.y, lag.u]]
 simulation: {{t_end: 1.0, step: 0.01}}
 """))
     k = np.arange(len(result.time))
-    assert result["lag.y"][:, 0] == pytest.approx(1.0 - (1.0 - 0.001 / 0.25) ** (10 * k), rel=1e-12)
+    assert result["lag.y"] == pytest.approx(1.0 - (1.0 - 0.001 / 0.25) ** (10 * k), rel=1e-12)
 
 
 def test_direct_feedthrough_of_an_fmu_is_ordered_between_native_blocks(fmus, fmu_diagram):
@@ -121,11 +121,11 @@ simulation: {{t_end: 1.0, step: 0.01}}
         assert diagram.order.index("wave") < diagram.order.index("lag") < diagram.order.index("scale")
         assert diagram.blocks["lag"].feedthrough() == {"y": ("u",)}
         result = diagram.simulate()
-    wave, y = result["wave.y"][:, 0], result["lag.y"][:, 0]
+    wave, y = result["wave.y"], result["lag.y"]
     assert y[0] == pytest.approx(2.0 * wave[0]) and y[25] != pytest.approx(2.0 * wave[24])
     x = y - 2.0 * wave  # the state part, without the same-instant feedthrough
     assert np.all(np.abs(np.diff(x)) < 0.011)  # x is smooth: the feedthrough was not delayed
-    assert np.array_equal(result["scale.y"][:, 0], 10.0 * y)
+    assert np.array_equal(result["scale.y"], 10.0 * y)
 
 
 def test_a_loop_through_fmu_feedthrough_is_solved_and_with_loop_solver_none_refused(fmus, fmu_diagram):
@@ -162,13 +162,12 @@ simulation: {{t_end: 1.0, step: 0.001}}
 """)
     result = cosim.run(path)
     assert result["tick.y"][-1].tolist() == [-3 * 1.5, -0.5]  # gain -2.5 -> -3 (halves away from zero)
-    assert result["tick.positive"][-1, 0] == 0.0  # Boolean output as float: w[2] < 0
-    count = result["tick.count"][:, 0]
+    assert result["tick.positive"][-1] == 0.0  # Boolean output as float: w[2] < 0
+    count = result["tick.count"]
     t = result.time
-    # enabled (0.3 is nonzero, so true) from 0.25 s: time events at 0.3, 0.4, ..., 1.0 add 8; each
-    # is stepped onto where the FMU states it: 0.1 + 0.1 + 0.1 = 0.30000000000000004, after the grid's 0.3
+    # enabled (0.3 is nonzero, so true) from 0.25 s: time events at 0.3, 0.4, ..., 1.0 add 8
     assert count[t < 0.3].max() == 3 and count[-1] == 3 + 8
-    assert count[np.searchsorted(t, 0.3)] == 3 and count[np.searchsorted(t, 0.3) + 1] == 4
+    assert count[np.searchsorted(t, 0.3)] == 4 and count[np.searchsorted(t, 0.3) - 1] == 3
 
 
 def test_fmi3_arrays_form_vector_ports_in_both_interfaces(fmus, fmu_diagram):
@@ -186,8 +185,8 @@ simulation: {{t_end: 1.0, step: 0.001}}
         assert ports == {"u": (2, "N"), "on": (1, None)}
         result = diagram.simulate()
     assert result["me.y"][-1].tolist() == [2.0, -8.0] and result["cs.y"][-1].tolist() == [3.0, -12.0]
-    assert result["me.x"][-1, 0] == pytest.approx(1 - np.exp(-1.0), abs=1e-12)
-    assert result["cs.count"][-1, 0] == 7.0
+    assert result["me.x"][-1] == pytest.approx(1 - np.exp(-1.0), abs=1e-12)
+    assert result["cs.count"][-1] == 7.0
 
 
 def test_the_same_fmu_twice_is_two_instances(fmus, fmu_diagram):
@@ -204,7 +203,7 @@ simulation: {{t_end: 2.0, step: 0.001}}
         result = diagram.simulate()
     omega = lambda k: np.sqrt(k - 0.04)  # noqa: E731  (damped natural frequency, m = 1, d = 0.4)
     for name, k in (("soft", 10.0), ("stiff", 90.0)):
-        x = result[f"{name}.position"][:, 0]
+        x = result[f"{name}.position"]
         expected = 0.1 * np.exp(-0.2 * result.time) * (np.cos(omega(k) * result.time)
                                                         + 0.2 / omega(k) * np.sin(omega(k) * result.time))
         assert np.max(np.abs(x - expected)) < 1e-8

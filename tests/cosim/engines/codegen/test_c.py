@@ -114,7 +114,7 @@ simulation: {t_end: 2.0, step: 0.001}
     compiled, interpreted = diagram.simulate(), diagram.simulate(engine="interpreted")
     assert compiled.info["engine"] == "compiled"
     assert scaled_difference(compiled, interpreted) <= 1e-12
-    assert np.allclose(compiled["second.y"][:, 0], -3.0 * compiled["arm.q"][:, 1], rtol=1e-15)
+    assert np.allclose(compiled["second.y"], -3.0 * compiled["arm.q"][:, 1], rtol=1e-15)
     assert np.array_equal(diagram.simulate(engine="python").data, compiled.data)
 
 

@@ -69,4 +69,4 @@ def test_a_held_block_whose_rates_read_an_input_its_outputs_do_not_computes_them
     assert controller.rates_first is None and controller.derivatives.reduced
     results = [diagram.simulate(engine=e) for e in ("interpreted", "compiled", "python")]
     assert all(np.array_equal(r.data, results[0].data) for r in results)
-    assert results[0]["controller.y"][-1, 0] != 0.0
+    assert results[0]["controller.y"][-1] != 0.0
