@@ -25,7 +25,7 @@ def _open_files() -> set[str]:
     return out
 
 
-def test_a_thousand_load_simulate_free_cycles(fmus, fmu_diagram):
+def test_a_thousand_load_simulate_free_cycles(fmus, fmu_diagram, tmp_path, monkeypatch):
     path = fmu_diagram(f"""
 diagram: endurance
 blocks:
@@ -35,7 +35,10 @@ connections: [[force.y, plant.F]]
 simulation: {{t_end: 0.01, step: 0.001}}
 """)
     text = Path(path).read_text()
-    leftovers_before = set(Path(tempfile.gettempdir()).glob("cosim-fmu-*"))
+    # this process's extractions in a folder of its own (another xdist worker's FMUs come and go in /tmp)
+    own = tmp_path / "tmp"
+    own.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(own))
     samples = {}
     for cycle in range(1000):
         Path(path).write_text(text.replace("INTERFACE", "me" if cycle % 2 else "cs"))
@@ -47,6 +50,6 @@ simulation: {{t_end: 0.01, step: 0.001}}
     (rss_100, files_100), (rss_1000, files_1000) = samples[99], samples[999]
     assert rss_1000 - rss_100 < 16.0, (rss_100, rss_1000)
     assert len(files_1000) <= len(files_100), files_1000 - files_100
-    assert set(Path(tempfile.gettempdir()).glob("cosim-fmu-*")) <= leftovers_before
+    assert not list(own.glob("cosim-fmu-*"))
     print(f"RSS after 100 cycles {rss_100:.1f} MiB, after 1000 {rss_1000:.1f} MiB; "
           f"open files {len(files_100)} -> {len(files_1000)}")
