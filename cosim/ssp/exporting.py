@@ -28,6 +28,8 @@ __all__ = ["export_ssp"]
 
 COSIM_NS = "https://github.com/robot-cosim/ssp"  # our annotation (the step and solver of the diagram)
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+#: OMSimulator's annotations (it matches the prefix ``oms`` literally; Model.cpp, getSystemType)
+OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 _BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 IMPLEMENTATIONS = {"any": "any", "me": "ModelExchange", "cs": "CoSimulation"}
 
@@ -49,6 +51,7 @@ class _Component:
         self.connectors: list[tuple[str, str, str | None]] = []  # name, kind, unit
         self.parameters: list[tuple[str, str, object]] = []  # name, type, value
         self.element: dict[tuple[str, str], list[str]] = {}  # (block, port) -> FMU variable names
+        self.tolerance: str | None = None  # its DefaultExperiment's relative tolerance
 
 
 def _exported_interface(fmu: Path) -> FmuInterface:
@@ -63,6 +66,8 @@ def _read_fmu(component: _Component, interface: FmuInterface, ports: dict[tuple[
               block: FmuBlock | None) -> None:
     """The component's connectors, the FMU variables of each (block, port) and its parameters:
     the exported FMU's by ``ports``; an FMU block's as the block reads it, with the values it is given."""
+    experiment = interface.description.defaultExperiment
+    component.tolerance = getattr(experiment, "tolerance", None) if experiment is not None else None
     for port in (*interface.inputs, *interface.outputs):
         kind = "input" if port in interface.inputs else "output"
         for v in port.variables:
@@ -104,7 +109,7 @@ def _units(components: list[_Component]) -> dict[str, tuple[float, tuple[int, ..
 def _ssd(diagram: BlockDiagram, components: list[_Component], version: str) -> etree._Element:
     root = etree.Element(f"{{{NS['ssd']}}}SystemStructureDescription",
                          nsmap={"ssd": NS["ssd"], "ssc": NS["ssc"], "ssv": NS["ssv"], "cosim": COSIM_NS,
-                                "osp": OSP_NS})
+                                "osp": OSP_NS, "oms": OMS_NS})
     root.set("version", version)
     root.set("name", diagram.name)
     root.set("generationTool", f"robot-cosim {__version__}")
@@ -142,6 +147,7 @@ def _ssd(diagram: BlockDiagram, components: list[_Component], version: str) -> e
                endElement=target.name, endConnector=end)
     if not len(connections):  # the schema's Connections holds one Connection or more: none, no element
         system.remove(connections)
+    _oms_system_annotation(system, components, diagram.simulation.step)
     if units:
         declared = _e("ssd", "Units", root)
         for name, (factor, dims) in units.items():
@@ -160,6 +166,23 @@ def _ssd(diagram: BlockDiagram, components: list[_Component], version: str) -> e
     osp = _e("ssc", "Annotation", annotations, type="com.opensimulationplatform")
     _e(OSP_NS, "FixedStepAlgorithm", _e(OSP_NS, "Algorithm", osp), baseStepSize=_number(sim.step))
     return root
+
+
+def _oms_system_annotation(system: etree._Element, components: list[_Component], step: float) -> None:
+    """OMSimulator's system kind, which it reads from its own annotation only (the first of the
+    system's): model-exchange components in a strongly coupled system under CVODE at the FMUs'
+    tolerance (their DefaultExperiment's; the strictest), at most our step between its outputs;
+    otherwise a weakly coupled one stepped at our step."""
+    annotation = _e("ssc", "Annotation", _e("ssd", "Annotations", system), type="org.openmodelica")
+    information = _e(OMS_NS, "SimulationInformation", _e(OMS_NS, "Annotations", annotation))
+    tolerances = [float(c.tolerance) for c in components if c.tolerance]
+    tolerance = _number(min(tolerances, default=1e-10))  # (as our exported FMUs with events state it)
+    if components and all(c.implementation == "ModelExchange" for c in components):
+        _e(OMS_NS, "VariableStepSolver", information, description="cvode", relativeTolerance=tolerance,
+           minimumStepSize="1e-12", maximumStepSize=_number(step), initialStepSize=_number(min(step, 1e-6)))
+    else:
+        _e(OMS_NS, "FixedStepMaster", information, description="oms-ma", stepSize=_number(step),
+           relativeTolerance=tolerance)
 
 
 def _ssv(components: list[_Component], version: str) -> etree._Element:
