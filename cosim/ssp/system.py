@@ -190,7 +190,8 @@ class _Reader:
         where = self.at(connection)
         nodes = []
         for end in ("start", "end"):
-            element, connector = connection.get(f"{end}Element"), connection.get(f"{end}Connector")
+            # (an empty or absent element: the enclosing system's own connector, as OMSimulator writes it)
+            element, connector = connection.get(f"{end}Element") or None, connection.get(f"{end}Connector")
             owner = path if element is None else (*path, element)
             if element is not None and owner not in self.components and not any(
                     node[0] == owner for node in self.system_connectors):

@@ -83,7 +83,11 @@ def test_a_linear_transformation_and_a_unit_conversion_apply_to_a_connection(tin
     assert np.max(np.abs(result["gain.y"][1:].ravel() - 3.0 * expected_u[:-1])) <= 1e-9
 
 
-def test_a_nested_system_passes_signals_through_its_connectors_and_takes_mapped_parameters(tiny_ssp, tmp_path):
+@pytest.mark.parametrize("system_side", [None, ""], ids=["element absent", "element empty (OMSimulator)"])
+def test_a_nested_system_passes_signals_through_its_connectors_and_takes_mapped_parameters(tiny_ssp, tmp_path,
+                                                                                          system_side):
+    """The system's own connector is the end without an element: the attribute left out, as the
+    standard says, or empty, as OMSimulator writes it."""
     folder, tree = unpacked(tiny_ssp, tmp_path / "n")
     top = first(tree, "System")
     elements = top.find(f"{SSD}Elements")
@@ -94,8 +98,11 @@ def test_a_nested_system_passes_signals_through_its_connectors_and_takes_mapped_
         etree.SubElement(etree.SubElement(connectors, f"{SSD}Connector", name=name, kind=kind), f"{SSC}Real")
     etree.SubElement(inner, f"{SSD}Elements").append(gain)
     inner_links = etree.SubElement(inner, f"{SSD}Connections")
-    etree.SubElement(inner_links, f"{SSD}Connection", startConnector="u_in", endElement="gain", endConnector="u")
-    etree.SubElement(inner_links, f"{SSD}Connection", startElement="gain", startConnector="y", endConnector="y_out")
+    own = {} if system_side is None else {"startElement": system_side}
+    etree.SubElement(inner_links, f"{SSD}Connection", **own, startConnector="u_in", endElement="gain", endConnector="u")
+    own = {} if system_side is None else {"endElement": system_side}
+    etree.SubElement(inner_links, f"{SSD}Connection", startElement="gain", startConnector="y", endConnector="y_out",
+                     **own)
     link = top.find(f"{SSD}Connections")[0]
     link.set("endElement", "sub")
     link.set("endConnector", "u_in")
