@@ -52,8 +52,8 @@ def _converted(value: Quantity, variable: Any, units: dict, where: str) -> float
     def si(unit: str) -> tuple[float, float, tuple]:
         if unit in units:
             return units[unit]
-        try:
-            factor, dims = parse_unit(unit)
+        try:  # ('[m]': a unit in brackets, as the SSVs OMSimulator's test suite carries write it)
+            factor, dims = parse_unit(unit[1:-1] if unit.startswith("[") and unit.endswith("]") else unit)
         except UnitError:
             raise SspError(f"{where}: unit '{value.unit}' cannot be converted to '{target}' "
                            f"(define both in the SSD's Units)") from None

@@ -295,8 +295,13 @@ class _Reader:
 
     def _document(self, binding: etree._Element, child: str, attribute_owner: etree._Element,
                   where: str) -> tuple[etree._Element | None, str]:
+        """The document a binding names (``source``) or holds inline: ``ssd:ParameterValues``
+        wraps its ``ssv:ParameterSet``; ``ssd:ParameterMapping`` holds ``ssm:ParameterMapping``
+        itself (``child``)."""
         inline = binding.find(child, NS)
         if inline is not None:
+            if _local(inline) == "ParameterMapping":
+                return inline, self.label
             inner = next(iter(inline), None)
             if inner is None:
                 return None, self.label
@@ -333,13 +338,15 @@ class _Reader:
             values[p.get("name")] = (value, where)
         return values
 
-    def _mapping(self, mapping: etree._Element, label: str) -> dict[str, tuple[str, Any]]:
-        entries = {}
+    def _mapping(self, mapping: etree._Element, label: str) -> dict[str, list[tuple[str, Any]]]:
+        """Each source parameter's targets (one parameter may set several, as OMSimulator maps one
+        value onto inputs and parameters alike), each with its transformation."""
+        entries: dict[str, list[tuple[str, Any]]] = {}
         for entry in mapping.iterfind("ssm:MappingEntry", NS):
             transform = next(iter(entry), None)
             if transform is not None and _local(transform) not in ("LinearTransformation", "Annotations"):
                 raise self.refuse(transform, "only linear transformations are applied in parameter mappings", label)
-            entries[entry.get("source")] = (entry.get("target"), transform)
+            entries.setdefault(entry.get("source"), []).append((entry.get("target"), transform))
         return entries
 
     def _apply_bindings(self) -> None:
@@ -352,6 +359,7 @@ class _Reader:
             if values_root is None:
                 continue
             values = self._values(values_root, values_label)
+            unmapped: set[str] = set()  # under a mapping: the parameters it has no entry for
             mapping_element = binding.find("ssd:ParameterMapping", NS)
             if mapping_element is not None:
                 mapping_root, mapping_label = self._document(mapping_element, "ssm:ParameterMapping",
@@ -359,20 +367,26 @@ class _Reader:
                 if mapping_root is not None and _local(mapping_root) == "ParameterMapping":
                     mapping = self._mapping(mapping_root, mapping_label)
                     mapped = {}
-                    for name, (value, at) in values.items():
-                        target, transform = mapping.get(name, (name, None))
-                        if transform is not None and _local(transform) == "LinearTransformation":
-                            factor = _float(transform, "factor", 1.0, mapping_label)
-                            offset = _float(transform, "offset", 0.0, mapping_label)
-                            value = (Quantity(factor * value.value + offset, value.unit)
-                                     if isinstance(value, Quantity) else factor * value + offset)
-                        mapped[target] = (value, at)
+                    for name, (given, at) in values.items():
+                        if name not in mapping:
+                            unmapped.add(name)
+                        for target, transform in mapping.get(name, [(name, None)]):
+                            value = given
+                            if transform is not None and _local(transform) == "LinearTransformation":
+                                factor = _float(transform, "factor", 1.0, mapping_label)
+                                offset = _float(transform, "offset", 0.0, mapping_label)
+                                value = (Quantity(factor * value.value + offset, value.unit)
+                                         if isinstance(value, Quantity) else factor * value + offset)
+                            mapped[target] = (value, at)
                     values = mapped
             prefix = binding.get("prefix") or ""
             for name, (value, at) in values.items():
-                self._set(scope, prefix + name, value, at)
+                # under a mapping, a parameter it does not map applies by name where that names
+                # something, and is left out where it does not (the mapping selects; OMSimulator's
+                # SSVs carry whole product data sets of which a mapping uses a few)
+                self._set(scope, prefix + name, value, at, optional=name in unmapped)
 
-    def _set(self, scope: tuple[str, ...], name: str, value: Any, where: str) -> None:
+    def _set(self, scope: tuple[str, ...], name: str, value: Any, where: str, optional: bool = False) -> None:
         if scope in self.components:
             self._set_variable(self.components[scope], name, value, where)
             return
@@ -389,6 +403,8 @@ class _Reader:
                        if self._feeds(systems[full], (owner, conn))]
             for owner, conn in targets:
                 self._set_variable(self.components[owner], conn, value, where)
+            return
+        if optional:
             return
         raise SspError(f"{where}: parameter '{name}' names no component variable or system connector "
                        f"(in '{dotted or 'the top system'}')")

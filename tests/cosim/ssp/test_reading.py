@@ -128,6 +128,41 @@ def test_a_nested_system_passes_signals_through_its_connectors_and_takes_mapped_
     assert np.max(np.abs(result["sub__gain.y"].ravel()[1:] - 11.0 * y[:-1])) <= 1e-12
 
 
+def test_an_inline_mapping_sets_several_targets_from_one_value_and_leaves_out_what_it_does_not_map(tiny_ssp,
+                                                                                                     tmp_path):
+    """OMSimulator's forms: a mapping held inline, one parameter mapped onto several variables, a
+    parameter set of which the mapping uses a part (the rest names nothing: left out under a
+    mapping), units in brackets ('[m]')."""
+    folder, tree = unpacked(tiny_ssp, tmp_path / "m")
+    top = first(tree, "System")
+    binding = etree.SubElement(top.find(f"{SSD}ParameterBindings"), f"{SSD}ParameterBinding")
+    values = etree.fromstring(
+        '<ssd:ParameterValues xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+        'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"><ssv:ParameterSet version="1.0" '
+        'name="product"><ssv:Parameters>'
+        '<ssv:Parameter name="level"><ssv:Real value="4.0"/></ssv:Parameter>'
+        '<ssv:Parameter name="rate"><ssv:Real unit="[Hz]" value="2.0"/></ssv:Parameter>'
+        '<ssv:Parameter name="product.part.radius"><ssv:Real unit="[m]" value="0.005"/></ssv:Parameter>'
+        '</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues>')
+    mapping = etree.fromstring(
+        '<ssd:ParameterMapping xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+        'xmlns:ssm="http://ssp-standard.org/SSP1/SystemStructureParameterMapping" '
+        'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"><ssm:ParameterMapping version="1.0">'
+        '<ssm:MappingEntry source="level" target="gain.gain.k"/>'
+        '<ssm:MappingEntry source="level" target="source.source.amplitude">'
+        '<ssc:LinearTransformation factor="0.25" offset="0.0"/></ssm:MappingEntry>'
+        '<ssm:MappingEntry source="rate" target="source.source.frequency_hz"/>'
+        '</ssm:ParameterMapping></ssd:ParameterMapping>')
+    binding.extend([values, mapping])
+    with cosim.load(save(tree, folder)) as diagram:
+        parameters = diagram.block_parameters()
+        result = diagram.simulate()
+    assert parameters["gain"]["gain.k"] == 4.0 and parameters["source"]["source.amplitude"] == 1.0
+    assert parameters["source"]["source.frequency_hz"] == 2.0  # 2 [Hz]
+    assert np.max(np.abs(result["source.y"] - np.sin(2 * np.pi * 2.0 * result.time))) <= 1e-12
+    assert np.max(np.abs(result["gain.y"][1:] - 4.0 * result["source.y"][:-1])) <= 1e-12
+
+
 def bad(tiny_ssp, tmp_path, edit):
     folder, tree = unpacked(tiny_ssp, tmp_path / "bad")
     edit(folder, tree)
