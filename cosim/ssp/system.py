@@ -112,6 +112,9 @@ class _Reader:
         self.components: dict[tuple[str, ...], Component] = {}
         self.system_connectors: dict[Node, Connector] = {}
         self.drivers: dict[Node, tuple[Node, float, float, bool, str]] = {}
+        #: component variables given their value through a connection from a system connector:
+        #: the connection decides them, a value given to them directly does not (OMSimulator's rule)
+        self.through_connections: set[Node] = set()
         self.bindings: list[tuple[int, int, tuple[str, ...], etree._Element, Path]] = []
 
     def at(self, element: etree._Element, label: str | None = None) -> str:
@@ -388,14 +391,17 @@ class _Reader:
 
     def _set(self, scope: tuple[str, ...], name: str, value: Any, where: str, optional: bool = False) -> None:
         if scope in self.components:
-            self._set_variable(self.components[scope], name, value, where)
+            if (scope, name) not in self.through_connections:
+                self._set_variable(self.components[scope], name, value, where)
             return
         dotted = ".".join(scope)
         full = f"{dotted}.{name}" if dotted else name
         owners = sorted((c for c in self.components.values() if full.startswith(c.dotted + ".")),
                         key=lambda c: len(c.dotted), reverse=True)
         if owners:
-            self._set_variable(owners[0], full[len(owners[0].dotted) + 1:], value, where)
+            variable = full[len(owners[0].dotted) + 1:]
+            if (owners[0].path, variable) not in self.through_connections:
+                self._set_variable(owners[0], variable, value, where)
             return
         systems = {".".join(p) + ("." if p else "") + n: (p, n) for (p, n) in self.system_connectors}
         if full in systems:
@@ -403,6 +409,7 @@ class _Reader:
                        if self._feeds(systems[full], (owner, conn))]
             for owner, conn in targets:
                 self._set_variable(self.components[owner], conn, value, where)
+                self.through_connections.add((owner, conn))
             return
         if optional:
             return

@@ -75,3 +75,36 @@ def test_omsimulator_dc_motor_nested_systems_with_units_runs():
     step and no numbers to compare (FMPy cannot read it: SSP 2.0, system-level connections)."""
     values = final("dcmotor", ["simulation.step=0.001", "simulation.t_end=10"])
     assert all(np.isfinite(v) for v in values.values())
+
+
+def _omsimulator_references() -> dict[str, list[tuple[str, float, float]]]:
+    """tests/cosim/ssp/references/omsimulator_final_values.csv: the final values OMSimulator
+    v3.0.0.post111 gives (`OMSimulator NAME.ssp --resultFile=NAME.csv`, its defaults) for the SSPs
+    of its test suite (`testsuite/resources/*.ssp`, made by `make -C testsuite/resources`) that it
+    runs without an error and we run; the signals both results have."""
+    import csv
+
+    out: dict[str, list[tuple[str, float, float]]] = {}
+    with open(Path(__file__).parent / "references" / "omsimulator_final_values.csv") as stream:
+        for row in csv.DictReader(stream):
+            out.setdefault(row["ssp"], []).append((row["signal"], float(row["time_s"]), float(row["omsimulator"])))
+    return out
+
+
+OMS_REFERENCES = _omsimulator_references()
+
+
+@pytest.mark.parametrize("ssp", sorted(OMS_REFERENCES))
+def test_omsimulators_test_ssps_end_where_omsimulator_ends(ssp):
+    """Parameters through system connectors (a connection from one decides the variable, as in
+    OMSimulator: import_export_parameters* give addP.y = -20 x 30 = -600, not -20 x 10), top-level
+    parameters, and embrace's five co-simulation FMUs with a partial parameter mapping (within
+    1e-4 relative: OMSimulator's master and step are not ours)."""
+    if not (FOLDER / ssp).is_file():
+        pytest.skip(f"{FOLDER / ssp} is not there (OMSimulator's testsuite/resources/{ssp})")
+    references = OMS_REFERENCES[ssp]
+    with cosim.load(FOLDER / ssp, [f"simulation.t_end={references[0][1]:g}"]) as diagram:
+        result = diagram.simulate()
+    assert result.status == "completed" and result.time[-1] == pytest.approx(references[0][1])
+    for signal, _, expected in references:
+        assert float(np.atleast_1d(result[signal])[-1]) == pytest.approx(expected, rel=1e-4, abs=1e-9), signal
