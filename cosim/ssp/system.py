@@ -408,13 +408,28 @@ class _Reader:
             targets = [(owner, conn) for owner, c in self.components.items() for conn in c.connectors
                        if self._feeds(systems[full], (owner, conn))]
             for owner, conn in targets:
-                self._set_variable(self.components[owner], conn, value, where)
+                self._set_variable(self.components[owner], conn, self._carried(systems[full], (owner, conn), value),
+                                   where)
                 self.through_connections.add((owner, conn))
             return
         if optional:
             return
         raise SspError(f"{where}: parameter '{name}' names no component variable or system connector "
                        f"(in '{dotted or 'the top system'}')")
+
+    def _carried(self, source: Node, node: Node, value: Any) -> Any:
+        """``value`` at ``source`` as it reaches ``node``: each connection's linear transformation
+        on the way applied, the one nearest the source first (target = factor source + offset)."""
+        chain = []
+        for upstream, _fed, factor, offset, *_ in self._upstream(node):
+            chain.append((factor, offset))
+            if upstream == source:
+                break
+        for factor, offset in reversed(chain):
+            value = (Quantity(factor * value.value + offset, value.unit) if isinstance(value, Quantity)
+                     else factor * value + offset if isinstance(value, (int, float)) and not isinstance(value, bool)
+                     else value)
+        return value
 
     def _feeds(self, source: Node, node: Node) -> bool:
         return any(upstream == source for upstream, *_ in self._upstream(node))

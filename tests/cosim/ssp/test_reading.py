@@ -163,6 +163,30 @@ def test_an_inline_mapping_sets_several_targets_from_one_value_and_leaves_out_wh
     assert np.max(np.abs(result["gain.y"][1:] - 4.0 * result["source.y"][:-1])) <= 1e-12
 
 
+def test_a_parameter_bound_to_a_system_connector_reaches_the_fmu_through_the_connections_transformation(
+        tiny_ssp, tmp_path):
+    """k_top = 3 at the system, connected to gain.k with factor 2 and offset 1: gain.k = 7, over
+    the value the parameter set gives gain.k itself (the connection decides)."""
+    folder, tree = unpacked(tiny_ssp, tmp_path / "p")
+    top = first(tree, "System")
+    connectors = top.find(f"{SSD}Connectors")
+    if connectors is None:
+        connectors = etree.Element(f"{SSD}Connectors")
+        top.insert(0, connectors)
+    etree.SubElement(etree.SubElement(connectors, f"{SSD}Connector", name="k_top", kind="parameter"), f"{SSC}Real")
+    gain = next(c for c in top.find(f"{SSD}Elements") if c.get("name") == "gain")
+    etree.SubElement(etree.SubElement(gain.find(f"{SSD}Connectors"), f"{SSD}Connector", name="gain.k",
+                                      kind="parameter"), f"{SSC}Real")
+    link = etree.SubElement(top.find(f"{SSD}Connections"), f"{SSD}Connection", startElement="",
+                            startConnector="k_top", endElement="gain", endConnector="gain.k")
+    etree.SubElement(link, f"{SSC}LinearTransformation", factor="2.0", offset="1.0")
+    parameters = folder / "resources" / "parameters.ssv"
+    parameters.write_text(parameters.read_text().replace(
+        "<ssv:Parameters>", '<ssv:Parameters><ssv:Parameter name="k_top"><ssv:Real value="3.0"/></ssv:Parameter>', 1))
+    with cosim.load(save(tree, folder)) as diagram:
+        assert diagram.block_parameters()["gain"]["gain.k"] == 7.0
+
+
 def bad(tiny_ssp, tmp_path, edit):
     folder, tree = unpacked(tiny_ssp, tmp_path / "bad")
     edit(folder, tree)
