@@ -123,8 +123,7 @@ def _check_command(words: list[str], marker: str, written: set[str]) -> None:
         assert (ROOT / diagram).is_file(), f"no diagram {diagram}"
         if any(w in (ROOT / diagram).read_text() for w in written):
             return  # it reads what an earlier command of the snippet writes
-        sets = [w for pair in zip(["--set"] * len(parsed.set or []), parsed.set or []) for w in pair] \
-            if getattr(parsed, "set", None) else []
+        sets = [w for value in getattr(parsed, "overrides", []) for w in ("--set", value)]
         with contextlib.chdir(ROOT):
             assert main(["check", diagram, *sets]) == 0, f"cosim check {diagram} {sets}"
 

@@ -103,6 +103,13 @@ def _float(element: etree._Element, attribute: str, default: float, where: str) 
         raise SspError(f"{where}:{element.sourceline}: {attribute}='{text}' is not a number") from None
 
 
+def _transformed(value: Any, factor: float, offset: float) -> Any:
+    """SSP's linear transformation, factor value + offset (a Quantity keeps its unit)."""
+    if isinstance(value, Quantity):
+        return Quantity(factor * value.value + offset, value.unit)
+    return factor * value + offset
+
+
 class _Reader:
     def __init__(self, archive: SspArchive, ssd: Path) -> None:
         self.archive = archive
@@ -376,10 +383,8 @@ class _Reader:
                         for target, transform in mapping.get(name, [(name, None)]):
                             value = given
                             if transform is not None and _local(transform) == "LinearTransformation":
-                                factor = _float(transform, "factor", 1.0, mapping_label)
-                                offset = _float(transform, "offset", 0.0, mapping_label)
-                                value = (Quantity(factor * value.value + offset, value.unit)
-                                         if isinstance(value, Quantity) else factor * value + offset)
+                                value = _transformed(value, _float(transform, "factor", 1.0, mapping_label),
+                                                     _float(transform, "offset", 0.0, mapping_label))
                             mapped[target] = (value, at)
                     values = mapped
             prefix = binding.get("prefix") or ""
@@ -425,10 +430,10 @@ class _Reader:
             chain.append((factor, offset))
             if upstream == source:
                 break
+        if isinstance(value, bool) or not isinstance(value, (int, float, Quantity)):
+            return value  # (booleans and strings pass connections unchanged)
         for factor, offset in reversed(chain):
-            value = (Quantity(factor * value.value + offset, value.unit) if isinstance(value, Quantity)
-                     else factor * value + offset if isinstance(value, (int, float)) and not isinstance(value, bool)
-                     else value)
+            value = _transformed(value, factor, offset)
         return value
 
     def _feeds(self, source: Node, node: Node) -> bool:

@@ -24,7 +24,7 @@ from fmu.exporting.build import FmuSpec, FmuVariable, build_fmu
 from fmu.exporting.errors import ExportError
 from fmu.exporting.loops import Tear, loop_defines, torn_inputs
 from fmu.exporting.program import Links, c_assignments
-from fmu.exporting.time_events import TimeModes, is_timed_source, port_size, time_event_code
+from fmu.exporting.time_events import TimeModes, is_timed_source, time_event_code
 
 __all__ = ["ExportError", "export_fmu", "fmu_ports", "plant_spec"]
 
@@ -61,6 +61,10 @@ class _BlockEvents:
     resets: list[tuple[sp.Symbol, sp.Expr]]
 
 
+def _input_size(diagram: BlockDiagram, block: str, port: str) -> int:
+    return next(p.size for p in diagram.blocks[block].input_ports() if p.name == port)
+
+
 def _element_names(name: str, size: int) -> list[str]:
     return [name] if size == 1 else [f"{name}[{i + 1}]" for i in range(size)]
 
@@ -95,7 +99,7 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
              if c.target.block in names and c.source.block in names}
     for c in feeds.values():  # one element of a vector output into a whole scalar input: a link of that element
         if c.target.index is not None or (c.source.index is not None and
-                                          port_size(diagram, c.target.block, c.target.port) != 1):
+                                          _input_size(diagram, c.target.block, c.target.port) != 1):
             raise ExportError(f"connection {c.source} -> {c.target}: connections into single elements of an input "
                               "inside the selection do not export yet (connect whole ports, or a source element to "
                               "a scalar input)")
@@ -142,12 +146,12 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
                 for i, symbol in enumerate(symbols):
                     placeholder = sp.Symbol(f"link.{name}.{port.name}[{i}]", real=True)
                     subs[symbol] = placeholder
+                    element = (source.source.block, source.source.port, i + (source.source.index or 0))
                     if (name, port.name) in torn:  # an unknown of a loop, solved in model_outputs
-                        composed.tears.append(Tear(placeholder, (source.source.block, source.source.port,
-                                                               i + (source.source.index or 0)),
+                        composed.tears.append(Tear(placeholder, element,
                                                    _element_names(f"loop.{name}.{port.name}", port.size)[i]))
                     else:
-                        links[placeholder] = (source.source.block, source.source.port, i + (source.source.index or 0))
+                        links[placeholder] = element
                 continue
             default = port.default if port.default is not None else 0.0
             defaults = list(default) if isinstance(default, (list, tuple)) else [default] * port.size
@@ -155,8 +159,7 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
                 fresh = sp.Symbol(f"in.{element}", real=True)
                 subs[symbol] = fresh
                 composed.inputs.append((element, fresh, port.unit, port.description, float(value)))
-        timed = TimeModes(name, time) if is_timed_source(block) and block.sample_time.kind != "continuous" \
-            else None
+        timed = TimeModes(name, time) if is_timed_source(block) else None
         for port in block.output_ports():
             exprs = [sp.sympify(e).xreplace(subs) for e in eq.outputs[port.name]]
             if timed is not None:  # its switches at given times: modes set by time events (a Step)

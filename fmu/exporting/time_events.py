@@ -6,23 +6,17 @@ from __future__ import annotations
 
 import sympy as sp
 
-from blocks.symbolic import equations_of
-from cosim.core.diagram import BlockDiagram
 from fmu.exporting.errors import ExportError
 from fmu.exporting.program import Links, c_assignments
 
-__all__ = ["TimeModes", "is_timed_source", "port_size", "time_event_code"]
-
-
-def port_size(diagram: BlockDiagram, block: str, port: str) -> int:
-    return next(p.size for p in diagram.blocks[block].input_ports() if p.name == port)
+__all__ = ["TimeModes", "is_timed_source", "time_event_code"]
 
 
 def is_timed_source(block) -> bool:
-    """A block without states or inputs whose outputs switch at given times (a ``Step``, run at
-    communication points by the master): exported with its switches as time events."""
-    return (block.sample_time.kind in ("fixed_in_minor_step", "continuous") and not block.initial_state().size
-            and not block.input_ports() and equations_of(block) is not None)
+    """A symbolic block without states or inputs that the master runs at communication points
+    (a ``Step``): exported with its switches at given times as time events."""
+    return block.sample_time.kind == "fixed_in_minor_step" and not block.initial_state().size \
+        and not block.input_ports()
 
 
 class TimeModes:
