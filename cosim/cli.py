@@ -33,7 +33,7 @@ from cosim.ssp.importing import import_ssp
 from cosim.sweeps.runner import sweep
 from cosim.sweeps.spec import SweepSpec, sweep_schema
 from fmu.exporting.export import export_fmu
-from fmu.importing.archive import ExtractedFmu
+from fmu.importing.archive import ZippedFmu
 from fmu.importing.block import set_fmu_logging
 from fmu.importing.interface import describe, read_interface
 
@@ -139,6 +139,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--implementation", choices=("me", "cs", "any"), default="me",
                    help="how the SSD asks importers to run the exported FMUs (default me: exact; each has both)")
     p.add_argument("--ssp-version", choices=("1.0", "2.0"), default="1.0", help="SSD/SSV version (default 1.0)")
+    p.add_argument("--oms-max-step", type=float, metavar="SECONDS",
+                   help="OMSimulator's maximum step for model exchange, at which it also passes values "
+                        "between FMUs (default: a tenth of the diagram's step)")
     _with_set(p)
 
     p = sub.add_parser("import-ssp", help="write an SSP as a YAML diagram of FMU blocks (FMUs beside it)")
@@ -208,11 +211,7 @@ def _enable_fmu_log() -> None:
 
 def _inspect(args: argparse.Namespace) -> int:
 
-    archive = ExtractedFmu(args.fmu)
-    try:
-        print(describe(read_interface(archive)))
-    finally:
-        archive.close()
+    print(describe(read_interface(ZippedFmu(args.fmu))))
     return EXIT_OK
 
 
@@ -236,7 +235,8 @@ def _export_ssp(args: argparse.Namespace) -> int:
         groups[name.strip()] = _split(blocks)
     with load(args.diagram, args.overrides) as diagram:
         path = export_ssp(diagram, args.output, groups=groups, fmi_version=int(args.fmi),
-                          implementation=args.implementation, ssp_version=args.ssp_version)
+                          implementation=args.implementation, ssp_version=args.ssp_version,
+                          oms_max_step=args.oms_max_step)
     print(f"wrote {path} (SSP {args.ssp_version}, FMI {args.fmi}.0 components, implementation {args.implementation})")
     return EXIT_OK
 

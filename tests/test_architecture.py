@@ -117,14 +117,29 @@ def test_no_module_over_500_lines(module):
 LOWER = sorted(m for m in MODULES if m.split(".")[0] in ("blocks", "fmu"))
 
 
-@pytest.mark.parametrize("module", LOWER)
-def test_every_module_of_the_lower_packages_imports_on_its_own(module):
+#: run in one fresh interpreter: each lower module imported first of the project's, the project's
+#: modules forgotten after each (the third-party ones stay loaded: 10 s instead of 100 s of
+#: one interpreter per module)
+FIRST_IMPORTS = """
+import importlib, sys
+failed = []
+for module in sys.argv[1:]:
+    for name in [n for n in sys.modules if n.split(".")[0] in ("blocks", "cosim", "fmu")]:
+        del sys.modules[name]
+    try:
+        importlib.import_module(module)
+    except Exception as exc:
+        failed.append(f"{module}: {type(exc).__name__}: {exc}")
+print("\\n".join(failed))
+"""
+
+
+def test_every_module_of_the_lower_packages_imports_on_its_own():
     """A package's __init__ runs before any of its modules: a lower module that reached into
-    ``cosim`` would run cosim's initialisation, which imports it back, half built. (One test per
-    module, so that the workers share them.)"""
+    ``cosim`` would run cosim's initialisation, which imports it back, half built."""
     import subprocess
     import sys
 
-    script = "import importlib, sys\nimportlib.import_module(sys.argv[1])\n"
-    done = subprocess.run([sys.executable, "-c", script, module], cwd=ROOT, capture_output=True, text=True)
-    assert done.returncode == 0, f"{module}: {(done.stderr.strip().splitlines() or [''])[-1]}"
+    done = subprocess.run([sys.executable, "-c", FIRST_IMPORTS, *LOWER], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "", done.stdout

@@ -6,6 +6,7 @@ import numpy as np
 import sympy as sp
 
 from blocks.base import Port, State
+from blocks.extrema import Maximum, Minimum
 from blocks.parameters import Parameter, ParameterError
 from blocks.robot.neural import draw_hidden_biases, draw_input_weights
 from blocks.robot.task_space import (
@@ -202,7 +203,7 @@ class NeuralForcePositionController(SymbolicBlock):
         eps = p.setdefault("projection_band", sp.Symbol("projection_band", real=True))
         update = [gamma * f * s for f in phi]
         norm2 = sum(w * w for w in W)
-        share = sp.Max(0, sp.Min(1, ((1 + eps) * norm2 - bound**2) / (eps * bound**2)))
+        share = Maximum(0, Minimum(1, ((1 + eps) * norm2 - bound**2) / (eps * bound**2)))
         inner = bound**2 / (1 + eps)  # norm2 where share starts to rise: the division is safe
-        radial = share * sp.Max(0, sum(w * d for w, d in zip(W, update))) / sp.Max(norm2, inner)
+        radial = share * Maximum(0, sum(w * d for w, d in zip(W, update))) / Maximum(norm2, inner)
         return [d - radial * w for w, d in zip(W, update)]

@@ -56,20 +56,21 @@ def load(path: str | Path, overrides: Iterable[str] = ()) -> Diagram:
 
 def _load_ssp(path: Path, overrides: Iterable[str]) -> Diagram:
     """An SSP, as the diagram ``cosim import-ssp`` writes (its FMUs extracted by their blocks,
-    so the temporary copy goes once loaded)."""
-    overrides = list(overrides)
-    steps = [o.split("=", 1)[1] for o in overrides if o.replace(" ", "").startswith("simulation.step=")]
-    try:
-        step = float(steps[-1]) if steps else None
-    except ValueError:
-        raise DiagramError(f"simulation.step={steps[-1]}", "expected a number of seconds") from None
+    so the temporary copy goes once loaded). The overrides apply as to any diagram, so an SSD
+    that states no step takes ``--set simulation.step=...``."""
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-import-") as folder:
-        yaml_path = import_ssp(path, Path(folder) / "diagram.yaml", step=step)
+        yaml_path = import_ssp(path, Path(folder) / "diagram.yaml", require_step=False)
+        text = yaml_path.read_text(encoding="utf-8")
         try:
-            diagram = load_text(yaml_path.read_text(encoding="utf-8"), source=str(yaml_path), overrides=overrides)
+            data, where = _read_with_overrides(text, str(yaml_path), overrides)
+            validate_structure(data, where)  # a misspelt key first, with its did-you-mean
+            if "step" not in data["simulation"]:
+                raise DiagramError(str(path), "the SSD gives no step size (no fixed-step annotation) and no FMU "
+                                              "a DefaultExperiment stepSize: give one with --set simulation.step=...")
+            diagram = _built(data, where, text)
         except DiagramError as exc:
-            where = exc.where.replace(str(yaml_path), f"{path} as imported (cosim import-ssp shows it)")
-            raise DiagramError(where, exc.message, exc.hint) from None
+            where_text = exc.where.replace(str(yaml_path), f"{path} as imported (cosim import-ssp shows it)")
+            raise DiagramError(where_text, exc.message, exc.hint) from None
     diagram.source = str(path)
     diagram.sha256 = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else diagram.sha256
     return diagram
@@ -77,12 +78,21 @@ def _load_ssp(path: Path, overrides: Iterable[str]) -> Diagram:
 
 def load_text(text: str, source: str = "<string>", overrides: Iterable[str] = ()) -> Diagram:
     """Like ``load`` for a diagram given as YAML text; ``source`` names it in errors."""
+    data, where = _read_with_overrides(text, source, overrides)
+    return _built(data, where, text)
+
+
+def _read_with_overrides(text: str, source: str, overrides: Iterable[str]) -> tuple[dict[str, Any], Locations]:
     data, where = read_yaml(text, source)
     if not isinstance(data, dict):
         raise DiagramError(where.where(()), "a diagram is a mapping with the keys diagram, blocks, "
                                             "connections, simulation")
     for override in overrides:
         _apply_override(data, where, override)
+    return data, where
+
+
+def _built(data: dict[str, Any], where: Locations, text: str) -> Diagram:
     validate_structure(data, where)
     return _Builder(data, where).build(hashlib.sha256(text.encode()).hexdigest())
 

@@ -7,6 +7,7 @@ default experiment (t_end; the step in the annotations libcosim and we read)."""
 from __future__ import annotations
 
 import datetime
+import math
 import re
 import tempfile
 import zipfile
@@ -20,7 +21,7 @@ from cosim.ssp.archive import DEFAULT_SSD, SspError
 from cosim.ssp.documents import NS, schema_errors
 from cosim.version import __version__
 from fmu.exporting.export import ExportError, export_fmu, fmu_ports
-from fmu.importing.archive import ExtractedFmu
+from fmu.importing.archive import ZippedFmu
 from fmu.importing.block import FmuBlock
 from fmu.importing.interface import FmuInterface, read_interface
 
@@ -48,18 +49,14 @@ def _number(value: float) -> str:
 class _Component:
     def __init__(self, name: str, fmu: Path, implementation: str, blocks: list[str]) -> None:
         self.name, self.fmu, self.implementation, self.blocks = name, fmu, implementation, blocks
-        self.connectors: list[tuple[str, str, str | None]] = []  # name, kind, unit
+        self.connectors: list[tuple[str, str, str | None, tuple[str, str | None]]] = []  # name, kind, unit, type
         self.parameters: list[tuple[str, str, object]] = []  # name, type, value
         self.element: dict[tuple[str, str], list[str]] = {}  # (block, port) -> FMU variable names
         self.tolerance: str | None = None  # its DefaultExperiment's relative tolerance
 
 
 def _exported_interface(fmu: Path) -> FmuInterface:
-    archive = ExtractedFmu(fmu)
-    try:
-        return read_interface(archive)
-    finally:
-        archive.close()
+    return read_interface(ZippedFmu(fmu))
 
 
 def _read_fmu(component: _Component, interface: FmuInterface, ports: dict[tuple[str, str], str] | None,
@@ -71,7 +68,7 @@ def _read_fmu(component: _Component, interface: FmuInterface, ports: dict[tuple[
     for port in (*interface.inputs, *interface.outputs):
         kind = "input" if port in interface.inputs else "output"
         for v in port.variables:
-            component.connectors.append((v.name, kind, getattr(v, "unit", None) or port.unit))
+            component.connectors.append((v.name, kind, getattr(v, "unit", None) or port.unit, _connector_type(v)))
         names = [v.name for v in port.variables]
         if block is not None:
             component.element[(block.name, port.name)] = names
@@ -81,7 +78,9 @@ def _read_fmu(component: _Component, interface: FmuInterface, ports: dict[tuple[
             component.element[key] = by_port[fmu_port]
     given = block.params if block is not None else None
     for v in interface.description.modelVariables:
-        if v.causality != "parameter" or v.variability == "constant" or v.initial == "calculated":
+        # an FMU block's inputs given start values (as OMSimulator's SSVs give them) keep them
+        settable = v.causality == "parameter" or (v.causality == "input" and given is not None)
+        if not settable or v.variability == "constant" or v.initial == "calculated":
             continue
         if given is not None and v.name not in given:
             continue
@@ -94,10 +93,27 @@ def _read_fmu(component: _Component, interface: FmuInterface, ports: dict[tuple[
             component.parameters.append((v.name, "Boolean", value in (True, "true", "1", 1)))
 
 
+_INTEGERS = {"Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
+
+
+def _connector_type(variable) -> tuple[str, str | None]:
+    """The SSP connector type of an FMU variable (FMI 2.0 and 3.0 type names) and, for an
+    enumeration, its type's name: a connector typed Real on an Integer variable is one that
+    OMSimulator cannot read ('Unknown signal')."""
+    if variable.type in _INTEGERS:
+        return "Integer", None
+    if variable.type == "Enumeration":
+        declared = getattr(variable, "declaredType", None)
+        return ("Enumeration", declared.name) if declared is not None else ("Integer", None)
+    if variable.type in ("Boolean", "String"):
+        return variable.type, None
+    return "Real", None
+
+
 def _units(components: list[_Component]) -> dict[str, tuple[float, tuple[int, ...]]]:
     units = {}
     for c in components:
-        for _, _, unit in c.connectors:
+        for _, _, unit, _ in c.connectors:
             if unit and unit not in units:
                 try:
                     units[unit] = parse_unit(unit)
@@ -106,7 +122,8 @@ def _units(components: list[_Component]) -> dict[str, tuple[float, tuple[int, ..
     return units
 
 
-def _ssd(diagram: BlockDiagram, components: list[_Component], version: str) -> etree._Element:
+def _ssd(diagram: BlockDiagram, components: list[_Component], version: str,
+         oms_max_step: float | None) -> etree._Element:
     root = etree.Element(f"{{{NS['ssd']}}}SystemStructureDescription",
                          nsmap={"ssd": NS["ssd"], "ssc": NS["ssc"], "ssv": NS["ssv"], "cosim": COSIM_NS,
                                 "osp": OSP_NS, "oms": OMS_NS})
@@ -125,11 +142,13 @@ def _ssd(diagram: BlockDiagram, components: list[_Component], version: str) -> e
         if c.implementation != "any":
             element.set("implementation", c.implementation)
         connectors = _e("ssd", "Connectors", element)
-        for name, kind, unit in c.connectors:
+        for name, kind, unit, (kind_of_value, enumeration) in c.connectors:
             connector = _e("ssd", "Connector", connectors, name=name, kind=kind)
-            real = _e("ssc", "Real", connector)
-            if unit in units:
-                real.set("unit", unit)
+            typed = _e("ssc", kind_of_value, connector)
+            if kind_of_value == "Enumeration":
+                typed.set("name", enumeration)
+            elif kind_of_value == "Real" and unit in units:
+                typed.set("unit", unit)
     connections = _e("ssd", "Connections", system)
     owner = {b: c for c in components for b in c.blocks}
     for link in diagram.connections:
@@ -147,7 +166,7 @@ def _ssd(diagram: BlockDiagram, components: list[_Component], version: str) -> e
                endElement=target.name, endConnector=end)
     if not len(connections):  # the schema's Connections holds one Connection or more: none, no element
         system.remove(connections)
-    _oms_system_annotation(system, components, diagram.simulation.step)
+    _oms_system_annotation(system, components, diagram.simulation.step, oms_max_step)
     if units:
         declared = _e("ssd", "Units", root)
         for name, (factor, dims) in units.items():
@@ -168,18 +187,25 @@ def _ssd(diagram: BlockDiagram, components: list[_Component], version: str) -> e
     return root
 
 
-def _oms_system_annotation(system: etree._Element, components: list[_Component], step: float) -> None:
+def _oms_system_annotation(system: etree._Element, components: list[_Component], step: float,
+                           max_step: float | None) -> None:
     """OMSimulator's system kind, which it reads from its own annotation only (the first of the
     system's): model-exchange components in a strongly coupled system under CVODE at the FMUs'
-    tolerance (their DefaultExperiment's; the strictest), at most our step between its outputs;
-    otherwise a weakly coupled one stepped at our step."""
+    tolerance (their DefaultExperiment's; the strictest); otherwise a weakly coupled one stepped
+    at our step. OMSimulator's strongly coupled system passes values between its FMUs only at the
+    end of each of its steps (its CVODE right-hand side sets states and reads derivatives, the
+    inputs stay as last set: SystemSC.cpp, v3.0), so its maximum step is a coupling step, and an
+    event whose indicator reads an input is found on that grid: ``max_step`` (default a tenth of
+    ours) bounds both. Measured on the paper: 1.2e-6 m in c at our step, 1.3e-7 m at a tenth."""
     annotation = _e("ssc", "Annotation", _e("ssd", "Annotations", system), type="org.openmodelica")
     information = _e(OMS_NS, "SimulationInformation", _e(OMS_NS, "Annotations", annotation))
     tolerances = [float(c.tolerance) for c in components if c.tolerance]
     tolerance = _number(min(tolerances, default=1e-10))  # (as our exported FMUs with events state it)
     if components and all(c.implementation == "ModelExchange" for c in components):
+        largest = max_step if max_step is not None else step / 10
         _e(OMS_NS, "VariableStepSolver", information, description="cvode", relativeTolerance=tolerance,
-           minimumStepSize="1e-12", maximumStepSize=_number(step), initialStepSize=_number(min(step, 1e-6)))
+           minimumStepSize="1e-12", maximumStepSize=_number(largest),
+           initialStepSize=_number(min(largest, 1e-6)))
     else:
         _e(OMS_NS, "FixedStepMaster", information, description="oms-ma", stepSize=_number(step),
            relativeTolerance=tolerance)
@@ -200,11 +226,16 @@ def _ssv(components: list[_Component], version: str) -> etree._Element:
 
 
 def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[str]] | None = None,
-               fmi_version: int = 2, implementation: str = "me", ssp_version: str = "1.0") -> Path:
+               fmi_version: int = 2, implementation: str = "me", ssp_version: str = "1.0",
+               oms_max_step: float | None = None) -> Path:
     """Write ``out`` (.ssp). ``groups`` maps a component name to the native blocks exported
     together as one FMU; every other native block is a component of its own. ``implementation``
     (me, cs, any) is what the SSD asks importers to run the exported FMUs as (each has both).
-    Raises SspError naming the block that cannot be exported."""
+    ``oms_max_step`` [s]: the maximum step OMSimulator's annotation gives a model-exchange
+    system, which is also the step at which OMSimulator passes values between FMUs (default a
+    tenth of the diagram's step). Raises SspError naming the block that cannot be exported."""
+    if oms_max_step is not None and not (oms_max_step > 0 and math.isfinite(oms_max_step)):
+        raise SspError(f"oms_max_step={oms_max_step}: expected a step > 0 [s]")
     if implementation not in IMPLEMENTATIONS:
         raise SspError(f"implementation '{implementation}': expected one of {', '.join(IMPLEMENTATIONS)}")
     if ssp_version not in ("1.0", "2.0"):
@@ -247,7 +278,7 @@ def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[st
                 c = _Component(key, fmu, IMPLEMENTATIONS[implementation], names)
                 _read_fmu(c, _exported_interface(fmu), fmu_ports(diagram, names), None)
             components.append(c)
-        ssd, ssv = _ssd(diagram, components, ssp_version), _ssv(components, ssp_version)
+        ssd, ssv = _ssd(diagram, components, ssp_version, oms_max_step), _ssv(components, ssp_version)
         for root, name in ((ssd, DEFAULT_SSD), (ssv, "resources/parameters.ssv")):
             errors = schema_errors(root, name)
             if errors:  # ours to fix: what we write must validate

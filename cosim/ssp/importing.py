@@ -17,7 +17,7 @@ import yaml
 from cosim.core.units import UnitError, parse_unit
 from cosim.ssp.archive import DEFAULT_SSD, SspArchive, SspError
 from cosim.ssp.system import Component, Quantity, SystemStructure, read_system
-from fmu.importing.archive import ExtractedFmu, FmuError
+from fmu.importing.archive import FmuError, ZippedFmu
 from fmu.importing.interface import FmuInterface, read_interface, unique_identifier
 
 __all__ = ["import_ssp", "ssp_diagram"]
@@ -66,73 +66,72 @@ def _converted(value: Quantity, variable: Any, units: dict, where: str) -> float
 
 
 def ssp_diagram(system: SystemStructure, fmu_paths: dict[str, str], source: str,
-                step: float | None = None) -> dict[str, Any]:
+                require_step: bool = True) -> dict[str, Any]:
     """The diagram (as the YAML mapping) of ``system``; ``fmu_paths`` maps each component's
-    dotted path to the FMU path written in its block; ``step`` where the SSD gives none."""
+    dotted path to the FMU path written in its block. Without a step in the SSD or the FMUs'
+    default experiments, an error, or with ``require_step=False`` a diagram without
+    ``simulation.step`` (for ``cosim.load``, whose overrides may give it)."""
     if system.start_time != 0.0:
         raise SspError(f"{source}: DefaultExperiment startTime={system.start_time:g}: the master starts at t = 0")
     taken: set[str] = set()
     components: dict[str, _Component] = {}
     blocks: dict[str, Any] = {}
-    extracted = []
     interfaces: dict[Path, FmuInterface] = {}  # an FMU several components share is read once
-    try:
-        for c in system.components:
-            block = unique_identifier(c.dotted.replace(".", "__"), taken)
-            if c.fmu not in interfaces:
-                try:
-                    archive = ExtractedFmu(c.fmu)
-                    extracted.append(archive)
-                    interfaces[c.fmu] = read_interface(archive)
-                except FmuError as exc:
-                    raise SspError(f"{c.where}: component '{c.dotted}': {exc}") from None
-            interface = interfaces[c.fmu]
-            components[c.dotted] = _Component(c, block, interface)
-            params = {}
-            for name, value in c.start_values.items():
-                where = c.value_origin[name]
-                if name not in interface.variables:
-                    raise SspError(f"{where}: parameter '{name}': component '{c.dotted}' "
-                                   f"({c.fmu.name}) has no such variable")
-                variable = interface.variables[name]
-                ok, why = interface.settable(variable)
-                if not ok:
-                    raise SspError(f"{where}: parameter '{name}' of component '{c.dotted}' cannot be set: it {why}")
-                params[name] = _converted(value, variable, system.units, where) if isinstance(value, Quantity) \
-                    else value
-            spec: dict[str, Any] = {"type": "fmu", "path": fmu_paths[c.dotted]}
-            spec["interface"] = _interface(c, interface)
-            if params:
-                spec["params"] = params
-            blocks[block] = spec
-        connections = []
-        for link in system.links:
-            source_c, target_c = components[link.source[0].dotted], components[link.target[0].dotted]
-            start = source_c.endpoint(link.source[1], link.where)
-            end = target_c.endpoint(link.target[1], link.where)
-            if link.factor == 1.0 and link.offset == 0.0:
-                connections.append([start, end])
-                continue
-            name = unique_identifier(f"{end.replace('.', '_').replace('[', '_').rstrip(']')}_transform", taken)
-            blocks[name] = {"type": "LinearTransformation", "params": {"factor": link.factor, "offset": link.offset}}
-            connections += [[start, f"{name}.u"], [f"{name}.y", end]]
-    finally:
-        for archive in extracted:
-            archive.close()
-    step = system.step or step or _fmu_step(components)
-    if step is None:
+    for c in system.components:
+        block = unique_identifier(c.dotted.replace(".", "__"), taken)
+        if c.fmu not in interfaces:
+            try:
+                interfaces[c.fmu] = read_interface(ZippedFmu(c.fmu))
+            except FmuError as exc:
+                raise SspError(f"{c.where}: component '{c.dotted}': {exc}") from None
+        interface = interfaces[c.fmu]
+        components[c.dotted] = _Component(c, block, interface)
+        params = {}
+        for name, value in c.start_values.items():
+            where = c.value_origin[name]
+            if name not in interface.variables:
+                raise SspError(f"{where}: parameter '{name}': component '{c.dotted}' "
+                               f"({c.fmu.name}) has no such variable")
+            variable = interface.variables[name]
+            ok, why = interface.settable(variable)
+            if not ok:
+                raise SspError(f"{where}: parameter '{name}' of component '{c.dotted}' cannot be set: it {why}")
+            params[name] = _converted(value, variable, system.units, where) if isinstance(value, Quantity) \
+                else value
+        spec: dict[str, Any] = {"type": "fmu", "path": fmu_paths[c.dotted]}
+        spec["interface"] = _interface(c, interface)
+        if params:
+            spec["params"] = params
+        blocks[block] = spec
+    connections = []
+    for link in system.links:
+        source_c, target_c = components[link.source[0].dotted], components[link.target[0].dotted]
+        start = source_c.endpoint(link.source[1], link.where)
+        end = target_c.endpoint(link.target[1], link.where)
+        if link.factor == 1.0 and link.offset == 0.0:
+            connections.append([start, end])
+            continue
+        name = unique_identifier(f"{end.replace('.', '_').replace('[', '_').rstrip(']')}_transform", taken)
+        blocks[name] = {"type": "LinearTransformation", "params": {"factor": link.factor, "offset": link.offset}}
+        connections += [[start, f"{name}.u"], [f"{name}.y", end]]
+    step = system.step or _fmu_step(components)
+    if step is None and require_step:
         raise SspError(f"{source}: the SSD gives no step size (no fixed-step annotation) and no FMU a "
-                       "DefaultExperiment stepSize: give one with --set simulation.step=...")
+                       "DefaultExperiment stepSize: give one with --set simulation.step=... (cosim run), or write it "
+                       "into the imported diagram")
     for spec in blocks.values():
         if spec.get("type") == "fmu" and spec.get("interface") == "cs":
             spec["direct_feedthrough"] = False  # all stepped from the inputs at t_k (Jacobi), as libcosim does
     stop = system.stop_time if system.stop_time is not None else 1.0  # FMI's and SSP's default
+    simulation: dict[str, Any] = {"t_end": stop, "step": step, "solver": "rk4"}
+    if step is None:
+        del simulation["step"]
     return {
         "diagram": re.sub(r"\W", "_", system.name or "ssp"),
         "description": f"imported from {source} (SSP {system.version}) by cosim import-ssp",
         "blocks": blocks,
         "connections": connections,
-        "simulation": {"t_end": stop, "step": step, "solver": "rk4"},
+        "simulation": simulation,
     }
 
 
@@ -154,10 +153,11 @@ def _fmu_step(components: dict[str, _Component]) -> float | None:
     return min(steps) if steps else None
 
 
-def import_ssp(ssp: str | Path, out: str | Path, ssd: str = DEFAULT_SSD, step: float | None = None) -> Path:
+def import_ssp(ssp: str | Path, out: str | Path, ssd: str = DEFAULT_SSD, require_step: bool = True) -> Path:
     """Write the YAML diagram ``out`` of the SSP ``ssp`` and its FMUs into ``<out's folder>/fmus``;
-    returns ``out``. ``step`` [s]: the communication step where the SSD gives none. Raises
-    SspError naming the file inside the archive and the line."""
+    returns ``out``. An SSP that gives no communication step is an error unless ``require_step``
+    is false (the diagram then has no ``simulation.step``). Raises SspError naming the file inside
+    the archive and the line."""
     out = Path(out)
     with SspArchive(ssp) as archive:
         system = read_system(archive, ssd)
@@ -172,8 +172,8 @@ def import_ssp(ssp: str | Path, out: str | Path, ssd: str = DEFAULT_SSD, step: f
                 shutil.copyfile(c.fmu, folder / name)
                 copied[c.fmu] = f"fmus/{name}"
             paths[c.dotted] = copied[c.fmu]
-        data = ssp_diagram(system, paths, str(ssp), step)
-    if not all(math.isfinite(v) for v in (data["simulation"]["t_end"], data["simulation"]["step"])):
+        data = ssp_diagram(system, paths, str(ssp), require_step)
+    if not all(math.isfinite(v) for v in (data["simulation"]["t_end"], data["simulation"].get("step", 1.0))):
         raise SspError(f"{ssp}: the default experiment's stop time or step is not finite")
     out.write_text(yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100), encoding="utf-8")
     return out

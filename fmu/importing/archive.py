@@ -1,16 +1,19 @@
-"""FMU archives: checked, safe extraction into a temporary folder that is removed afterwards."""
+"""FMU archives: checked, safe extraction into a temporary folder that is removed afterwards, or
+read in place where only the model description is needed."""
 
 from __future__ import annotations
 
+import io
 import shutil
 import tempfile
 import weakref
 import zipfile
 from pathlib import Path, PurePosixPath
+from typing import IO
 
 from blocks.errors import CosimError
 
-__all__ = ["ExtractedFmu", "FmuError", "safe_members"]
+__all__ = ["ExtractedFmu", "FmuError", "ZippedFmu", "safe_members"]
 
 
 class FmuError(CosimError):
@@ -37,16 +40,24 @@ def safe_members(archive: zipfile.ZipFile, path: Path, kind: str = "FMU") -> lis
     return members
 
 
+def _checked_path(path: str | Path) -> Path:
+    path = Path(path)
+    if not path.exists():
+        raise FmuError(f"{path}: no such FMU file")
+    if path.is_dir() or not zipfile.is_zipfile(path):
+        raise FmuError(f"{path}: not an FMU (an FMU is a ZIP archive)")
+    return path
+
+
+_DESCRIPTION = "modelDescription.xml"
+
+
 class ExtractedFmu:
     """An FMU extracted into a fresh temporary folder; ``close()`` (or garbage collection)
     removes the folder."""
 
     def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        if not self.path.exists():
-            raise FmuError(f"{self.path}: no such FMU file")
-        if self.path.is_dir() or not zipfile.is_zipfile(self.path):
-            raise FmuError(f"{self.path}: not an FMU (an FMU is a ZIP archive)")
+        self.path = _checked_path(path)
         self.folder = Path(tempfile.mkdtemp(prefix="cosim-fmu-"))
         self._finalizer = weakref.finalize(self, shutil.rmtree, self.folder, True)
         try:
@@ -64,9 +75,17 @@ class ExtractedFmu:
         except BaseException:
             self.close()
             raise
-        if not (self.folder / "modelDescription.xml").is_file():
+        if not (self.folder / _DESCRIPTION).is_file():
             self.close()
             raise FmuError(f"{self.path}: not an FMU: no modelDescription.xml in the archive")
+
+    @property
+    def description_file(self) -> str:
+        """What fmpy's ``read_model_description`` reads: the extracted XML."""
+        return str(self.folder / _DESCRIPTION)
+
+    def open_description(self) -> IO[bytes]:
+        return open(self.folder / _DESCRIPTION, "rb")
 
     def platforms(self) -> list[str]:
         binaries = self.folder / "binaries"
@@ -78,3 +97,35 @@ class ExtractedFmu:
     @property
     def closed(self) -> bool:
         return not self._finalizer.alive
+
+
+class ZippedFmu:
+    """An FMU read in place, unextracted: its model description and the platforms it has
+    binaries for, which is all an interface needs (``cosim inspect``, the SSP importer and
+    exporter; a block that runs the FMU extracts it once itself)."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = _checked_path(path)
+        try:
+            with zipfile.ZipFile(self.path) as archive:
+                self._names = [info.filename.replace("\\", "/") for info in safe_members(archive, self.path)]
+        except zipfile.BadZipFile as exc:
+            raise FmuError(f"{self.path}: damaged ZIP archive: {exc}") from None
+        if _DESCRIPTION not in self._names:
+            raise FmuError(f"{self.path}: not an FMU: no modelDescription.xml in the archive")
+
+    @property
+    def description_file(self) -> str:
+        """What fmpy's ``read_model_description`` reads: the archive itself."""
+        return str(self.path)
+
+    def open_description(self) -> IO[bytes]:
+        with zipfile.ZipFile(self.path) as archive:
+            return io.BytesIO(archive.read(_DESCRIPTION))
+
+    def platforms(self) -> list[str]:
+        return sorted({parts[1] for parts in (n.split("/") for n in self._names)
+                       if len(parts) > 2 and parts[0] == "binaries" and parts[1]})
+
+    def close(self) -> None:
+        """Nothing was extracted; here so that either kind can be closed alike."""

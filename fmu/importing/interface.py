@@ -28,7 +28,7 @@ import fmpy
 from fmpy.model_description import read_model_description
 
 from blocks.base import ModelError
-from fmu.importing.archive import ExtractedFmu, FmuError
+from fmu.importing.archive import ExtractedFmu, FmuError, ZippedFmu
 
 __all__ = ["FmuInterface", "FmuPort", "read_interface", "to_integer", "unique_identifier"]
 
@@ -225,26 +225,26 @@ def _ports(variables: list[Any], version: str, by_vr: dict[int, Any], causality:
     return ports
 
 
-def _fmi_version(xml: Path, fmu: Path) -> str:
+def _fmi_version(fmu: ExtractedFmu | ZippedFmu) -> str:
     """The root element's fmiVersion, read before anything else (fmpy needs the version right)."""
 
     try:
-        with open(xml, "rb") as stream:  # iterparse left unfinished would keep its own file open
+        with fmu.open_description() as stream:  # iterparse left unfinished would keep its own file open
             for _event, element in ElementTree.iterparse(stream, events=("start",)):
                 return element.get("fmiVersion") or "(none)"
     except ElementTree.ParseError as exc:
-        raise FmuError(f"{fmu}: modelDescription.xml is not well-formed XML: {exc}") from None
+        raise FmuError(f"{fmu.path}: modelDescription.xml is not well-formed XML: {exc}") from None
     return "(none)"
 
 
-def read_interface(extracted: ExtractedFmu) -> FmuInterface:
-    """Read and check an extracted FMU's model description."""
-    path = extracted.path
-    version = _fmi_version(extracted.folder / "modelDescription.xml", path)
+def read_interface(fmu: ExtractedFmu | ZippedFmu) -> FmuInterface:
+    """Read and check an FMU's model description (extracted, or read in place)."""
+    path = fmu.path
+    version = _fmi_version(fmu)
     if not (version.startswith("2.") or version.startswith("3.")):
         raise FmuError(f"{path}: FMI {version} is not supported (FMI 2.0 and 3.0 are)")
     try:
-        md = read_model_description(str(extracted.folder / "modelDescription.xml"), validate=False)
+        md = read_model_description(fmu.description_file, validate=False)
     except Exception as exc:
         raise FmuError(f"{path}: cannot read modelDescription.xml: {exc}") from None
     identifiers = {}
@@ -254,7 +254,7 @@ def read_interface(extracted: ExtractedFmu) -> FmuInterface:
         identifiers["me"] = md.modelExchange.modelIdentifier
     if not identifiers:
         raise FmuError(f"{path}: the FMU offers neither co-simulation nor model exchange")
-    platforms = extracted.platforms()
+    platforms = fmu.platforms()
     here = fmpy.platform if version.startswith("2") else fmpy.platform_tuple
     if here not in platforms:
         listed = ", ".join(platforms) if platforms else "none (sources only?)"

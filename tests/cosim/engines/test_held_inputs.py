@@ -49,10 +49,13 @@ def test_every_constant_torque_pair_of_the_grid_runs_10_s(force):
 @pytest.mark.parametrize("force", FORCES)
 @pytest.mark.parametrize("pair", SAMPLE)
 def test_the_python_and_interpreted_engines_give_the_compiled_numbers_and_events(force, pair):
-    diagram = plant(force, *pair)
+    """Over the first 5 s (the slow engines' share of the suite): 6 to 300 events per pair, all
+    its sticking and breaking away but the last four events of one pair; the compiled engine runs
+    every pair's 10 s above."""
+    diagram = plant(force, *pair, "simulation.t_end=5")
     runs = {engine: diagram.simulate(engine=engine) for engine in ("compiled", "python", "interpreted")}
     reference = runs["compiled"]
-    assert reference.status == "completed" and reference.time[-1] == 10.0
+    assert reference.status == "completed" and reference.time[-1] == 5.0 and reference.info["event_log"]
     for engine, result in runs.items():
         assert np.array_equal(result.data, reference.data), engine
         assert result.info["event_log"] == reference.info["event_log"], engine

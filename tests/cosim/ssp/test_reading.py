@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import shutil
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,8 @@ import cosim
 from cosim.cli import main
 from cosim.ssp.archive import SspError
 from cosim.ssp.exporting import export_ssp
+from cosim.ssp.importing import import_ssp
+from fmu.importing.archive import ExtractedFmu
 
 TINY = """
 diagram: tiny
@@ -185,6 +188,52 @@ def test_a_parameter_bound_to_a_system_connector_reaches_the_fmu_through_the_con
         "<ssv:Parameters>", '<ssv:Parameters><ssv:Parameter name="k_top"><ssv:Real value="3.0"/></ssv:Parameter>', 1))
     with cosim.load(save(tree, folder)) as diagram:
         assert diagram.block_parameters()["gain"]["gain.k"] == 7.0
+
+
+def test_a_run_of_an_ssp_extracts_each_fmu_once(tiny_ssp, monkeypatch):
+    extracted = []
+    original = ExtractedFmu.__init__
+
+    def counting(self, path):
+        extracted.append(Path(path).name)
+        original(self, path)
+    monkeypatch.setattr(ExtractedFmu, "__init__", counting)
+    with cosim.load(tiny_ssp) as diagram:
+        diagram.simulate()
+    assert sorted(extracted) == ["gain.fmu", "source.fmu"]  # by the blocks that run them, not by the importer
+
+
+def without_any_step(tiny_ssp, folder):
+    """The tiny SSP with no step anywhere: none in the SSD's annotations, none in its FMUs."""
+    folder, tree = unpacked(tiny_ssp, folder)
+    for element in tree.getroot().iter():
+        for attribute in ("baseStepSize", "stepSize", "fixedStepSize", "step"):
+            element.attrib.pop(attribute, None)
+    save(tree, folder)
+    for fmu in (folder / "resources").glob("*.fmu"):
+        with zipfile.ZipFile(fmu) as archive:
+            members = {info.filename: archive.read(info) for info in archive.infolist()}
+        description = etree.fromstring(members["modelDescription.xml"])
+        for experiment in description.iter("DefaultExperiment"):
+            experiment.attrib.pop("stepSize", None)
+        members["modelDescription.xml"] = etree.tostring(description, xml_declaration=True, encoding="UTF-8")
+        with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
+            for name, data in members.items():
+                archive.writestr(name, data)
+    return folder
+
+
+def test_an_ssp_without_a_step_takes_it_from_the_overrides_as_any_diagram_does(tiny_ssp, tmp_path):
+    folder = without_any_step(tiny_ssp, tmp_path / "stepless")
+    with pytest.raises(cosim.DiagramError, match=r"gives no step size .* --set simulation.step="):
+        cosim.load(folder)
+    with pytest.raises(cosim.DiagramError, match=r"simulation.step"):
+        cosim.load(folder, ["simulation.step=fast"])
+    with cosim.load(folder, ["simulation.step=0.02"]) as diagram:
+        result = diagram.simulate()
+    assert result.time[1] == pytest.approx(0.02) and result.time[-1] == pytest.approx(0.5)
+    with pytest.raises(SspError, match="gives no step size"):
+        import_ssp(folder, tmp_path / "imported" / "diagram.yaml")
 
 
 def bad(tiny_ssp, tmp_path, edit):

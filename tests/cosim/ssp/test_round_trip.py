@@ -139,3 +139,50 @@ def test_a_diagram_with_a_step_exports_as_an_ssp_that_runs_as_it(tmp_path):
         result = again.simulate(t_end=2.0)
     assert result.status == "completed"
     np.testing.assert_allclose(result["scale.y"], native["scale.y"], rtol=0, atol=1e-12)
+
+
+def test_fmpys_simulate_ssp_runs_the_co_simulation_export_as_we_do(tmp_path):
+    """FMPy 0.3.32's ``simulate_ssp`` steps every component from the values of the step before
+    (Jacobi, as our import runs co-simulation components) and records after each step the
+    values at its end, against its start time; it starts every connector at 0.0 and reads no
+    ParameterBindings, so a system whose connected values do not start at 0 sees zeros on its
+    first step: the paper's controller would see q = 0, its kinematic singularity (README).
+    ``diagrams/spring_mass.yaml`` starts at rest with the force off: equal to 1.8e-16 m over 3 s
+    but the gain's first step, which FMPy feeds a 0.0."""
+    from fmpy.ssp.simulation import simulate_ssp
+
+    with cosim.load(DIAGRAMS / "spring_mass.yaml", ["simulation.t_end=3"]) as diagram:
+        ssp = export_ssp(diagram, tmp_path / "spring_mass_cs.ssp", implementation="cs")
+    with cosim.load(ssp, ["simulation.t_end=3"]) as again:
+        ours = again.simulate()
+    theirs = simulate_ssp(str(ssp), stop_time=3.0, step_size=1e-3)
+    assert len(theirs) == len(ours.time) and theirs["time"][-1] == pytest.approx(3.0)
+    for signal in ("plant.y", "force.y"):
+        assert np.max(np.abs(theirs[signal][:-1] - ours[signal][1:])) <= 1e-15, signal
+    assert np.max(np.abs(theirs["scale.y"][1:-1] - ours["scale.y"][2:])) <= 1e-13
+    assert theirs["scale.y"][0] == 0.0 != ours["scale.y"][1]  # its zero start, not ours
+    assert np.ptp(ours["plant.y"]) > 0.05 and np.ptp(ours["force.y"]) > 0  # the step at 1 s moves it
+
+
+def test_an_fmu_blocks_connectors_keep_their_types_and_its_given_inputs_their_start_values(tmp_path):
+    """An Integer or Boolean variable is an Integer or Boolean connector (OMSimulator cannot read
+    one declared Real: 'Unknown signal'), and a start value the block gives an input is in the
+    SSV (OMSimulator's SSVs give inputs start values; the import keeps them as block params)."""
+    from tests.fmu.models import TICKER, build_fmu
+
+    ticker = build_fmu(TICKER, tmp_path / "Ticker.fmu")
+    diagram = cosim.load_text(f"diagram: ticks\nblocks:\n  ticker: {{type: fmu, path: {ticker}, interface: cs, "
+                              "params: {gain: 3, start_count: 2, enable: true}}\n"
+                              "simulation: {t_end: 1.0, step: 0.01}\n")
+    ssp = export_ssp(diagram, tmp_path / "ticks.ssp")
+    with zipfile.ZipFile(ssp) as archive:
+        ssd = etree.fromstring(archive.read("SystemStructure.ssd"))
+        ssv = etree.fromstring(archive.read("resources/parameters.ssv"))
+    typed = {c.get("name"): etree.QName(c[0]).localname for c in ssd.iter("{*}Connector")}
+    assert typed == {"w[1]": "Real", "w[2]": "Real", "gain": "Integer", "enable": "Boolean",
+                     "count": "Integer", "positive": "Boolean"} | {k: "Real" for k in typed if k.startswith("y")}
+    values = {p.get("name"): (etree.QName(p[0]).localname, p[0].get("value")) for p in ssv.iter("{*}Parameter")}
+    assert values["ticker.gain"] == ("Integer", "3") and values["ticker.enable"] == ("Boolean", "true")
+    assert values["ticker.start_count"] == ("Integer", "2")
+    with cosim.load(ssp) as again:
+        assert np.array_equal(again.simulate()["ticker.count"], diagram.simulate()["ticker.count"])

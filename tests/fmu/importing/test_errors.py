@@ -13,7 +13,8 @@ import pytest
 
 import cosim
 from cosim.cli import main
-from fmu.importing.archive import ExtractedFmu, FmuError
+from fmu.importing.archive import ExtractedFmu, FmuError, ZippedFmu
+from fmu.importing.interface import describe, read_interface
 
 
 def _diagram(fmu_diagram, fmu_line: str, extra: str = "") -> str:
@@ -155,18 +156,47 @@ def _zip_with(path: Path, name: str, data: bytes = b"x", mode: int | None = None
     return path
 
 
+@pytest.mark.parametrize("kind", [ExtractedFmu, ZippedFmu])
 @pytest.mark.parametrize("member", ["../escape.txt", "binaries/../../escape.txt", "/etc/escape.txt"])
-def test_extraction_refuses_paths_that_leave_the_folder(tmp_path, member):
+def test_extraction_refuses_paths_that_leave_the_folder(tmp_path, member, kind):
     evil = _zip_with(tmp_path / "evil.fmu", member)
     with pytest.raises(FmuError, match="leaves the FMU's folder"):
-        ExtractedFmu(evil)
+        kind(evil)
     assert not (tmp_path.parent / "escape.txt").exists()
 
 
-def test_extraction_refuses_symbolic_links(tmp_path):
+@pytest.mark.parametrize("kind", [ExtractedFmu, ZippedFmu])
+def test_extraction_refuses_symbolic_links(tmp_path, kind):
     evil = _zip_with(tmp_path / "link.fmu", "resources/passwd", b"/etc/passwd", mode=stat.S_IFLNK | 0o777)
     with pytest.raises(FmuError, match="symbolic links"):
-        ExtractedFmu(evil)
+        kind(evil)
+
+
+@pytest.mark.parametrize("kind", [ExtractedFmu, ZippedFmu])
+def test_an_archive_without_a_model_description_or_a_damaged_one_is_named(tmp_path, kind):
+    bare = tmp_path / "bare.fmu"
+    with zipfile.ZipFile(bare, "w") as z:
+        z.writestr("binaries/linux64/x.so", b"")
+    with pytest.raises(FmuError, match="bare.fmu: not an FMU: no modelDescription.xml"):
+        kind(bare)
+    broken = tmp_path / "broken.fmu"
+    broken.write_bytes(b"PK\x03\x04" + b"\x00" * 40)
+    with pytest.raises(FmuError, match="broken.fmu: (damaged ZIP archive|not an FMU)"):
+        kind(broken)
+
+
+@pytest.mark.parametrize("name", ["msd", "ball", "ticker", "msd3", "ball3", "array3"])
+def test_an_fmu_read_in_place_has_the_interface_of_the_extracted_one(fmus, name):
+    extracted = ExtractedFmu(fmus[name])
+    try:
+        in_place = ZippedFmu(fmus[name])
+        assert in_place.platforms() == extracted.platforms()
+        ours, theirs = read_interface(in_place), read_interface(extracted)
+        assert describe(ours) == describe(theirs)  # ports, units, feedthrough, parameters, experiment
+        assert [(p.name, p.size) for p in ours.inputs + ours.outputs] == \
+               [(p.name, p.size) for p in theirs.inputs + theirs.outputs]
+    finally:
+        extracted.close()
 
 
 def test_failed_extractions_leave_no_temporary_folder(tmp_path, monkeypatch):
