@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import sympy as sp
-from scipy import signal
 
 from blocks.arithmetic import TIME
 from blocks.base import Port, State
@@ -133,5 +132,7 @@ class TransferFunction(StateSpace):
             raise ParameterError("num", "degree exceeds the denominator's: not proper")
         if num.size == 0:
             num = np.zeros(1)
+        from scipy import signal  # lazy: scipy.signal takes 1 s to import; only a transfer function needs it
+
         A, B, C, D = signal.tf2ss(num, den)
         self._set_matrices(A, B, C, D, np.zeros(A.shape[0]))

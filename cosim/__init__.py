@@ -7,7 +7,6 @@
 (5001,)
 """
 
-from cosim.analysis.linearize import linearize, loop_transfer, to_control
 from cosim.core.result import Result, read_results
 from cosim.diagram import Diagram, Endpoint, Simulation
 from cosim.errors import CosimError, DiagramError
@@ -40,12 +39,18 @@ __all__ = [
 ]
 
 
+_LAZY = {"export_fmu": "fmu.exporting.export", "ExportError": "fmu.exporting.export",
+         "linearize": "cosim.analysis.linearize", "loop_transfer": "cosim.analysis.linearize",
+         "to_control": "cosim.analysis.linearize"}
+
+
 def __getattr__(name: str):
-    """``cosim.export_fmu`` and ``cosim.ExportError``, imported on first use: fmu.exporting imports
-    cosim's lower layers, so importing it here, while ``cosim`` initialises, would import it half built."""
-    if name in ("export_fmu", "ExportError"):
-        from fmu.exporting import export  # lazy: see the docstring (a cycle through cosim's __init__)
+    """``cosim.export_fmu``, ``cosim.ExportError`` and the python-control bridge, imported on
+    first use: fmu.exporting imports cosim's lower layers, so importing it here, while ``cosim``
+    initialises, would import it half built; python-control and scipy.signal take 2 s to import,
+    which every ``cosim`` command and script would pay whether it linearises or not."""
+    if name in _LAZY:
+        import importlib  # lazy: see the docstring (a cycle through cosim's __init__; start-up time)
 
-        return getattr(export, name)
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'cosim' has no attribute '{name}'")
-

@@ -143,3 +143,20 @@ def test_every_module_of_the_lower_packages_imports_on_its_own():
     done = subprocess.run([sys.executable, "-c", FIRST_IMPORTS, *LOWER], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip() == "", done.stdout
+
+
+#: imported where they are used, not by ``import cosim`` (each import says why where it stands):
+#: python-control and scipy.signal (linearisation, a TransferFunction block: 2 s together),
+#: matplotlib (figures), Dask (sweeps), pandas, libcosimpy. sympy, fmpy and lxml still load with
+#: the block library and the FMU and SSP readers.
+DEFERRED = ("control", "scipy.signal", "matplotlib", "dask", "distributed", "pandas", "libcosimpy")
+
+
+def test_import_cosim_leaves_the_heavy_libraries_unloaded():
+    import subprocess
+    import sys
+
+    script = f"import sys, cosim\nprint(sorted(m for m in {DEFERRED!r} if m in sys.modules))"
+    done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "[]"

@@ -11,12 +11,15 @@ give the Markov parameters D = h0, C A^(k-1) B = hk; the eigensystem realisation
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from blocks.errors import CosimError
 from fmu.importing.block import FmuBlock
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["step_map_linearization"]
 
@@ -42,6 +45,7 @@ def step_map_linearization(block: FmuBlock, u0: Sequence[float], step: float, at
     largest decide (1e-6: central differences over ``delta`` = 1e-6 leave a noise floor near
     1e-8 of the largest where the operating point's own motion is large, and the FMU's rounding
     decides where in it a spurious mode lands). Returns a discrete ``control.StateSpace`` (dt = ``step``)."""
+    import control  # lazy: python-control and scipy.signal take 0.5-2 s to import; only linearising needs them
     if block.kind != "cs":
         raise CosimError(f"block '{block.name}' is a model-exchange FMU: use cosim.analysis.linearize")
     md = block.fmu_interface.description
