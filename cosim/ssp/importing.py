@@ -103,6 +103,12 @@ def ssp_diagram(system: SystemStructure, fmu_paths: dict[str, str], source: str,
         if params:
             spec["params"] = params
         blocks[block] = spec
+    for dotted, (value, _where) in system.connector_values.items():
+        # a system connector no component drives holds its bound value (or 0.0) throughout: a
+        # constant source, recorded as OMSimulator records it (a system of no FMUs runs too)
+        name = unique_identifier(dotted.replace(".", "__"), taken)
+        blocks[name] = {"type": "Constant", "params": {"value": value},
+                        "description": f"system connector {dotted}"}
     connections = []
     for link in system.links:
         source_c, target_c = components[link.source[0].dotted], components[link.target[0].dotted]

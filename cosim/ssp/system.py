@@ -83,6 +83,10 @@ class SystemStructure:
     stop_time: float | None
     step: float | None
     units: dict[str, tuple[float, float, tuple[float, ...]]]
+    #: the value of each system connector that no component output drives (dotted path ->
+    #: (value, where it comes from)): bound by a parameter set, carried from a system connector
+    #: that is, or 0.0 (a Real's default start); OMSimulator records them, so do we
+    connector_values: dict[str, tuple[float, str]] = field(default_factory=dict)
 
 
 def _q(prefix: str, name: str) -> str:
@@ -123,6 +127,7 @@ class _Reader:
         #: the connection decides them, a value given to them directly does not (OMSimulator's rule)
         self.through_connections: set[Node] = set()
         self.bindings: list[tuple[int, int, tuple[str, ...], etree._Element, Path]] = []
+        self.bound: dict[Node, tuple[Any, str]] = {}  # system connectors given a value
 
     def at(self, element: etree._Element, label: str | None = None) -> str:
         return f"{label or self.label}:{element.sourceline}"
@@ -147,7 +152,26 @@ class _Reader:
         self._apply_bindings()
         start, stop, step = self._experiment(root, system)
         return SystemStructure(root.get("name") or system.get("name"), root.get("version"),
-                               list(self.components.values()), links, start, stop, step, self.units)
+                               list(self.components.values()), links, start, stop, step, self.units,
+                               self._connector_values())
+
+    def _connector_values(self) -> dict[str, tuple[float, str]]:
+        values = {}
+        for node, connector in self.system_connectors.items():
+            sources = [source for source, *_ in self._upstream(node)]
+            if connector.type not in ("Real", "Integer", "Boolean", "Enumeration") or \
+                    any(source[0] in self.components for source in sources):
+                continue  # a component drives it: the component's signal, not a constant
+            value, where = 0.0, connector.where
+            for source in (node, *sources):
+                if source in self.bound:
+                    given, where = self.bound[source]
+                    value = given if source == node else self._carried(source, node, given)
+                    break
+            magnitude = value.value if isinstance(value, Quantity) else value
+            if isinstance(magnitude, (bool, int, float)):
+                values[".".join((*node[0], node[1]))] = (float(magnitude), where)
+        return values
 
     def _connectors(self, element: etree._Element) -> dict[str, Connector]:
         found = {}
@@ -410,6 +434,7 @@ class _Reader:
             return
         systems = {".".join(p) + ("." if p else "") + n: (p, n) for (p, n) in self.system_connectors}
         if full in systems:
+            self.bound[systems[full]] = (value, where)
             targets = [(owner, conn) for owner, c in self.components.items() for conn in c.connectors
                        if self._feeds(systems[full], (owner, conn))]
             for owner, conn in targets:

@@ -98,8 +98,9 @@ OMS_REFERENCES = _omsimulator_references()
 def test_omsimulators_test_ssps_end_where_omsimulator_ends(ssp):
     """Parameters through system connectors (a connection from one decides the variable, as in
     OMSimulator: import_export_parameters* give addP.y = -20 x 30 = -600, not -20 x 10), top-level
-    parameters, and embrace's five co-simulation FMUs with a partial parameter mapping (within
-    1e-4 relative: OMSimulator's master and step are not ours)."""
+    parameters, embrace's five co-simulation FMUs with a partial parameter mapping (within
+    1e-4 relative: README), and five systems of no FMU whose connectors take their values from
+    parameter sets, mappings (inline and .ssm) and hierarchical bindings (59 values, all equal)."""
     if not (FOLDER / ssp).is_file():
         pytest.skip(f"{FOLDER / ssp} is not there (OMSimulator's testsuite/resources/{ssp})")
     references = OMS_REFERENCES[ssp]
@@ -107,4 +108,11 @@ def test_omsimulators_test_ssps_end_where_omsimulator_ends(ssp):
         result = diagram.simulate()
     assert result.status == "completed" and result.time[-1] == pytest.approx(references[0][1])
     for signal, _, expected in references:
-        assert float(np.atleast_1d(result[signal])[-1]) == pytest.approx(expected, rel=1e-4, abs=1e-9), signal
+        ours = signal if signal in result.signals else ours_of_system_connector(signal)
+        assert float(np.atleast_1d(result[ours])[-1]) == pytest.approx(expected, rel=1e-4, abs=1e-9), signal
+
+
+def ours_of_system_connector(dotted: str) -> str:
+    """Our signal of OMSimulator's system connector ``System1.Input_1``: the import makes a
+    connector no component drives a Constant block named by its path."""
+    return dotted.replace(".", "__") + ".y"

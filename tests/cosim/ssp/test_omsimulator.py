@@ -137,7 +137,7 @@ def test_an_omsimulator_test_ssp_imported_and_exported_again_runs_there_to_its_n
     `OMSimulator again.ssp`: the final values OMSimulator gives the originals
     (references/omsimulator_final_values.csv), for each of them found in COSIM_FOREIGN_SSP."""
     from cosim.cli import main
-    from tests.cosim.ssp.test_foreign import FOLDER, OMS_REFERENCES
+    from tests.cosim.ssp.test_foreign import FOLDER, OMS_REFERENCES, ours_of_system_connector
 
     present = [name for name in sorted(OMS_REFERENCES) if (FOLDER / name).is_file()]
     if not present:
@@ -152,7 +152,11 @@ def test_an_omsimulator_test_ssp_imported_and_exported_again_runs_there_to_its_n
         assert done.returncode == 0 and "error:" not in done.stdout, f"{name}: {done.stdout[-1500:]}"
         times, theirs = _read(result)
         for signal, time, expected in OMS_REFERENCES[name]:
-            value = _at(times, _theirs(theirs, signal), np.array([time]))[0]
+            try:
+                column = _theirs(theirs, signal)
+            except StopIteration:  # a system connector, a Constant block's FMU after the round trip
+                column = _theirs(theirs, ours_of_system_connector(signal))
+            value = _at(times, column, np.array([time]))[0]
             assert value == pytest.approx(expected, rel=1e-9, abs=1e-12), f"{name}: {signal}"
 
 

@@ -236,6 +236,58 @@ def test_an_ssp_without_a_step_takes_it_from_the_overrides_as_any_diagram_does(t
         import_ssp(folder, tmp_path / "imported" / "diagram.yaml")
 
 
+SYSTEM_OF_CONNECTORS = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" name="connectors" version="1.0">
+  <ssd:System name="root">
+    <ssd:Connectors>
+      <ssd:Connector name="C1" kind="input"><ssc:Real/></ssd:Connector>
+      <ssd:Connector name="free" kind="input"><ssc:Real/></ssd:Connector>
+    </ssd:Connectors>
+    <ssd:ParameterBindings>
+      <ssd:ParameterBinding>
+        <ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="values">
+            <ssv:Parameters>
+              <ssv:Parameter name="C1"><ssv:Real value="-10.5"/></ssv:Parameter>
+              <ssv:Parameter name="inner.k"><ssv:Real value="3"/></ssv:Parameter>
+            </ssv:Parameters>
+          </ssv:ParameterSet>
+        </ssd:ParameterValues>
+      </ssd:ParameterBinding>
+    </ssd:ParameterBindings>
+    <ssd:Elements>
+      <ssd:System name="inner">
+        <ssd:Connectors>
+          <ssd:Connector name="k" kind="parameter"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="u" kind="input"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+      </ssd:System>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startConnector="C1" endElement="inner" endConnector="u">
+        <ssc:LinearTransformation factor="2" offset="1"/>
+      </ssd:Connection>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="0.5"/>
+</ssd:SystemStructureDescription>
+"""
+
+
+def test_a_system_of_connectors_only_runs_and_records_their_values(tmp_path):
+    """OMSimulator's test SSPs of no FMU (importStartValues, importParameterMapping...): each
+    system connector no component drives holds its bound value, the value carried to it through
+    a connection, or 0.0, recorded as a Constant named by its path."""
+    (tmp_path / "SystemStructure.ssd").write_text(SYSTEM_OF_CONNECTORS)
+    with cosim.load(tmp_path, ["simulation.step=0.1"]) as diagram:
+        result = diagram.simulate()
+    final = {name: float(result[name][-1]) for name in result.signals}
+    assert final == {"C1.y": -10.5, "free.y": 0.0, "inner__k.y": 3.0, "inner__u.y": 2 * -10.5 + 1}
+    assert result.time[-1] == pytest.approx(0.5)
+
+
 def bad(tiny_ssp, tmp_path, edit):
     folder, tree = unpacked(tiny_ssp, tmp_path / "bad")
     edit(folder, tree)
