@@ -26,6 +26,8 @@ import numpy as np
 import cosim
 from benchmarks.export_speed import export_speed
 from benchmarks.me_plant import fmi3_cs_plant, me_plant
+from benchmarks.startup import TARGETS as STARTUP_TARGETS
+from benchmarks.startup import startup
 
 ROOT = Path(__file__).resolve().parent.parent
 DIAGRAM = ROOT / "diagrams" / "benchmark_arm_pd.yaml"
@@ -455,6 +457,7 @@ def main() -> None:
     batch = batch_runs(args.batch, paper["cosim_python_us_per_step"])
     mem = memory()
     exports, me, fmi3 = export_speed(args.repeat), me_plant(args.repeat), fmi3_cs_plant(args.repeat)
+    started = startup(5)  # median of 5 fresh processes, as issue #29 asks
     loop_export = exports["closed loop (arm, surface, motion, force, controller)"]["median_s"]
     compiled = model["cosim diagram.simulate (compiled engine)"]
     python = model["cosim diagram.simulate (python engine)"]
@@ -488,7 +491,9 @@ def main() -> None:
         ("13b paper, continuous controller: compiled within 2x of numba", paper["ratio_compiled_to_numba"], "x",
          paper["ratio_compiled_to_numba"] <= 2),
     ]
-    print("\ntargets (issues #7, #13 and #17), measured in this run:")
+    targets += [(f"29 {name} <= {bound:g} s (median of 5 processes)", started[name]["median_s"], "s",
+                 started[name]["median_s"] <= bound) for name, bound in STARTUP_TARGETS.items()]
+    print("\ntargets (issues #7, #13, #17 and #29), measured in this run:")
     for name, value, unit, ok in targets:
         print(f"  {name:66} {value:10.3g} {unit:9} {verdict(ok)}")
     if pathsim:
@@ -497,7 +502,7 @@ def main() -> None:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({
         "benchmark_model": model, "paper": paper, "sampled_paper": sampled, "fmu_plant": plant, "batch": batch,
-        "memory": mem, "export": exports, "me_plant": me, "fmi3_cs_plant": fmi3,
+        "memory": mem, "export": exports, "me_plant": me, "fmi3_cs_plant": fmi3, "startup": started,
         "targets": [{"target": n, "value": v, "unit": u, "pass": ok} for n, v, u, ok in targets],
         "repeat": args.repeat}, indent=2) + "\n")
     print(f"wrote {args.json}")
