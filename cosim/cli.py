@@ -19,7 +19,7 @@ from cosim.analysis.drawing import draw_diagram
 from cosim.analysis.linearize import write_linearization
 from cosim.analysis.plotting import plot_signals
 from cosim.block_help import FMU_BLOCK, describe_block
-from cosim.core.result import read_results
+from cosim.core.result import RESULT_FILES, read_results
 from cosim.engines.batch import parse_batch_values
 from cosim.engines.choose import ENGINES
 from cosim.errors import CosimError, DiagramError
@@ -67,6 +67,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true",
                    help="reuse an output folder that holds another run (its files are removed first)")
     p.add_argument("--plot", action="store_true", help="also write plot.png of every recorded signal")
+    p.add_argument("--format", choices=("csv", "parquet", "mat"), default="csv",
+                   help="results file: csv (default), parquet (units in its schema) or mat (the "
+                        "Dymola/OpenModelica layout OMEdit plots)")
     p.add_argument("--events-out", action="store_true",
                    help="also write events.csv: every located event (time, block, indicator, modes before/after)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -166,7 +169,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("fmu", type=Path)
 
     p = sub.add_parser("plot", help="plot recorded signals of a results folder")
-    p.add_argument("results", type=Path, help="folder with results.csv (or the file)")
+    p.add_argument("results", type=Path, help="a run folder (its results.csv, .parquet or .mat) or the file")
     p.add_argument("signals", nargs="*", help="signals to plot (default: all)")
     p.add_argument("-o", "--output", type=Path, help="image file (default: RESULTS/plot.png)")
     return parser
@@ -285,11 +288,12 @@ def _run(args: argparse.Namespace) -> int:
         result, figures = simulate_and_write(diagram, out, args.overrides, plot=args.plot,
                                              progress=not args.no_progress, engine=args.engine,
                                              events=args.events_out, save_state=args.save_state,
-                                             from_state=args.from_state, overwrite=args.overwrite)
+                                             from_state=args.from_state, overwrite=args.overwrite,
+                                             results_format=args.format)
     t_stop = result.time[-1] if len(result.time) else 0.0
     t_start = result.time[0] if len(result.time) else 0.0
     print(f"{result.status}: {len(result.time)} samples, t = {t_start:.6g} .. {t_stop:.6g} s, "
-          f"{result.wall_time:.2f} s wall ({_engine_said(result.info)}); wrote {out / 'results.csv'}"
+          f"{result.wall_time:.2f} s wall ({_engine_said(result.info)}); wrote {out / RESULT_FILES[args.format]}"
           + (f" and {len(figures)} figure(s)" if figures else "")
           + (f"; {result.info['events']} located events" if "events" in result.info else "")
           + (f"; state at t = {t_stop:.6g} s in {args.save_state}" if result.state is not None else ""))
@@ -442,9 +446,11 @@ def _format(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
 
     folder = args.results if args.results.is_dir() else args.results.parent
-    if not (folder / "results.csv").exists():
-        raise CosimError(f"{args.results}: no results.csv here (write one with: cosim run DIAGRAM --out DIR)")
-    result = read_results(folder)
+    if args.results.is_dir() and not any((folder / name).exists() for name in RESULT_FILES.values()):
+        raise CosimError(f"{args.results}: no results file here (write one with: cosim run DIAGRAM --out DIR)")
+    if not args.results.exists():
+        raise CosimError(f"{args.results}: no such results file or folder")
+    result = read_results(args.results)
     output = args.output or folder / "plot.png"
     plot_signals(result, args.signals or list(result.signals), output)
     print(f"wrote {output}")

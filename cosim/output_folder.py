@@ -13,7 +13,7 @@ from cosim.errors import CosimError
 __all__ = ["RUN_FILES", "OutputFolderError", "claim", "files_written"]
 
 #: what a run writes besides its figures (a run.json of a version before ``files`` lists these)
-RUN_FILES = ("results.csv", "run.json", "events.csv", "plot.png", "batch.csv")
+RUN_FILES = ("results.csv", "results.parquet", "results.mat", "run.json", "events.csv", "plot.png", "batch.csv")
 
 
 class OutputFolderError(CosimError):

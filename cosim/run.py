@@ -7,8 +7,9 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from cosim.analysis.plotting import plot_signals, write_figures
-from cosim.core.result import Result
+from cosim.core.result import RESULT_FILES, Result
 from cosim.diagram import Diagram
+from cosim.errors import CosimError
 from cosim.load.loader import load
 from cosim.output_folder import claim, files_written
 from cosim.version import __version__
@@ -38,14 +39,17 @@ def run_info(diagram: Diagram, overrides: Iterable[str] = ()) -> dict:
 def simulate_and_write(
     diagram: Diagram, out: str | Path, overrides: Iterable[str] = (), plot: bool = False, progress: bool = False,
     engine: str = "auto", events: bool = False, save_state: str | Path | None = None,
-    from_state: str | Path | None = None, overwrite: bool = False,
+    from_state: str | Path | None = None, overwrite: bool = False, results_format: str = "csv",
 ) -> tuple[Result, list[Path]]:
-    """Simulate and write ``out/results.csv``, ``out/run.json``, the figures the diagram declares
+    """Simulate and write ``out/results.csv`` (``results_format``: ``csv``, ``parquet`` or
+    ``mat``, see ``Result.write``), ``out/run.json``, the figures the diagram declares
     and, with ``plot``, ``out/plot.png`` of every recorded signal, whatever the run's status;
     with ``events``, ``out/events.csv`` (``Result.write_events``). ``engine``: see ``Diagram.simulate``.
     ``from_state``: go on from that state file; ``save_state``: write the state at the end there
     (a completed run only). A folder that holds another run is refused before the simulation
     starts unless ``overwrite`` (``cosim.output_folder.claim``)."""
+    if results_format not in RESULT_FILES:  # before the run, not after it
+        raise CosimError(f"results format '{results_format}': expected one of {', '.join(RESULT_FILES)}")
     out = claim(out, overwrite)
     result = diagram.simulate(progress=progress, engine=engine, keep_state=save_state is not None, start=from_state)
     info = run_info(diagram, overrides)
@@ -53,8 +57,7 @@ def simulate_and_write(
         info["from_state"] = str(from_state)
     if save_state is not None and result.state is not None:
         info["saved_state"] = str(result.state.save(save_state))
-    result.write(out, info)
-    written = [out / "results.csv"]
+    written = [result.write(out, info, format=results_format)]
     if events:
         result.write_events(out / "events.csv")
         written.append(out / "events.csv")
@@ -78,6 +81,7 @@ def run(
     save_state: str | Path | None = None,
     from_state: str | Path | None = None,
     overwrite: bool = False,
+    results_format: str = "csv",
 ) -> Result:
     """Load the diagram at ``path`` (with ``--set``-style ``overrides``) and simulate it; with
     ``out``, write the results there (see ``simulate_and_write``; ``overwrite``: replace the run
@@ -93,4 +97,4 @@ def run(
             return result
         return simulate_and_write(diagram, out, overrides, plot=plot, progress=progress, engine=engine,
                                   events=events, save_state=save_state, from_state=from_state,
-                                  overwrite=overwrite)[0]
+                                  overwrite=overwrite, results_format=results_format)[0]

@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from cosim.core.mat_results import read_mat, write_mat
+from cosim.core.parquet_results import read_parquet, write_parquet
 from cosim.errors import CosimError
 
 __all__ = ["Result", "SignalInfo", "read_results"]
@@ -139,11 +141,29 @@ class Result:
                                  " ".join(f"{m:g}" for m in after)])
         return len(rows)
 
-    def write(self, out: str | Path, run_info: dict[str, Any]) -> None:
-        """``out/results.csv`` and ``out/run.json`` (``run_info`` plus status and signals)."""
+    def write(self, out: str | Path, run_info: dict[str, Any], format: str = "csv") -> Path:
+        """``out/results.<csv|parquet|mat>`` and ``out/run.json`` (``run_info`` plus status and
+        signals); returns the results file. ``format``: ``csv`` (full precision text),
+        ``parquet`` (units in its schema) or ``mat`` (the Dymola/OpenModelica result layout that
+        OMEdit plots, with the scalar block parameters as its constants)."""
+        if format not in RESULT_FILES:
+            raise CosimError(f"results format '{format}': expected one of {', '.join(RESULT_FILES)}")
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        self.write_csv(out / "results.csv")
+        path = out / RESULT_FILES[format]
+        columns = self.columns
+        described = [self.signals[c.partition("[")[0]] for c in columns]
+        if format == "csv":
+            self.write_csv(path)
+        elif format == "parquet":
+            write_parquet(path, self.time, columns, self.data, [s.unit for s in described],
+                          [s.description for s in described], _signal_table(self))
+        else:
+            constants = {f"{block}.{name}": (float(value), "parameter")
+                         for block, values in run_info.get("parameters", {}).items() for name, value in values.items()
+                         if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)}
+            write_mat(path, self.time, columns, self.data,
+                      [s.description + (f" [{s.unit}]" if s.unit else "") for s in described], constants)
         info = dict(run_info)
         info.update({k: v for k, v in self.info.items() if k in ("engine", "python_because", "compile_s", "cached",
                                                                  "compiled_blocks", "external_blocks_stepped_by",
@@ -154,10 +174,19 @@ class Result:
             samples=len(self.time),
             t_stop=float(self.time[-1]) if len(self.time) else None,
             wall_time_s=self.wall_time,
-            signals={s.name: {"size": s.size, "unit": s.unit, "description": s.description}
-                     for s in self.signals.values()},
+            signals=_signal_table(self),
+            results_file=path.name,
         )
         (out / "run.json").write_text(json.dumps(info, indent=2, default=_jsonable) + "\n")
+        return path
+
+
+#: the results file of each format, in a run's folder
+RESULT_FILES = {"csv": "results.csv", "parquet": "results.parquet", "mat": "results.mat"}
+
+
+def _signal_table(result: Result) -> dict[str, dict[str, Any]]:
+    return {s.name: {"size": s.size, "unit": s.unit, "description": s.description} for s in result.signals.values()}
 
 
 def _jsonable(value: Any) -> Any:
@@ -169,27 +198,57 @@ def _jsonable(value: Any) -> Any:
 
 
 def read_results(out: str | Path) -> Result:
-    """Read back ``results.csv`` (and units, descriptions, status and engine from ``run.json``)
-    written by ``Result.write`` or ``cosim run``: the same values, bit for bit
-    (``read_results(DIR).to_pandas()`` gives the run's DataFrame)."""
+    """Read back a run's results (``results.csv``, ``.parquet`` or ``.mat``: the folder's run.json
+    names which, or a file given by its path) with units, descriptions, status and engine from
+    ``run.json``: the same values, bit for bit, whatever the format (``read_results(DIR).to_pandas()``
+    gives the run's DataFrame). A ``.mat`` result file of Dymola or OpenModelica (OMSimulator's
+    ``--resultFile=x.mat``) reads too: its trajectories as signals (``x[1]``, ``x[2]`` one signal),
+    its constants in ``info["constants"]``."""
     out = Path(out)
-    csv = out / "results.csv" if out.is_dir() else out
-    with open(csv) as f:
-        header = f.readline().strip().split(",")
-    table = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
-    meta_path = csv.parent / "run.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    if out.is_dir():
+        meta_path = out / "run.json"
+        named = json.loads(meta_path.read_text()).get("results_file") if meta_path.exists() else None
+        present = [out / n for n in ([named] if named else RESULT_FILES.values()) if (out / n).exists()]
+        if not present:
+            raise CosimError(f"{out}: no results file ({', '.join(RESULT_FILES.values())})")
+        path = present[0]
+    else:
+        path = out
+    meta: dict[str, Any] = {}
+    if (path.parent / "run.json").exists():  # the run's own, if it names this file (older runs: results.csv)
+        candidate = json.loads((path.parent / "run.json").read_text())
+        meta = candidate if candidate.get("results_file", "results.csv") == path.name else {}
+    suffix = path.suffix.lower()
+    extra: dict[str, Any] = {}
+    if suffix == ".parquet":
+        time, header, data, stored = read_parquet(path)
+        meta = meta or {"signals": stored}
+    elif suffix == ".mat":
+        mat = read_mat(path)
+        time, header = mat.time, list(mat.trajectories)
+        data = np.column_stack([mat.trajectories[h] for h in header]) if header else np.zeros((len(time), 0))
+        extra["constants"] = mat.constants
+        if not meta:
+            meta = {"signals": {}}
+            for h in header:
+                text = mat.descriptions.get(h, "")
+                unit = text[text.rindex("[") + 1:-1] if text.endswith("]") and "[" in text else None
+                meta["signals"].setdefault(h.partition("[")[0], {"unit": unit, "description": text})
+    else:
+        with open(path) as f:
+            header = f.readline().strip().split(",")[1:]
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        time, data = table[:, 0], table[:, 1:]
     units = {k: v.get("unit") for k, v in meta.get("signals", {}).items()}
     descriptions = {k: v.get("description", "") for k, v in meta.get("signals", {}).items()}
     signals: dict[str, SignalInfo] = {}
-    column = 0
-    for name in header[1:]:
+    for column, name in enumerate(header):
         base = name.partition("[")[0]
         if base in signals:
             info = signals[base]
             signals[base] = SignalInfo(base, slice(info.columns.start, column + 1), info.unit, info.description)
         else:
             signals[base] = SignalInfo(base, slice(column, column + 1), units.get(base), descriptions.get(base, ""))
-        column += 1
-    return Result(table[:, 0], table[:, 1:], signals, status=meta.get("status", "completed"),
-                  message=meta.get("message", ""), wall_time=float(meta.get("wall_time_s", 0.0)), info=meta)
+    return Result(np.asarray(time, dtype=float), np.asarray(data, dtype=float).reshape(len(time), len(header)),
+                  signals, status=meta.get("status", "completed"), message=meta.get("message", ""),
+                  wall_time=float(meta.get("wall_time_s", 0.0)), info={**meta, **extra})
