@@ -67,9 +67,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true",
                    help="reuse an output folder that holds another run (its files are removed first)")
     p.add_argument("--plot", action="store_true", help="also write plot.png of every recorded signal")
-    p.add_argument("--format", choices=("csv", "parquet", "mat"), default="csv",
-                   help="results file: csv (default), parquet (units in its schema) or mat (the "
-                        "Dymola/OpenModelica layout OMEdit plots)")
+    p.add_argument("--format", choices=("csv", "parquet", "mat"),
+                   help="results file: csv, parquet (units in its schema) or mat (the Dymola/OpenModelica "
+                        "layout OMEdit plots); default: the diagram's simulation.results.format, else csv")
     p.add_argument("--events-out", action="store_true",
                    help="also write events.csv: every located event (time, block, indicator, modes before/after)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -290,10 +290,11 @@ def _run(args: argparse.Namespace) -> int:
                                              events=args.events_out, save_state=args.save_state,
                                              from_state=args.from_state, overwrite=args.overwrite,
                                              results_format=args.format)
+        written = out / RESULT_FILES[args.format or diagram.simulation.results_format]
     t_stop = result.time[-1] if len(result.time) else 0.0
     t_start = result.time[0] if len(result.time) else 0.0
     print(f"{result.status}: {len(result.time)} samples, t = {t_start:.6g} .. {t_stop:.6g} s, "
-          f"{result.wall_time:.2f} s wall ({_engine_said(result.info)}); wrote {out / RESULT_FILES[args.format]}"
+          f"{result.wall_time:.2f} s wall ({_engine_said(result.info)}); wrote {written}"
           + (f" and {len(figures)} figure(s)" if figures else "")
           + (f"; {result.info['events']} located events" if "events" in result.info else "")
           + (f"; state at t = {t_stop:.6g} s in {args.save_state}" if result.state is not None else ""))

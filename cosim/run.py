@@ -39,15 +39,17 @@ def run_info(diagram: Diagram, overrides: Iterable[str] = ()) -> dict:
 def simulate_and_write(
     diagram: Diagram, out: str | Path, overrides: Iterable[str] = (), plot: bool = False, progress: bool = False,
     engine: str = "auto", events: bool = False, save_state: str | Path | None = None,
-    from_state: str | Path | None = None, overwrite: bool = False, results_format: str = "csv",
+    from_state: str | Path | None = None, overwrite: bool = False, results_format: str | None = None,
 ) -> tuple[Result, list[Path]]:
     """Simulate and write ``out/results.csv`` (``results_format``: ``csv``, ``parquet`` or
-    ``mat``, see ``Result.write``), ``out/run.json``, the figures the diagram declares
-    and, with ``plot``, ``out/plot.png`` of every recorded signal, whatever the run's status;
-    with ``events``, ``out/events.csv`` (``Result.write_events``). ``engine``: see ``Diagram.simulate``.
-    ``from_state``: go on from that state file; ``save_state``: write the state at the end there
-    (a completed run only). A folder that holds another run is refused before the simulation
-    starts unless ``overwrite`` (``cosim.output_folder.claim``)."""
+    ``mat``, see ``Result.write``; default the diagram's ``simulation.results.format``),
+    ``out/run.json``, the figures the diagram declares and, with ``plot``, ``out/plot.png`` of
+    every recorded signal, whatever the run's status; with ``events``, ``out/events.csv``
+    (``Result.write_events``). ``engine``: see ``Diagram.simulate``. ``from_state``: go on from
+    that state file; ``save_state``: write the state at the end there (a completed run only). A
+    folder that holds another run is refused before the simulation starts unless ``overwrite``
+    (``cosim.output_folder.claim``)."""
+    results_format = results_format or diagram.simulation.results_format
     if results_format not in RESULT_FILES:  # before the run, not after it
         raise CosimError(f"results format '{results_format}': expected one of {', '.join(RESULT_FILES)}")
     out = claim(out, overwrite)
@@ -81,7 +83,7 @@ def run(
     save_state: str | Path | None = None,
     from_state: str | Path | None = None,
     overwrite: bool = False,
-    results_format: str = "csv",
+    results_format: str | None = None,
 ) -> Result:
     """Load the diagram at ``path`` (with ``--set``-style ``overrides``) and simulate it; with
     ``out``, write the results there (see ``simulate_and_write``; ``overwrite``: replace the run

@@ -64,6 +64,7 @@ class Simulation:
     loop_solver: str = "newton"  # algebraic loops: newton, or none (rejected at load time)
     loop_tolerance: float = 1e-10  # relative change of a torn value at which a loop is solved
     loop_max_iterations: int = 20  # Newton iterations before a loop fails
+    results_format: str = "csv"  # the results file cosim run writes (simulation.results.format): csv, parquet, mat
 
 
 @dataclass

@@ -53,6 +53,8 @@ def checked_simulation(sim: Simulation) -> Simulation:
     if sim.loop_solver not in LOOP_SOLVERS:
         raise SettingError("loop_solver", f"unknown loop solver {sim.loop_solver!r}",
                            f"expected one of {', '.join(LOOP_SOLVERS)}")
+    if sim.results_format not in ("csv", "parquet", "mat"):
+        raise SettingError("results", f"unknown results format {sim.results_format!r}", "expected csv, parquet or mat")
     t_end, step = values["t_end"], values["step"]
     if step > t_end:
         raise SettingError("step", f"step {step:g} s exceeds t_end {t_end:g} s")

@@ -123,6 +123,14 @@ def _apply_override(data: dict[str, Any], where: Locations, override: str) -> No
                     else _closest(parts[0], data.get("parameters") or {}))
             raise DiagramError(argument, f"the diagram has no parameter '{parts[0]}'", hint)
         data["parameters"][parts[0]] = value
+    elif len(parts) == 3 and parts[:2] == ["simulation", "results"]:
+        section = data.get("simulation")
+        if not isinstance(section, dict):
+            section = data["simulation"] = {}
+        if not isinstance(section.get("results"), dict):
+            section["results"] = {}
+        section["results"][parts[2]] = value
+        path = ("simulation", "results", parts[2])
     elif len(parts) == 2 and parts[0] in ("simulation", "parameters"):
         section = data.get(parts[0])
         if not isinstance(section, dict):
@@ -222,7 +230,9 @@ class _Builder:
         return self.named[name]
 
     def _simulation(self, section: dict[str, Any]) -> Simulation:
-        values = {k: self._substitute(v, ("simulation", k)) for k, v in section.items()}
+        values = {k: self._substitute(v, ("simulation", k)) for k, v in section.items() if k != "results"}
+        if "format" in (section.get("results") or {}):
+            values["results_format"] = section["results"]["format"]
         try:
             return checked_simulation(Simulation(**values))
         except SettingError as exc:

@@ -103,6 +103,11 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
                                     "at every point) or none (an error, as before)"},
                     "loop_tolerance": dict(_POSITIVE, description="an algebraic loop is solved when each torn "
                                                                   "value changes by less than this, relative"),
+                    "results": {"type": "object", "additionalProperties": False,
+                                "description": "the results file cosim run writes",
+                                "properties": {"format": {"enum": ["csv", "parquet", "mat"],
+                                                          "description": "csv, parquet or mat (the Modelica "
+                                                                         "result layout)"}}},
                     "loop_max_iterations": {"anyOf": [{"type": "integer", "minimum": 1},
                                                       {"$ref": "#/$defs/reference"}],
                                             "description": "Newton iterations before an algebraic loop fails"},

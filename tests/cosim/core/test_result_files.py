@@ -116,3 +116,20 @@ def test_an_unknown_format_is_refused_before_the_run(tmp_path, capsys):
     with pytest.raises(cosim.CosimError, match="results format 'hdf5'"):
         cosim.run(DIAGRAMS / "spring_mass.yaml", out=tmp_path / "y", results_format="hdf5")
     assert not (tmp_path / "y").exists()
+
+
+def test_the_diagram_names_its_format_and_the_command_line_overrides_it(tmp_path, capsys):
+    diagram = tmp_path / "wave.yaml"
+    diagram.write_text("diagram: wave\nblocks:\n  wave: {type: Sine}\n"
+                       "simulation: {t_end: 0.1, step: 0.01, results: {format: parquet}}\n")
+    runs = {"own": [], "flag": ["--format", "mat"], "set": ["--set", "simulation.results.format=csv"]}
+    for name, options in runs.items():
+        assert main(["run", str(diagram), "--out", str(tmp_path / name), "--no-progress", *options]) == 0
+    assert [p.name for p in sorted((tmp_path / "own").glob("results.*"))] == ["results.parquet"]
+    assert [p.name for p in sorted((tmp_path / "flag").glob("results.*"))] == ["results.mat"]
+    assert [p.name for p in sorted((tmp_path / "set").glob("results.*"))] == ["results.csv"]
+    assert "wrote " + str(tmp_path / "flag" / "results.mat") in capsys.readouterr().out
+    diagram.write_text(diagram.read_text().replace("format:", "formt:"))
+    with pytest.raises(cosim.DiagramError, match="unknown key 'formt' in simulation.results") as refused:
+        cosim.load(diagram)
+    assert "did you mean: format?" in str(refused.value)
