@@ -220,11 +220,16 @@ def read_results(out: str | Path) -> Result:
         meta = candidate if candidate.get("results_file", "results.csv") == path.name else {}
     suffix = path.suffix.lower()
     extra: dict[str, Any] = {}
+    if suffix in (".parquet", ".mat"):
+        try:
+            read = read_parquet(path) if suffix == ".parquet" else read_mat(path)
+        except Exception as exc:  # pyarrow's and scipy's errors on a file that is not what it says
+            raise CosimError(f"{path}: cannot read it as {suffix[1:]} results: {exc}") from None
     if suffix == ".parquet":
-        time, header, data, stored = read_parquet(path)
+        time, header, data, stored = read
         meta = meta or {"signals": stored}
     elif suffix == ".mat":
-        mat = read_mat(path)
+        mat = read
         time, header = mat.time, list(mat.trajectories)
         data = np.column_stack([mat.trajectories[h] for h in header]) if header else np.zeros((len(time), 0))
         extra["constants"] = mat.constants

@@ -133,3 +133,11 @@ def test_the_diagram_names_its_format_and_the_command_line_overrides_it(tmp_path
     with pytest.raises(cosim.DiagramError, match="unknown key 'formt' in simulation.results") as refused:
         cosim.load(diagram)
     assert "did you mean: format?" in str(refused.value)
+
+
+@pytest.mark.parametrize("name", ["results.mat", "results.parquet"])
+def test_a_damaged_results_file_is_named_in_one_line(tmp_path, capsys, name):
+    (tmp_path / name).write_bytes(b"junk")
+    assert main(["plot", str(tmp_path / name)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{tmp_path / name}: cannot read it as" in err[0]
