@@ -74,7 +74,7 @@ def _layout(path: Path) -> dict:
         "one column per variable": m["name"].shape[1] == m["description"].shape[1] == info.shape[1],
         "time first": strings["name"][0] == "time" and list(info[:, 0]) == [0, 1, 0, -1],
         "trajectories": m["data_2"].shape[0] == 1 + int(np.sum(info[0] == 2))
-        and np.array_equal(m["data_2"][0], m["data_2"][0]) and set(info[3, info[0] == 2]) == {-1},
+        and bool(np.all(np.diff(m["data_2"][0]) >= 0)) and set(info[3, info[0] == 2]) == {-1},
         "constants": m["data_1"].shape == (1 + int(np.sum(info[0] == 1)), 2) and set(info[3, info[0] == 1]) <= {0}
         and m["data_1"][0, 0] == m["data_2"][0, 0] and m["data_1"][0, 1] == m["data_2"][0, -1],
     }
