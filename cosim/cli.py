@@ -19,7 +19,7 @@ from cosim.analysis.drawing import draw_diagram
 from cosim.analysis.linearize import write_linearization
 from cosim.analysis.plotting import plot_signals
 from cosim.block_help import FMU_BLOCK, describe_block
-from cosim.core.result import RESULT_FILES, read_results
+from cosim.core.result import RESULT_FILES, read_results, results_file
 from cosim.engines.batch import parse_batch_values
 from cosim.engines.choose import ENGINES
 from cosim.errors import CosimError, DiagramError
@@ -67,7 +67,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true",
                    help="reuse an output folder that holds another run (its files are removed first)")
     p.add_argument("--plot", action="store_true", help="also write plot.png of every recorded signal")
-    p.add_argument("--format", choices=("csv", "parquet", "mat"),
+    p.add_argument("--format", choices=tuple(RESULT_FILES),
                    help="results file: csv, parquet (units in its schema) or mat (the Dymola/OpenModelica "
                         "layout OMEdit plots); default: the diagram's simulation.results.format, else csv")
     p.add_argument("--events-out", action="store_true",
@@ -290,7 +290,7 @@ def _run(args: argparse.Namespace) -> int:
                                              events=args.events_out, save_state=args.save_state,
                                              from_state=args.from_state, overwrite=args.overwrite,
                                              results_format=args.format)
-        written = out / RESULT_FILES[args.format or diagram.simulation.results_format]
+        written = out / results_file(args.format or diagram.simulation.results_format)
     t_stop = result.time[-1] if len(result.time) else 0.0
     t_start = result.time[0] if len(result.time) else 0.0
     print(f"{result.status}: {len(result.time)} samples, t = {t_start:.6g} .. {t_stop:.6g} s, "
@@ -447,8 +447,6 @@ def _format(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
 
     folder = args.results if args.results.is_dir() else args.results.parent
-    if args.results.is_dir() and not any((folder / name).exists() for name in RESULT_FILES.values()):
-        raise CosimError(f"{args.results}: no results file here (write one with: cosim run DIAGRAM --out DIR)")
     if not args.results.exists():
         raise CosimError(f"{args.results}: no such results file or folder")
     result = read_results(args.results)

@@ -7,9 +7,8 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from cosim.analysis.plotting import plot_signals, write_figures
-from cosim.core.result import RESULT_FILES, Result
+from cosim.core.result import Result, results_file
 from cosim.diagram import Diagram
-from cosim.errors import CosimError
 from cosim.load.loader import load
 from cosim.output_folder import claim, files_written
 from cosim.version import __version__
@@ -50,8 +49,7 @@ def simulate_and_write(
     folder that holds another run is refused before the simulation starts unless ``overwrite``
     (``cosim.output_folder.claim``)."""
     results_format = results_format or diagram.simulation.results_format
-    if results_format not in RESULT_FILES:  # before the run, not after it
-        raise CosimError(f"results format '{results_format}': expected one of {', '.join(RESULT_FILES)}")
+    results_file(results_format)  # an unknown format refused before the run, not after it
     out = claim(out, overwrite)
     result = diagram.simulate(progress=progress, engine=engine, keep_state=save_state is not None, start=from_state)
     info = run_info(diagram, overrides)

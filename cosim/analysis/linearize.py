@@ -30,8 +30,8 @@ from cosim.core.diagram import BlockDiagram, Endpoint, Simulation
 from cosim.engines.interpreted import Master
 from cosim.errors import CosimError
 
-if TYPE_CHECKING:
-    import control
+if TYPE_CHECKING:  # python-control (and scipy.signal under it) take 0.5-2 s to import, which every
+    import control  # cosim command would pay: the functions that use it import it themselves
 
 __all__ = ["OperatingPoint", "control_label", "linearize", "loop_transfer", "operating_point",
            "perturbation_response", "to_control"]
@@ -63,8 +63,7 @@ def operating_point(diagram: BlockDiagram, at: Any = None) -> OperatingPoint:
     or ``{"trim": {...}}``: an equilibrium found by ``control.find_operating_point`` from the
     initial state (or ``"x"``), the dict's items passed on as its constraints (``ix``, ``dx0``,
     ``idx``, ...). The blocks stay started (FMU instances alive) until ``close()``."""
-    import control  # lazy: python-control and scipy.signal take 0.5-2 s to import, which every
-    # cosim command would pay; only linearising needs them
+    import control  # lazy: see TYPE_CHECKING above
     if isinstance(at, dict) and "trim" in at:
         start = operating_point(diagram, {"x": at["x"]} if "x" in at else None)
         system = to_control(diagram, at=start)
@@ -234,8 +233,7 @@ def linearize(diagram: BlockDiagram, inputs: list[str], outputs: list[str], at: 
 
 
 def _linearize(op: OperatingPoint, inputs: list[str], outputs: list[str], open_loops: list[str]) -> control.StateSpace:
-    import control  # lazy: python-control and scipy.signal take 0.5-2 s to import, which every
-    # cosim command would pay; only linearising needs them
+    import control  # lazy: see TYPE_CHECKING above
     master, t = op.master, op.t
     master.X[:] = op.x
     _evaluate(master, t, op.x)
@@ -319,8 +317,7 @@ def perturbation_response(diagram: BlockDiagram, inputs: list[str], outputs: lis
     RK4 at the diagram's step, held signals frozen, as the linearisation has them) and by the
     linear model; both as changes from the unperturbed nonlinear run. Returns time, nonlinear,
     linear (N, n_outputs)."""
-    import control  # lazy: python-control and scipy.signal take 0.5-2 s to import, which every
-    # cosim command would pay; only linearising needs them
+    import control  # lazy: see TYPE_CHECKING above
     op = at if isinstance(at, OperatingPoint) else operating_point(diagram, at)
     try:
         sys = _linearize(op, inputs, outputs, [])
@@ -362,8 +359,7 @@ def to_control(diagram: BlockDiagram, inputs: list[str] | None = None, at: Any =
     ``arm.q[0]``...). Its inputs are perturbations added to the signals ``inputs`` (default: none;
     held signals stay at their values at ``at``); its outputs are every signal, named as in
     results.csv. Blocks stay started while the system is used; ``sys.close()`` frees them."""
-    import control  # lazy: python-control and scipy.signal take 0.5-2 s to import, which every
-    # cosim command would pay; only linearising needs them
+    import control  # lazy: see TYPE_CHECKING above
     op = at if isinstance(at, OperatingPoint) else operating_point(diagram, at)
     master = op.master
     w_index, w_names = _signal_indices(master, inputs or [])
@@ -399,8 +395,7 @@ def write_linearization(diagram: BlockDiagram, inputs: list[str], outputs: list[
                         step: bool = False, amplitude: float = 1e-4) -> str:
     """What ``cosim linearize`` does: ``out/linear.json`` (and plots); returns the printed report.
     ``at`` may be an OperatingPoint already computed (it is left open for the caller)."""
-    import control  # lazy: python-control and scipy.signal take 0.5-2 s to import, which every
-    # cosim command would pay; only linearising needs them
+    import control  # lazy: see TYPE_CHECKING above
 
     if loop and (len(inputs) != 1):
         raise CosimError("--loop takes exactly one signal in --inputs")

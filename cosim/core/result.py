@@ -15,7 +15,7 @@ from cosim.core.mat_results import read_mat, write_mat
 from cosim.core.parquet_results import read_parquet, write_parquet
 from cosim.errors import CosimError
 
-__all__ = ["Result", "SignalInfo", "read_results"]
+__all__ = ["RESULT_FILES", "Result", "SignalInfo", "read_results", "results_file"]
 
 
 @dataclass(frozen=True)
@@ -146,11 +146,8 @@ class Result:
         signals); returns the results file. ``format``: ``csv`` (full precision text),
         ``parquet`` (units in its schema) or ``mat`` (the Dymola/OpenModelica result layout that
         OMEdit plots, with the scalar block parameters as its constants)."""
-        if format not in RESULT_FILES:
-            raise CosimError(f"results format '{format}': expected one of {', '.join(RESULT_FILES)}")
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        path = out / RESULT_FILES[format]
+        path = Path(out) / results_file(format)
+        path.parent.mkdir(parents=True, exist_ok=True)
         columns = self.columns
         described = [self.signals[c.partition("[")[0]] for c in columns]
         if format == "csv":
@@ -185,6 +182,13 @@ class Result:
 RESULT_FILES = {"csv": "results.csv", "parquet": "results.parquet", "mat": "results.mat"}
 
 
+def results_file(format: str) -> str:
+    """The results file's name for ``format``, or a CosimError naming the formats there are."""
+    if format not in RESULT_FILES:
+        raise CosimError(f"results format '{format}': expected one of {', '.join(RESULT_FILES)}")
+    return RESULT_FILES[format]
+
+
 def _signal_table(result: Result) -> dict[str, dict[str, Any]]:
     return {s.name: {"size": s.size, "unit": s.unit, "description": s.description} for s in result.signals.values()}
 
@@ -210,7 +214,8 @@ def read_results(out: str | Path) -> Result:
         named = json.loads(meta_path.read_text()).get("results_file") if meta_path.exists() else None
         present = [out / n for n in ([named] if named else RESULT_FILES.values()) if (out / n).exists()]
         if not present:
-            raise CosimError(f"{out}: no results file ({', '.join(RESULT_FILES.values())})")
+            raise CosimError(f"{out}: no results file ({', '.join(RESULT_FILES.values())}); write one with: "
+                             "cosim run DIAGRAM --out DIR")
         path = present[0]
     else:
         path = out
@@ -218,32 +223,8 @@ def read_results(out: str | Path) -> Result:
     if (path.parent / "run.json").exists():  # the run's own, if it names this file (older runs: results.csv)
         candidate = json.loads((path.parent / "run.json").read_text())
         meta = candidate if candidate.get("results_file", "results.csv") == path.name else {}
-    suffix = path.suffix.lower()
-    extra: dict[str, Any] = {}
-    if suffix in (".parquet", ".mat"):
-        try:
-            read = read_parquet(path) if suffix == ".parquet" else read_mat(path)
-        except Exception as exc:  # pyarrow's and scipy's errors on a file that is not what it says
-            raise CosimError(f"{path}: cannot read it as {suffix[1:]} results: {exc}") from None
-    if suffix == ".parquet":
-        time, header, data, stored = read
-        meta = meta or {"signals": stored}
-    elif suffix == ".mat":
-        mat = read
-        time, header = mat.time, list(mat.trajectories)
-        data = np.column_stack([mat.trajectories[h] for h in header]) if header else np.zeros((len(time), 0))
-        extra["constants"] = mat.constants
-        if not meta:
-            meta = {"signals": {}}
-            for h in header:
-                text = mat.descriptions.get(h, "")
-                unit = text[text.rindex("[") + 1:-1] if text.endswith("]") and "[" in text else None
-                meta["signals"].setdefault(h.partition("[")[0], {"unit": unit, "description": text})
-    else:
-        with open(path) as f:
-            header = f.readline().strip().split(",")[1:]
-        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        time, data = table[:, 0], table[:, 1:]
+    time, header, data, signals_in_file, extra = _read_table(path)
+    meta = meta or {"signals": signals_in_file}
     units = {k: v.get("unit") for k, v in meta.get("signals", {}).items()}
     descriptions = {k: v.get("description", "") for k, v in meta.get("signals", {}).items()}
     signals: dict[str, SignalInfo] = {}
@@ -257,3 +238,28 @@ def read_results(out: str | Path) -> Result:
     return Result(np.asarray(time, dtype=float), np.asarray(data, dtype=float).reshape(len(time), len(header)),
                   signals, status=meta.get("status", "completed"), message=meta.get("message", ""),
                   wall_time=float(meta.get("wall_time_s", 0.0)), info={**meta, **extra})
+
+
+def _read_table(path: Path) -> tuple[np.ndarray, list[str], np.ndarray, dict[str, Any], dict[str, Any]]:
+    """(time, column names, data, the signals the file itself describes, what else it holds) of
+    a results file, by its suffix."""
+    suffix = path.suffix.lower()
+    if suffix not in (".parquet", ".mat"):  # CSV, ours or any with a time column first
+        with open(path) as f:
+            header = f.readline().strip().split(",")[1:]
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        return table[:, 0], header, table[:, 1:], {}, {}
+    try:
+        if suffix == ".parquet":
+            return (*read_parquet(path), {})
+        mat = read_mat(path)
+    except Exception as exc:  # pyarrow's and scipy's errors on a file that is not what it says
+        raise CosimError(f"{path}: cannot read it as {suffix[1:]} results: {exc}") from None
+    header = list(mat.trajectories)
+    data = np.column_stack([mat.trajectories[h] for h in header]) if header else np.zeros((len(mat.time), 0))
+    signals: dict[str, Any] = {}
+    for h in header:  # Dymola's and ours end a description in its unit: "position [m]"
+        text = mat.descriptions.get(h, "")
+        unit = text[text.rindex("[") + 1:-1] if text.endswith("]") and "[" in text else None
+        signals.setdefault(h.partition("[")[0], {"unit": unit, "description": text})
+    return mat.time, header, data, signals, {"constants": mat.constants}

@@ -8,6 +8,7 @@ import math
 from typing import Any
 
 from cosim.core.diagram import Simulation
+from cosim.core.result import RESULT_FILES
 from cosim.errors import CosimError
 
 __all__ = ["LOOP_SOLVERS", "SOLVERS", "SettingError", "checked_simulation"]
@@ -53,8 +54,9 @@ def checked_simulation(sim: Simulation) -> Simulation:
     if sim.loop_solver not in LOOP_SOLVERS:
         raise SettingError("loop_solver", f"unknown loop solver {sim.loop_solver!r}",
                            f"expected one of {', '.join(LOOP_SOLVERS)}")
-    if sim.results_format not in ("csv", "parquet", "mat"):
-        raise SettingError("results", f"unknown results format {sim.results_format!r}", "expected csv, parquet or mat")
+    if sim.results_format not in RESULT_FILES:
+        raise SettingError("results", f"unknown results format {sim.results_format!r}",
+                           f"expected one of {', '.join(RESULT_FILES)}")
     t_end, step = values["t_end"], values["step"]
     if step > t_end:
         raise SettingError("step", f"step {step:g} s exceeds t_end {t_end:g} s")

@@ -8,6 +8,7 @@ from typing import Any
 
 import jsonschema
 
+from cosim.core.result import RESULT_FILES
 from cosim.core.settings import LOOP_SOLVERS, SOLVERS
 from cosim.errors import DiagramError
 from cosim.load.yaml_source import Locations
@@ -105,7 +106,7 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
                                                                   "value changes by less than this, relative"),
                     "results": {"type": "object", "additionalProperties": False,
                                 "description": "the results file cosim run writes",
-                                "properties": {"format": {"enum": ["csv", "parquet", "mat"],
+                                "properties": {"format": {"enum": list(RESULT_FILES),
                                                           "description": "csv, parquet or mat (the Modelica "
                                                                          "result layout)"}}},
                     "loop_max_iterations": {"anyOf": [{"type": "integer", "minimum": 1},

@@ -23,7 +23,7 @@ from cosim.version import __version__
 from fmu.exporting.export import ExportError, export_fmu, fmu_ports
 from fmu.importing.archive import ZippedFmu
 from fmu.importing.block import FmuBlock
-from fmu.importing.interface import FmuInterface, read_interface
+from fmu.importing.interface import _INTEGER_TYPES, FmuInterface, read_interface
 
 __all__ = ["export_ssp"]
 
@@ -93,18 +93,15 @@ def _read_fmu(component: _Component, interface: FmuInterface, ports: dict[tuple[
             component.parameters.append((v.name, "Boolean", value in (True, "true", "1", 1)))
 
 
-_INTEGERS = {"Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
-
-
 def _connector_type(variable) -> tuple[str, str | None]:
     """The SSP connector type of an FMU variable (FMI 2.0 and 3.0 type names) and, for an
     enumeration, its type's name: a connector typed Real on an Integer variable is one that
     OMSimulator cannot read ('Unknown signal')."""
-    if variable.type in _INTEGERS:
-        return "Integer", None
     if variable.type == "Enumeration":
         declared = getattr(variable, "declaredType", None)
         return ("Enumeration", declared.name) if declared is not None else ("Integer", None)
+    if variable.type in _INTEGER_TYPES:
+        return "Integer", None
     if variable.type in ("Boolean", "String"):
         return variable.type, None
     return "Real", None
