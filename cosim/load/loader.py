@@ -67,7 +67,7 @@ def _load_ssp(path: Path, overrides: Iterable[str]) -> Diagram:
             if "step" not in data["simulation"]:
                 raise DiagramError(str(path), "the SSD gives no step size (no fixed-step annotation) and no FMU "
                                               "a DefaultExperiment stepSize: give one with --set simulation.step=...")
-            diagram = _built(data, where, text)
+            diagram = _Builder(data, where).build(hashlib.sha256(text.encode()).hexdigest())
         except DiagramError as exc:
             where_text = exc.where.replace(str(yaml_path), f"{path} as imported (cosim import-ssp shows it)")
             raise DiagramError(where_text, exc.message, exc.hint) from None

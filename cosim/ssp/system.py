@@ -166,7 +166,7 @@ class _Reader:
             for source in (node, *sources):
                 if source in self.bound:
                     given, where = self.bound[source]
-                    value = given if source == node else self._carried(source, node, given)
+                    value = self._carried(source, node, given)
                     break
             magnitude = value.value if isinstance(value, Quantity) else value
             if isinstance(magnitude, (bool, int, float)):
@@ -450,6 +450,8 @@ class _Reader:
     def _carried(self, source: Node, node: Node, value: Any) -> Any:
         """``value`` at ``source`` as it reaches ``node``: each connection's linear transformation
         on the way applied, the one nearest the source first (target = factor source + offset)."""
+        if source == node:
+            return value
         chain = []
         for upstream, _fed, factor, offset, *_ in self._upstream(node):
             chain.append((factor, offset))
