@@ -226,7 +226,7 @@ class FmuBlock(Block):
         self._bulk = None
         self._feeds_through = any(self.feedthrough().values())
         ins, outs = self.fmu_interface.inputs, self.fmu_interface.outputs
-        if v2 and all(p.type in _REAL_TYPES for p in (*ins, *outs)) and not any(self._discrete):
+        if v2 and all(p.type in _REAL_TYPES for p in (*ins, *outs)) and not self._any_discrete:
             # all Real (the usual plant): one fmi2SetReal and one fmi2GetReal per call, on
             # preallocated C arrays, instead of one fmpy call (and array build) per port
 
