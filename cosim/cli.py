@@ -124,12 +124,12 @@ def _parser() -> argparse.ArgumentParser:
     mode.add_argument("--check", action="store_true", help="only say which files are not canonical (exit 1)")
     mode.add_argument("--in-place", action="store_true", help="rewrite the files (default: print one to stdout)")
 
-    p = sub.add_parser("export-fmu", help="export continuous blocks of a diagram as one FMU")
+    p = sub.add_parser("export-fmu", help="export blocks of a diagram (continuous, or sampled) as one FMU")
     p.add_argument("diagram", type=Path)
     p.add_argument("--blocks", required=True, help="comma-separated block names, e.g. arm,surface")
     p.add_argument("-o", "--output", required=True, type=Path, help="the .fmu to write")
     p.add_argument("--fmi", choices=("2", "3"), default="2", help="FMI version (default 2)")
-    p.add_argument("--interface", default="cs,me", help="cs, me or cs,me (default)")
+    p.add_argument("--interface", help="cs, me or cs,me (default; cs for sampled blocks)")
     p.add_argument("--solver-step", type=float, help="co-simulation RK4 sub-step in s (default: the diagram's step)")
     _with_set(p)
 
@@ -139,8 +139,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--group", action="append", default=[], metavar="NAME=a,b",
                    help="export blocks a, b as one FMU component NAME (repeatable; other blocks: one each)")
     p.add_argument("--fmi", choices=("2", "3"), default="2", help="FMI version of the exported FMUs (default 2)")
-    p.add_argument("--implementation", choices=("me", "cs", "any"), default="me",
-                   help="how the SSD asks importers to run the exported FMUs (default me: exact; each has both)")
+    p.add_argument("--implementation", choices=("me", "cs", "any"),
+                   help="how the SSD asks importers to run the exported FMUs (default me: exact; each has both; "
+                        "cs where a component is sampled)")
     p.add_argument("--ssp-version", choices=("1.0", "2.0"), default="1.0", help="SSD/SSV version (default 1.0)")
     p.add_argument("--oms-max-step", type=float, metavar="SECONDS",
                    help="OMSimulator's maximum step for model exchange, at which it also passes values "
@@ -221,11 +222,12 @@ def _inspect(args: argparse.Namespace) -> int:
 def _export_fmu(args: argparse.Namespace) -> int:
 
     names = [n.strip() for n in args.blocks.split(",") if n.strip()]
-    interfaces = tuple(i.strip() for i in args.interface.split(",") if i.strip())
+    interfaces = tuple(i.strip() for i in args.interface.split(",") if i.strip()) if args.interface else None
     with load(args.diagram, args.overrides) as diagram:
         path = export_fmu(diagram, names, args.output, fmi_version=int(args.fmi), interfaces=interfaces,
                           solver_step=args.solver_step)
-    print(f"wrote {path} (FMI {args.fmi}.0, {', '.join(interfaces)}; blocks {', '.join(names)})")
+    offered = ", ".join(sorted(read_interface(ZippedFmu(path)).identifiers))
+    print(f"wrote {path} (FMI {args.fmi}.0, {offered}; blocks {', '.join(names)})")
     return EXIT_OK
 
 
@@ -240,7 +242,8 @@ def _export_ssp(args: argparse.Namespace) -> int:
         path = export_ssp(diagram, args.output, groups=groups, fmi_version=int(args.fmi),
                           implementation=args.implementation, ssp_version=args.ssp_version,
                           oms_max_step=args.oms_max_step)
-    print(f"wrote {path} (SSP {args.ssp_version}, FMI {args.fmi}.0 components, implementation {args.implementation})")
+    chosen = args.implementation or "me (cs where sampled)"
+    print(f"wrote {path} (SSP {args.ssp_version}, FMI {args.fmi}.0 components, implementation {chosen})")
     return EXIT_OK
 
 

@@ -4,7 +4,9 @@ A diagram whose direct-feedthrough graph of blocks has no cycle is evaluated blo
 its topological order (``graph.evaluation_order``). Otherwise the graph is looked at port by
 port: an output port depends on the outputs that feed the inputs it depends on. A block whose
 outputs are needed at different places of that order is evaluated more than once (the arm for
-its end point before the surface, again for its free acceleration after the controller); each
+its end point before the surface, again for its free acceleration after the controller), except
+a sampled block: it samples once per hit, so each of its outputs waits for every input any of
+them reads (a sampled FMU would otherwise compute its outputs again from later inputs). Each
 strongly connected set of ports is an algebraic loop:
 
 * a loop through a sampled (discrete) block is broken there: at its hits the block reads the
@@ -125,7 +127,11 @@ class _PortSchedule:
             target = blocks[c.target.block]
             if target.sample_time.kind == "constant":
                 continue
-            for output, inputs in target.feedthrough().items():
+            feeds = target.feedthrough()
+            if target.sample_time.kind == "discrete":  # one evaluation per hit: every output after all it samples
+                sampled = {i for inputs in feeds.values() for i in inputs}
+                feeds = {output: sampled for output in feeds}
+            for output, inputs in feeds.items():
                 if c.target.port in inputs:
                     self.deps[(c.target.block, output)].append(((c.source.block, c.source.port), i))
         self.evaluations: list[Evaluation] = []

@@ -21,6 +21,7 @@ from cosim.ssp.archive import DEFAULT_SSD, SspError
 from cosim.ssp.documents import NS, schema_errors
 from cosim.version import __version__
 from fmu.exporting.export import ExportError, export_fmu, fmu_ports
+from fmu.exporting.sampled import sampled_period
 from fmu.importing.archive import ZippedFmu
 from fmu.importing.block import FmuBlock
 from fmu.importing.interface import _INTEGER_TYPES, FmuInterface, read_interface
@@ -222,18 +223,33 @@ def _ssv(components: list[_Component], version: str) -> etree._Element:
     return root
 
 
+def _sampled_components(diagram: BlockDiagram, order: list[str], groups: dict[str, list[str]]) -> list[str]:
+    """The components whose blocks run sampled (exported as co-simulation FMUs of their period)."""
+    found = []
+    for key in order:
+        if key in diagram.blocks and isinstance(diagram.blocks[key], FmuBlock):
+            continue
+        try:
+            if sampled_period(diagram, groups.get(key, [key])) is not None:
+                found.append(key)
+        except ExportError as exc:
+            raise SspError(f"component '{key}': {exc}") from None
+    return found
+
+
 def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[str]] | None = None,
-               fmi_version: int = 2, implementation: str = "me", ssp_version: str = "1.0",
+               fmi_version: int = 2, implementation: str | None = None, ssp_version: str = "1.0",
                oms_max_step: float | None = None) -> Path:
     """Write ``out`` (.ssp). ``groups`` maps a component name to the native blocks exported
     together as one FMU; every other native block is a component of its own. ``implementation``
-    (me, cs, any) is what the SSD asks importers to run the exported FMUs as (each has both).
+    (me, cs, any) is what the SSD asks importers to run the exported FMUs as (each has both;
+    default me, cs where a component is sampled: those are co-simulation FMUs only).
     ``oms_max_step`` [s]: the maximum step OMSimulator's annotation gives a model-exchange
     system, which is also the step at which OMSimulator passes values between FMUs (default a
     tenth of the diagram's step). Raises SspError naming the block that cannot be exported."""
     if oms_max_step is not None and not (oms_max_step > 0 and math.isfinite(oms_max_step)):
         raise SspError(f"oms_max_step={oms_max_step}: expected a step > 0 [s]")
-    if implementation not in IMPLEMENTATIONS:
+    if implementation is not None and implementation not in IMPLEMENTATIONS:
         raise SspError(f"implementation '{implementation}': expected one of {', '.join(IMPLEMENTATIONS)}")
     if ssp_version not in ("1.0", "2.0"):
         raise SspError(f"SSP version '{ssp_version}': 1.0 or 2.0")
@@ -253,6 +269,12 @@ def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[st
     for key in order:
         if not re.fullmatch(r"[A-Za-z_]\w*", key):
             raise SspError(f"component name '{key}' is not an identifier")
+    sampled = _sampled_components(diagram, order, groups)
+    if implementation is None:
+        implementation = "cs" if sampled else "me"
+    if implementation == "me" and sampled:
+        raise SspError(f"component{'s' * (len(sampled) > 1)} {', '.join(sampled)} run{'s' * (len(sampled) == 1)} "
+                       "sampled (co-simulation FMUs only): export with implementation cs (--implementation cs)")
     out = Path(out)
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-export-") as folder:
         resources = Path(folder) / "resources"
@@ -272,7 +294,7 @@ def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[st
                     export_fmu(diagram, names, fmu, fmi_version=fmi_version)
                 except ExportError as exc:
                     raise SspError(f"component '{key}' (blocks {', '.join(names)}): {exc}") from None
-                c = _Component(key, fmu, IMPLEMENTATIONS[implementation], names)
+                c = _Component(key, fmu, IMPLEMENTATIONS["cs" if key in sampled else implementation], names)
                 _read_fmu(c, _exported_interface(fmu), fmu_ports(diagram, names), None)
             components.append(c)
         ssd, ssv = _ssd(diagram, components, ssp_version, oms_max_step), _ssv(components, ssp_version)

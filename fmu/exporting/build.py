@@ -19,8 +19,9 @@ from cosim.core.units import UnitError, parse_unit
 from cosim.engines.codegen.c import RUNTIME as ENGINE_RUNTIME
 from cosim.engines.constants import c_defines
 from cosim.errors import CosimError
+from fmu.importing.interface import SAMPLED_TOOL
 
-__all__ = ["FmuSpec", "FmuVariable", "build_fmu"]
+__all__ = ["FmuSpec", "FmuVariable", "VariableTable", "build_fmu"]
 
 RUNTIME = Path(__file__).parent / "c"
 EVENT_TOLERANCE = 1e-10  # s: located events are bracketed to this (the master's default)
@@ -82,14 +83,57 @@ class FmuSpec:
     #: the times at which sources switch (a Step's t_step): ``c_code`` then defines
     #: model_time_events(M, te), and the earliest after the present is the next time event
     n_time_events: int = 0
+    #: s: the period of a sampled model (``fmu.exporting.sampled``: no continuous states, its C
+    #: defines model_sample(M), one hit); its DefaultExperiment's step. None: a continuous model
+    sample_period: float | None = None
 
     def variable(self, name: str) -> FmuVariable:
         return next(v for v in self.variables if v.name == name)
 
 
+def _sampled_annotation(spec: FmuSpec) -> str:
+    """Our annotation of a sampled model: the period at which its outputs and states change, so
+    that our importer runs it as a sampled block (``sample_time: P``) without being told."""
+    return f'<Sampled period="{spec.sample_period!r}"/>'
+
+
+class VariableTable:
+    """An exported model's variables, numbered as they are declared (value reference = position),
+    and the slot of each composed symbol that has a variable (``slot``: symbol -> value reference)."""
+
+    def __init__(self) -> None:
+        self.variables: list[FmuVariable] = []
+        self.slot: dict[Any, int] = {}
+
+    def add(self, var: FmuVariable, symbol: Any = None) -> FmuVariable:
+        var.vr = len(self.variables)
+        self.variables.append(var)
+        if symbol is not None:
+            self.slot[symbol] = var.vr
+        return var
+
+    def declare(self, parameters, states, inputs) -> list[FmuVariable]:
+        """The tunable parameters (name, symbol, value, unit, description), a fixed start parameter
+        ``x_start`` per state (name, symbol, start, unit) and the inputs (name, symbol, unit,
+        description, start), in that order; the start parameters."""
+        for name, symbol, value, unit, description in parameters:
+            self.add(FmuVariable(name, 0, causality="parameter", variability="tunable", initial="exact", start=value,
+                                 unit=unit, description=description), symbol)
+        starts = []
+        for name, _symbol, value, unit in states:
+            base, _, index = name.partition("[")
+            starts.append(self.add(FmuVariable(f"{base}_start" + (f"[{index}" if index else ""), 0,
+                                               causality="parameter", variability="fixed", initial="exact",
+                                               start=value, unit=unit, description=f"initial value of {name}")))
+        for name, symbol, unit, description, value in inputs:
+            self.add(FmuVariable(name, 0, causality="input", start=value, unit=unit, description=description), symbol)
+        return starts
+
+
 def _default_experiment(spec: FmuSpec) -> str:
     tolerance = "" if spec.tolerance is None else f' tolerance="{spec.tolerance!r}"'
-    return f'  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.001"{tolerance}/>'
+    step = 0.001 if spec.sample_period is None else spec.sample_period
+    return f'  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="{step!r}"{tolerance}/>'
 
 
 def _unit_definitions(units: set[str]) -> str:
@@ -138,6 +182,9 @@ def model_description_xml(spec: FmuSpec, identifier: str, interfaces: tuple[str,
     if units:
         head.append(_unit_definitions(units))
     head.append(_default_experiment(spec))
+    if spec.sample_period is not None:
+        head += ["  <VendorAnnotations>", f'    <Tool name="{SAMPLED_TOOL}">{_sampled_annotation(spec)}</Tool>',
+                 "  </VendorAnnotations>"]
     body = ["  <ModelVariables>"]
     for v in spec.variables:
         attrs = f"name={quoteattr(v.name)} valueReference=\"{v.vr}\" causality=\"{v.causality}\""
@@ -216,8 +263,9 @@ def model_description_xml_fmi3(spec: FmuSpec, identifier: str, interfaces: tuple
         lines.append(f'  <ModelExchange modelIdentifier="{identifier}" canGetAndSetFMUState="true"'
                      ' canSerializeFMUState="true"/>')
     if "cs" in interfaces:
+        fixed = "" if spec.sample_period is None else f' fixedInternalStepSize="{spec.sample_period!r}"'
         lines.append(f'  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true"'
-                     ' canGetAndSetFMUState="true" canSerializeFMUState="true"/>')
+                     f' canGetAndSetFMUState="true" canSerializeFMUState="true"{fixed}/>')
     units = {v.unit for v in spec.variables if v.unit}
     if units:
         lines.append(_unit_definitions(units))
@@ -258,6 +306,9 @@ def model_description_xml_fmi3(spec: FmuSpec, identifier: str, interfaces: tuple
             lines.append(f'    <InitialUnknown valueReference="{vrs[v.name]}"/>')
     lines += [f'    <EventIndicator valueReference="{vrs[name]}"/>' for name in spec.event_indicators]
     lines.append("  </ModelStructure>")
+    if spec.sample_period is not None:
+        lines += ["  <Annotations>", f'    <Annotation type="{SAMPLED_TOOL}">{_sampled_annotation(spec)}</Annotation>',
+                  "  </Annotations>"]
     lines.append("</fmiModelDescription>")
     return "\n".join(lines) + "\n"
 
@@ -294,6 +345,7 @@ def model_source(spec: FmuSpec, fmi_version: int = 2) -> str:
         "#define JACOBIAN_FUNCTION",
         "#endif",
         *_runtime_defines(spec, counts["Real"]),
+        *([] if spec.sample_period is None else [f"#define SAMPLE_PERIOD {spec.sample_period!r}"]),
         f'#include "fmi{fmi_version}_runtime.c"',
         "",
         spec.c_code,

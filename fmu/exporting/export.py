@@ -20,10 +20,11 @@ from blocks.symbolic import equations_of, parameter_value
 from cosim.core.diagram import BlockDiagram
 from cosim.core.solvers import SOLVER_TABLEAUS
 from cosim.errors import CosimError
-from fmu.exporting.build import FmuSpec, FmuVariable, build_fmu
+from fmu.exporting.build import FmuSpec, FmuVariable, VariableTable, build_fmu
 from fmu.exporting.errors import ExportError
 from fmu.exporting.loops import Tear, loop_defines, torn_inputs
-from fmu.exporting.program import Links, c_assignments
+from fmu.exporting.program import Links, c_assignments, c_names, model_check_c
+from fmu.exporting.sampled import refuse_model_exchange, sampled_period, sampled_spec
 from fmu.exporting.time_events import TimeModes, is_timed_source, time_event_code
 
 __all__ = ["ExportError", "export_fmu", "fmu_ports", "plant_spec"]
@@ -47,6 +48,11 @@ class _Composed:
     cycles: list[str] = field(default_factory=list)
     #: the times (expressions of the parameters) at which sources switch: the FMU's time events
     time_events: list[sp.Expr] = field(default_factory=list)
+    #: s: the period of a selection of sampled blocks (fmu.exporting.sampled); None: continuous
+    period: float | None = None
+    #: a sampled selection's state at the next hit, per state: (expression, whether it is a rate
+    #: stepped by forward Euler over the period, x + P * rate, as ``Block.update``, or the next value)
+    updates: list[tuple[sp.Expr, bool]] = field(default_factory=list)
 
 
 @dataclass
@@ -91,9 +97,13 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
         if equations_of(block) is None:
             raise ExportError(f"block '{name}' ({type(block).__name__}) has no exportable form: its equations are "
                               "Python code, not symbolic (no equations())")
-        if block.sample_time.kind not in ("continuous", "constant") and not is_timed_source(block):
-            raise ExportError(f"block '{name}' runs {block.sample_time}; only continuous blocks and sources that "
-                              "switch at given times (Step) export")
+    period = sampled_period(diagram, names)
+    if period is None:
+        for name in names:
+            block = diagram.blocks[name]
+            if block.sample_time.kind not in ("continuous", "constant") and not is_timed_source(block):
+                raise ExportError(f"block '{name}' runs {block.sample_time}; only continuous blocks, sources "
+                                  "that switch at given times (Step) and sampled blocks export")
     time = sp.Symbol("time", real=True)
     feeds = {(c.target.block, c.target.port): c for c in diagram.connections
              if c.target.block in names and c.source.block in names}
@@ -112,7 +122,10 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
     def fmu_name(block: str, port: str) -> str:
         return ports[(block, port)]
 
-    composed = _Composed([], [], [], [], [], time, [], cycles=cycles)
+    if period is not None and torn:
+        raise ExportError(f"the sampled blocks {', '.join(names)} form an algebraic loop ({'; '.join(cycles)}): "
+                          "a loop among sampled blocks does not export yet (break it with a UnitDelay)")
+    composed = _Composed([], [], [], [], [], time, [], cycles=cycles, period=period)
     values: dict[tuple[str, str], list[sp.Expr]] = {}
     links: dict[sp.Symbol, tuple[str, str, int]] = {}  # placeholder -> (source block, port, element)
     for name in selected:
@@ -177,7 +190,15 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
                 name, modes, [sp.sympify(m.update).xreplace(subs) for m in eq.modes],
                 [sp.sympify(z).xreplace(subs) for z in eq.indicators],
                 [(subs[x], sp.sympify(r).xreplace(subs)) for x, r in zip(eq.states, eq.resets or [])]))
-        composed.derivatives += [sp.sympify(d).xreplace(subs) for d in eq.derivatives]
+        if period is None:
+            composed.derivatives += [sp.sympify(d).xreplace(subs) for d in eq.derivatives]
+        elif block.sample_time.kind == "discrete":  # (a constant block has no states)
+            if eq.modes:
+                raise ExportError(f"block '{name}' switches (modes located as events) and runs sampled: a sampled "
+                                  "block with switches does not export yet")
+            euler = eq.updates is None
+            composed.updates += [(sp.sympify(e).xreplace(subs), euler)
+                                 for e in (eq.derivatives if euler else eq.updates)]
         composed.guards += [(sp.sympify(g).xreplace(subs), f"block '{name}': {m}") for g, m in eq.guards]
     try:  # kept as named values (see fmu.exporting.program: substituting them is slow)
         composed.links = Links({p: values[(b, port)][i] for p, (b, port, i) in links.items()}, "the selection")
@@ -186,32 +207,6 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
     composed.tear_values = [values[(b, port)][i] for b, port, i in (t.source for t in composed.tears)]
     composed.links.unknowns([t.unknown for t in composed.tears], composed.tear_values)
     return composed
-
-
-def _c_name(symbol_to_slot: dict[sp.Symbol, int]) -> dict[sp.Symbol, sp.Symbol]:
-    return {s: sp.Symbol(f"M->v.r[{slot}]") for s, slot in symbol_to_slot.items()}
-
-
-def _c_string(text: str) -> str:
-    """A C string literal of ``text`` (printable ASCII kept, everything else escaped)."""
-    return '"' + "".join(ch if 32 <= ord(ch) < 127 and ch not in '"\\?' else f"\\{ord(ch) & 0xFF:03o}"
-                         for ch in text.encode("ascii", "replace").decode()) + '"'
-
-
-def _guard_checks(guards: list[tuple[sp.Expr, str]], names: dict[sp.Symbol, sp.Expr], links: Links) -> str:
-    """C for model_check: each guard (Equations.guards, e.g. the controller's singularity check)
-    evaluated from the current values; the first that is not >= 0 is logged with its block, its
-    message and its value, and fails the call (fmi2Error), as the engines stop there."""
-    if not guards:
-        return "    (void)M;"
-    body = c_assignments([f"g[{k}]" for k in range(len(guards))], [g for g, _ in guards], names,
-                         definitions=links.definitions)
-    log = 'log_message(M, fmi2Error, "logStatusError", "%s: %s = %g < 0 at t = %g"'
-    checks = "\n".join(
-        f"    if (!(g[{k}] >= 0.0)) {{\n        {log}, {_c_string(message)}, {_c_string(str(expr))}, g[{k}], "
-        f"M->v.time);\n        return fmi2Error;\n    }}"
-        for k, (expr, message) in enumerate(guards))
-    return f"    double g[{len(guards)}];\n{body}\n{checks}"
 
 
 def _tear_code(c: _Composed, names: dict[sp.Symbol, sp.Expr]) -> str:
@@ -280,28 +275,11 @@ def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None =
                solver_step: float | None = None) -> FmuSpec:
     """The FmuSpec of the selected blocks (see the module docstring)."""
     c = _compose(diagram, names)
-    variables: list[FmuVariable] = []
-    slot: dict[sp.Symbol, int] = {}
-
-    def add(var: FmuVariable, symbol: sp.Symbol | None = None) -> FmuVariable:
-        var.vr = len(variables)
-        variables.append(var)
-        if symbol is not None:
-            slot[symbol] = var.vr
-        return var
-
-    for name, symbol, value, unit, description in c.parameters:
-        add(FmuVariable(name, 0, causality="parameter", variability="tunable", initial="exact", start=value,
-                        unit=unit, description=description), symbol)
-    starts = []
-    for name, _symbol, value, unit in c.states:
-        base, _, index = name.partition("[")
-        start_name = f"{base}_start" + (f"[{index}" if index else "")
-        start = add(FmuVariable(start_name, 0, causality="parameter", variability="fixed", initial="exact",
-                                start=value, unit=unit, description=f"initial value of {name}"))
-        starts.append(start)
-    for name, symbol, unit, description, value in c.inputs:
-        add(FmuVariable(name, 0, causality="input", start=value, unit=unit, description=description), symbol)
+    if c.period is not None:
+        return sampled_spec(c, diagram, names, model_name or f"{diagram.name}_{'_'.join(names)}")
+    table = VariableTable()
+    variables, slot, add = table.variables, table.slot, table.add
+    starts = table.declare(c.parameters, c.states, c.inputs)
     state_vars = []
     for (name, symbol, _, unit), start in zip(c.states, starts):
         state_vars.append(add(FmuVariable(name, 0, initial="calculated", unit=unit,
@@ -333,7 +311,7 @@ def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None =
                            start=float(solver_step or diagram.simulation.step), unit="s",
                            description="co-simulation: the Runge-Kutta sub-step of doStep (at most this long)"))
     time_slot = sp.Symbol("M->v.time")
-    names_c = _c_name(slot)
+    names_c = c_names(slot)
     names_c[c.time] = time_slot
 
     state_symbols = {v.name: s for (_, s, _, _), v in zip(c.states, state_vars)}
@@ -358,7 +336,6 @@ def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None =
     initial_dependencies = {v.name: initial_deps(e) for v, (_, e, _, _) in zip(output_vars, c.outputs)}
     initial_dependencies.update({v.name: initial_deps(e) for v, e in zip(derivative_vars, c.derivatives)})
     initial_dependencies.update({v.name: [st.name] for v, st in zip(state_vars, starts)})
-    guard_code = _guard_checks(c.guards, names_c, c.links)
     defaults = "\n".join(f"    M->v.r[{v.vr}] = {float(v.start)!r};" for v in variables if v.start is not None)
     init = "\n".join(f"    M->v.r[{s.vr}] = M->v.r[{st.vr}];" for s, st in zip(state_vars, starts))
     solve = "    if (solve_tears(M)) return;  /* (model_check reports it) */\n" if c.tears else ""
@@ -382,18 +359,7 @@ static void model_derivatives(ModelInstance *M) {{
 }}
 {_event_code(c, names_c)}
 {time_event_code(c.time_events, c.links, names_c)}
-static fmi2Status model_check(ModelInstance *M) {{
-    int k;
-    if (M->v.loopFailed) return fmi2Error;
-{guard_code}
-    for (k = 0; k < N_REALS; k++) {{
-        if (!isfinite(M->v.r[k])) {{
-            log_message(M, fmi2Error, "logStatusError", "variable %d is not finite at t = %g", k, M->v.time);
-            return fmi2Error;
-        }}
-    }}
-    return fmi2OK;
-}}
+{model_check_c(c.guards, names_c, c.links)}
 """
     # the exact Jacobian of (derivatives, outputs) by (states, inputs), for GetDirectionalDerivative
     knowns = [s for _, s, _, _ in c.states] + [s for _, s, *_ in c.inputs]
@@ -429,14 +395,19 @@ static fmi2Status model_check(ModelInstance *M) {{
 
 
 def export_fmu(diagram: BlockDiagram, names: list[str], out: str | Path, fmi_version: int = 2,
-               interfaces: tuple[str, ...] = ("cs", "me"), solver_step: float | None = None) -> Path:
+               interfaces: tuple[str, ...] | None = None, solver_step: float | None = None) -> Path:
     """Write ``out`` (.fmu): the selected blocks as one FMU, compiled for this platform, with
-    its C sources inside. Raises ExportError naming the block that cannot be exported."""
+    its C sources inside; ``interfaces`` default: cs and me, cs alone for sampled blocks
+    (``fmu.exporting.sampled``). Raises ExportError naming the block that cannot be exported."""
     if not names:
         raise ExportError("no blocks selected (--blocks a,b)")
-    for interface in interfaces:
+    for interface in interfaces or ():
         if interface not in ("cs", "me"):
             raise ExportError(f"unknown interface '{interface}' (cs, me)")
     identifier = re.sub(r"\W", "_", Path(out).stem)
     spec = plant_spec(diagram, names, model_name=identifier, solver_step=solver_step)
+    if spec.sample_period is not None:
+        interfaces = interfaces or ("cs",)
+        refuse_model_exchange(names, spec.sample_period, interfaces)
+    interfaces = interfaces or ("cs", "me")
     return build_fmu(spec, out, identifier=identifier, interfaces=tuple(interfaces), fmi_version=fmi_version)

@@ -20,7 +20,7 @@ from sympy.printing.c import C99CodePrinter
 
 from cosim.errors import CosimError
 
-__all__ = ["Links", "c_assignments"]
+__all__ = ["Links", "c_assignments", "c_names", "c_string", "model_check_c"]
 
 Definition = tuple[sp.Symbol, sp.Expr]
 
@@ -230,3 +230,47 @@ class Links:
             entries += [by_column.get(k, sp.S.Zero) for k in range(len(knowns))]
         links = [(s, tape.record(e)) for s, e in self.definitions]
         return entries, tape.nodes + links + tape.adjoints + extra
+
+
+def c_names(symbol_to_slot: dict[sp.Symbol, int]) -> dict[sp.Symbol, sp.Symbol]:
+    """Each symbol's C lvalue: the instance's Real of that value reference."""
+    return {s: sp.Symbol(f"M->v.r[{slot}]") for s, slot in symbol_to_slot.items()}
+
+
+def c_string(text: str) -> str:
+    """A C string literal of ``text`` (printable ASCII kept, everything else escaped)."""
+    return '"' + "".join(ch if 32 <= ord(ch) < 127 and ch not in '"\\?' else f"\\{ord(ch) & 0xFF:03o}"
+                         for ch in text.encode("ascii", "replace").decode()) + '"'
+
+
+def _guard_checks(guards: list[tuple[sp.Expr, str]], names: dict[sp.Symbol, sp.Expr], links: Links) -> str:
+    """C for model_check: each guard (Equations.guards, e.g. the controller's singularity check)
+    evaluated from the current values; the first that is not >= 0 is logged with its block, its
+    message and its value, and fails the call (fmi2Error), as the engines stop there."""
+    if not guards:
+        return "    (void)M;"
+    body = c_assignments([f"g[{k}]" for k in range(len(guards))], [g for g, _ in guards], names,
+                         definitions=links.definitions)
+    log = 'log_message(M, fmi2Error, "logStatusError", "%s: %s = %g < 0 at t = %g"'
+    checks = "\n".join(
+        f"    if (!(g[{k}] >= 0.0)) {{\n        {log}, {c_string(message)}, {c_string(str(expr))}, g[{k}], "
+        f"M->v.time);\n        return fmi2Error;\n    }}"
+        for k, (expr, message) in enumerate(guards))
+    return f"    double g[{len(guards)}];\n{body}\n{checks}"
+
+
+def model_check_c(guards: list[tuple[sp.Expr, str]], names: dict[sp.Symbol, sp.Expr], links: Links) -> str:
+    """C of model_check, which the runtime calls after each step: a failed loop, the guards
+    (``_guard_checks``), then every Real finite; fmi2OK or fmi2Error after logging why."""
+    return f"""static fmi2Status model_check(ModelInstance *M) {{
+    int k;
+    if (M->v.loopFailed) return fmi2Error;
+{_guard_checks(guards, names, links)}
+    for (k = 0; k < N_REALS; k++) {{
+        if (!isfinite(M->v.r[k])) {{
+            log_message(M, fmi2Error, "logStatusError", "variable %d is not finite at t = %g", k, M->v.time);
+            return fmi2Error;
+        }}
+    }}
+    return fmi2OK;
+}}"""

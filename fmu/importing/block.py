@@ -128,7 +128,10 @@ class FmuBlock(Block):
         return dict(self.fmu_interface.feedthrough)
 
     def default_sample_time(self) -> SampleTime:
-        return SampleTime("continuous") if self.kind == "me" else SampleTime("fixed_in_minor_step")
+        if self.kind == "me":
+            return SampleTime("continuous")
+        period = self.fmu_interface.sample_period  # a sampled model says its period (fmu.exporting.sampled)
+        return SampleTime("fixed_in_minor_step") if period is None else SampleTime("discrete", period)
 
     # -- life cycle ------------------------------------------------------------------------------
     def start(self, step: float) -> None:
@@ -163,6 +166,7 @@ class FmuBlock(Block):
         fmu.exitInitializationMode()
         self._initialized = True
         self._stepped = False
+        self._sampled_at = math.nan  # the hit whose inputs its outputs were read from
         self.event_pending = False
         self._next_event = math.inf
         self._reset_states = None
@@ -346,6 +350,7 @@ class FmuBlock(Block):
                 self._sync(t, x, u)
             elif self._feeds_through:  # else update() sets them: the inputs may not be computed yet
                 self._set_inputs(u)  # (a block that does not feed through can come before its sources)
+                self._sampled_at = t
             return self._read_outputs()
         except ModelError:
             raise
@@ -368,7 +373,10 @@ class FmuBlock(Block):
 
     def update(self, t, x, u):
         try:
-            self._set_inputs(u)
+            # a sampled FMU steps from the inputs its outputs read at this hit, as a sampled block's
+            # update does (a loop broken at it is evaluated again after it: those inputs are later)
+            if not (self.sample_time.kind == "discrete" and self._sampled_at == t):
+                self._set_inputs(u)
             result = self._instance.doStep(currentCommunicationPoint=t, communicationStepSize=self.update_interval)
             self._stepped = True
         except Exception as exc:

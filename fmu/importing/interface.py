@@ -67,6 +67,8 @@ class FmuInterface:
     states: list[Any]  # the state variables, in state order (ME)
     feedthrough: dict[str, tuple[str, ...]]
     platforms: list[str]
+    #: s: the period of a sampled model (the annotation of ``fmu.exporting.sampled``); None: not said
+    sample_period: float | None = None
 
     @property
     def n_states(self) -> int:
@@ -283,8 +285,32 @@ def read_interface(fmu: ExtractedFmu | ZippedFmu) -> FmuInterface:
         path=path, version=version, model_name=md.modelName or path.stem, description=md,
         identifiers=identifiers, inputs=inputs, outputs=outputs,
         variables={v.name: v for v in md.modelVariables}, states=states, feedthrough=feedthrough,
-        platforms=platforms,
+        platforms=platforms, sample_period=_sample_period(fmu),
     )
+
+
+#: the tool whose annotation says a model is sampled and its period: FMI 2.0 VendorAnnotations/Tool,
+#: FMI 3.0 Annotations/Annotation (written by ``fmu.exporting.build``)
+SAMPLED_TOOL = "org.robot-cosim"
+_SAMPLED = (f"./VendorAnnotations/Tool[@name='{SAMPLED_TOOL}']/Sampled",
+            f"./Annotations/Annotation[@type='{SAMPLED_TOOL}']/Sampled")
+
+
+def _sample_period(fmu: ExtractedFmu | ZippedFmu) -> float | None:
+    """The period of a model our exporter wrote as sampled (its annotation), else None."""
+    with fmu.open_description() as stream:
+        root = ElementTree.parse(stream).getroot()
+    for path in _SAMPLED:
+        found = root.find(path)
+        if found is not None:
+            try:
+                period = float(found.get("period", "nan"))
+            except ValueError:
+                period = math.nan
+            if not (period > 0 and math.isfinite(period)):
+                raise FmuError(f"{fmu.path}: the annotation {SAMPLED_TOOL} gives no period > 0 s")
+            return period
+    return None
 
 
 def describe(interface: FmuInterface) -> str:

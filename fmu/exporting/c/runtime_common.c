@@ -408,6 +408,31 @@ static fmi2Status common_new_discrete_states(ModelInstance *M, int *needed) {
 
 /* ---- co-simulation: doStep with the runtime's sub-steps --------------------------------------- */
 
+#ifdef SAMPLE_PERIOD
+/* a sampled model (fmu/exporting/sampled.py): no continuous states; it runs at the hits m * P */
+static fmi2Status model_sample(ModelInstance *M);
+
+/* whether t is a hit: within a billionth of a period of m * P */
+static int sample_hit(double t) {
+    double m = floor(t / SAMPLE_PERIOD + 0.5);
+    return fabs(t - m * SAMPLE_PERIOD) <= 1e-9 * SAMPLE_PERIOD;
+}
+
+/* doStep: every hit in [t0, t0 + step), at m * P (not accumulated, as the master's grid), with
+   the inputs set before the call; the outputs hold what the last hit left */
+static fmi2Status common_do_step(ModelInstance *M, double t0, double step, int *terminated) {
+    double t_end = t0 + step, m;
+    fmi2Status status;
+    *terminated = 0;
+    for (m = ceil(t0 / SAMPLE_PERIOD - 1e-9); m * SAMPLE_PERIOD < t_end - 1e-9 * SAMPLE_PERIOD; m += 1.0) {
+        M->v.time = m * SAMPLE_PERIOD;
+        status = model_sample(M);
+        if (status != fmi2OK) return status;
+    }
+    M->v.time = t_end;
+    return fmi2OK;
+}
+#else
 /* doStep: sub-steps of at most the CS_SUBSTEP_VR parameter, inputs held; the modes decided anew
    where the inputs jumped at the step's start, state events located inside the sub-steps and time
    events stepped onto, as the master does. *terminated is set when the model asks to stop.
@@ -449,3 +474,4 @@ static fmi2Status common_do_step(ModelInstance *M, double t0, double step, int *
     }
     return fmi2OK;
 }
+#endif

@@ -83,30 +83,36 @@ def test_fmpy_reads_the_ssp(paper_ssp):
     assert len(ssd.system.connections) == elements == 33
 
 
-def test_libcosim_runs_the_exported_ssp_as_we_do(tmp_path):
+def libcosim_plant_c(ssp, steps: int) -> np.ndarray:
+    """libcosim (``libcosimpy``) stepping the SSP at 1 ms: component ``plant``'s c[1], c[2] after each step."""
     import libcosimpy.CosimExecution as libcosim
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.ERROR)
-    with cosim.load_text(PLANT_UNDER_TORQUE) as native:
-        out = export_ssp(native, tmp_path / "plant.ssp", groups={"plant": ["arm", "surface"]}, implementation="cs")
-    execution = libcosim.CosimExecution.from_ssp_file(ssp_path=str(out), step_size=1_000_000)  # ns
+    execution = libcosim.CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=1_000_000)  # ns
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer=observer)
     plant = execution.slave_index_from_instance_name("plant")
     refs = {v.name.decode(): v.reference for v in execution.slave_variables(plant)}
     c = []
-    for _ in range(1000):
-        execution.step()
+    for _ in range(steps):
+        assert execution.step()
         c.append(observer.last_real_values(plant, [refs["c[1]"], refs["c[2]"]]))
+    return np.array(c)
+
+
+def test_libcosim_runs_the_exported_ssp_as_we_do(tmp_path):
+    with cosim.load_text(PLANT_UNDER_TORQUE) as native:
+        out = export_ssp(native, tmp_path / "plant.ssp", groups={"plant": ["arm", "surface"]}, implementation="cs")
+    c = libcosim_plant_c(out, 1000)
     with cosim.load(out) as diagram:
         ours = diagram.simulate()
     assert ours.status == "completed"
     # the same co-simulation (both units stepped from the values at t_k); libcosim's times come
     # from integer nanoseconds, so the plant's events, located inside doStep to 1e-10 s, land a
     # few last bits apart: measured 6.3e-12 m (2.8e-16 m for the paper without events)
-    assert np.max(np.abs(np.array(c) - ours["plant.c"][1:])) <= 1e-10
+    assert np.max(np.abs(c - ours["plant.c"][1:])) <= 1e-10
     assert np.ptp(ours["plant.c"][:, 0]) > 1e-5
 
 

@@ -189,9 +189,9 @@ def test_what_cannot_be_exported_says_which_block_and_why(tmp_path, capsys):
     assert "block 'force' (ForceSource) has no exportable form" in err
     assert main(["export-fmu", path, "--blocks", "arm,wheel", "-o", str(tmp_path / "x.fmu")]) == 2
     assert "no block 'wheel'" in capsys.readouterr().err
-    sampled = cosim.load(DIAGRAMS / "sampled_pi_motor.yaml")
-    with pytest.raises(ExportError, match="block 'controller' runs discrete"):
-        export_fmu(sampled, ["controller"], tmp_path / "y.fmu")
+    with cosim.load(DIAGRAMS / "sampled_pi_motor.yaml") as sampled:  # (sampled blocks alone export)
+        with pytest.raises(ExportError, match="blocks controller run sampled and motor do not"):
+            export_fmu(sampled, ["controller", "motor"], tmp_path / "y.fmu")
     assert not Path(tmp_path / "x.fmu").exists()
 
 

@@ -91,9 +91,17 @@ def test_the_exported_fmu_back_in_a_diagram_switches_where_the_native_step_does(
     np.testing.assert_allclose(result["sm.plant_y"], native["plant.y"], rtol=0, atol=1e-12)
 
 
-def test_a_source_that_is_not_a_switch_at_given_times_is_refused_by_name(tmp_path):
+def test_a_held_sine_is_a_sampled_fmu_alone_and_refused_with_a_continuous_block_by_name(tmp_path):
     path = tmp_path / "held_sine.yaml"
     path.write_text("diagram: held\nblocks:\n  s: {type: Sine, sample_time: 0.1}\n  k: {type: Gain}\n"
                     "connections:\n  - [s.y, k.u]\nsimulation: {t_end: 1.0, step: 0.01}\n")
-    with cosim.load(path) as diagram, pytest.raises(ExportError, match="block 's'"):
-        export_fmu(diagram, ["s", "k"], tmp_path / "x.fmu")
+    with cosim.load(path) as diagram:
+        with pytest.raises(ExportError, match="blocks s run sampled and k do not"):
+            export_fmu(diagram, ["s", "k"], tmp_path / "x.fmu")
+        native = diagram.simulate()
+        out = export_fmu(diagram, ["s"], tmp_path / "s.fmu")
+    theirs = fmpy.simulate_fmu(str(out), stop_time=1.0, output_interval=0.01, output=["y"])
+    # FMPy reads after each doStep: the value of the last hit (0.1 s apart), held between (the
+    # hits' times, m * 0.1 there and k * 0.01 here, a last bit apart)
+    assert np.max(np.abs(theirs["y"] - native["s.y"])) < 1e-15
+    assert np.ptp(native["s.y"]) > 1.0 and np.all(native["s.y"][1:10] == 0.0)

@@ -1,0 +1,217 @@
+"""Sampled blocks exported as co-simulation FMUs that run at their period (fmu.exporting.sampled):
+the digital controller of the paper, a sampled PI law behind its zero-order hold, a unit delay;
+run by our master beside native blocks, by FMPy's co-simulation, and as an SSP by our master,
+libcosim and OMSimulator."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+
+import fmpy
+import numpy as np
+import pytest
+import yaml
+from fmpy.validation import validate_fmu
+
+import cosim
+from cosim.cli import main
+from cosim.ssp.archive import SspError
+from cosim.ssp.exporting import export_ssp
+from fmu.exporting.export import ExportError, export_fmu
+from fmu.importing.archive import ZippedFmu
+from fmu.importing.interface import read_interface
+from tests.conftest import DIAGRAMS
+from tests.cosim.ssp.test_round_trip import libcosim_plant_c
+
+PAPER = DIAGRAMS / "gierlak2019.yaml"
+SAMPLED = ["controller.sample_time=0.001", "simulation.t_end=3"]
+PI = DIAGRAMS / "sampled_pi_motor.yaml"
+
+
+def _replace(diagram_file, tmp_path, name: str, fmu, drop=(), rewire=None, overrides=()) -> cosim.Diagram:
+    """The diagram with blocks ``drop`` gone and ``name`` the FMU (connections renamed by ``rewire``)."""
+    text = yaml.safe_load(diagram_file.read_text())
+    for block in drop:
+        del text["blocks"][block]
+    text["blocks"][name] = {"type": "fmu", "path": str(fmu)}
+    text.pop("figures", None)
+    rewire = rewire or {}
+    text["connections"] = [[rewire.get(a, a), rewire.get(b, b)] for a, b in text["connections"]
+                           if rewire.get(a, a) and rewire.get(b, b)]
+    path = tmp_path / f"{diagram_file.stem}_{name}_fmu.yaml"
+    path.write_text(yaml.safe_dump(text))
+    return cosim.load(path, list(overrides))
+
+
+@pytest.fixture(scope="module")
+def paper_sampled():
+    """The paper with its controller sampled at 1 ms, run natively (compiled engine)."""
+    with cosim.load(PAPER, SAMPLED) as diagram:
+        return diagram.simulate()
+
+
+@pytest.fixture(scope="module", params=["2", "3"])
+def controller_fmu(request, tmp_path_factory):
+    """``cosim export-fmu diagrams/gierlak2019.yaml --blocks controller --set controller.sample_time=0.001``."""
+    out = tmp_path_factory.mktemp("sampled") / f"controller{request.param}.fmu"
+    assert main(["export-fmu", str(PAPER), "--blocks", "controller", "--set", "controller.sample_time=0.001",
+                 "--fmi", request.param, "-o", str(out)]) == 0
+    return out
+
+
+def test_the_sampled_controller_exports_as_a_co_simulation_fmu_that_says_its_period(controller_fmu):
+    assert validate_fmu(str(controller_fmu)) == []
+    description = fmpy.read_model_description(str(controller_fmu))
+    assert description.coSimulation is not None and description.modelExchange is None
+    assert description.defaultExperiment.stepSize == "0.001"
+    interface = read_interface(ZippedFmu(controller_fmu))
+    assert interface.sample_period == 0.001 and interface.n_states == 0
+    # the torque reads the contact force at the hit: declared, so importers order the loop
+    assert "lam" in interface.feedthrough["u"]
+    outputs = [v for v in description.modelVariables if v.causality == "output"]
+    assert outputs and all(v.variability == "discrete" for v in outputs)
+
+
+def test_the_sampled_controller_fmu_with_the_native_plant_is_the_native_sampled_run(controller_fmu, paper_sampled,
+                                                                                      tmp_path):
+    # the FMU says its period, so `type: fmu` runs it sampled without a sample_time: (measured 6.6e-14 m)
+    with _replace(PAPER, tmp_path, "controller", controller_fmu, overrides=["simulation.t_end=3"]) as diagram:
+        assert diagram.blocks["controller"].sample_time.period == 0.001
+        ours = diagram.simulate()
+    assert ours.status == "completed" and ours.time[-1] == pytest.approx(3.0)
+    assert np.max(np.abs(ours["arm.c"] - paper_sampled["arm.c"])) < 1e-12
+    assert np.max(np.abs(ours["surface.F_n"] - paper_sampled["surface.F_n"])) < 1e-9
+    assert np.ptp(paper_sampled["arm.c"][:, 0]) > 1e-4  # it slid
+
+
+def _reference_cases() -> list[tuple[float, float]]:
+    """Reference steps (t_step [s], final [rad/s]): a grid with zero, off-grid times and the
+    corners, and seeded random draws."""
+    grid = [(t, f) for t in (0.0, 0.105, 2.995) for f in (0.0, 1.0, -3.7)]
+    rng = np.random.default_rng(28)
+    return grid + [(round(float(t), 4), float(f)) for t, f in zip(rng.uniform(0, 3, 4), rng.uniform(-5, 5, 4))]
+
+
+@pytest.fixture(scope="module")
+def pi_fmu(tmp_path_factory):
+    """The zero-order hold and the PI law run every 10 ms (forward Euler), one FMU."""
+    out = tmp_path_factory.mktemp("pi") / "pi.fmu"
+    with cosim.load(PI) as diagram:
+        export_fmu(diagram, ["sampler", "controller"], out)
+    return out
+
+
+def test_a_hold_and_a_sampled_pi_law_as_one_fmu_drive_the_motor_as_the_native_blocks(pi_fmu, tmp_path):
+    cases = _reference_cases()
+    passed = 0
+    for t_step, final in cases:
+        overrides = [f"reference.t_step={t_step}", f"reference.final={final}"]
+        rewire = {"sampler.u": "pi.u", "error.y": "error.y", "sampler.y": None, "controller.u": None,
+                  "controller.y": "pi.controller_y"}
+        with _replace(PI, tmp_path, "pi", pi_fmu, drop=("sampler", "controller"), rewire=rewire,
+                      overrides=overrides) as diagram:
+            ours = diagram.simulate()
+        with cosim.load(PI, overrides) as native_diagram:
+            native = native_diagram.simulate()
+        assert ours.status == native.status == "completed"
+        same = np.max(np.abs(ours["motor.y"] - native["motor.y"])) <= 1e-12 and \
+            np.max(np.abs(ours["pi.controller_y"] - native["controller.y"])) <= 1e-12
+        passed += bool(same)
+    assert passed == len(cases) == 13
+
+
+UNIT_DELAY = """
+diagram: delay
+blocks:
+  wave: {type: Sine, params: {frequency_hz: 1.0}}
+  delay: {type: UnitDelay, params: {period: 0.01, x0: [0.5]}}
+connections: [[wave.y, delay.u]]
+simulation: {t_end: 1.0, step: 0.01}
+"""
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_unit_delay_fmu_under_fmpys_co_simulation_gives_the_input_of_the_previous_sample(tmp_path, version):
+    with cosim.load_text(UNIT_DELAY) as diagram:
+        out = export_fmu(diagram, ["delay"], tmp_path / f"delay{version}.fmu", fmi_version=version)
+        native = diagram.simulate()
+    assert validate_fmu(str(out)) == []
+    t = np.arange(101) * 0.01
+    wave = np.sin(2 * np.pi * t)
+    signal = np.array(list(zip(t, wave)), dtype=[("time", float), ("u", float)])
+    theirs = fmpy.simulate_fmu(str(out), stop_time=1.0, output_interval=0.01, input=signal, output=["y"])
+    # FMPy sets u(t_k), steps, reads y at t_k+1: the sample of t_k, a hit's state, 0.5 before the first
+    assert theirs["y"][0] == 0.5
+    assert np.allclose(theirs["y"][1:], wave[:-1], rtol=0, atol=1e-12)
+    assert np.allclose(native["delay.y"], np.concatenate([[0.5], wave[:-1]]), rtol=0, atol=1e-12)
+
+
+def test_model_exchange_mixed_selections_and_two_periods_are_refused_with_the_reason(tmp_path):
+    with cosim.load(PAPER, ["controller.sample_time=0.001"]) as diagram:
+        with pytest.raises(ExportError, match="co-simulation only"):
+            export_fmu(diagram, ["controller"], tmp_path / "me.fmu", interfaces=("me",))
+        with pytest.raises(ExportError, match="run sampled and arm do not"):
+            export_fmu(diagram, ["controller", "arm"], tmp_path / "mixed.fmu")
+    with cosim.load(PI, ["sampler.period=0.02"]) as diagram:
+        with pytest.raises(ExportError, match="different periods"):
+            export_fmu(diagram, ["sampler", "controller"], tmp_path / "two.fmu")
+    with cosim.load(PAPER, ["controller.sample_time=0.001"]) as diagram:
+        with pytest.raises(SspError, match="implementation cs"):
+            export_ssp(diagram, tmp_path / "me.ssp", groups={"plant": ["arm", "surface"]}, implementation="me")
+
+
+@pytest.fixture(scope="module")
+def sampled_ssp(tmp_path_factory):
+    """``cosim export-ssp diagrams/gierlak2019.yaml --group plant=arm,surface --set
+    controller.sample_time=0.001``: co-simulation components (the controller can be nothing else)."""
+    out = tmp_path_factory.mktemp("sampled_ssp") / "sampled.ssp"
+    assert main(["export-ssp", str(PAPER), "--group", "plant=arm,surface", "-o", str(out),
+                 *(f"--set={s}" for s in SAMPLED)]) == 0
+    return out
+
+
+BLOCKS = ("plant", "motion", "force", "controller", "desired_depth")
+
+
+def test_the_sampled_paper_as_an_ssp_of_fmus_runs_here_as_the_native_sampled_diagram(sampled_ssp, paper_sampled):
+    # the plant stepped under the torque the sampled controller holds: no coupling error left when
+    # the FMUs keep their feedthrough (measured 1.7e-14 m over 3 s)
+    with cosim.load(sampled_ssp, [f"{b}.direct_feedthrough=true" for b in BLOCKS]) as diagram:
+        assert diagram.blocks["controller"].sample_time.period == 0.001
+        ours = diagram.simulate()
+    assert ours.status == "completed"
+    assert np.max(np.abs(ours["plant.c"] - paper_sampled["arm.c"])) < 1e-12
+
+
+def test_libcosim_runs_the_sampled_ssp_for_3_s_near_our_jacobi_run(sampled_ssp):
+    c = libcosim_plant_c(sampled_ssp, 3000)
+    with cosim.load(sampled_ssp) as diagram:  # the import's default: libcosim's Jacobi stepping
+        ours = diagram.simulate()
+    assert ours.status == "completed"
+    # libcosim propagates the initial outputs to the inputs before its first step; our master starts
+    # Jacobi-coupled FMUs from their inputs' start values: the controller's first torque differs,
+    # 3.2e-7 m by 3 s (6.9e-14 m with the propagation done by hand: the steps after are the same)
+    assert np.max(np.abs(c - ours["plant.c"][1:])) < 1e-6
+    assert np.ptp(ours["plant.c"][:, 0]) > 1e-4
+
+
+@pytest.mark.skipif(not os.environ.get("OMSIMULATOR"), reason="OMSIMULATOR=path/to/OMSimulator is not set")
+def test_omsimulator_runs_the_sampled_ssp_as_here_while_its_loop_solver_keeps_up(sampled_ssp, tmp_path):
+    """OMSimulator's weakly coupled master solves the loop plant.lam -> controller -> plant.u at
+    each step with KINSOL (the controller declares that its torque reads the contact force);
+    measured: c within 3.2e-10 m over 0.5 s, 2.0e-9 m over 1 s, as for the continuous controller
+    exported as co-simulation; after 1.7 s KINSOL fails (flag -7) and goes on, and by 2.996 s the
+    run reaches the controller's singularity guard (ours completes 3 s)."""
+    from tests.cosim.ssp.test_omsimulator import _at, _read, _theirs
+
+    with cosim.load(sampled_ssp, ["simulation.t_end=0.5", *(f"{b}.direct_feedthrough=true" for b in BLOCKS)]) as d:
+        ours = d.simulate()
+    result = tmp_path / "sampled_oms.csv"
+    done = subprocess.run([os.environ["OMSIMULATOR"], str(sampled_ssp), "--stopTime=0.5", f"--resultFile={result}"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert done.returncode == 0, done.stdout[-2000:]
+    times, theirs = _read(result)
+    assert times[-1] == pytest.approx(0.5)
+    c = _at(times, _theirs(theirs, "plant.c[0]"), ours.time)
+    assert np.max(np.abs(c - ours["plant.c"][:, 0])) < 1e-9
