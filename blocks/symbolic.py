@@ -12,15 +12,15 @@ from __future__ import annotations
 
 import copy
 import functools
-import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 import sympy as sp
-from sympy.printing.pycode import PythonCodePrinter
 
 from blocks.base import Block, ModelError
+from blocks.output_rates import output_rates
+from blocks.printing import MATH, PythonPrinter, square_as_product
 
 __all__ = ["MATH", "Equations", "EquationsError", "Mode", "PythonPrinter", "SymbolicBlock", "check_equations",
            "derived_feedthrough", "element_symbols", "equations_of", "feedthrough_derivatives", "guard_message",
@@ -118,31 +118,6 @@ class Equations:
         """The argument order of the numeric functions: t, x, u (port by port), modes, p."""
         return [self.time, *self.states, *(s for port in self.inputs.values() for s in port),
                 *(m.symbol for m in self.modes), *self.parameters.values()]
-
-
-def square_as_product(printer, expr: sp.Pow) -> str | None:
-    """``b*b`` for ``b**2``: the one power C compilers rewrite as a product, printed as one in
-    both the Python and the C code so that the two engines round alike; else None."""
-    if expr.exp == 2:
-        base = printer.parenthesize(expr.base, sp.printing.precedence.PRECEDENCE["Mul"])
-        return f"({base}*{base})"
-    return None
-
-
-class PythonPrinter(PythonCodePrinter):
-    """lambdify's printer and settings (math functions unqualified, ``sign`` from ``MATH``),
-    b**2 printed as b*b."""
-
-    def __init__(self, settings: dict | None = None) -> None:
-        super().__init__({"fully_qualified_modules": False, "inline": True, "allow_unknown_functions": True,
-                          "user_functions": {name: name for name in MATH}, **(settings or {})})
-
-    def _print_Pow(self, expr, rational=False):  # noqa: N802 - sympy's printer protocol
-        return square_as_product(self, expr) or super()._print_Pow(expr, rational=rational)
-
-
-#: What lambdified and generated Python code calls besides the math module.
-MATH = {"sign": lambda x: math.copysign(1.0, x) if x else 0.0}
 
 
 def element_symbols(name: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -331,6 +306,8 @@ class SymbolicBlock(Block):
         modules = [{**MATH, "Heaviside": lambda v, h=0.5: 1.0 if v > 0 else (h if v == 0 else 0.0)}, "math"]
         return [(m.shape, sp.lambdify(eq.arguments(), list(m), modules=modules, cse=True)) for m in matrices]
 
+    output_rates = output_rates  # dy/dt where the equations give it (blocks.output_rates)
+
     def feedthrough_jacobian(self, t, x, u, columns: tuple[int, ...] | None = None) -> list[float]:
         """dy/du at (t, x, u) (outputs stacked by the ``columns`` of the inputs stacked, all by
         default), row-major, exact (``feedthrough_derivatives``); an algebraic loop's Newton
@@ -489,4 +466,4 @@ class SymbolicBlock(Block):
 
 #: per-instance caches of what is derived from the equations (a probe copy must not share them)
 _DERIVED = ("_symbolic_form", "_numeric_form", "_jacobian_functions", "_parameter_values", "_rates", "_modes",
-            "_feedthrough_functions")
+            "_output_rate_functions", "_feedthrough_functions")

@@ -6,10 +6,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from cosim.core.diagram import BlockDiagram
 from cosim.core.result import SignalInfo
 
-__all__ = ["SignalLayout", "signal_layout"]
+__all__ = ["SignalLayout", "signal_layout", "view_range"]
 
 
 @dataclass
@@ -56,3 +58,9 @@ def signal_layout(diagram: BlockDiagram) -> SignalLayout:
         for position, source in zip(positions, sources):
             target[position] = source
     return SignalLayout(signals, slots, n)
+
+
+def view_range(S: np.ndarray, view: np.ndarray) -> tuple[int, int]:
+    """The indices of the signal vector ``S`` that ``view``, a view of it, covers."""
+    start = (view.__array_interface__["data"][0] - S.__array_interface__["data"][0]) // S.itemsize
+    return start, start + view.size

@@ -54,6 +54,11 @@ def checked_simulation(sim: Simulation) -> Simulation:
     if sim.loop_solver not in LOOP_SOLVERS:
         raise SettingError("loop_solver", f"unknown loop solver {sim.loop_solver!r}",
                            f"expected one of {', '.join(LOOP_SOLVERS)}")
+    if sim.input_extrapolation not in (0, 1, 2) or isinstance(sim.input_extrapolation, bool):
+        raise SettingError("input_extrapolation", f"simulation.input_extrapolation must be 0, 1 or 2, got "
+                           f"{sim.input_extrapolation!r}", "0: inputs held over a step; 1, 2: extrapolated "
+                           "by a polynomial of that order")
+    values["input_extrapolation"] = int(sim.input_extrapolation)
     if sim.results_format not in RESULT_FILES:
         raise SettingError("results", f"unknown results format {sim.results_format!r}",
                            f"expected one of {', '.join(RESULT_FILES)}")

@@ -110,14 +110,15 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
         result = run_with_slaves(model, diagram, simulation, **snapshot)
         stepped_by = "compiled loop"
         if result is None and any(integrated_by_the_loop(diagram.blocks[n]) for n in model.manifest["externals"]):
+            why = "the inputs of co-simulation units are extrapolated (simulation.input_extrapolation) and a " \
+                  "model-exchange FMU is integrated by the compiled loop" if simulation.input_extrapolation else \
+                "an external block cannot be called from the compiled loop (its ports are not all Real / Float64)"
             if engine == "hybrid":
-                raise _cannot(engine, diagram, "an external block cannot be called from the compiled loop (its "
-                                               "ports are not all Real / Float64)")
+                raise _cannot(engine, diagram, why)
             if start is not None:  # (a state of the loop does not fit the interpreted master)
                 start.check(diagram, simulation, "interpreted")
             result = Master(diagram, simulation).run(progress=progress, **snapshot)
-            result.info.update(engine="interpreted", python_because=f"{reason}; an external block cannot be "
-                               "called from the compiled loop (its ports are not all Real / Float64)")
+            result.info.update(engine="interpreted", python_because=f"{reason}; {why}")
             return result
         if result is None:
             result = Master(diagram, simulation, kernel=model).run(progress=progress, **snapshot)

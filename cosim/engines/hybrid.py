@@ -81,7 +81,11 @@ def run_with_slaves(model: CompiledModel, diagram: BlockDiagram, simulation: Sim
     ports: co-simulation ones without feedthrough, stepped through their ``fmi2_slave()`` handles;
     model-exchange ones, integrated with the compiled blocks and their events located, through
     their ``fmi2_model()`` handles) started here. None when some external block cannot be run
-    so (the caller runs a Python master instead)."""
+    so (the caller runs a Python master instead), or when the co-simulation units' inputs are
+    extrapolated (``simulation.input_extrapolation``: the Python master steps them, beside the
+    compiled blocks)."""
+    if simulation.input_extrapolation:
+        return None
     externals = [diagram.blocks[name] for name in model.manifest.get("externals", [])]
     continuous = set(model.manifest.get("continuous_externals", []))
     if not externals or not all(hasattr(block, "fmi2_model" if block.name in continuous else "fmi2_slave")

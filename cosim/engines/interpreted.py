@@ -16,11 +16,12 @@ import numpy as np
 
 from blocks.base import Block, ModelError
 from cosim.core.diagram import BlockDiagram, Simulation
-from cosim.core.layout import signal_layout
+from cosim.core.layout import signal_layout, view_range
 from cosim.core.result import Result
 from cosim.core.snapshot import SimulationState, StateError, structure_digest
 from cosim.engines.events import EventLocator
 from cosim.engines.hybrid import Kernel
+from cosim.engines.input_rates import plan_input_rates
 from cosim.engines.loops import (
     LoopSolver,
     LoopStep,
@@ -54,12 +55,6 @@ class _Eval:
     every: int  # evaluate at steps k with k % every == 0 (1: every step, 0: never after start)
     continuous: bool  # its states join the ODE
     at_stages: bool  # also evaluated at the solver's stages
-
-
-def _range(S: np.ndarray, view: np.ndarray) -> tuple[int, int]:
-    """The indices of S that the view ``view`` of it covers."""
-    start = (view.__array_interface__["data"][0] - S.__array_interface__["data"][0]) // S.itemsize
-    return start, start + view.size
 
 
 class _Stop(Exception):
@@ -164,6 +159,7 @@ class Master:
         self.stage_loops = [self._loop_solver(loop, self.minor_evals) for loop in plan.stage_loops]
         self.program = with_loops(evals, plan.loops, self.loops)
         self.stage_program = with_loops(self.minor_evals, plan.stage_loops, self.stage_loops)
+        self.input_rates = plan_input_rates(self, views) if self.sim.input_extrapolation else {}
 
     def _loop_solver(self, loop, evals: list[_Eval]) -> LoopSolver:
         """A loop's solver over ``evals[span]``: each step evaluates its block where it is due (at
@@ -171,7 +167,7 @@ class Master:
         inside the loop."""
         first, stop = loop.span
         span = evals[first:stop]
-        written = {i for e in span for view in e.y for i in range(*_range(self.S, view))}
+        written = {i for e in span for view in e.y for i in range(*view_range(self.S, view))}
         torn = []
         for block, port, index in loop.tears:
             start, size = self.signals[(block, port)]
@@ -181,7 +177,7 @@ class Master:
         for e in span:
             slots = [s for port in e.block.input_ports() for s in self.input_slots[(e.name, port.name)]]
             columns = tuple(j for j, s in enumerate(slots) if s in inside)
-            outputs = [i for view in e.y for i in range(*_range(self.S, view))]
+            outputs = [i for view in e.y for i in range(*view_range(self.S, view))]
             reads = tuple(j for j, s in enumerate(slots) if s in set(torn))
             steps.append(LoopStep(e.name, lambda e=e: self._evaluate(e), [slots[j] for j in columns], outputs,
                                   lambda e=e, c=columns: feedthrough_jacobian(e.block, self.where[1], e.x, e.u, c),
@@ -256,7 +252,7 @@ class Master:
         times = np.zeros(len(points))
         row = 0
         ridx = self.record_index
-        updates = self.updates
+        updates, input_rates = self.updates, self.input_rates
         completions, kernel = self.completions, self.kernel
         events = self.events
         status, message, error, state = "completed", "", None, None
@@ -319,6 +315,8 @@ class Master:
                     if timing.due(k):
                         current = block.name
                         self.gather(gathers)
+                        if block.name in input_rates:  # extrapolated over the step
+                            block.set_input_rates(*input_rates[block.name].rates(t, u))
                         x[:] = block.update(t, x, u)
                 if kernel is not None:
                     if (failure := kernel.step(k, t, h)) is not None:

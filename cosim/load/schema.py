@@ -109,6 +109,9 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
                                 "properties": {"format": {"enum": list(RESULT_FILES),
                                                           "description": "csv, parquet or mat (the Modelica "
                                                                          "result layout)"}}},
+                    "input_extrapolation": {"enum": [0, 1, 2], "description": "co-simulation units' inputs "
+                                            "over a step: 0 held, 1 or 2 extrapolated by a polynomial of that "
+                                            "order (input derivatives where the FMU takes them)"},
                     "loop_max_iterations": {"anyOf": [{"type": "integer", "minimum": 1},
                                                       {"$ref": "#/$defs/reference"}],
                                             "description": "Newton iterations before an algebraic loop fails"},

@@ -176,8 +176,10 @@ def model_description_xml(spec: FmuSpec, identifier: str, interfaces: tuple[str,
         head.append(f'  <ModelExchange modelIdentifier="{identifier}" canGetAndSetFMUstate="true"'
                     f' canSerializeFMUstate="true" completedIntegratorStepNotNeeded="false"{jac}/>')
     if "cs" in interfaces:
+        # a continuous model follows its Real inputs' derivatives over a step (fmi2SetRealInputDerivatives)
+        interpolates = ' canInterpolateInputs="true"' if spec.sample_period is None else ""
         head.append(f'  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true"'
-                    f' canGetAndSetFMUstate="true" canSerializeFMUstate="true"{jac}/>')
+                    f'{interpolates} canGetAndSetFMUstate="true" canSerializeFMUstate="true"{jac}/>')
     units = {v.unit for v in spec.variables if v.unit}
     if units:
         head.append(_unit_definitions(units))

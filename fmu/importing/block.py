@@ -30,6 +30,7 @@ import numpy as np
 from blocks.base import Block, ModelError, Port, SampleTime, SampleTimeError, State
 from fmu.importing.archive import ExtractedFmu, FmuError
 from fmu.importing.discrete_inputs import discrete_input_event, discrete_inputs_changed, discrete_starts
+from fmu.importing.input_derivatives import set_input_rates, step_inputs, takes_input_rates
 from fmu.importing.instance import new_instance
 from fmu.importing.interface import _INTEGER_TYPES, _REAL_TYPES, FmuInterface, read_interface, to_integer
 from fmu.importing.jacobians import directional_jacobians, jacobian_method, provides_jacobian
@@ -167,6 +168,7 @@ class FmuBlock(Block):
         self._initialized = True
         self._stepped = False
         self._sampled_at = math.nan  # the hit whose inputs its outputs were read from
+        self._input_rates = None  # the rates for the next step (set_input_rates)
         self.event_pending = False
         self._next_event = math.inf
         self._reset_states = None
@@ -371,12 +373,16 @@ class FmuBlock(Block):
     _provides_jacobian = provides_jacobian
     jacobians = directional_jacobians
 
+    # inputs extrapolated over a step (simulation.input_extrapolation; fmu.importing.input_derivatives)
+    takes_input_rates = takes_input_rates
+    set_input_rates = set_input_rates
+    _step_inputs = step_inputs
+
     def update(self, t, x, u):
         try:
-            # a sampled FMU steps from the inputs its outputs read at this hit, as a sampled block's
-            # update does (a loop broken at it is evaluated again after it: those inputs are later)
+            # a sampled FMU steps from the inputs its outputs read at the hit (as a sampled block)
             if not (self.sample_time.kind == "discrete" and self._sampled_at == t):
-                self._set_inputs(u)
+                self._step_inputs(u)
             result = self._instance.doStep(currentCommunicationPoint=t, communicationStepSize=self.update_interval)
             self._stepped = True
         except Exception as exc:

@@ -13,14 +13,8 @@ import numpy as np
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
-from blocks.symbolic import (
-    PythonPrinter,
-    equations_of,
-    feedthrough_derivatives,
-    rates_with_outputs,
-    square_as_product,
-    structurally_zero,
-)
+from blocks.printing import PythonPrinter, square_as_product
+from blocks.symbolic import equations_of, feedthrough_derivatives, rates_with_outputs, structurally_zero
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import SignalLayout, signal_layout
 from cosim.engines.step import LoopPlan, StepPlan, Timing, held_signals, plan_step

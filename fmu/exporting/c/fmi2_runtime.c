@@ -51,6 +51,9 @@ typedef struct {
     double E_last[DIM(CR_NB)], E_close[DIM(CR_NB)], E_gap[DIM(CR_NB)], E_z_end[DIM(N_EVENT_INDICATORS)], E_held_end[DIM(CR_NH)];
     double E_stats[3], E_log[CR_FMU_LOG_ROWS * CR_LOGW];  /* the events of one step, for logEvents */
     double mn[DIM(CR_NM)];  /* every unit's new modes in a pass of the event iteration */
+    /* co-simulation: the Real inputs followed over a step from their derivatives (input_ramp) */
+    double in_base[DIM(CR_NH)], in_rate1[DIM(CR_NH)], in_rate2[DIM(CR_NH)], in_t0;
+    int in_ramp;
 } ModelValues;
 
 typedef struct {
@@ -370,7 +373,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
+#ifdef SAMPLE_PERIOD
+    log_message((ModelInstance *)c, fmi2Error, "logStatusError", "a sampled model takes no input derivatives");
     return fmi2Error;
+#else
+    return common_set_input_derivatives((ModelInstance *)c, vr, nvr, order, value);
+#endif
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,

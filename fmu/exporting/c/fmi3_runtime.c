@@ -49,6 +49,9 @@ typedef struct {
     double E_last[DIM(CR_NB)], E_close[DIM(CR_NB)], E_gap[DIM(CR_NB)], E_z_end[DIM(N_EVENT_INDICATORS)], E_held_end[DIM(CR_NH)];
     double E_stats[3], E_log[CR_FMU_LOG_ROWS * CR_LOGW];  /* the events of one step, for logEvents */
     double mn[DIM(CR_NM)];  /* every unit's new modes in a pass of the event iteration */
+    /* co-simulation: the Real inputs followed over a step from their derivatives (input_ramp) */
+    double in_base[DIM(CR_NH)], in_rate1[DIM(CR_NH)], in_rate2[DIM(CR_NH)], in_t0;
+    int in_ramp;
 } ModelValues;
 
 typedef struct {

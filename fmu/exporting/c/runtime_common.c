@@ -94,9 +94,40 @@ static void scatter_states(ModelInstance *M, const double *x) {
     for (k = 0; k < N_STATES; k++) M->v.r[state_vrs[k]] = x[k];
 }
 
+/* during a co-simulation step whose inputs have derivatives: each Real input at t on its polynomial
+   u(t0) + r1 (t - t0) + r2 (t - t0)^2 / 2 (fmi2SetRealInputDerivatives; else held) */
+static void input_ramp(ModelInstance *M, double t) {
+    int k;
+    double tau = t - M->v.in_t0;
+    for (k = 0; k < CR_NH; k++) M->v.r[held_vrs[k]] = M->v.in_base[k] + tau * (M->v.in_rate1[k] + 0.5 * tau * M->v.in_rate2[k]);
+}
+
 static void sync(ModelInstance *M, double t, const double *x) {
     M->v.time = t;
     scatter_states(M, x);
+    if (M->v.in_ramp) input_ramp(M, t);
+}
+
+/* the derivative of order 1 or 2 of Real inputs for the next doStep (FMI 2.0 canInterpolateInputs) */
+static fmi2Status common_set_input_derivatives(ModelInstance *M, const unsigned int vr[], size_t nvr, const int order[],
+                                               const double value[]) {
+    size_t j;
+    int k;
+    for (j = 0; j < nvr; j++) {
+        for (k = 0; k < CR_NH && held_vrs[k] != (int)vr[j]; k++) {}
+        if (k == CR_NH) {
+            log_message(M, fmi2Error, "logStatusError", "setRealInputDerivatives: value reference %u is not a Real "
+                        "input", vr[j]);
+            return fmi2Error;
+        }
+        if (order[j] != 1 && order[j] != 2) {
+            log_message(M, fmi2Error, "logStatusError", "setRealInputDerivatives: order %d (orders 1 and 2 are taken)",
+                        order[j]);
+            return fmi2Error;
+        }
+        (order[j] == 1 ? M->v.in_rate1 : M->v.in_rate2)[k] = value[j];
+    }
+    return fmi2OK;
 }
 
 /* ---- the runtime's hooks --------------------------------------------------------------------- */
@@ -437,11 +468,12 @@ static fmi2Status common_do_step(ModelInstance *M, double t0, double step, int *
    where the inputs jumped at the step's start, state events located inside the sub-steps and time
    events stepped onto, as the master does. *terminated is set when the model asks to stop.
    Returns model_check's status. */
+static fmi2Status step_substeps(ModelInstance *M, double t0, double step, int n, double h, double *x, int *terminated);
+
 static fmi2Status common_do_step(ModelInstance *M, double t0, double step, int *terminated) {
     double h_max = CS_SUBSTEP_VR >= 0 ? M->v.r[CS_SUBSTEP_VR > 0 ? CS_SUBSTEP_VR : 0] : step;
     double h, x[CR_DIM(N_STATES)];
-    int n, k, ended;
-    long f;
+    int n, k;
     fmi2Status status;
     *terminated = 0;
     if (!(h_max > 0)) h_max = step;
@@ -449,6 +481,23 @@ static fmi2Status common_do_step(ModelInstance *M, double t0, double step, int *
     if (n < 1) n = 1;
     h = step / n;
     gather_states(M, x);
+    M->v.in_ramp = 0;  /* the inputs' derivatives, where the importer set them: followed over this step */
+    for (k = 0; k < CR_NH; k++) {
+        M->v.in_base[k] = M->v.r[held_vrs[k]];
+        M->v.in_ramp = M->v.in_ramp || M->v.in_rate1[k] != 0.0 || M->v.in_rate2[k] != 0.0;
+    }
+    M->v.in_t0 = t0;
+    status = step_substeps(M, t0, step, n, h, x, terminated);
+    M->v.in_ramp = 0;  /* (they hold for one step; the inputs stay where the polynomial ended) */
+    for (k = 0; k < CR_NH; k++) M->v.in_rate1[k] = M->v.in_rate2[k] = 0.0;
+    return status;
+}
+
+/* doStep's n sub-steps of h from t0 */
+static fmi2Status step_substeps(ModelInstance *M, double t0, double step, int n, double h, double *x, int *terminated) {
+    int k, ended;
+    long f;
+    fmi2Status status;
     for (k = 0; k < n; k++) {
         double t = t0 + k * h, t_end = (k == n - 1) ? t0 + step : t + h;
         if (CR_NZ > 0 || CR_NTE > 0 || M->v.nextEventTimeDefined) {

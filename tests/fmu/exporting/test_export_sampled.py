@@ -121,6 +121,42 @@ def test_a_hold_and_a_sampled_pi_law_as_one_fmu_drive_the_motor_as_the_native_bl
     assert passed == len(cases) == 13
 
 
+SAMPLED_LOOP = """
+diagram: sampled_loop
+blocks:
+  reference: {type: Constant, params: {value: 1.0}}
+  error: {type: Sum, params: {signs: "+-"}}
+  pi: PI
+  feedback: {type: Gain, params: {k: 0.5}}
+connections:
+  - [reference.y, error.u1]
+  - [error.y, pi.u]
+  - [pi.y, feedback.u]
+  - [feedback.y, error.u2]
+simulation: {t_end: 1.0, step: 0.01}
+"""
+
+
+def test_a_sampled_fmu_in_a_loop_steps_from_the_inputs_it_sampled_as_the_native_block(tmp_path):
+    # the loop error -> pi -> feedback -> error is broken at the sampled PI: at a hit it samples the
+    # error, its new output acts, the error is evaluated again; its state must step from the sample
+    # (stepping from the error evaluated after it: 7.3 off at k = 0.5)
+    native_pi = "{type: TransferFunction, sample_time: 0.01, params: {num: [2.0, 8.0], den: [1.0, 0.0]}}"
+    with cosim.load_text(SAMPLED_LOOP.replace("PI", native_pi)) as diagram:
+        fmu = export_fmu(diagram, ["pi"], tmp_path / "pi.fmu")
+    gains = (0.0, 0.5, -0.8, 1.5)
+    equal = 0
+    for k in gains:
+        gain = [f"feedback.k={k}"]
+        with cosim.load_text(SAMPLED_LOOP.replace("PI", native_pi), overrides=gain) as diagram:
+            native = diagram.simulate()
+        with cosim.load_text(SAMPLED_LOOP.replace("PI", f"{{type: fmu, path: {fmu}}}"), overrides=gain) as diagram:
+            ours = diagram.simulate()
+        assert ours.status == native.status == "completed"
+        equal += bool(np.array_equal(ours["pi.y"], native["pi.y"]) and np.ptp(native["pi.y"]) > 0.1)
+    assert equal == len(gains)
+
+
 UNIT_DELAY = """
 diagram: delay
 blocks:

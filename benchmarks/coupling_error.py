@@ -1,0 +1,102 @@
+"""Benchmark: the master's coupling error (issue #28, point 4). The paper with the plant (arm +
+surface) as a co-simulation FMU, against the native run at the same step (continuous controller,
+the same equations, so what differs is the coupling: the torque held or extrapolated over each
+step, the contact force read as the last doStep left it), over 3 s, for communication steps of
+1, 0.5, 0.25 and 0.125 ms and input extrapolation orders 0 (held), 1 and 2; with the wall time
+of each run, side by side in one run.
+
+    PYTHONPATH=. python benchmarks/coupling_error.py [--plot docs/coupling_error.png]
+
+The FMU is exported here (``cosim export-fmu diagrams/gierlak2019.yaml --blocks arm,surface``);
+it takes input derivatives (FMI 2.0 canInterpolateInputs), so orders 1 and 2 reach it as
+fmi2SetRealInputDerivatives and its RK4 sub-steps follow them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import cosim
+from fmu.exporting.export import export_fmu
+
+ROOT = Path(__file__).resolve().parent.parent
+T_END = 3.0
+STEPS = (1e-3, 5e-4, 2.5e-4, 1.25e-4)
+ORDERS = (0, 1, 2)
+
+
+def measure(fmu: Path) -> list[dict]:
+    rows = []
+    for h in STEPS:
+        common = [f"simulation.t_end={T_END}", f"simulation.step={h}"]
+        with cosim.load(ROOT / "diagrams" / "gierlak2019.yaml", common) as diagram:
+            native = diagram.simulate()
+        for order in ORDERS:
+            overrides = [f"plant.path={fmu}", "plant.interface=cs", f"plant.solver_step={h}", *common,
+                         f"simulation.input_extrapolation={order}"]
+            with cosim.load(ROOT / "diagrams" / "gierlak2019_fmu_plant.yaml", overrides) as diagram:
+                diagram.simulate(t_end=10 * h)  # (compiled, or read from the cache, outside the timing)
+                start = time.perf_counter()
+                result = diagram.simulate()
+                wall = time.perf_counter() - start
+            error = float(np.max(np.abs(result["plant.c"] - native["arm.c"])))
+            rows.append({"step": h, "order": order, "status": result.status, "error": error, "wall": wall,
+                         "steps": result.time.size - 1})
+            print(f"{h * 1e3:7.3f} ms  order {order}  {result.status:9s}  max |c - c_native| {error:9.3e} m"
+                  f"  wall {wall:6.2f} s", flush=True)
+    return rows
+
+
+def plot(rows: list[dict], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    for order in ORDERS:
+        mine = [r for r in rows if r["order"] == order]
+        label = "held" if order == 0 else f"extrapolation order {order}"
+        a.loglog([r["step"] * 1e3 for r in mine], [r["error"] for r in mine], "o-", label=label)
+        b.loglog([r["wall"] for r in mine], [r["error"] for r in mine], "o-", label=label)
+    a.set(xlabel="communication step [ms]", ylabel="max |c - c_native| over 3 s [m]", title="coupling error")
+    a.set_xticks([h * 1e3 for h in STEPS], [f"{h * 1e3:g}" for h in STEPS])
+    a.minorticks_off()
+    b.set(xlabel="wall time [s]", ylabel="max |c - c_native| [m]", title="error against cost")
+    for axes in (a, b):
+        axes.grid(True, which="both", alpha=0.3)
+        axes.legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--plot", type=Path, help="write the figure here")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as folder:
+        fmu = Path(folder) / "plant.fmu"
+        with cosim.load(ROOT / "diagrams" / "gierlak2019.yaml") as diagram:
+            export_fmu(diagram, ["arm", "surface"], fmu)
+        rows = measure(fmu)
+    held = {r["step"]: r["error"] for r in rows if r["order"] == 0}
+    for order in ORDERS[1:]:
+        gains = [held[r["step"]] / r["error"] for r in rows if r["order"] == order and r["error"] > 0]
+        print(f"order {order}: error {min(gains):.1f}x to {max(gains):.1f}x below held")
+    reached = [r for r in rows if r["error"] < 1e-6]
+    if reached:
+        best = min(reached, key=lambda r: r["wall"])
+        print(f"error < 1e-6 m: fastest fixed step {best['step'] * 1e3:g} ms, order {best['order']}, "
+              f"{best['steps']} steps, {best['wall']:.2f} s wall")
+    if args.plot:
+        plot(rows, args.plot)
+        print(f"wrote {args.plot}")
+
+
+if __name__ == "__main__":
+    main()
