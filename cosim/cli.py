@@ -72,7 +72,7 @@ def _parser() -> argparse.ArgumentParser:
                         "layout OMEdit plots); default: the diagram's simulation.results.format, else csv")
     p.add_argument("--events-out", action="store_true",
                    help="also write events.csv: every located event (time, block, indicator, modes before/after)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _with_verbosity(p)
     p.add_argument("--save-state", type=Path, metavar="FILE",
                    help="write the whole simulation's state at t_end to FILE (.npz), to go on from later")
     p.add_argument("--from-state", type=Path, metavar="FILE",
@@ -100,7 +100,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="run only the cases OUT/cases.csv does not have")
     p.add_argument("--keep-series", action="store_true", help="also OUT/series/case_*/results.csv")
     p.add_argument("--engine", choices=ENGINES, help="engine of every case (default: the sweep file's, or auto)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _with_verbosity(p)
     _with_set(p)
 
     p = sub.add_parser("check", help="validate a diagram without running it")
@@ -279,6 +279,15 @@ def _linearize(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _with_verbosity(p: argparse.ArgumentParser) -> None:
+    """--no-progress, and -q / -v: what a run prints besides its errors (the bar shows on a terminal only)."""
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    said = p.add_mutually_exclusive_group()
+    said.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors (no bar, no summary)")
+    said.add_argument("-v", "--verbose", action="store_true",
+                      help="also say where the time went and why the engine was chosen")
+
+
 def _run(args: argparse.Namespace) -> int:
 
     if args.batch:
@@ -289,18 +298,28 @@ def _run(args: argparse.Namespace) -> int:
     with load(args.diagram, args.overrides) as diagram:
         out = args.out or Path("results") / diagram.name
         result, figures = simulate_and_write(diagram, out, args.overrides, plot=args.plot,
-                                             progress=not args.no_progress, engine=args.engine,
+                                             progress=not (args.no_progress or args.quiet), engine=args.engine,
                                              events=args.events_out, save_state=args.save_state,
                                              from_state=args.from_state, overwrite=args.overwrite,
                                              results_format=args.format)
         written = out / results_file(args.format or diagram.simulation.results_format)
     t_stop = result.time[-1] if len(result.time) else 0.0
     t_start = result.time[0] if len(result.time) else 0.0
-    print(f"{result.status}: {len(result.time)} samples, t = {t_start:.6g} .. {t_stop:.6g} s, "
-          f"{result.wall_time:.2f} s wall ({_engine_said(result.info)}); wrote {written}"
-          + (f" and {len(figures)} figure(s)" if figures else "")
-          + (f"; {result.info['events']} located events" if "events" in result.info else "")
-          + (f"; state at t = {t_stop:.6g} s in {args.save_state}" if result.state is not None else ""))
+    if not args.quiet:
+        print(f"{result.status}: {len(result.time)} samples, t = {t_start:.6g} .. {t_stop:.6g} s, "
+              f"{result.wall_time:.2f} s wall ({_engine_said(result.info)}); wrote {written}"
+              + (f" and {len(figures)} figure(s)" if figures else "")
+              + (f"; {result.info['events']} located events" if "events" in result.info else "")
+              + (f"; state at t = {t_stop:.6g} s in {args.save_state}" if result.state is not None else ""))
+    if args.verbose:
+        times = result.info["timings"]
+        print(f"  simulate {times['simulate']:.2f} s (of which stepping {result.wall_time:.2f} s), write "
+              f"{written.name} and run.json {times['write']:.2f} s, {len(figures)} figure(s) {times['figures']:.2f} s")
+        for loop in result.info.get("loops", []):
+            print(f"  loop {loop['loop']}: {loop['solves']} solves, {loop['newton_iterations']} Newton "
+                  f"iterations (at most {loop['most_iterations']} in one)")
+        if "events" in result.info:
+            print(f"  {result.info['events']} located events (cosim run --events-out writes them to events.csv)")
     if args.save_state is not None and result.state is None:
         print(f"cosim: no state written to {args.save_state}: the run did not complete", file=sys.stderr)
     if result.status != "completed":
@@ -358,10 +377,14 @@ def _sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise CosimError("--workers needs at least 1")
     result = sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                   keep_series=args.keep_series, progress=not args.no_progress)
+                   keep_series=args.keep_series, progress=not (args.no_progress or args.quiet))
     failed = result.failed()
-    print(f"{len(result.rows) - len(failed)} of {len(result.rows)} cases completed ({result.ran} run now); "
-          f"wrote {result.table}" + (f" and {', '.join(p.name for p in result.figures)}" if result.figures else ""))
+    if not args.quiet:
+        print(f"{len(result.rows) - len(failed)} of {len(result.rows)} cases completed ({result.ran} run now); "
+              f"wrote {result.table}" + (f" and {', '.join(p.name for p in result.figures)}" if result.figures else ""))
+    if args.verbose:
+        for case in failed:
+            print(f"  case {case['index']} {case['status']}: {case['message']}")
     if result.interrupted:
         print(f"cosim: sweep interrupted after {len(result.rows)} of {len(spec.cases())} cases; "
               f"--resume runs the rest", file=sys.stderr)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import platform
+import time
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -51,7 +52,9 @@ def simulate_and_write(
     results_format = results_format or diagram.simulation.results_format
     results_file(results_format)  # an unknown format refused before the run, not after it
     out = claim(out, overwrite)
+    began = time.perf_counter()
     result = diagram.simulate(progress=progress, engine=engine, keep_state=save_state is not None, start=from_state)
+    simulated = time.perf_counter()
     info = run_info(diagram, overrides)
     if from_state is not None:
         info["from_state"] = str(from_state)
@@ -61,12 +64,16 @@ def simulate_and_write(
     if events:
         result.write_events(out / "events.csv")
         written.append(out / "events.csv")
+    wrote = time.perf_counter()
     figures: list[Path] = []
     if len(result.time) > 1:
         figures = write_figures(result, diagram.figures, out)
         if plot:
             figures.append(plot_signals(result, list(result.signals), out / "plot.png"))
     files_written(out, written + figures)
+    # s: the whole simulate() call, writing the results and run.json, the figures (cosim run -v)
+    result.info["timings"] = {"simulate": simulated - began, "write": wrote - simulated,
+                              "figures": time.perf_counter() - wrote}
     return result, figures
 
 

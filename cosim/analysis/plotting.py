@@ -11,7 +11,7 @@ import numpy as np
 from cosim.core.result import Result
 from cosim.errors import CosimError
 
-__all__ = ["plot_signals", "pyplot", "write_figures"]
+__all__ = ["drawn_points", "plot_signals", "pyplot", "write_figures"]
 
 
 def pyplot():
@@ -22,6 +22,36 @@ def pyplot():
     import matplotlib.pyplot as plt  # lazy, as above
 
     return plt
+
+
+#: points per curve beyond which a curve is drawn from its envelope (figures are about 700-2000 px wide)
+_MOST_POINTS = 4000
+
+
+def drawn_points(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points of a curve that a figure draws: all of a short one; of a long one against an
+    increasing x (time), the first, last, lowest and highest point of each of _MOST_POINTS / 4
+    bins, in order, which draws the same picture at a figure's resolution (every peak kept);
+    against another x (a path), every k-th point and the last."""
+    x, y = np.asarray(x), np.asarray(y)
+    n = y.size
+    if n <= _MOST_POINTS:
+        return x, y
+    if not np.all(np.diff(x) >= 0):
+        keep = np.unique(np.append(np.arange(0, n, math.ceil(n / _MOST_POINTS)), n - 1))
+        return x[keep], y[keep]
+    bins = _MOST_POINTS // 4
+    edges = np.linspace(0, n, bins + 1).astype(int)
+    finite = np.where(np.isfinite(y), y, 0.0)
+    low = np.minimum.reduceat(finite, edges[:-1])
+    high = np.maximum.reduceat(finite, edges[:-1])
+    keep = [edges[:-1], edges[1:] - 1]
+    for extreme in (low, high):  # the first index in each bin where the extreme is
+        hit = finite == np.repeat(extreme, np.diff(edges))
+        first = np.flatnonzero(hit)
+        keep.append(first[np.searchsorted(first, edges[:-1])])
+    keep = np.unique(np.concatenate(keep))
+    return x[keep], y[keep]
 
 
 def _label(result: Result, name: str) -> str:
@@ -45,7 +75,7 @@ def plot_signals(result: Result, signals: list[str], path: str | Path) -> Path:
         values = result[name]
         values = values.reshape(len(result.time), -1)
         for i in range(values.shape[1]):
-            ax.plot(result.time, values[:, i], label=f"[{i}]" if values.shape[1] > 1 else None)
+            ax.plot(*drawn_points(result.time, values[:, i]), label=f"[{i}]" if values.shape[1] > 1 else None)
         ax.set_ylabel(_label(result, name))
         ax.grid(True, alpha=0.3)
         if values.shape[1] > 1:
@@ -66,6 +96,8 @@ def _x_signals(panel: dict[str, Any]) -> list[str]:
 
 def write_figures(result: Result, figures: dict[str, Any], out: str | Path) -> list[Path]:
     """The figures a diagram declares under ``figures:`` (file name -> panels), into ``out``."""
+    if not figures:  # (no matplotlib import for nothing to draw)
+        return []
     plt = pyplot()
     written = []
     for filename, spec in figures.items():
@@ -84,7 +116,7 @@ def write_figures(result: Result, figures: dict[str, Any], out: str | Path) -> l
                 y = np.asarray(result[name]).reshape(len(result.time), -1)
                 for j in range(y.shape[1]):
                     label = labels[curve] if curve < len(labels) else name + (f"[{j}]" if y.shape[1] > 1 else "")
-                    ax.plot(x, y[:, j], label=label)
+                    ax.plot(*drawn_points(x, y[:, j]), label=label)
                     curve += 1
             ax.set_xlabel(panel.get("xlabel", _label(result, xs[0]) if xs else "time [s]"))
             ax.set_ylabel(panel.get("ylabel", _label(result, panel["y"][0])))

@@ -36,6 +36,27 @@ def test_cosim_check_accepts_every_shipped_diagram(path, capsys, request):
     assert capsys.readouterr().out.startswith("ok:")
 
 
+def test_quiet_prints_nothing_verbose_says_where_the_time_went(tmp_path, capsys):
+    diagram = str(DIAGRAMS / "spring_mass.yaml")
+    assert main(["run", diagram, "--out", str(tmp_path / "q"), "-q"]) == 0
+    said = capsys.readouterr()
+    assert said.out == "" and said.err == "" and (tmp_path / "q" / "results.csv").is_file()
+    assert main(["run", diagram, "--out", str(tmp_path / "v"), "--verbose", "--set", "simulation.t_end=1"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("completed: 1001 samples") and len(lines) == 2
+    assert lines[1].startswith("  simulate ") and "write results.csv and run.json" in lines[1]
+    with pytest.raises(SystemExit) as stop:  # (argparse's own exit, 2)
+        main(["run", diagram, "--out", str(tmp_path / "x"), "-q", "-v"])
+    assert stop.value.code == 2
+    assert "not allowed with argument -q/--quiet" in capsys.readouterr().err
+    # a failed run says so on stderr, quiet or not
+    unstable = tmp_path / "unstable.yaml"
+    unstable.write_text(UNSTABLE_DIAGRAM)
+    assert main(["run", str(unstable), "--out", str(tmp_path / "u"), "-q"]) != 0
+    said = capsys.readouterr()
+    assert said.out == "" and "diverged" in said.err
+
+
 def test_cosim_run_writes_results_and_run_json(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["run", str(DIAGRAMS / "spring_mass.yaml"), "--out", str(out), "--plot",
