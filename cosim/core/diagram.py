@@ -52,6 +52,19 @@ class Connection:
     follows: Connection | None = field(default=None, compare=False)
 
 
+@dataclass(frozen=True)
+class StepControl:
+    """An error-controlled communication step (``cosim.engines.step_control``): each macro step
+    estimated by step doubling on the co-simulation units' coupling signals, kept where the
+    estimate is within ``tolerance`` (relative to 1 + |value|), else repeated from the saved
+    state with a smaller step, in [``min_step``, ``max_step``] s (default: the output interval
+    / 1024, the output interval, ``simulation.step``)."""
+
+    tolerance: float = 1e-6
+    min_step: float | None = None
+    max_step: float | None = None
+
+
 @dataclass
 class Simulation:
     """Master settings: end time and communication step in s, fixed-step solver name."""
@@ -68,6 +81,8 @@ class Simulation:
     #: co-simulation units' inputs over a step: 0 held; 1, 2 extrapolated by a polynomial of that
     #: order (``cosim.engines.input_rates``: as input derivatives where the FMU takes them)
     input_extrapolation: int = 0
+    #: an error-controlled communication step; ``step`` is then the output interval (None: fixed steps)
+    step_control: StepControl | None = None
 
 
 @dataclass

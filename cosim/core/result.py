@@ -164,7 +164,7 @@ class Result:
         info = dict(run_info)
         info.update({k: v for k, v in self.info.items() if k in ("engine", "python_because", "compile_s", "cached",
                                                                  "compiled_blocks", "external_blocks_stepped_by",
-                                                                 "events", "loops")})
+                                                                 "events", "loops", "step_control")})
         info.update(
             status=self.status,
             message=self.message,

@@ -7,7 +7,7 @@ import dataclasses
 import math
 from typing import Any
 
-from cosim.core.diagram import Simulation
+from cosim.core.diagram import Simulation, StepControl
 from cosim.core.result import RESULT_FILES
 from cosim.errors import CosimError
 
@@ -63,6 +63,11 @@ def checked_simulation(sim: Simulation) -> Simulation:
         raise SettingError("results", f"unknown results format {sim.results_format!r}",
                            f"expected one of {', '.join(RESULT_FILES)}")
     t_end, step = values["t_end"], values["step"]
+    if sim.step_control is not None:
+        values["step_control"] = _checked_step_control(sim.step_control, step)
+        if sim.input_extrapolation:
+            raise SettingError("step_control", "simulation.step_control with input_extrapolation: not combined yet",
+                               "extrapolated inputs need a fixed step (their rates come from the last points)")
     if step > t_end:
         raise SettingError("step", f"step {step:g} s exceeds t_end {t_end:g} s")
     steps = t_end / step
@@ -70,3 +75,20 @@ def checked_simulation(sim: Simulation) -> Simulation:
         raise SettingError("t_end", f"t_end {t_end:g} s is not a whole number of steps of {step:g} s",
                            f"the nearest are {math.floor(steps) * step:g} s and {math.ceil(steps) * step:g} s")
     return dataclasses.replace(sim, **values)
+
+
+def _checked_step_control(control: StepControl, step: float) -> StepControl:
+    """Its tolerance > 0 and its steps 0 < min_step <= max_step <= step (the output interval)."""
+    tolerance = control.tolerance
+    if not _number(tolerance) or not tolerance > 0 or not math.isfinite(tolerance):
+        raise SettingError("step_control", f"simulation.step_control.tolerance must be a number > 0, got {tolerance!r}")
+    largest = step if control.max_step is None else control.max_step
+    smallest = step / 1024 if control.min_step is None else control.min_step
+    for key, value in (("min_step", smallest), ("max_step", largest)):
+        if not _number(value) or not value > 0 or not math.isfinite(value):
+            raise SettingError("step_control", f"simulation.step_control.{key} must be a number > 0 in s, "
+                               f"got {value!r}")
+    if not smallest <= largest <= step:
+        raise SettingError("step_control", f"simulation.step_control: min_step {smallest:g} s <= max_step {largest:g} "
+                           f"s <= step {step:g} s (the output interval) is needed")
+    return StepControl(float(tolerance), float(smallest), float(largest))

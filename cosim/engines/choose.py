@@ -88,6 +88,16 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
             raise EngineError("a batch runs on the compiled, python or interpreted engine, not hybrid")
         return run_batch(diagram, batch, simulation, engine, reason, generated_engine(engine))
     snapshot = {"start": start, "keep_state": keep_state}
+    if simulation.step_control is not None:  # (cosim.engines.step_control)
+        if engine not in ("auto", "interpreted"):
+            raise _cannot(engine, diagram, "an error-controlled step (simulation.step_control) runs on the "
+                                           "interpreted master")
+        if start is not None or keep_state:
+            raise ValueError("a step-controlled run neither starts from nor keeps a snapshot yet")
+        result = Master(diagram, simulation).run(progress=progress)
+        result.info.update(engine="interpreted", python_because="simulation.step_control: the interpreted master "
+                                                                "varies the communication step")
+        return result
     if engine in ("compiled", "auto", "python") and reason is None:
         chosen = generated_engine(engine)
         if start is not None:

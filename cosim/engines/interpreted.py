@@ -38,6 +38,7 @@ from cosim.engines.step import (
     progress_bar,
     where_not_finite,
 )
+from cosim.engines.step_control import run_controlled
 
 __all__ = ["Master"]
 
@@ -244,6 +245,8 @@ class Master:
         analysis at that point (``cosim.analysis.linearize``); call ``stop_blocks()`` afterwards.
         ``start``: go on from that snapshot's communication point; ``keep_state``: the result's
         ``state`` is the snapshot at the last point (``cosim.core.snapshot``)."""
+        if self.sim.step_control is not None and start is None and not keep_state and not keep_started:
+            return run_controlled(self)  # (cosim.engines.step_control)
         plan = dataclasses.replace(self.plan, steps=self.steps)  # callers may run to another point
         S, X, Xs, h = self.S, self.X, self.Xs, self.h
         first = 0 if start is None else start.k

@@ -14,7 +14,7 @@ from typing import Any
 from blocks.base import Block, Port, SampleTimeError
 from blocks.library import UnknownBlockType, resolve
 from blocks.parameters import ParameterError
-from cosim.core.diagram import Connection, Endpoint, Simulation
+from cosim.core.diagram import Connection, Endpoint, Simulation, StepControl
 from cosim.core.graph import AlgebraicLoop
 from cosim.core.schedule import Schedule, ScheduleError, schedule
 from cosim.core.settings import SettingError, checked_simulation
@@ -123,14 +123,14 @@ def _apply_override(data: dict[str, Any], where: Locations, override: str) -> No
                     else _closest(parts[0], data.get("parameters") or {}))
             raise DiagramError(argument, f"the diagram has no parameter '{parts[0]}'", hint)
         data["parameters"][parts[0]] = value
-    elif len(parts) == 3 and parts[:2] == ["simulation", "results"]:
+    elif len(parts) == 3 and parts[0] == "simulation" and parts[1] in ("results", "step_control"):
         section = data.get("simulation")
         if not isinstance(section, dict):
             section = data["simulation"] = {}
-        if not isinstance(section.get("results"), dict):
-            section["results"] = {}
-        section["results"][parts[2]] = value
-        path = ("simulation", "results", parts[2])
+        if not isinstance(section.get(parts[1]), dict):
+            section[parts[1]] = {}
+        section[parts[1]][parts[2]] = value
+        path = ("simulation", parts[1], parts[2])
     elif len(parts) == 2 and parts[0] in ("simulation", "parameters"):
         section = data.get(parts[0])
         if not isinstance(section, dict):
@@ -230,9 +230,13 @@ class _Builder:
         return self.named[name]
 
     def _simulation(self, section: dict[str, Any]) -> Simulation:
-        values = {k: self._substitute(v, ("simulation", k)) for k, v in section.items() if k != "results"}
+        values = {k: self._substitute(v, ("simulation", k)) for k, v in section.items()
+                  if k not in ("results", "step_control")}
         if "format" in (section.get("results") or {}):
             values["results_format"] = section["results"]["format"]
+        if isinstance(section.get("step_control"), dict):
+            values["step_control"] = StepControl(**{k: self._substitute(v, ("simulation", "step_control", k))
+                                                    for k, v in section["step_control"].items()})
         try:
             return checked_simulation(Simulation(**values))
         except SettingError as exc:

@@ -109,6 +109,13 @@ def diagram_schema(block_types: dict[str, type] | None = None) -> dict[str, Any]
                                 "properties": {"format": {"enum": list(RESULT_FILES),
                                                           "description": "csv, parquet or mat (the Modelica "
                                                                          "result layout)"}}},
+                    "step_control": {"type": "object", "additionalProperties": False,
+                                     "description": "an error-controlled communication step (step is then the "
+                                                    "output interval)",
+                                     "properties": {"tolerance": dict(_POSITIVE, description="step doubling's "
+                                                                      "estimate on the coupling signals, relative"),
+                                                    "min_step": dict(_POSITIVE, description="smallest step [s]"),
+                                                    "max_step": dict(_POSITIVE, description="largest step [s]")}},
                     "input_extrapolation": {"enum": [0, 1, 2], "description": "co-simulation units' inputs "
                                             "over a step: 0 held, 1 or 2 extrapolated by a polynomial of that "
                                             "order (input derivatives where the FMU takes them)"},

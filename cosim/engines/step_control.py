@@ -1,0 +1,171 @@
+"""An error-controlled communication step (``simulation.step_control``), on the interpreted master.
+
+Each macro step H from t is taken twice from the same saved state: once whole, once as two
+halves; the coupling signals (every input and output of the co-simulation units the master
+steps) at t + H differ by the estimate e = max |y_H - y_H/2| / (1 + |y_H/2|). Within the
+tolerance, the two halves are kept; otherwise every signal, state, block (an FMU's serialised
+state: ``getFMUstate``/``setFMUstate``) and the event locator are restored as the snapshot of
+``Master._snapshot`` took them, and the step is retried smaller. The next step is
+H * clamp(0.9 (tol / e)^(1/2), 0.2, 2) (the held inputs' error is first order: e ~ H^2), within
+[min_step, max_step] and shortened to land on every output point, where the results are
+recorded (``simulation.step`` is then the output interval). A rejected step leaves no trace: the
+run goes on as a run started from the state at that step's start. FMUs that cannot save their
+state run the whole diagram at fixed steps, and ``run.json`` says which.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as clock
+
+import numpy as np
+
+from blocks.base import ModelError
+from cosim.core.result import Result
+from cosim.engines.step import failed_message, interrupted_message
+from cosim.errors import CosimError
+
+__all__ = ["run_controlled"]
+
+
+class _Diverged(Exception):
+    pass
+
+
+def _units_that_cannot_save(master) -> list[str]:
+    found = []
+    for block, *_ in master.updates:
+        interface = getattr(block, "fmu_interface", None)
+        if interface is not None:
+            side = interface.description.coSimulation
+            if side is None or not side.canSerializeFMUstate:
+                found.append(block.name)
+    return found
+
+
+def _coupling_slots(master) -> np.ndarray:
+    """The signal indices the co-simulation units read and write."""
+    slots: list[int] = []
+    for block, *_ in master.updates:
+        for port in block.input_ports():
+            slots += [s for s in master.input_slots[(block.name, port.name)] if s is not None]
+        for port in block.output_ports():
+            start, size = master.signals[(block.name, port.name)]
+            slots += range(start, start + size)
+    return np.array(sorted(set(slots)), dtype=np.intp)
+
+
+def _step(master, t: float, h: float) -> None:
+    """One macro step of h from t (the outputs at t evaluated): the units stepped, the continuous
+    states advanced (events located), the outputs at t + h."""
+    for block, x, u, gathers, _timing in master.updates:
+        master.where[:] = [block.name, t]
+        block.communication_step = h  # (a co-simulation unit's doStep takes its update interval)
+        master.gather(gathers)
+        x[:] = block.update(t, x, u)
+    master.Xs[:] = master.X
+    if master.events is not None:
+        master.events.advance(t, t + h)
+    else:
+        master.substep(t, h, outputs_ready=True)
+    for block, x in master.completions:
+        reset = block.on_step_completed(t + h, x)
+        if reset is not None:
+            x[:] = reset
+    master.Xs[:] = master.X
+    master._outputs(t + h, 1)
+
+
+def run_controlled(master) -> Result:
+    """Run ``master``'s diagram with its simulation's step control (the module docstring)."""
+    control = master.sim.step_control
+    sampled = [name for name, block in master.diagram.blocks.items() if block.sample_time.kind == "discrete"]
+    if sampled or master.kernel is not None:
+        raise CosimError("simulation.step_control varies the communication step: " + (
+            f"block '{sampled[0]}' runs sampled (its hits need fixed steps)" if sampled else
+            "the hybrid engine's compiled blocks step at fixed points"))
+    cannot = _units_that_cannot_save(master)
+    if cannot or not master.updates:
+        master.sim = dataclasses.replace(master.sim, step_control=None)
+        result = master.run()
+        why = (f"FMU block(s) {', '.join(cannot)} cannot save their state (canSerializeFMUstate false)"
+               if cannot else "no co-simulation unit to couple")
+        result.info["step_control"] = {"off": f"fixed steps of {master.h:g} s: {why}"}
+        return result
+    S, X, h_out, n_out = master.S, master.X, master.h, master.steps
+    slots = _coupling_slots(master)
+    points = master.plan.recorded_points()
+    rows, times = np.zeros((len(points), master.record_index.size)), np.zeros(len(points))
+    row = 0
+    status, message, error = "completed", "", None
+    accepted = rejected = 0
+    smallest, largest = math.inf, 0.0
+    h = control.max_step
+    t = 0.0
+    started_at = clock.perf_counter()
+    started = []
+    try:
+        for block, x0 in master.starts:
+            master.where[:] = [block.name, 0.0]
+            block.start(h)
+            started.append(block)
+            x0[:] = block.initial_state()
+        for e in master.constant_evals:
+            master.gather(e.gathers)
+            for view, value in zip(e.y, e.block.outputs(0.0, e.x, e.u)):
+                view[:] = value
+        master.Xs[:] = X
+        master._outputs(0.0, 0)
+        if master.events is not None and master.events.initialize(0.0):
+            master._outputs(0.0, 0)
+        k = 0
+        if master.plan.recorded(0):
+            rows[row], times[row], row = S[master.record_index], 0.0, row + 1
+        while k < n_out:
+            t_next = (k + 1) * h_out
+            step = min(h, t_next - t)
+            if t_next - (t + step) < control.min_step:  # land on the output point
+                step = t_next - t
+            saved = master._snapshot(k)
+            _step(master, t, step)
+            whole = S[slots].copy()
+            master._restore(saved)
+            _step(master, t, step / 2)
+            _step(master, t + step / 2, step / 2)
+            estimate = float(np.max(np.abs(whole - S[slots]) / (1.0 + np.abs(S[slots])))) / control.tolerance
+            if not math.isfinite(estimate):
+                raise _Diverged(f"a coupling signal is not finite at t = {t + step:.6g} s")
+            grow = 2.0 if estimate == 0.0 else min(2.0, max(0.2, 0.9 / math.sqrt(estimate)))
+            if estimate <= 1.0 or step <= control.min_step * (1 + 1e-12):
+                accepted += 1
+                smallest, largest = min(smallest, step), max(largest, step)
+                t = t_next if step == t_next - t else t + step
+                if t == t_next:
+                    k += 1
+                    if master.plan.recorded(k):
+                        rows[row], times[row], row = S[master.record_index], t, row + 1
+                h = min(control.max_step, max(control.min_step, step * grow))
+            else:
+                rejected += 1
+                master._restore(saved)
+                h = max(control.min_step, step * min(grow, 0.5))
+    except _Diverged as stop:
+        status, message = "diverged", str(stop)
+    except KeyboardInterrupt:
+        status, message = "interrupted", interrupted_message(t)
+    except ModelError as exc:
+        status, message, error = "failed", failed_message(master.where[0], master.where[1], str(exc)), exc
+    finally:
+        for block in reversed(started):
+            try:
+                block.stop()
+            except Exception as exc:  # a failing clean-up must not hide the run's outcome
+                if status == "completed":
+                    status, message, error = "failed", f"block '{block.name}' failed to stop: {exc}", exc
+    info = {"step_control": {"tolerance": control.tolerance, "accepted": accepted, "rejected": rejected,
+                             "smallest_step": smallest if accepted else None, "largest_step": largest}}
+    if master.events is not None:
+        info.update(events=len(master.events.times), event_log=list(master.events.log))
+    return Result(times[:row], rows[:row], master.signal_infos, status=status, message=message,
+                  wall_time=clock.perf_counter() - started_at, error=error, info=info)
