@@ -36,6 +36,7 @@ from cosim.engines.step import (
     interrupted_message,
     plan_step,
     progress_bar,
+    stop_started,
     where_not_finite,
 )
 from cosim.engines.step_control import run_controlled
@@ -365,12 +366,7 @@ class Master:
             errstate.__exit__(None, None, None)
             to_stop = started_blocks if not keep_started or status != "completed" else []
             self.started_blocks = [] if to_stop else started_blocks
-            for block in reversed(to_stop):
-                try:
-                    block.stop()
-                except Exception as exc:  # a failing clean-up must not hide the run's outcome
-                    if status == "completed":
-                        status, message, error = "failed", f"block '{block.name}' failed to stop: {exc}", exc
+            status, message, error = stop_started(to_stop, status, message, error)
             if bar is not None:
                 bar.update((bar.total if status == "completed" else k) - bar.n)
                 bar.close()

@@ -35,8 +35,7 @@ from cosim.core.layout import signal_layout
 from cosim.core.solvers import SOLVER_TABLEAUS, Tableau
 
 __all__ = ["LoopPlan", "Stage", "StepPlan", "Timing", "diverged_message", "failed_message", "held_signals",
-           "interrupted_message",
-           "plan_step", "progress_bar", "where_not_finite"]
+           "interrupted_message", "plan_step", "progress_bar", "stop_started", "where_not_finite"]
 
 
 @dataclass(frozen=True)
@@ -235,3 +234,16 @@ def progress_bar(total: int, wanted: bool, unit: str = "step", initial: int = 0,
     from tqdm import tqdm  # only on a terminal: tqdm's import is not free
 
     return tqdm(total=total, initial=initial, delay=1.0, unit=unit, file=sys.stderr, leave=False, desc=desc)
+
+
+def stop_started(blocks: list, status: str, message: str, error: BaseException | None
+                ) -> tuple[str, str, BaseException | None]:
+    """Stop the started ``blocks`` (last first) after a run; a block that fails to stop fails a run
+    that had completed (a failing clean-up must not hide the run's outcome otherwise)."""
+    for block in reversed(blocks):
+        try:
+            block.stop()
+        except Exception as exc:  # noqa: BLE001 - reported as the run's outcome
+            if status == "completed":
+                status, message, error = "failed", f"block '{block.name}' failed to stop: {exc}", exc
+    return status, message, error

@@ -23,7 +23,7 @@ import numpy as np
 
 from blocks.base import ModelError
 from cosim.core.result import Result
-from cosim.engines.step import failed_message, interrupted_message
+from cosim.engines.step import failed_message, interrupted_message, stop_started
 from cosim.errors import CosimError
 
 __all__ = ["run_controlled"]
@@ -157,12 +157,7 @@ def run_controlled(master) -> Result:
     except ModelError as exc:
         status, message, error = "failed", failed_message(master.where[0], master.where[1], str(exc)), exc
     finally:
-        for block in reversed(started):
-            try:
-                block.stop()
-            except Exception as exc:  # a failing clean-up must not hide the run's outcome
-                if status == "completed":
-                    status, message, error = "failed", f"block '{block.name}' failed to stop: {exc}", exc
+        status, message, error = stop_started(started, status, message, error)
     info = {"step_control": {"tolerance": control.tolerance, "accepted": accepted, "rejected": rejected,
                              "smallest_step": smallest if accepted else None, "largest_step": largest}}
     if master.events is not None:
