@@ -92,9 +92,7 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
         if engine not in ("auto", "interpreted"):
             raise _cannot(engine, diagram, "an error-controlled step (simulation.step_control) runs on the "
                                            "interpreted master")
-        if start is not None or keep_state:
-            raise ValueError("a step-controlled run neither starts from nor keeps a snapshot yet")
-        result = Master(diagram, simulation).run(progress=progress)
+        result = Master(diagram, simulation).run(progress=progress, **snapshot)
         result.info.update(engine="interpreted", python_because="simulation.step_control: the interpreted master "
                                                                 "varies the communication step")
         return result

@@ -246,8 +246,8 @@ class Master:
         analysis at that point (``cosim.analysis.linearize``); call ``stop_blocks()`` afterwards.
         ``start``: go on from that snapshot's communication point; ``keep_state``: the result's
         ``state`` is the snapshot at the last point (``cosim.core.snapshot``)."""
-        if self.sim.step_control is not None and start is None and not keep_state and not keep_started:
-            return run_controlled(self)  # (cosim.engines.step_control)
+        if self.sim.step_control is not None:  # (cosim.engines.step_control)
+            return run_controlled(self, resumed=start is not None or keep_state or keep_started)
         plan = dataclasses.replace(self.plan, steps=self.steps)  # callers may run to another point
         S, X, Xs, h = self.S, self.X, self.Xs, self.h
         first = 0 if start is None else start.k
@@ -256,9 +256,7 @@ class Master:
         times = np.zeros(len(points))
         row = 0
         ridx = self.record_index
-        updates, input_rates = self.updates, self.input_rates
-        completions, kernel = self.completions, self.kernel
-        events = self.events
+        kernel, events = self.kernel, self.events
         status, message, error, state = "completed", "", None, None
         bar = progress_bar(self.steps + 1, progress)
         chunk = max(1, self.steps // 200)
@@ -315,34 +313,10 @@ class Master:
                 done = row
                 if k == self.steps:
                     break
-                for block, x, u, gathers, timing in updates:  # 3. discrete updates at hits
-                    if timing.due(k):
-                        current = block.name
-                        self.gather(gathers)
-                        if block.name in input_rates:  # extrapolated over the step
-                            block.set_input_rates(*input_rates[block.name].rates(t, u))
-                        x[:] = block.update(t, x, u)
-                if kernel is not None:
-                    if (failure := kernel.step(k, t, h)) is not None:
-                        current, now, text = failure
-                        raise ModelError(text)
-                elif events is not None:  # 4. with located events: sub-steps between them
-                    try:
-                        events.advance(t, (k + 1) * h)
-                    finally:
-                        current, now = self.where
-                else:  # 4. one Runge-Kutta step
-                    try:
-                        self.substep(t, h, outputs_ready=True)
-                    finally:
-                        current, now = self.where
-                if completions:
-                    now = t + h
-                    for block, x in completions:
-                        current = block.name
-                        reset = block.on_step_completed(now, x)
-                        if reset is not None:
-                            x[:] = reset
+                try:  # 3. the updates due, 4. the states to t_k+1
+                    self._advance(t, h, (k + 1) * h, k)
+                finally:
+                    current, now = self.where
                 if bar is not None and k % chunk == 0:
                     bar.update(k + 1 - bar.n)
             if keep_state:
@@ -378,6 +352,32 @@ class Master:
             info.update(kernel.info())
         return Result(times[:done], rows[:done], self.signal_infos, status=status, message=message,
                       wall_time=wall, error=error, info=info, state=state)
+
+    def _advance(self, t: float, h: float, t_next: float, k: int) -> None:
+        """3. the updates due at point k (their inputs' rates given where extrapolated), 4. the
+        states from t over h to t_next (in the kernel, between located events, or one Runge-Kutta
+        step), the completed-step calls; ``where`` names the block and time for a stop's message."""
+        where = self.where
+        for block, x, u, gathers, timing in self.updates:
+            if timing.due(k):
+                where[:] = [block.name, t]
+                self.gather(gathers)
+                if block.name in self.input_rates:
+                    block.set_input_rates(*self.input_rates[block.name].rates(t, u))
+                x[:] = block.update(t, x, u)
+        if self.kernel is not None:
+            if (failure := self.kernel.step(k, t, h)) is not None:
+                where[:] = failure[:2]
+                raise ModelError(failure[2])
+        elif self.events is not None:
+            self.events.advance(t, t_next)
+        else:
+            self.substep(t, h, outputs_ready=True)
+        for block, x in self.completions:
+            where[:] = [block.name, t + h]
+            reset = block.on_step_completed(t + h, x)
+            if reset is not None:
+                x[:] = reset
 
     def _loop_info(self) -> list[dict]:
         """Each solved loop's tear and its Newton statistics, at t_k and at the stages together."""

@@ -25,6 +25,8 @@ from blocks.base import ModelError
 from cosim.core.result import Result
 from cosim.engines.step import failed_message, interrupted_message, stop_started
 from cosim.errors import CosimError
+from fmu.importing.block import FmuBlock
+from fmu.importing.state import can_serialize
 
 __all__ = ["run_controlled"]
 
@@ -33,15 +35,10 @@ class _Diverged(Exception):
     pass
 
 
-def _units_that_cannot_save(master) -> list[str]:
-    found = []
-    for block, *_ in master.updates:
-        interface = getattr(block, "fmu_interface", None)
-        if interface is not None:
-            side = interface.description.coSimulation
-            if side is None or not side.canSerializeFMUstate:
-                found.append(block.name)
-    return found
+def _blocks_that_cannot_save(master) -> list[str]:
+    """The FMU blocks whose state a snapshot cannot take (each block is in every rollback's)."""
+    return [name for name, block in master.diagram.blocks.items()
+            if isinstance(block, FmuBlock) and not can_serialize(block)]
 
 
 def _coupling_slots(master) -> np.ndarray:
@@ -57,35 +54,28 @@ def _coupling_slots(master) -> np.ndarray:
 
 
 def _step(master, t: float, h: float) -> None:
-    """One macro step of h from t (the outputs at t evaluated): the units stepped, the continuous
-    states advanced (events located), the outputs at t + h."""
-    for block, x, u, gathers, _timing in master.updates:
-        master.where[:] = [block.name, t]
+    """One macro step of h from t (the outputs at t evaluated): the master's steps 3 and 4 over h,
+    then the outputs at t + h."""
+    for block, *_ in master.updates:
         block.communication_step = h  # (a co-simulation unit's doStep takes its update interval)
-        master.gather(gathers)
-        x[:] = block.update(t, x, u)
     master.Xs[:] = master.X
-    if master.events is not None:
-        master.events.advance(t, t + h)
-    else:
-        master.substep(t, h, outputs_ready=True)
-    for block, x in master.completions:
-        reset = block.on_step_completed(t + h, x)
-        if reset is not None:
-            x[:] = reset
+    master._advance(t, h, t + h, 1)  # (every unit is due at every point: no sampled block here)
     master.Xs[:] = master.X
     master._outputs(t + h, 1)
 
 
-def run_controlled(master) -> Result:
-    """Run ``master``'s diagram with its simulation's step control (the module docstring)."""
+def run_controlled(master, resumed: bool = False) -> Result:
+    """Run ``master``'s diagram with its simulation's step control (the module docstring);
+    ``resumed``: asked to start from, keep or leave behind a snapshot, which it does not yet."""
+    if resumed:
+        raise ValueError("a step-controlled run neither starts from nor keeps a snapshot yet")
     control = master.sim.step_control
     sampled = [name for name, block in master.diagram.blocks.items() if block.sample_time.kind == "discrete"]
     if sampled or master.kernel is not None:
         raise CosimError("simulation.step_control varies the communication step: " + (
             f"block '{sampled[0]}' runs sampled (its hits need fixed steps)" if sampled else
             "the hybrid engine's compiled blocks step at fixed points"))
-    cannot = _units_that_cannot_save(master)
+    cannot = _blocks_that_cannot_save(master)
     if cannot or not master.updates:
         master.sim = dataclasses.replace(master.sim, step_control=None)
         result = master.run()
@@ -119,7 +109,7 @@ def run_controlled(master) -> Result:
         master._outputs(0.0, 0)
         if master.events is not None and master.events.initialize(0.0):
             master._outputs(0.0, 0)
-        k = 0
+        k, saved = 0, None
         if master.plan.recorded(0):
             rows[row], times[row], row = S[master.record_index], 0.0, row + 1
         while k < n_out:
@@ -127,7 +117,8 @@ def run_controlled(master) -> Result:
             step = min(h, t_next - t)
             if t_next - (t + step) < control.min_step:  # land on the output point
                 step = t_next - t
-            saved = master._snapshot(k)
+            if saved is None:  # (a retry starts from the state restored to this snapshot)
+                saved = master._snapshot(k)
             _step(master, t, step)
             whole = S[slots].copy()
             master._restore(saved)
@@ -146,6 +137,7 @@ def run_controlled(master) -> Result:
                     if master.plan.recorded(k):
                         rows[row], times[row], row = S[master.record_index], t, row + 1
                 h = min(control.max_step, max(control.min_step, step * grow))
+                saved = None
             else:
                 rejected += 1
                 master._restore(saved)

@@ -12,10 +12,11 @@ import numpy as np
 
 from blocks.base import Block, ModelError
 
-__all__ = ["fmu_restore", "fmu_snapshot"]
+__all__ = ["can_serialize", "fmu_restore", "fmu_snapshot"]
 
 
-def _can_serialize(block: Block) -> bool:
+def can_serialize(block: Block) -> bool:
+    """Whether the FMU block's interface in use can serialise its state (a snapshot, a rollback)."""
     md = block.fmu_interface.description
     side = md.modelExchange if block.kind == "me" else md.coSimulation
     return bool(side is not None and side.canSerializeFMUstate)
@@ -23,7 +24,7 @@ def _can_serialize(block: Block) -> bool:
 
 def fmu_snapshot(block: Block) -> dict:
     """The started block's FMU state (base64) and what the block keeps beside it (JSON values)."""
-    if not _can_serialize(block):
+    if not can_serialize(block):
         raise ModelError(f"FMU {block.fmu_interface.path.name} cannot serialise its state "
                          "(canSerializeFMUstate is false): no snapshot of this diagram")
     fmu = block._instance
