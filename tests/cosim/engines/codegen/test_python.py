@@ -84,6 +84,7 @@ def test_an_interrupted_run_keeps_the_rows_it_has_and_says_where_it_stopped(engi
         signal.signal(signal.SIGALRM, previous)
     assert result.status == "interrupted" and 0 < len(result.time) < t_end * 100
     stopped = float(result.message.removeprefix("interrupted at t = ").removesuffix(" s"))
-    assert result.time[-1] <= stopped <= result.time[-1] + 0.01 + 1e-9
+    printed = 5e-6 * abs(stopped)  # the message prints t to 6 significant digits
+    assert result.time[-1] - printed <= stopped <= result.time[-1] + 0.01 + printed
     full = diagram.simulate(t_end=result.time[-1], engine=engine)
     assert np.array_equal(full.data, result.data)
