@@ -5,7 +5,12 @@ step, the contact force read as the last doStep left it), over 3 s, for communic
 1, 0.5, 0.25 and 0.125 ms and input extrapolation orders 0 (held), 1 and 2; with the wall time
 of each run, side by side in one run.
 
-    PYTHONPATH=. python benchmarks/coupling_error.py [--plot docs/coupling_error.png]
+    PYTHONPATH=. python benchmarks/coupling_error.py [--plot docs/coupling_error.png] [--step-control]
+
+``--step-control`` adds the error-controlled step (``simulation.step_control``, output every
+1 ms) at tolerances 1e-4 and 1e-6, held and extrapolated, with its accepted and rejected macro
+steps, beside the fastest fixed step that reaches the same error (minutes: each run steps the
+FMU three times per accepted step from Python).
 
 The FMU is exported here (``cosim export-fmu diagrams/gierlak2019.yaml --blocks arm,surface``);
 it takes input derivatives (FMI 2.0 canInterpolateInputs), so orders 1 and 2 reach it as
@@ -52,6 +57,41 @@ def measure(fmu: Path) -> list[dict]:
     return rows
 
 
+#: (tolerance, extrapolation order, max_step or None for the output interval)
+CONTROLLED = ((1e-4, 0, None), (1e-4, 1, None), (1e-6, 1, None), (1e-6, 1, 2.5e-4))
+
+
+def measure_step_control(fmu: Path, fixed: list[dict]) -> list[dict]:
+    common = [f"simulation.t_end={T_END}", "simulation.step=0.001"]
+    with cosim.load(ROOT / "diagrams" / "gierlak2019.yaml", common) as diagram:
+        native = diagram.simulate()
+    rows = []
+    for tolerance, order, largest in CONTROLLED:
+        overrides = [f"plant.path={fmu}", "plant.interface=cs", "plant.solver_step=0.001", *common,
+                     f"simulation.input_extrapolation={order}", f"simulation.step_control.tolerance={tolerance}"]
+        if largest:
+            overrides.append(f"simulation.step_control.max_step={largest}")
+        with cosim.load(ROOT / "diagrams" / "gierlak2019_fmu_plant.yaml", overrides) as diagram:
+            start = time.perf_counter()
+            result = diagram.simulate()
+            wall = time.perf_counter() - start
+        control = result.info["step_control"]
+        error = float(np.max(np.abs(result["plant.c"] - native["arm.c"])))
+        rows.append({"tolerance": tolerance, "order": order, "error": error, "wall": wall, **control})
+        reached = [r for r in fixed if r["error"] <= error]
+        beside = min(reached, key=lambda r: r["wall"]) if reached else None
+        print(f"step control tol {tolerance:g} order {order} max_step {(largest or 1e-3) * 1e3:g} ms  {result.status}"
+              f"  max |c - c_native| {error:9.3e} m  accepted {control['accepted']}  rejected {control['rejected']}"
+              f"  (at min_step over the tolerance {control['at_min_step_over_tolerance']}, with a jump "
+              f"{control['discontinuous']})  wall {wall:6.1f} s", flush=True)
+        if beside:
+            print(f"    fastest fixed step as close: {beside['step'] * 1e3:g} ms order {beside['order']}, "
+                  f"{beside['steps']} steps, {beside['wall']:.2f} s wall (the controlled run: {wall / beside['wall']:.1f}x that wall time)")
+        else:
+            print("    no fixed step of the table comes as close")
+    return rows
+
+
 def plot(rows: list[dict], out: Path) -> None:
     import matplotlib
 
@@ -78,12 +118,15 @@ def plot(rows: list[dict], out: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--plot", type=Path, help="write the figure here")
+    parser.add_argument("--step-control", action="store_true", help="add the error-controlled step (minutes)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
         fmu = Path(folder) / "plant.fmu"
         with cosim.load(ROOT / "diagrams" / "gierlak2019.yaml") as diagram:
             export_fmu(diagram, ["arm", "surface"], fmu)
         rows = measure(fmu)
+        if args.step_control:
+            measure_step_control(fmu, rows)
     held = {r["step"]: r["error"] for r in rows if r["order"] == 0}
     for order in ORDERS[1:]:
         gains = [held[r["step"]] / r["error"] for r in rows if r["order"] == order and r["error"] > 0]

@@ -65,9 +65,6 @@ def checked_simulation(sim: Simulation) -> Simulation:
     t_end, step = values["t_end"], values["step"]
     if sim.step_control is not None:
         values["step_control"] = _checked_step_control(sim.step_control, step)
-        if sim.input_extrapolation:
-            raise SettingError("step_control", "simulation.step_control with input_extrapolation: not combined yet",
-                               "extrapolated inputs need a fixed step (their rates come from the last points)")
     if step > t_end:
         raise SettingError("step", f"step {step:g} s exceeds t_end {t_end:g} s")
     steps = t_end / step

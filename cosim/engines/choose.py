@@ -68,6 +68,36 @@ def generated_model(diagram: BlockDiagram, engine: str) -> GeneratedModel:
     return diagram.artefacts[engine]
 
 
+def _step_controlled(diagram: BlockDiagram, simulation: Simulation, engine: str, reason: str | None,
+                     progress: bool, snapshot: dict) -> Result:
+    """An error-controlled step (``cosim.engines.step_control``) varies the communication step,
+    which the generated loops do not: the Python master runs it, around the compiled kernel of the
+    native blocks where the diagram allows (auto, hybrid), else block by block (interpreted)."""
+    if engine in ("compiled", "python"):
+        raise _cannot(engine, diagram, "an error-controlled step (simulation.step_control) varies the "
+                                       "communication step, which the generated loops do not (hybrid and "
+                                       "interpreted run it)")
+    kernel, why = None, "engine=interpreted"
+    if engine in ("auto", "hybrid"):
+        same_solver = simulation.solver == diagram.simulation.solver
+        why = (why_not_hybrid(diagram) if same_solver else reason) or (
+            None if has_c_compiler() else "no C compiler (gcc)")
+        if why is None:
+            kernel = generated_model(diagram, "hybrid")
+            if any(integrated_by_the_loop(diagram.blocks[n]) for n in kernel.manifest["externals"]):
+                kernel = None
+                why = "a model-exchange FMU is integrated by the compiled loop, which steps at fixed points"
+        if engine == "hybrid" and why is not None:
+            raise _cannot(engine, diagram, why)
+    result = Master(diagram, simulation, kernel=kernel).run(progress=progress, **snapshot)
+    if kernel is not None:
+        result.info.update(engine="hybrid", compiled_blocks=sorted(compiled_blocks(diagram)),
+                           external_blocks_stepped_by="Python master (simulation.step_control)")
+    else:
+        result.info.update(engine="interpreted", python_because=f"simulation.step_control: {why}")
+    return result
+
+
 def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = False, engine: str = "auto",
              batch: Mapping[str, Iterable[Any]] | None = None, start: SimulationState | None = None,
              keep_state: bool = False) -> Result | BatchResult:
@@ -88,14 +118,8 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
             raise EngineError("a batch runs on the compiled, python or interpreted engine, not hybrid")
         return run_batch(diagram, batch, simulation, engine, reason, generated_engine(engine))
     snapshot = {"start": start, "keep_state": keep_state}
-    if simulation.step_control is not None:  # (cosim.engines.step_control)
-        if engine not in ("auto", "interpreted"):
-            raise _cannot(engine, diagram, "an error-controlled step (simulation.step_control) runs on the "
-                                           "interpreted master")
-        result = Master(diagram, simulation).run(progress=progress, **snapshot)
-        result.info.update(engine="interpreted", python_because="simulation.step_control: the interpreted master "
-                                                                "varies the communication step")
-        return result
+    if simulation.step_control is not None:
+        return _step_controlled(diagram, simulation, engine, reason, progress, snapshot)
     if engine in ("compiled", "auto", "python") and reason is None:
         chosen = generated_engine(engine)
         if start is not None:

@@ -26,7 +26,7 @@ class Kernel:
                  D: np.ndarray) -> None:
         self.model, self.names = model, set(compiled_blocks(diagram))
         values = model.values(diagram)
-        self.p, self.every = values.p, values.every
+        self.p, self.every, self.r = values.p, values.every, values.r  # r: the held blocks' rates (state)
         self.kept = np.zeros(model.kept_size())
         sim = diagram.simulation
         self.events = EventState(model.manifest, values.m, sim.event_tolerance, sim.loop_max_iterations,
@@ -57,14 +57,15 @@ class Kernel:
                                                 self._kept, self._m, self._events, *self.events.loop_settings)
         return None if failure == -1 else self._failure(failure, t)
 
-    def step(self, k: int, t: float, h: float) -> tuple[str, float, str] | None:
-        """The compiled blocks' updates at t_k, then X from t_k to t_k + h (the others held in S)."""
+    def step(self, k: int, t: float, h: float, t_next: float) -> tuple[str, float, str] | None:
+        """The compiled blocks' updates at t_k, then X from t over h to t_next (the others held in S;
+        t_next, not t + h: the fixed-step loop's (k + 1) h, to the bit)."""
         struct = self.events.struct
         if struct.rows * 2 > struct.capacity:
             self.events.grow()
             self._located()
         failure = self.model._lib.cosim_step(k, t, self._x, self._d, self._p, self._r, self._S, self._ev, h,
-                                             self._kept, ctypes.byref(self._t_failure), self._m, self._events,
+                                             t_next, self._kept, ctypes.byref(self._t_failure), self._m, self._events,
                                              *self.events.loop_settings)
         return None if failure == -1 else self._failure(failure, self._t_failure.value)
 

@@ -12,6 +12,8 @@ Each input element takes its rates from where its value comes from:
   polynomial through the values at the last communication points, the line through two (order 1:
   (u_k - u_k-1) / h) or the parabola through three (order 2: (3 u_k - 4 u_k-1 + u_k-2) / 2h and
   (u_k - 2 u_k-1 + u_k-2) / h^2); lower orders where the points are not there yet (the first steps).
+  Under step control the points are not evenly spaced: the same polynomials through the points
+  where they are (``uniform`` False).
 
 The unit takes them as input derivatives where it can (FMI 2.0 ``canInterpolateInputs``:
 ``fmi2SetRealInputDerivatives``), else as the mean of the extrapolating polynomial over the step
@@ -42,24 +44,42 @@ class RateSource:
 class InputRates:
     """The first and second time derivatives of one unit's inputs (flattened, port by port)."""
 
-    def __init__(self, sources: list[RateSource], order: int, step: float) -> None:
-        self.sources, self.order, self.h = sources, order, step
+    def __init__(self, sources: list[RateSource], order: int, step: float, uniform: bool = True) -> None:
+        self.sources, self.order, self.h, self.uniform = sources, order, step, uniform
         self._exact = [k for k, s in enumerate(sources) if s.kind == "exact"]
         self._history = np.array([s.kind == "history" for s in sources])
         self._values: list[np.ndarray] = []  # the inputs at the last points, newest last
+        self._times: list[float] = []  # (their times, for unevenly spaced points)
         self._exact_before: np.ndarray | None = None  # the exact first derivatives at the point before
+
+    def saved(self) -> tuple:
+        """What ``restore`` needs to go back to this point (a rejected step's points forgotten)."""
+        return list(self._values), list(self._times), self._exact_before
+
+    def restore(self, saved: tuple) -> None:
+        values, times, self._exact_before = saved
+        self._values, self._times = list(values), list(times)
 
     def rates(self, t: float, u: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
         """(first, second) derivatives at t from the inputs ``u`` now (each input once per point)."""
         now = np.concatenate([np.asarray(p, dtype=float).ravel() for p in u]) if u else np.zeros(0)
         self._values = (self._values + [now])[-3:]
+        self._times = (self._times + [t])[-3:]
         first, second = np.zeros(now.size), np.zeros(now.size)
-        past = self._values
+        past, at = self._values, self._times
         if self.order >= 2 and len(past) >= 3:  # the parabola through the last three points
-            first[self._history] = ((3.0 * past[-1] - 4.0 * past[-2] + past[-3]) / (2.0 * self.h))[self._history]
-            second[self._history] = ((past[-1] - 2.0 * past[-2] + past[-3]) / self.h ** 2)[self._history]
+            if self.uniform:
+                first[self._history] = ((3.0 * past[-1] - 4.0 * past[-2] + past[-3]) / (2.0 * self.h))[self._history]
+                second[self._history] = ((past[-1] - 2.0 * past[-2] + past[-3]) / self.h ** 2)[self._history]
+            else:
+                a, b = at[-1] - at[-2], at[-2] - at[-3]
+                first[self._history] = (past[-1] * (2.0 * a + b) / (a * (a + b)) - past[-2] * (a + b) / (a * b)
+                                        + past[-3] * a / (b * (a + b)))[self._history]
+                second[self._history] = (2.0 * (past[-1] / (a * (a + b)) - past[-2] / (a * b)
+                                                + past[-3] / (b * (a + b))))[self._history]
         elif len(past) >= 2:  # the line through the last two
-            first[self._history] = ((past[-1] - past[-2]) / self.h)[self._history]
+            span = self.h if self.uniform else at[-1] - at[-2]
+            first[self._history] = ((past[-1] - past[-2]) / span)[self._history]
         if self._exact:
             exact = np.zeros(now.size)
             cache: dict[int, list[np.ndarray | None]] = {}
@@ -71,7 +91,8 @@ class InputRates:
                 exact[k] = cache[key][source.port][source.element]
             first[self._exact] = exact[self._exact]
             if self.order >= 2 and self._exact_before is not None:
-                second[self._exact] = ((exact - self._exact_before) / self.h)[self._exact]
+                span = self.h if self.uniform or len(at) < 2 else at[-1] - at[-2]
+                second[self._exact] = ((exact - self._exact_before) / span)[self._exact]
             self._exact_before = exact
         return first, second
 

@@ -366,7 +366,7 @@ class Master:
                     block.set_input_rates(*self.input_rates[block.name].rates(t, u))
                 x[:] = block.update(t, x, u)
         if self.kernel is not None:
-            if (failure := self.kernel.step(k, t, h)) is not None:
+            if (failure := self.kernel.step(k, t, h, t_next)) is not None:
                 where[:] = failure[:2]
                 raise ModelError(failure[2])
         elif self.events is not None:
@@ -406,7 +406,7 @@ class Master:
         if self.kernel is not None:
             state.engine = "hybrid"
             events = self.kernel.events
-            state.arrays.update({"kernel_m": events.m.copy(),
+            state.arrays.update({"kernel_m": events.m.copy(), "kernel_r": self.kernel.r.copy(),
                                  **{f"kernel_{k}": v for k, v in events.state().items()}})
         return state
 
@@ -424,6 +424,7 @@ class Master:
         if self.kernel is not None:
             events = self.kernel.events
             events.m[:] = state.arrays["kernel_m"]
+            self.kernel.r[:] = state.arrays.get("kernel_r", self.kernel.r)
             events.restore({k[len("kernel_"):]: v for k, v in state.arrays.items() if k.startswith("kernel_events_")})
             self.kernel._located()
 

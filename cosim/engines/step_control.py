@@ -1,14 +1,23 @@
-"""An error-controlled communication step (``simulation.step_control``), on the interpreted master.
+"""An error-controlled communication step (``simulation.step_control``), on the Python master:
+block by block (interpreted) or around the compiled kernel of the native blocks (hybrid).
 
 Each macro step H from t is taken twice from the same saved state: once whole, once as two
-halves; the coupling signals (every input and output of the co-simulation units the master
-steps) at t + H differ by the estimate e = max |y_H - y_H/2| / (1 + |y_H/2|). Within the
+halves; the coupling signals (every input of the co-simulation units the master steps and
+every output of theirs that a block reads) at t + H differ by the estimate
+e = max |y_H - y_H/2| / (1 + |y_H/2|). Within the
 tolerance, the two halves are kept; otherwise every signal, state, block (an FMU's serialised
 state: ``getFMUstate``/``setFMUstate``) and the event locator are restored as the snapshot of
 ``Master._snapshot`` took them, and the step is retried smaller. The next step is
 H * clamp(0.9 (tol / e)^(1/2), 0.2, 2) (the held inputs' error is first order: e ~ H^2), within
 [min_step, max_step] and shortened to land on every output point, where the results are
-recorded (``simulation.step`` is then the output interval). A rejected step leaves no trace: the
+recorded (``simulation.step`` is then the output interval). A signal that jumps inside the step
+(a contact closing, friction sticking) differs between the two runs however small H is: when a
+retry's difference in a signal has not fallen at least in proportion to the step, that signal is
+taken as discontinuous at this step and left out of its estimate (counted in ``discontinuous``),
+so the step is not driven down to ``min_step``; it stays out while it is over the tolerance (a
+controller's sign term chatters for a while), and comes back once it agrees again. The native
+blocks' continuous states are in the estimate too (the master integrates them with the units'
+outputs held). A rejected step leaves no trace: the
 run goes on as a run started from the state at that step's start. FMUs that cannot save their
 state run the whole diagram at fixed steps, and ``run.json`` says which.
 """
@@ -42,15 +51,41 @@ def _blocks_that_cannot_save(master) -> list[str]:
 
 
 def _coupling_slots(master) -> np.ndarray:
-    """The signal indices the co-simulation units read and write."""
-    slots: list[int] = []
-    for block, *_ in master.updates:
-        for port in block.input_ports():
-            slots += [s for s in master.input_slots[(block.name, port.name)] if s is not None]
+    """The signal indices the co-simulation units read, and those of their outputs that a block
+    reads (an output nothing reads couples nothing: its jumps must not set the step)."""
+    read = {s for slots in master.input_slots.values() for s in slots if s is not None}
+    units = [block for block, *_ in master.updates]
+    slots = {s for block in units for port in block.input_ports()
+             for s in master.input_slots[(block.name, port.name)] if s is not None}
+    for block in units:
         for port in block.output_ports():
             start, size = master.signals[(block.name, port.name)]
-            slots += range(start, start + size)
-    return np.array(sorted(set(slots)), dtype=np.intp)
+            slots |= read.intersection(range(start, start + size))
+    return np.array(sorted(slots), dtype=np.intp)
+
+
+def _discontinuous(errors: np.ndarray, step: float, tried: tuple[float, np.ndarray] | None,
+                   jumping: np.ndarray) -> np.ndarray:
+    """The signals over the tolerance that jump: ``jumping`` at the last accepted step, or whose
+    difference did not fall at least in proportion to the step since the attempt rejected at the
+    same t (held inputs: it falls with its square)."""
+    over = errors > 1.0
+    if tried is None:
+        return over & jumping
+    previous_step, previous = tried
+    return over & (jumping | (errors > previous * (step / previous_step)))
+
+
+def _saved(master, k: int) -> tuple:
+    """The master's snapshot at point k and its extrapolated inputs' past points."""
+    return master._snapshot(k), {name: rates.saved() for name, rates in master.input_rates.items()}
+
+
+def _restore(master, saved: tuple) -> None:
+    snapshot, rates = saved
+    master._restore(snapshot)
+    for name, past in rates.items():
+        master.input_rates[name].restore(past)
 
 
 def _step(master, t: float, h: float) -> None:
@@ -61,7 +96,15 @@ def _step(master, t: float, h: float) -> None:
     master.Xs[:] = master.X
     master._advance(t, h, t + h, 1)  # (every unit is due at every point: no sampled block here)
     master.Xs[:] = master.X
-    master._outputs(t + h, 1)
+    _outputs(master, t + h, 1)
+
+
+def _outputs(master, t: float, k: int) -> None:
+    """Every block's outputs at t: those the master evaluates, then the compiled kernel's (hybrid)."""
+    master._outputs(t, k)
+    if master.kernel is not None and (failure := master.kernel.outputs(k, t)) is not None:
+        master.where[:] = failure[:2]
+        raise ModelError(failure[2])
 
 
 def run_controlled(master, resumed: bool = False) -> Result:
@@ -71,10 +114,9 @@ def run_controlled(master, resumed: bool = False) -> Result:
         raise ValueError("a step-controlled run neither starts from nor keeps a snapshot yet")
     control = master.sim.step_control
     sampled = [name for name, block in master.diagram.blocks.items() if block.sample_time.kind == "discrete"]
-    if sampled or master.kernel is not None:
-        raise CosimError("simulation.step_control varies the communication step: " + (
-            f"block '{sampled[0]}' runs sampled (its hits need fixed steps)" if sampled else
-            "the hybrid engine's compiled blocks step at fixed points"))
+    if sampled:
+        raise CosimError(f"simulation.step_control varies the communication step: block '{sampled[0]}' runs "
+                         f"sampled (its hits need fixed steps)")
     cannot = _blocks_that_cannot_save(master)
     if cannot or not master.updates:
         master.sim = dataclasses.replace(master.sim, step_control=None)
@@ -84,12 +126,16 @@ def run_controlled(master, resumed: bool = False) -> Result:
         result.info["step_control"] = {"off": f"fixed steps of {master.h:g} s: {why}"}
         return result
     S, X, h_out, n_out = master.S, master.X, master.h, master.steps
+    for rates in master.input_rates.values():
+        rates.uniform = False  # (the points are where the steps fall)
     slots = _coupling_slots(master)
     points = master.plan.recorded_points()
     rows, times = np.zeros((len(points), master.record_index.size)), np.zeros(len(points))
     row = 0
     status, message, error = "completed", "", None
-    accepted = rejected = 0
+    accepted = rejected = forced = discontinuous = 0
+    tried = None  # (step, errors) of the attempt rejected at t
+    jumping = np.zeros(slots.size + X.size, dtype=bool)  # left out until back within the tolerance
     smallest, largest = math.inf, 0.0
     h = control.max_step
     t = 0.0
@@ -105,10 +151,13 @@ def run_controlled(master, resumed: bool = False) -> Result:
             master.gather(e.gathers)
             for view, value in zip(e.y, e.block.outputs(0.0, e.x, e.u)):
                 view[:] = value
+        if master.kernel is not None and (failure := master.kernel.constants()) is not None:
+            master.where[:] = failure[:2]
+            raise ModelError(failure[2])
         master.Xs[:] = X
-        master._outputs(0.0, 0)
+        _outputs(master, 0.0, 0)
         if master.events is not None and master.events.initialize(0.0):
-            master._outputs(0.0, 0)
+            _outputs(master, 0.0, 0)
         k, saved = 0, None
         if master.plan.recorded(0):
             rows[row], times[row], row = S[master.record_index], 0.0, row + 1
@@ -118,18 +167,23 @@ def run_controlled(master, resumed: bool = False) -> Result:
             if t_next - (t + step) < control.min_step:  # land on the output point
                 step = t_next - t
             if saved is None:  # (a retry starts from the state restored to this snapshot)
-                saved = master._snapshot(k)
+                saved = _saved(master, k)
             _step(master, t, step)
-            whole = S[slots].copy()
-            master._restore(saved)
+            whole = np.concatenate((S[slots], X))
+            _restore(master, saved)
             _step(master, t, step / 2)
             _step(master, t + step / 2, step / 2)
-            estimate = float(np.max(np.abs(whole - S[slots]) / (1.0 + np.abs(S[slots])))) / control.tolerance
-            if not math.isfinite(estimate):
+            halves = np.concatenate((S[slots], X))
+            errors = np.abs(whole - halves) / (1.0 + np.abs(halves)) / control.tolerance
+            if not np.all(np.isfinite(errors)):
                 raise _Diverged(f"a coupling signal is not finite at t = {t + step:.6g} s")
+            jumps = _discontinuous(errors, step, tried, jumping)
+            estimate = float(np.max(errors, where=~jumps, initial=0.0))
             grow = 2.0 if estimate == 0.0 else min(2.0, max(0.2, 0.9 / math.sqrt(estimate)))
-            if estimate <= 1.0 or step <= control.min_step * (1 + 1e-12):
+            if estimate <= 1.0 or h <= control.min_step * (1 + 1e-12):
                 accepted += 1
+                forced += estimate > 1.0
+                discontinuous += bool(jumps.any())
                 smallest, largest = min(smallest, step), max(largest, step)
                 t = t_next if step == t_next - t else t + step
                 if t == t_next:
@@ -137,10 +191,13 @@ def run_controlled(master, resumed: bool = False) -> Result:
                     if master.plan.recorded(k):
                         rows[row], times[row], row = S[master.record_index], t, row + 1
                 h = min(control.max_step, max(control.min_step, step * grow))
-                saved = None
+                if tried is not None and jumps.any():  # (the jump is behind: back to the step it cut)
+                    h = max(h, tried[0])
+                saved, tried, jumping = None, None, jumps
             else:
                 rejected += 1
-                master._restore(saved)
+                _restore(master, saved)
+                tried = (step, errors)
                 h = max(control.min_step, step * min(grow, 0.5))
     except _Diverged as stop:
         status, message = "diverged", str(stop)
@@ -151,6 +208,7 @@ def run_controlled(master, resumed: bool = False) -> Result:
     finally:
         status, message, error = stop_started(started, status, message, error)
     info = {"step_control": {"tolerance": control.tolerance, "accepted": accepted, "rejected": rejected,
+                             "discontinuous": discontinuous, "at_min_step_over_tolerance": forced,
                              "smallest_step": smallest if accepted else None, "largest_step": largest}}
     if master.events is not None:
         info.update(events=len(master.events.times), event_log=list(master.events.log))

@@ -69,8 +69,8 @@ class CompiledModel(GeneratedModel):
                                   long, ctypes.POINTER(Fmi2Slave), ctypes.POINTER(Fmi2Model), address]
         lib.cosim_constants.argtypes = [address] * 5
         lib.cosim_outputs.argtypes = [long, double, *[address] * 8, events, double, long]
-        lib.cosim_step.argtypes = [long, double, *[address] * 6, double, address, ctypes.POINTER(double), address,
-                                   events, double, long]
+        lib.cosim_step.argtypes = [long, double, *[address] * 6, double, double, address, ctypes.POINTER(double),
+                                   address, events, double, long]
         for entry in (lib.cosim_run, lib.cosim_constants, lib.cosim_outputs, lib.cosim_step):
             entry.restype = long
 

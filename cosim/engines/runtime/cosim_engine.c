@@ -61,12 +61,11 @@ long cosim_constants(const double *d, const double *p, double *r, double *S, dou
 }
 
 /* One Runge-Kutta step from t_n, or the locator's advance with events */
-static long engine_step(Engine *M, long n, double h) {
-    double t = n * h;
+static long engine_step(Engine *M, double t, double h, double t_next) {
     int ended = 0;
     long f;
     if (CR_NZ == 0) return cr_substep(M, t, h, M->x, 1);
-    f = cr_advance(M, M->E, t, (n + 1) * h, M->x, &ended);
+    f = cr_advance(M, M->E, t, t_next, M->x, &ended);
     /* the stage blocks' outputs at the next point are in S where no external block reads anew there */
     M->current = ended && M->slaves == NULL && me == NULL;
     return f;
@@ -116,7 +115,7 @@ long cosim_run(double *x, double *d, const double *p, const long *ev, double *r,
         if (n == steps) break;
         engine_updates(&M, n, t);
         if (engine_slave_steps(&M, n, t)) { *t_failure = t; return row; }
-        if ((f = engine_step(&M, n, h)) != CR_OK) { *failure = f; *t_failure = M.t_failure; return row; }
+        if ((f = engine_step(&M, t, h, (n + 1) * h)) != CR_OK) { *failure = f; *t_failure = M.t_failure; return row; }
         engine_completed(&M, (n + 1) * h);
         if (me_fail[0] >= 0) { *failure = CR_OK; *t_failure = (n + 1) * h; return row; }
     }
@@ -148,8 +147,8 @@ long cosim_outputs(long n, double t, double *x, double *d, const double *p, doub
 }
 
 long cosim_step(long n, double t, double *x, double *d, const double *p, double *r, double *S, const long *ev,
-                double h, double *kept, double *t_failure, double *m, CrEvents *E, double loop_tolerance,
-                long loop_max_iterations) {
+                double h, double t_next, double *kept, double *t_failure, double *m, CrEvents *E,
+                double loop_tolerance, long loop_max_iterations) {
     Engine M;
     double g[CR_DIM(NG)];
     long failure;
@@ -157,9 +156,8 @@ long cosim_step(long n, double t, double *x, double *d, const double *p, double 
     M.n = n;
     M.loop_tolerance = loop_tolerance;
     M.loop_max_iterations = loop_max_iterations;
-    (void)t;
     engine_updates(&M, n, t);
-    failure = engine_step(&M, n, h);
+    failure = engine_step(&M, t, h, t_next);
     *t_failure = M.t_failure;
     return failure;
 }

@@ -4,6 +4,7 @@ step doubling on the coupling signals, rejected steps repeated from the saved st
 from __future__ import annotations
 
 import json
+import signal
 import zipfile
 
 import numpy as np
@@ -49,7 +50,7 @@ def test_a_tighter_tolerance_takes_more_steps_and_comes_closer_to_the_native_loo
     errors, steps = [], []
     for tolerance in (1e-4, 1e-6):
         result = _run(coupled, f"simulation.step_control.tolerance={tolerance}")
-        assert result.status == "completed" and result.info["engine"] == "interpreted"
+        assert result.status == "completed" and result.info["engine"] == "hybrid"  # (the native blocks compiled)
         assert np.array_equal(result.time, fixed.time)  # the output grid
         errors.append(np.max(np.abs(result["plant.y"] - native["plant.y"][::100])))
         steps.append(result.info["step_control"]["accepted"])
@@ -108,15 +109,99 @@ def test_an_fmu_that_cannot_save_its_state_forces_fixed_steps_and_is_named(plant
 
 def test_what_step_control_cannot_run_is_refused_with_the_reason(plant_fmu):
     coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}}}")
-    with cosim.load_text(coupled, overrides=["simulation.step_control.tolerance=1e-5"]) as diagram:
-        with pytest.raises(CosimError, match="runs on the interpreted master"):
-            diagram.simulate(engine="hybrid")
+    native = LOOP.replace("PLANT", NATIVE)
+    with cosim.load_text(native, overrides=["simulation.step_control.tolerance=1e-5"]) as diagram:
+        for engine in ("compiled", "python"):
+            with pytest.raises(CosimError, match="which the generated loops do not"):
+                diagram.simulate(engine=engine)
     sampled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}}}").replace(
         "{type: Gain, params: {k: 20.0}}", "{type: Gain, sample_time: 0.01, params: {k: 20.0}}")
     with pytest.raises(CosimError, match="block 'feedback' runs sampled"):
         _run(sampled, "simulation.step_control.tolerance=1e-5")
-    with pytest.raises(CosimError, match="input_extrapolation: not combined yet"):
-        cosim.load_text(coupled, overrides=["simulation.step_control.tolerance=1e-5",
-                                            "simulation.input_extrapolation=1"])
     with pytest.raises(CosimError, match="min_step .* <= max_step .* <= step"):
         cosim.load_text(coupled, overrides=["simulation.step_control.max_step=0.1"])
+
+
+def test_extrapolated_inputs_under_step_control_come_closer_in_fewer_steps(plant_fmu):
+    """The unit's inputs extrapolated through the last (unevenly spaced) points: at the same
+    tolerance the run is nearer the native loop than with held inputs, in fewer steps."""
+    native = _run(LOOP.replace("PLANT", NATIVE), "simulation.step=0.0001")
+    coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}")
+    runs = {order: _run(coupled, "simulation.step_control.tolerance=1e-5", f"simulation.input_extrapolation={order}")
+            for order in (0, 1, 2)}
+    errors = {order: np.max(np.abs(r["plant.y"] - native["plant.y"][::100])) for order, r in runs.items()}
+    steps = {order: r.info["step_control"]["accepted"] for order, r in runs.items()}
+    assert all(r.status == "completed" for r in runs.values())
+    assert errors[1] < errors[0] / 2 and errors[2] < errors[0] / 2, errors
+    assert steps[1] < steps[0] and steps[2] < steps[0], steps
+
+
+def test_a_rejected_step_leaves_no_trace_in_the_extrapolated_inputs_either(plant_fmu, monkeypatch):
+    """As above with input_extrapolation 2: a thrown-away trial must not leave its points in the
+    inputs' past (they set the next rates)."""
+    coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}")
+    settings = ("simulation.step_control.tolerance=1e-6", "simulation.t_end=1.0", "simulation.input_extrapolation=2")
+    clean = _run(coupled, *settings)
+    step = step_control._step
+
+    def with_trials(master, t, h):
+        saved = step_control._saved(master, 0)
+        step(master, t, 0.37 * h)
+        step(master, t + 0.37 * h, 0.41 * h)
+        step_control._restore(master, saved)
+        step(master, t, h)
+
+    monkeypatch.setattr(step_control, "_step", with_trials)
+    tried = _run(coupled, *settings)
+    assert clean.status == tried.status == "completed" and clean.info["step_control"]["rejected"] > 0
+    assert np.array_equal(clean.data, tried.data)
+
+
+def test_a_signal_whose_difference_does_not_shrink_with_the_step_is_a_jump_not_an_error():
+    """Such a signal is left out of the estimate (else the step would fall to min_step at every
+    contact closing or friction sticking)."""
+    tolerance_units = np.array([8.0, 8.0, 0.5])  # errors / tolerance at the rejected step of 1 ms
+    halved = np.array([2.0, 7.0, 0.1])  # at 0.5 ms: the first fell 4x (H^2), the second did not
+    none = np.zeros(3, dtype=bool)
+    jumps = step_control._discontinuous(halved, 5e-4, (1e-3, tolerance_units), none)
+    assert jumps.tolist() == [False, True, False]
+    assert not step_control._discontinuous(halved, 5e-4, None, none).any()  # (no retry yet: nothing to compare)
+    # one that jumped stays out while it is over the tolerance (a sign term chattering) and comes back within it
+    assert step_control._discontinuous(halved, 1e-3, None, jumps).tolist() == [False, True, False]
+    assert not step_control._discontinuous(np.array([2.0, 0.9, 0.1]), 1e-3, None, jumps).any()
+
+
+def test_steps_at_min_step_are_taken_even_where_landing_on_the_output_point_lengthens_them(plant_fmu):
+    """A tolerance no step meets: every step falls to min_step and is taken there (counted), also
+    the one stretched to land on the output point (0.0034 + 0.0066 s), instead of being retried
+    forever."""
+    coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}")
+
+    def interrupt(*args):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    signal.alarm(60)
+    try:
+        result = _run(coupled, "simulation.t_end=0.1", "simulation.step_control.tolerance=1e-15",
+                      "simulation.step_control.min_step=0.0034")
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    control = result.info["step_control"]
+    assert result.status == "completed", result.message
+    assert control["accepted"] == 20 and control["at_min_step_over_tolerance"] == 20, control
+
+
+@pytest.mark.parametrize("order", [0, 2])
+def test_the_hybrid_and_the_interpreted_master_take_the_same_steps_to_the_same_numbers(plant_fmu, order):
+    coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}")
+    runs = {}
+    for engine in ("interpreted", "hybrid"):
+        with cosim.load_text(coupled, overrides=["simulation.step_control.tolerance=1e-6",
+                                                 f"simulation.input_extrapolation={order}"]) as diagram:
+            runs[engine] = diagram.simulate(engine=engine)
+    interpreted, hybrid = runs["interpreted"], runs["hybrid"]
+    assert hybrid.info["engine"] == "hybrid" and interpreted.info["engine"] == "interpreted"
+    assert hybrid.info["step_control"] == interpreted.info["step_control"]
+    assert np.max(np.abs(hybrid.data - interpreted.data)) < 1e-12
