@@ -107,7 +107,7 @@ class Sum(SymbolicBlock):
 class Product(SymbolicBlock):
     """Elementwise product (and quotient) of the inputs u1, u2, ...
 
-    y = u1 * u2 ...   (ops "*/" gives y = u1 / u2)
+    y = u1 * u2 ...   (ops ``"*/"`` gives y = u1 / u2)
     """
 
     parameters = (

@@ -31,7 +31,7 @@ __all__ = ["MATH", "Equations", "EquationsError", "Mode", "PythonPrinter", "Symb
 def smooth_sign(x: sp.Expr, width: sp.Expr) -> sp.Expr:
     """sgn(x) (sgn(0) = 0) for width <= 0, tanh(x / width) for width > 0.
 
-    Symbols should be declared real (so that |x|' = sgn(x), not re/im terms).
+    Symbols should be declared real (so that abs(x)' = sgn(x), not re/im terms).
     The division is guarded because generated code computes common subexpressions before it
     chooses a branch."""
     return sp.Piecewise((sp.tanh(x / sp.Max(width, sp.Float(1e-300))), width > 0), (sp.sign(x), True))

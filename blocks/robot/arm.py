@@ -51,9 +51,9 @@ class TwoLinkPlanarArm(SymbolicBlock):
     {-1, +1} (sliding, friction -a m_i) or 0 (stuck: ddq_i = 0, dq_i = 0, the friction holds it).
     A sliding joint's event is dq_i crossing zero (by ``reversal_velocity``, a dead band above the
     rounding noise of a joint other constraints hold still); it then sticks if the dry-friction
-    torque that would hold it, |T_i| <= a_c (1 - stick_margin), else slides on with m_i = sgn(T_i),
+    torque that would hold it, abs(T_i) <= a_c (1 - stick_margin), else slides on with m_i = sgn(T_i),
     from rest. A stuck joint's
-    event is |T_i| reaching a_c (indicator a_c - |T_i|); it then slides with m_i = sgn(T_i).
+    event is abs(T_i) reaching a_c (indicator a_c - abs(T_i)); it then slides with m_i = sgn(T_i).
     This is the Filippov solution of eq. (1) with sgn, as Modelica's BearingFriction computes it
     (with equal static and Coulomb friction). ``zero_crossings: false`` evaluates sgn(dq) at every
     solver stage instead (sgn(0) = 0, the behaviour before events were located).

@@ -18,7 +18,7 @@ class FlexibleSurface(SymbolicBlock):
     F_n = Ke (c_n - height) + De dc_n                 # eq. (6); negative = pressing in
     dF_n = Ke dc_n                                    # ideal force-sensor derivative
     lam = [mu F_n sgn(dc_tau), F_n]                   # eq. (34), force_on_arm = literal
-    lam = [-mu |F_n| sgn(dc_tau), -F_n]               # force_on_arm = reaction
+    lam = [-mu abs(F_n) sgn(dc_tau), -F_n]               # force_on_arm = reaction
 
     ``contact``: ``bilateral`` applies eq. (6) everywhere (as the paper: the surface also pulls
     when the end point is above it); ``unilateral`` gives F_n = dF_n = lam = 0 above the surface
@@ -47,11 +47,11 @@ class FlexibleSurface(SymbolicBlock):
     (lam_tau = 0) because the arm cannot move it (both joints stuck, W_tt = 0) or at the start,
     which tries the direction of its acceleration as soon as it can move. A sliding end point
     whose velocity reaches zero tries the other direction (m_start = 1); if that one decelerates
-    it as well (by more than ``stick_margin`` of W_tt mu |F_n|), it sticks. So it sticks exactly
-    where neither sliding direction is consistent: with |H| < mu |F_n| when nothing feeds lam
+    it as well (by more than ``stick_margin`` of W_tt mu abs(F_n)), it sticks. So it sticks exactly
+    where neither sliding direction is consistent: with abs(H) < mu abs(F_n) when nothing feeds lam
     back, never where a controller cancels lam (there the acceleration does not depend on
     lam_tau: README). A stuck end point slides (m_start = 1, direction -sgn(H)) once
-    |H| > mu |F_n| (indicator mu |F_n| - |H|). Its velocity, located to the event tolerance where
+    abs(H) > mu abs(F_n) (indicator mu abs(F_n) - abs(H)). Its velocity, located to the event tolerance where
     it stuck, decays with ``stick_relaxation`` (lam_tau = H - dc_tau / (W_tt tau): Baumgarte's
     stabilisation of the constraint dc_tau = 0, so that no residual creep is left).
     ``stiction: false`` keeps m_tau = sgn(dc_tau), which chatters where the end point would stick

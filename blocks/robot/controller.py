@@ -38,7 +38,7 @@ class NeuralForcePositionController(SymbolicBlock):
     r = [-K_tau sgn(s_tau), -K_n sgn(s_n)]                             # eq. (38)
     U = K_D s + f_hat - lam - r                                        # eq. (15)
     u = J(q)^T U                                                       # U = J^-T u, eq. (5)
-    dW_tau = Gamma_tau (Phi_tau s_tau - k_tau |s_tau| W_tau)           # eq. (20), same for n
+    dW_tau = Gamma_tau (Phi_tau s_tau - k_tau abs(s_tau) W_tau)           # eq. (20), same for n
 
     States: W_tau, W_n (n_neurons each, start W0); V_tau, V_n are fixed (eq. (20) adapts W only;
     Table 2's V-hat(0) is read as the random draw), from ``seed``.
@@ -47,16 +47,16 @@ class NeuralForcePositionController(SymbolicBlock):
     ``robust = boundary_layer`` replaces sgn(s) by sat(s / boundary_width) (per direction).
     Runs ``continuous`` (default: inside the joint ODE, as the paper's analysis) or sampled
     (``sample_time: h``): outputs held over each period, W advanced by forward Euler.
-    Stops with ModelError when |sin(q2 - q1)| < singularity_threshold (J(q) nearly singular; a
+    Stops with ModelError when abs(sin(q2 - q1)) < singularity_threshold (J(q) nearly singular; a
     guard of the equations, so the compiled engine stops there too).
     Variants beyond the paper (README "Controller study"; the defaults are the paper's):
     ``normalise_inputs`` divides each network input x_j by ``input_scale[j]`` (its expected range);
     ``bias`` adds a constant input 1 with weights b_tau, b_n drawn after V (same seed: same V);
-    ``adaptation`` is the damping of eq. (20): ``e_modification`` (the paper's k |s| Gamma W),
+    ``adaptation`` is the damping of eq. (20): ``e_modification`` (the paper's k abs(s) Gamma W),
     ``sigma_modification`` (dW = Gamma (Phi s - sigma W)) or ``projection`` (dW = Gamma Phi s,
-    its outward part (W.dW) W / |W|^2 removed in proportion across the band
-    W_max / sqrt(1 + projection_band) <= |W| <= W_max, wholly on W_max: Lavretsky's continuous
-    projection, so |W| <= W_max and no switch for a variable-step solver).
+    its outward part (W.dW) W / abs(W)^2 removed in proportion across the band
+    W_max / sqrt(1 + projection_band) <= abs(W) <= W_max, wholly on W_max: Lavretsky's continuous
+    projection, so abs(W) <= W_max and no switch for a variable-step solver).
     ``force_rate``: the force rate in s_n is the dF_n input (``sensor``: wired to the surface's
     ideal Ke dc_n in the paper's diagram) or a dirty derivative of F_n, (F_n - F_f) / tau with
     F_f' = (F_n - F_f) / tau (one more state), for a controller without a force-rate signal.
