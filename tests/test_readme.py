@@ -1,5 +1,6 @@
-"""Every shell command and Python snippet in README.md, as a user pastes it from the repository's
-root.
+"""Every shell command and Python snippet in README.md and in the documentation's pages
+(``docs/**/*.md``: the how-to pages, the results, the tutorials), as a user pastes it from the
+repository's root.
 
 * every command: the CLI accepts its arguments (``cosim``), the files it reads exist, the
   diagrams it names load with its ``--set`` overrides (what ``cosim check`` does), the scripts it
@@ -11,6 +12,12 @@ root.
   parsed and checked, not run; other tests run a short version), ``needs TOOL`` (a tool we do not
   install), ``fragment`` (a piece of a larger snippet: compiled only), or gives a ``prelude`` the
   snippet runs after.
+
+The tutorials (``docs/tutorials/``) are notebooks that the site's build executes
+(``tests/test_docs.py``): their ``%%bash`` cells run there, and fail the build on a non-zero exit;
+here each of their commands is checked (the CLI accepts it, the diagrams it names exist), not run
+a second time. Their plain ```` ```bash ```` blocks are what the build does not run: each
+carries a marker (``needs OMSimulator``, ``slow``).
 """
 
 from __future__ import annotations
@@ -29,11 +36,17 @@ from cosim.cli import _parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
+DOCS = ROOT / "docs"
+#: docs/ folders of data, not pages (the site's conf.py excludes them too)
+NOT_PAGES = ("_build", "controller_study", "linearize_plant_t0", "linearize_closed_loop_t8")
+PAGES = [README, *sorted(p for p in DOCS.rglob("*.md") if p.relative_to(DOCS).parts[0] not in NOT_PAGES)]
 MARKER = re.compile(r"<!--\s*readme-test:\s*(.*?)\s*-->")
+NOTEBOOK = "notebook"  # the marker of a tutorial's %%bash cell: the site's build runs it
 
 
 @dataclass
 class Snippet:
+    page: str  # relative to the repository's root
     line: int  # of the opening fence
     language: str
     text: str
@@ -41,11 +54,22 @@ class Snippet:
 
     @property
     def id(self) -> str:
-        return f"README.md:{self.line}"
+        return f"{self.page}:{self.line}"
 
 
-def snippets() -> list[Snippet]:
-    lines = README.read_text().splitlines()
+def _code_cell(page: str, line: int, body: list[str]) -> Snippet | None:
+    """A notebook's ``{code-cell}``: its ``%%bash`` cells as shell snippets; Python cells are the
+    build's to run."""
+    while body and (body[0].startswith(":") or not body[0].strip()):  # the cell's options
+        body = body[1:]
+    if body and body[0].strip() == "%%bash":
+        return Snippet(page, line, "bash", "\n".join(body[1:]), NOTEBOOK)
+    return None
+
+
+def snippets(path: Path = README) -> list[Snippet]:
+    page = path.relative_to(ROOT).as_posix()
+    lines = path.read_text().splitlines()
     found, i = [], 0
     while i < len(lines):
         if lines[i].startswith("```"):
@@ -53,8 +77,13 @@ def snippets() -> list[Snippet]:
             j = i + 1
             while not lines[j].startswith("```"):
                 j += 1
-            marker = MARKER.search(lines[start - 1]) if start else None
-            found.append(Snippet(start + 1, language, "\n".join(lines[start + 1:j]), marker.group(1) if marker else ""))
+            body = lines[start + 1:j]
+            if language.startswith("{code-cell}"):
+                cell = _code_cell(page, start + 1, body)
+                found += [cell] if cell else []
+            else:
+                marker = MARKER.search(lines[start - 1]) if start else None
+                found.append(Snippet(page, start + 1, language, "\n".join(body), marker.group(1) if marker else ""))
             i = j
         i += 1
     return found
@@ -65,8 +94,9 @@ def _is_shell(s: Snippet) -> bool:
     return s.language == "bash" or (s.language == "" and first in ("cosim", "python"))
 
 
-SHELL = [s for s in snippets() if _is_shell(s)]
-PYTHON = [s for s in snippets() if s.language == "python"]
+ALL = [s for page in PAGES for s in snippets(page)]
+SHELL = [s for s in ALL if _is_shell(s)]
+PYTHON = [s for s in ALL if s.language == "python"]
 
 
 def commands(s: Snippet) -> list[list[str]]:
@@ -99,14 +129,16 @@ def _check_command(words: list[str], marker: str, written: set[str]) -> None:
     if marker.startswith("synopsis"):
         words = _synopsis(words)
     program, *args = words
+    if marker.startswith("needs") and program.lower() in marker.lower().split():
+        return  # the tool we do not install (its name in the marker)
     if program == "python" and args[:2] == ["-m", "pip"]:
         declared = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"])
         for target in args[3:]:
             extras = re.findall(r"\[([^]]+)\]", target)
             assert all(e in declared for group in extras for e in group.split(",")), f"undeclared extra in {target}"
         return
-    if program == "python" and args[:2] == ["-m", "pytest"]:
-        return
+    if program == "python" and args[:2] in (["-m", "pytest"], ["-m", "sphinx"]):
+        return  # the tests, the site's build: this session runs them (tests/test_docs.py builds the site)
     if program == "python":
         assert (ROOT / args[0]).is_file(), f"no script {args[0]}"
         return
@@ -119,6 +151,9 @@ def _check_command(words: list[str], marker: str, written: set[str]) -> None:
     output = getattr(parsed, "output", None) or getattr(parsed, "out", None)
     if output:
         written.add(str(output))
+    if marker == NOTEBOOK:  # the build runs the cell, after the cells that write what it reads
+        assert not diagram.startswith("diagrams/") or (ROOT / diagram).is_file(), f"no diagram {diagram}"
+        return
     if diagram.endswith((".yaml", ".yml")):
         assert (ROOT / diagram).is_file(), f"no diagram {diagram}"
         if any(w in (ROOT / diagram).read_text() for w in written):
@@ -146,22 +181,39 @@ def scratch(tmp_path_factory):
 
 
 def _runs(s: Snippet) -> bool:
-    return not s.marker.startswith(("synopsis", "slow", "needs", "fragment"))
+    return not s.marker.startswith(("synopsis", "slow", "needs", "fragment", NOTEBOOK))
 
 
-def test_the_readmes_quick_commands_run_in_order(scratch, capsys):
+QUICK = [page.relative_to(ROOT).as_posix() for page in PAGES
+         if any(_runs(s) and s.page == page.relative_to(ROOT).as_posix() for s in SHELL)]
+_RAN: set[str] = set()  # commands two pages show alike (the quick start) run once per process
+
+
+@pytest.mark.parametrize("page", QUICK)
+def test_each_pages_quick_commands_run_in_order(scratch, capsys, page):
     """The quick start's run, the drawing, the snapshot run, the SSP export and import (each
     through the CLI's entry point, as the shell would call it, from the scratch folder)."""
     ran = []
     with contextlib.chdir(scratch):
-        for snippet in (s for s in SHELL if _runs(s)):
+        for snippet in (s for s in SHELL if _runs(s) and s.page == page):
             for words in commands(snippet):
-                if words[0] == "python":  # pip and pytest: this session is what they set up
+                if words[0] == "python":  # pip, pytest, sphinx: this session is what they set up
                     continue
-                assert main(words[1:]) == 0, f"{snippet.id}: {shlex.join(words)}"
+                if shlex.join(words) not in _RAN:
+                    assert main(words[1:]) == 0, f"{snippet.id}: {shlex.join(words)}"
+                    _RAN.add(shlex.join(words))
                 ran.append(shlex.join(words))
     assert ran, "no command ran"
-    assert (scratch / "results" / "gierlak2019" / "results.csv").is_file()
+    if page == "README.md":
+        assert (scratch / "results" / "gierlak2019" / "results.csv").is_file()
+
+
+def test_the_readme_and_the_docs_have_commands_and_snippets():
+    assert "README.md" in QUICK and len(QUICK) >= 4
+    assert {s.page for s in SHELL if s.marker == NOTEBOOK} >= {
+        f"docs/tutorials/{name}.md" for name in ("paper_scenario", "fmu_plant", "export_fmu_ssp", "linearize",
+                                                  "dask_sweep")}
+    assert len(PYTHON) >= 6
 
 
 @pytest.mark.parametrize("snippet", PYTHON, ids=[s.id for s in PYTHON])
@@ -181,7 +233,7 @@ def test_every_python_snippet_runs(scratch, snippet, monkeypatch):
 
 def _cosim_commands() -> list[tuple[str, list[str]]]:
     out = []
-    for snippet in SHELL:
+    for snippet in (s for s in SHELL if s.marker != NOTEBOOK):  # the tutorials' mistakes: their how-to pages'
         for words in commands(snippet):
             if snippet.marker.startswith("synopsis"):
                 words = _synopsis(words)
@@ -211,8 +263,8 @@ def _mistakes(args: list[str]) -> list[tuple[str, list[str]]]:
     return out
 
 
-MISTAKES = [(f"{where} {what}: cosim {shlex.join(args)}", args) for where, command in _cosim_commands()
-            for what, args in _mistakes(command)]
+MISTAKES = list({shlex.join(args): (f"{where} {what}: cosim {shlex.join(args)}", args)  # a command two pages show: once
+                 for where, command in _cosim_commands() for what, args in _mistakes(command)}.values())
 
 
 @pytest.mark.parametrize("args", [a for _, a in MISTAKES], ids=[m for m, _ in MISTAKES])

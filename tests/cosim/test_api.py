@@ -1,4 +1,4 @@
-"""The API a script needs is on ``cosim`` itself, as the README lists it."""
+"""The API a script needs is on ``cosim`` itself, as the docs list it (docs/architecture.md)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import cosim
 import fmu.exporting.export
 from tests.conftest import DIAGRAMS
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+README = Path(__file__).resolve().parents[2] / "docs" / "architecture.md"  # the README's "Layout" before
 
 
-def test_every_name_the_readme_puts_on_cosim_is_there():
+def test_every_name_the_docs_put_on_cosim_is_there():
     text = " ".join(README.read_text().split())
     listed = text.partition("The API a script needs is on `cosim` itself:")[2].partition(". ")[0]
     names = re.findall(r"`cosim\.(\w+)`", listed)
