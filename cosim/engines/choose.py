@@ -13,6 +13,7 @@ Every engine gives the same numbers, bit for bit, where it can run a diagram.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from collections.abc import Iterable, Mapping
 from typing import Any
@@ -32,6 +33,7 @@ from cosim.engines.codegen.model import (
 from cosim.engines.codegen.python import PythonModel
 from cosim.engines.hybrid import run_with_slaves
 from cosim.engines.interpreted import Master
+from cosim.engines.step_control import refuse_sampled
 from cosim.errors import CosimError
 
 __all__ = ["ENGINES", "EngineError", "generated_engine", "generated_model", "has_c_compiler", "simulate"]
@@ -73,6 +75,13 @@ def _step_controlled(diagram: BlockDiagram, simulation: Simulation, engine: str,
     """An error-controlled step (``cosim.engines.step_control``) varies the communication step,
     which the generated loops do not: the Python master runs it, around the compiled kernel of the
     native blocks where the diagram allows (auto, hybrid), else block by block (interpreted)."""
+    refuse_sampled(diagram)
+    if engine in ("auto", "compiled", "python") and reason is None and not any(snapshot.values()):
+        # every block compiled: no co-simulation unit to couple, the fixed step the interpreted master takes then
+        chosen = generated_engine(engine)
+        result = generated_model(diagram, chosen).run(dataclasses.replace(simulation, step_control=None))
+        result.info["step_control"] = {"off": f"fixed steps of {simulation.step:g} s: no co-simulation unit to couple"}
+        return result
     if engine in ("compiled", "python"):
         raise _cannot(engine, diagram, "an error-controlled step (simulation.step_control) varies the "
                                        "communication step, which the generated loops do not (hybrid and "

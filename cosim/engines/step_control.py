@@ -37,7 +37,7 @@ from cosim.errors import CosimError
 from fmu.importing.block import FmuBlock
 from fmu.importing.state import can_serialize
 
-__all__ = ["run_controlled"]
+__all__ = ["refuse_sampled", "run_controlled"]
 
 
 class _Diverged(Exception):
@@ -107,16 +107,21 @@ def _outputs(master, t: float, k: int) -> None:
         raise ModelError(failure[2])
 
 
+def refuse_sampled(diagram) -> None:
+    """A step control cannot vary the step of a diagram with sampled blocks (their hits need fixed steps)."""
+    sampled = [name for name, block in diagram.blocks.items() if block.sample_time.kind == "discrete"]
+    if sampled:
+        raise CosimError(f"simulation.step_control varies the communication step: block '{sampled[0]}' runs "
+                         f"sampled (its hits need fixed steps)")
+
+
 def run_controlled(master, resumed: bool = False) -> Result:
     """Run ``master``'s diagram with its simulation's step control (the module docstring);
     ``resumed``: asked to start from, keep or leave behind a snapshot, which it does not yet."""
     if resumed:
         raise ValueError("a step-controlled run neither starts from nor keeps a snapshot yet")
     control = master.sim.step_control
-    sampled = [name for name, block in master.diagram.blocks.items() if block.sample_time.kind == "discrete"]
-    if sampled:
-        raise CosimError(f"simulation.step_control varies the communication step: block '{sampled[0]}' runs "
-                         f"sampled (its hits need fixed steps)")
+    refuse_sampled(master.diagram)
     cannot = _blocks_that_cannot_save(master)
     if cannot or not master.updates:
         master.sim = dataclasses.replace(master.sim, step_control=None)

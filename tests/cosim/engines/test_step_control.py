@@ -109,10 +109,9 @@ def test_an_fmu_that_cannot_save_its_state_forces_fixed_steps_and_is_named(plant
 
 def test_what_step_control_cannot_run_is_refused_with_the_reason(plant_fmu):
     coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}}}")
-    native = LOOP.replace("PLANT", NATIVE)
-    with cosim.load_text(native, overrides=["simulation.step_control.tolerance=1e-5"]) as diagram:
+    with cosim.load_text(coupled, overrides=["simulation.step_control.tolerance=1e-5"]) as diagram:
         for engine in ("compiled", "python"):
-            with pytest.raises(CosimError, match="which the generated loops do not"):
+            with pytest.raises(CosimError, match="cannot run diagram 'coupled'"):
                 diagram.simulate(engine=engine)
     sampled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}}}").replace(
         "{type: Gain, params: {k: 20.0}}", "{type: Gain, sample_time: 0.01, params: {k: 20.0}}")
@@ -205,3 +204,16 @@ def test_the_hybrid_and_the_interpreted_master_take_the_same_steps_to_the_same_n
     assert hybrid.info["engine"] == "hybrid" and interpreted.info["engine"] == "interpreted"
     assert hybrid.info["step_control"] == interpreted.info["step_control"]
     assert np.max(np.abs(hybrid.data - interpreted.data)) < 1e-12
+
+
+def test_a_diagram_without_co_simulation_units_runs_fixed_steps_on_every_engine_and_says_so():
+    native = LOOP.replace("PLANT", NATIVE)
+    runs = {}
+    for engine in ("auto", "compiled", "python", "interpreted"):
+        with cosim.load_text(native, overrides=["simulation.step_control.tolerance=1e-5"]) as diagram:
+            runs[engine] = diagram.simulate(engine=engine)
+        assert runs[engine].info["step_control"] == {"off": "fixed steps of 0.01 s: no co-simulation unit to couple"}
+    with cosim.load_text(native) as diagram:
+        fixed = diagram.simulate(engine="interpreted")
+    for engine, result in runs.items():
+        assert np.array_equal(result.data, fixed.data), engine
