@@ -2,24 +2,33 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import sympy as sp
 
 from blocks.base import Port
 from blocks.parameters import Parameter, ParameterError
 from blocks.symbolic import Equations, Mode, SymbolicBlock, element_symbols, port_symbols
 
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
+
 __all__ = ["Gain", "LinearTransformation", "Product", "Saturation", "Sum"]
 
 _ELEMENTWISE = frozenset({"continuous", "discrete"})
-TIME = sp.Symbol("t", real=True)
+
+
+def time_symbol():
+    """The time symbol of the library's equations, t (real)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
+    return sp.Symbol("t", real=True)
 
 
 def memoryless(block: SymbolicBlock, outputs: dict[str, list[sp.Expr]],
                parameters: dict[str, sp.Symbol] | None = None) -> Equations:
     """Equations without states: ``outputs`` of the block's input-port symbols."""
-    return Equations(time=TIME, states=[], inputs=port_symbols(block.input_ports()), parameters=parameters or {},
-                     outputs=outputs)
+    return Equations(time=time_symbol(), states=[], inputs=port_symbols(block.input_ports()),
+                     parameters=parameters or {}, outputs=outputs)
 
 
 class Gain(SymbolicBlock):
@@ -36,11 +45,15 @@ class Gain(SymbolicBlock):
         k = self.params.k
         return (Port("u", k.shape[1] if k.ndim == 2 else (k.size if k.ndim == 1 else self.width)),)
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.all_on_all()
+
     def output_ports(self) -> tuple[Port, ...]:
         k = self.params.k
         return (Port("y", k.shape[0] if k.ndim == 2 else (k.size if k.ndim == 1 else self.width)),)
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         u = port_symbols(self.input_ports())["u"]
         if self.params.k.ndim == 0:
             k = sp.Symbol("k", real=True)
@@ -67,10 +80,14 @@ class LinearTransformation(SymbolicBlock):
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("u", self.width),)
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.all_on_all()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.width),)
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         factor, offset = sp.Symbol("factor", real=True), sp.Symbol("offset", real=True)
         u = port_symbols(self.input_ports())["u"]
         return memoryless(self, {"y": [factor * v + offset for v in u]}, {"factor": factor, "offset": offset})
@@ -95,6 +112,9 @@ class Sum(SymbolicBlock):
 
     def input_ports(self) -> tuple[Port, ...]:
         return tuple(Port(f"u{i + 1}", self.width) for i in range(len(self._signs)))
+
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.all_on_all()
 
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.width),)
@@ -123,10 +143,14 @@ class Product(SymbolicBlock):
     def input_ports(self) -> tuple[Port, ...]:
         return tuple(Port(f"u{i + 1}", self.width) for i in range(len(self.params.ops)))
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.all_on_all()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.width),)
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         y = []
         for column in zip(*port_symbols(self.input_ports()).values()):
             value = sp.S.One
@@ -166,10 +190,14 @@ class Saturation(SymbolicBlock):
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("u", self.width),)
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.all_on_all()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.width),)
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         lower, upper = sp.symbols("lower upper", real=True)
         u = port_symbols(self.input_ports())["u"]
         eq = memoryless(self, {"y": [sp.Min(sp.Max(v, lower), upper) for v in u]}, {"lower": lower, "upper": upper})

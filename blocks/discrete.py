@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-import sympy as sp
 
-from blocks.arithmetic import TIME, memoryless
+from blocks.arithmetic import memoryless, time_symbol
 from blocks.base import Port, SampleTime, State
 from blocks.parameters import Parameter
 from blocks.symbolic import Equations, SymbolicBlock, port_symbols
@@ -29,6 +28,9 @@ class ZeroOrderHold(SymbolicBlock):
 
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("u", self.width),)
+
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.all_on_all()
 
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.width),)
@@ -55,6 +57,9 @@ class UnitDelay(SymbolicBlock):
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("u", self._size()),)
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.none_on_any()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self._size()),)
 
@@ -63,6 +68,8 @@ class UnitDelay(SymbolicBlock):
         return (State("x", n, tuple(np.broadcast_to(self.params.x0, (n,)))),)
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         u = port_symbols(self.input_ports())["u"]
         x = list(sp.symbols(f"x_0:{len(u)}", real=True))
-        return Equations(time=TIME, states=x, inputs={"u": u}, parameters={}, outputs={"y": x}, updates=list(u))
+        return Equations(time=time_symbol(), states=x, inputs={"u": u}, parameters={}, outputs={"y": x},
+                         updates=list(u))

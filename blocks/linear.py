@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-import sympy as sp
 
-from blocks.arithmetic import TIME
+from blocks.arithmetic import time_symbol
 from blocks.base import Port, State
 from blocks.parameters import Parameter, ParameterError
 from blocks.symbolic import Equations, SymbolicBlock, element_symbols, port_symbols
@@ -28,6 +27,9 @@ class Integrator(SymbolicBlock):
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("u", self._size()),)
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.none_on_any()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self._size()),)
 
@@ -36,9 +38,11 @@ class Integrator(SymbolicBlock):
         return (State("x", n, tuple(np.broadcast_to(self.params.x0, (n,)))),)
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         u = port_symbols(self.input_ports())["u"]
         x = list(sp.symbols(f"x_0:{len(u)}", real=True))
-        return Equations(time=TIME, states=x, inputs={"u": u}, parameters={}, outputs={"y": x}, derivatives=list(u))
+        return Equations(time=time_symbol(), states=x, inputs={"u": u}, parameters={}, outputs={"y": x},
+                         derivatives=list(u))
 
 
 class StateSpace(SymbolicBlock):
@@ -94,6 +98,7 @@ class StateSpace(SymbolicBlock):
         return (State("x", self.A.shape[0], tuple(self.x0)),)
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         u = port_symbols(self.input_ports())["u"]
         x = list(sp.symbols(f"x_0:{self.A.shape[0]}", real=True))
         A, B, C, D = (element_symbols(name, m.shape) for name, m in zip("ABCD", (self.A, self.B, self.C, self.D)))
@@ -106,7 +111,7 @@ class StateSpace(SymbolicBlock):
             y = [a + b for a, b in zip(y, product(D, u))]
         dx = [a + b for a, b in zip(product(A, x), product(B, u))]
         used = [*A.flat, *B.flat, *C.flat, *(D.flat if self._direct else ())]
-        return Equations(time=TIME, states=x, inputs={"u": u}, parameters={str(s): s for s in used},
+        return Equations(time=time_symbol(), states=x, inputs={"u": u}, parameters={str(s): s for s in used},
                          outputs={"y": y}, derivatives=dx)
 
 

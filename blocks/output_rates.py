@@ -4,7 +4,6 @@ that extrapolates co-simulation units' inputs over a step (``cosim.engines.input
 from __future__ import annotations
 
 import numpy as np
-import sympy as sp
 
 from blocks.printing import MATH, PythonPrinter
 
@@ -15,6 +14,7 @@ def output_rates(block, t: float, x: np.ndarray, u: tuple[np.ndarray, ...]) -> l
     """``SymbolicBlock.output_rates``: per output port, its time derivative at (t, x, u) where the
     equations give it without the inputs' derivatives (dy/dt = dg/dt + dg/dx f, for outputs that
     read no input: a source, a state), else None."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     cache = block.__dict__.get("_output_rate_functions")
     if cache is None:
         eq = block.symbolic

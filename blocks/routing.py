@@ -38,6 +38,9 @@ class Mux(SymbolicBlock):
     def input_ports(self) -> tuple[Port, ...]:
         return tuple(Port(f"u{i + 1}", n) for i, n in enumerate(self._sizes))
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.all_on_all()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", sum(self._sizes)),)
 
@@ -59,6 +62,9 @@ class Demux(SymbolicBlock):
 
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("u", sum(self._sizes)),)
+
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.all_on_all()
 
     def output_ports(self) -> tuple[Port, ...]:
         return tuple(Port(f"y{i + 1}", n) for i, n in enumerate(self._sizes))

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
-import sympy as sp
+from typing import TYPE_CHECKING
 
 from blocks.arithmetic import memoryless
 from blocks.base import Port, SampleTime
 from blocks.parameters import Parameter, ParameterError
 from blocks.symbolic import Equations, SymbolicBlock, element_symbols
 
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
+
 __all__ = ["Constant", "Sine", "Step"]
 
 
 def _scalars(*names: str) -> dict[str, sp.Symbol]:
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     return {name: sp.Symbol(name, real=True) for name in names}
 
 
@@ -28,6 +32,9 @@ class Constant(SymbolicBlock):
     def setup(self) -> None:
         if self.params.value.size == 0:
             raise ParameterError("value", "is empty")
+
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.none_on_any()
 
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", self.params.value.size, description="the constant value"),)
@@ -54,6 +61,9 @@ class Step(SymbolicBlock):
         Parameter("final", 1.0, description="value from the step on"),
     )
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.none_on_any()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", 1, description="step signal"),)
 
@@ -61,6 +71,7 @@ class Step(SymbolicBlock):
         return SampleTime("fixed_in_minor_step")
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         p = _scalars("t_step", "initial", "final")
         t = sp.Symbol("t", real=True)
         y = sp.Piecewise((p["initial"], t < p["t_step"]), (p["final"], True))
@@ -81,10 +92,14 @@ class Sine(SymbolicBlock):
         Parameter("offset", 0.0, description="constant added to the wave"),
     )
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.none_on_any()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("y", 1, description="sine signal"),)
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         p = _scalars("amplitude", "frequency_hz", "phase", "offset")
         t = sp.Symbol("t", real=True)
         y = p["amplitude"] * sp.sin(2 * sp.pi * p["frequency_hz"] * t + p["phase"]) + p["offset"]

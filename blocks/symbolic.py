@@ -14,13 +14,16 @@ import copy
 import functools
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
-import sympy as sp
 
 from blocks.base import Block, ModelError
 from blocks.output_rates import output_rates
 from blocks.printing import MATH, PythonPrinter, square_as_product
+
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
 
 __all__ = ["MATH", "Equations", "EquationsError", "Mode", "PythonPrinter", "SymbolicBlock", "check_equations",
            "derived_feedthrough", "element_symbols", "equations_of", "feedthrough_derivatives", "guard_message",
@@ -34,12 +37,14 @@ def smooth_sign(x: sp.Expr, width: sp.Expr) -> sp.Expr:
     Symbols should be declared real (so that |x|' = sgn(x), not re/im terms).
     The division is guarded because generated code computes common subexpressions before it
     chooses a branch."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     return sp.Piecewise((sp.tanh(x / sp.Max(width, sp.Float(1e-300))), width > 0), (sp.sign(x), True))
 
 
 def symbolic_jacobian(exprs: sp.Matrix, wrt: list[sp.Symbol]) -> sp.Matrix:
     """d exprs / d wrt, with sgn' = 0 (as a linearisation of dry friction away from zero
     velocity has it): DiracDelta and unevaluated derivatives of sign become 0."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     if not wrt or exprs.rows == 0:
         return sp.zeros(exprs.rows, len(wrt))
     jacobian = exprs.jacobian(wrt).replace(sp.DiracDelta, lambda *args: sp.S.Zero)
@@ -50,6 +55,7 @@ def structurally_zero(expr: sp.Expr) -> sp.Expr:
     """1 where ``expr`` is 0 by its form in the modes and conditions that hold (a Piecewise branch
     that is the literal 0: a friction block's dependence on an input it reads only when stuck),
     else 0. Not a number that happens to be 0 (u2 in d(u1 u2)/du1 at u2 = 0)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     expr = sp.sympify(expr)
     if expr == 0:
         return sp.Integer(1)
@@ -62,6 +68,7 @@ def feedthrough_derivatives(eq: Equations, columns: tuple[int, ...]) -> list[sp.
     """d outputs / d inputs of ``eq`` (outputs stacked, by the inputs stacked, only the
     ``columns`` of them), row-major, in the printable form generated code needs: sgn' = 0 and
     the step Max and Min leave as a Piecewise (1 where the argument is the larger one)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     inputs = tuple(s for port in eq.inputs.values() for s in port)
     outputs = tuple(sp.sympify(e) for port in eq.outputs.values() for e in port)
     return list(_feedthrough_derivatives(inputs, outputs, tuple(columns)))
@@ -72,6 +79,7 @@ def _feedthrough_derivatives(inputs: tuple, outputs: tuple, columns: tuple[int, 
     # kept by the expressions themselves: every diagram a process builds with the same block
     # equations (a test suite's or a sweep's variants) differentiates them once; sympy's answer
     # for the same expressions is the same, so the generated code is too
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     jacobian = symbolic_jacobian(sp.Matrix(list(outputs)), [inputs[c] for c in columns])
     return tuple(sp.sympify(e).replace(sp.Heaviside, lambda a, *h: sp.Piecewise((1, a > 0), (0, True)))
                  for e in jacobian)
@@ -123,6 +131,7 @@ class Equations:
 def element_symbols(name: str, shape: tuple[int, ...]) -> np.ndarray:
     """Real symbols ``name_i`` / ``name_i_j`` (0-based) for the elements of an array parameter
     (identifiers, so that generated Python and C code order terms alike)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     out = np.empty(shape, dtype=object)
     for index in np.ndindex(*shape):
         out[index] = sp.Symbol("_".join([name, *map(str, index)]), real=True)
@@ -131,6 +140,7 @@ def element_symbols(name: str, shape: tuple[int, ...]) -> np.ndarray:
 
 def port_symbols(ports) -> dict[str, list[sp.Symbol]]:
     """Real symbols ``u_0``, ``u_1``, ... for each port's elements."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     return {p.name: list(sp.symbols(f"{p.name}_0:{p.size}", real=True)) for p in ports}
 
 
@@ -180,6 +190,7 @@ def equations_of(block: Block) -> Equations | None:
 def check_equations(block: Block, eq: Equations) -> None:
     """Every port and state of ``block`` has its symbols/expressions in ``eq``, of its size;
     derivatives for continuous states, and every symbol used is declared in ``eq``."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     who = f"block '{block.name}' ({type(block).__name__})"
     for what, ports, given in (("input", block.input_ports(), eq.inputs), ("output", block.output_ports(), eq.outputs)):
         names = [p.name for p in ports]
@@ -211,6 +222,10 @@ def check_equations(block: Block, eq: Equations) -> None:
                              f"{[m.start for m in eq.modes]}")
     if eq.resets is not None and len(eq.resets) != n:
         raise EquationsError(f"{who}: {n} states but {len(eq.resets)} resets")
+    declared = block.declared_feedthrough() if isinstance(block, SymbolicBlock) else None
+    if declared is not None and declared != derived_feedthrough(block, eq):
+        raise EquationsError(f"{who}: declared_feedthrough() {declared} differs from its equations' "
+                             f"{derived_feedthrough(block, eq)}")
     known = set(eq.arguments())
     for expr in (*(e for port in eq.outputs.values() for e in port), *eq.derivatives, *(eq.updates or ()),
                  *(g for g, _ in eq.guards), *eq.indicators, *(m.update for m in eq.modes), *(eq.resets or ())):
@@ -225,6 +240,7 @@ def rates_with_outputs(block: Block, eq: Equations) -> bool:
     computes its rates together with its outputs, one cse over both, instead of evaluating its
     equations a second time at the update: where the rates read no input its outputs do not
     read (so every input they read is computed before the block's outputs are)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     if block.sample_time.kind not in ("discrete", "fixed_in_minor_step") or not eq.states \
             or eq.updates is not None or not eq.derivatives:
         return False
@@ -238,6 +254,7 @@ def rates_with_outputs(block: Block, eq: Equations) -> bool:
 
 def derived_feedthrough(block: Block, eq: Equations) -> dict[str, tuple[str, ...]]:
     """Output port -> the input ports whose symbols its expressions contain."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     out = {}
     for name, exprs in eq.outputs.items():
         used = set().union(*(sp.sympify(e).free_symbols for e in exprs)) if exprs else set()
@@ -257,8 +274,27 @@ class SymbolicBlock(Block):
     def symbolic(self) -> Equations:
         return equations_of(self)
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]] | None:
+        """The feedthrough said without building the equations, so that loading and checking a
+        diagram and a cached compiled run need no sympy; None (the default): derived from them.
+        Where a block says it, ``check_equations`` holds it to the derived one (the same dict)."""
+        return None
+
+    def none_on_any(self) -> dict[str, tuple[str, ...]]:
+        """A ``declared_feedthrough``: no output depends directly on an input (a source, a state)."""
+        return {p.name: () for p in self.output_ports()}
+
+    def all_on_all(self) -> dict[str, tuple[str, ...]]:
+        """A ``declared_feedthrough``: every output depends directly on every input."""
+        inputs = tuple(p.name for p in self.input_ports())
+        return {p.name: inputs for p in self.output_ports()}
+
     def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        """Derived from the expressions: an output depends directly on the inputs it contains."""
+        """Declared (``declared_feedthrough``), else derived from the expressions: an output
+        depends directly on the inputs it contains."""
+        declared = self.declared_feedthrough()
+        if declared is not None:
+            return declared
         if self.width is None and self.inherits_width:  # not wired yet: elementwise, so width 1 tells
             probe = copy.copy(self)
             probe.__dict__ = {k: v for k, v in self.__dict__.items() if k not in _DERIVED}
@@ -274,6 +310,7 @@ class SymbolicBlock(Block):
         return cached[1]
 
     def _compile_numeric(self, eq: Equations):
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         args = eq.arguments()
         flat_outputs = [e for port in eq.outputs.values() for e in port]
 
@@ -296,6 +333,7 @@ class SymbolicBlock(Block):
     def _jacobian_functions(self):
         """Exact Jacobians of the symbolic equations (sgn' = 0 away from 0, as a linearisation
         of dry friction at a nonzero velocity has it)."""
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         eq = self.symbolic
         u = [s for port in eq.inputs.values() for s in port]
         y = sp.Matrix([e for port in eq.outputs.values() for e in port])
@@ -312,6 +350,7 @@ class SymbolicBlock(Block):
         """dy/du at (t, x, u) (outputs stacked by the ``columns`` of the inputs stacked, all by
         default), row-major, exact (``feedthrough_derivatives``); an algebraic loop's Newton
         matrix is made of these (``cosim.engines.loops``)."""
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         if columns is None:
             columns = tuple(range(sum(len(p) for p in self.symbolic.inputs.values())))
         cache = self.__dict__.setdefault("_feedthrough_functions", {})
@@ -325,6 +364,7 @@ class SymbolicBlock(Block):
     def feedthrough_open(self, t, x, u, columns: tuple[int, ...]) -> bool:
         """Whether no output depends on the ``columns`` of the inputs in the modes the block is in
         (every entry of dy/du there structurally zero): a loop torn at them is open here."""
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         cache = self.__dict__.setdefault("_feedthrough_functions", {})
         key = ("open", columns)
         function = cache.get(key)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import sympy as sp
 
 from blocks.base import Port, State
 from blocks.parameters import Parameter, ParameterError
@@ -98,6 +97,10 @@ class TwoLinkPlanarArm(SymbolicBlock):
             Port("lam", 2, "N", "task-space force on the end point [F_tau, F_n]", default=(0.0, 0.0)),
         )
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        # only the free acceleration reads the torques (the states carry the rest)
+        return {p.name: ("u",) if p.name == "ddc_free" else () for p in self.output_ports()}
+
     def output_ports(self) -> tuple[Port, ...]:
         return (
             Port("q", 2, "rad", "joint angles (q2 absolute)"),
@@ -116,6 +119,7 @@ class TwoLinkPlanarArm(SymbolicBlock):
         )
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         t = sp.Symbol("t", real=True)
         q1, q2, dq1, dq2 = sp.symbols("q1 q2 dq1 dq2", real=True)
         u1, u2, lam_t, lam_n = sp.symbols("u1 u2 lam_t lam_n", real=True)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import sympy as sp
 
 from blocks.base import Port
 from blocks.parameters import Parameter
@@ -101,6 +100,13 @@ class FlexibleSurface(SymbolicBlock):
                    Port("mobility", 4, "m/(N.s2)", "the arm's d ddc / d lam, row-major", follows="dc", tear=True))
                   if self.params.stiction else ()))
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        p = self.params
+        holding = ("ddc_free", "mobility") if self.switches_at_events() and p.friction_width == 0 and p.stiction else ()
+        # unilateral without located events: the rate is 0 above the surface, so it reads c too
+        rate = ("c", "dc") if p.contact == "unilateral" and not self.switches_at_events() else ("dc",)
+        return {"lam": ("c", "dc", *holding), "F_n": ("c", "dc"), "dF_n": rate}
+
     def output_ports(self) -> tuple[Port, ...]:
         return (
             Port("lam", 2, "N", "task-space force on the end point [F_tau, F_n] (see force_on_arm)"),
@@ -109,6 +115,7 @@ class FlexibleSurface(SymbolicBlock):
         )
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         c_tau, c_n, dc_tau, dc_n = sp.symbols("c_tau c_n dc_tau dc_n", real=True)
         names = ("Ke", "mu", "height", "De", "friction_width", "stick_margin", "stick_relaxation", "reversal_velocity")
         p = {name: sp.Symbol(name, real=True) for name in names}

@@ -2,22 +2,27 @@
 
 from __future__ import annotations
 
-import numpy as np
-import sympy as sp
+from typing import TYPE_CHECKING
 
+import numpy as np
+
+import blocks.extrema as extrema  # its classes subclass sympy's: built on first use
 from blocks.base import Port, State
-from blocks.extrema import Maximum, Minimum
 from blocks.parameters import Parameter, ParameterError
 from blocks.robot.neural import draw_hidden_biases, draw_input_weights
 from blocks.robot.task_space import (
     CONTROLLER_INPUTS,
     control_law,
+    controller_feedthrough,
     controller_input_ports,
     controller_output_ports,
     singularity_guard,
     task_space_error,
 )
 from blocks.symbolic import Equations, SymbolicBlock, element_symbols
+
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
 
 __all__ = ["INPUT_SCALE", "NeuralForcePositionController"]
 
@@ -123,6 +128,9 @@ class NeuralForcePositionController(SymbolicBlock):
     def input_ports(self) -> tuple[Port, ...]:
         return controller_input_ports()
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return controller_feedthrough(self, rate_input=self.params.force_rate == "sensor")
+
     def output_ports(self) -> tuple[Port, ...]:
         return (*controller_output_ports(Port("U_nn", 2, "N", "neural compensation f_hat")),
                 Port("W_norm", 2, "1", "[|W_tau|, |W_n|]"))
@@ -142,6 +150,7 @@ class NeuralForcePositionController(SymbolicBlock):
         return derived
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         n = self._n
         p = {name: sp.Symbol(name, real=True) for name in (
             "Lambda_tau", "Lambda_n", "K_D_tau", "K_D_n", "k_tau", "k_n", "K_tau", "K_n", "Gamma_tau", "Gamma_n",
@@ -186,6 +195,7 @@ class NeuralForcePositionController(SymbolicBlock):
     def _adaptation(self, key: str, W: list[sp.Symbol], phi: list[sp.Expr], s: sp.Expr,
                     p: dict[str, sp.Symbol]) -> list[sp.Expr]:
         """dW of one network (``key`` W_tau or W_n) by the chosen damping of eq. (20)."""
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         direction = key.removeprefix("W_")
         gamma = p[f"Gamma_{direction}"]
         law = self.params.adaptation
@@ -203,7 +213,7 @@ class NeuralForcePositionController(SymbolicBlock):
         eps = p.setdefault("projection_band", sp.Symbol("projection_band", real=True))
         update = [gamma * f * s for f in phi]
         norm2 = sum(w * w for w in W)
-        share = Maximum(0, Minimum(1, ((1 + eps) * norm2 - bound**2) / (eps * bound**2)))
+        share = extrema.Maximum(0, extrema.Minimum(1, ((1 + eps) * norm2 - bound**2) / (eps * bound**2)))
         inner = bound**2 / (1 + eps)  # norm2 where share starts to rise: the division is safe
-        radial = share * Maximum(0, sum(w * d for w, d in zip(W, update))) / Maximum(norm2, inner)
+        radial = share * extrema.Maximum(0, sum(w * d for w, d in zip(W, update))) / extrema.Maximum(norm2, inner)
         return [d - radial * w for w, d in zip(W, update)]

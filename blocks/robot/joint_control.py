@@ -3,8 +3,6 @@ controller with gravity compensation for TwoLinkPlanarArm."""
 
 from __future__ import annotations
 
-import sympy as sp
-
 from blocks.base import Port
 from blocks.parameters import Parameter
 from blocks.symbolic import Equations, SymbolicBlock
@@ -25,10 +23,14 @@ class JointSineReference(SymbolicBlock):
         Parameter("frequency_hz", 0.2, unit="Hz", minimum=0.0, description="frequency"),
     )
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.none_on_any()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("q_d", 2, "rad", "desired joint angles"), Port("dq_d", 2, "rad/s", "their rates"))
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         t = sp.Symbol("t", real=True)
         p = {p.name: sp.Symbol(p.name, real=True) for p in self.parameters}
         w = 2 * sp.pi * p["frequency_hz"]
@@ -55,10 +57,14 @@ class JointPDGravityController(SymbolicBlock):
     def input_ports(self) -> tuple[Port, ...]:
         return (Port("q", 2, "rad"), Port("dq", 2, "rad/s"), Port("q_d", 2, "rad"), Port("dq_d", 2, "rad/s"))
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.all_on_all()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (Port("u", 2, "N.m", "joint torques"),)
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         q1, q2, dq1, dq2, r1, r2, dr1, dr2 = sp.symbols("q1 q2 dq1 dq2 r1 r2 dr1 dr2", real=True)
         p = {p.name: sp.Symbol(p.name, real=True) for p in self.parameters}
         gravity = [p["a8"] * sp.cos(q1), p["a9"] * sp.cos(q2)]

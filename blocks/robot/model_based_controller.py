@@ -3,8 +3,6 @@ networks, the upper bound of what they can learn."""
 
 from __future__ import annotations
 
-import sympy as sp
-
 from blocks.base import Port
 from blocks.parameters import Parameter
 from blocks.robot.arm import TABLE_1
@@ -12,6 +10,7 @@ from blocks.robot.controller import NeuralForcePositionController
 from blocks.robot.task_space import (
     CONTROLLER_INPUTS,
     control_law,
+    controller_feedthrough,
     controller_input_ports,
     controller_output_ports,
     singularity_guard,
@@ -56,10 +55,14 @@ class ModelBasedForcePositionController(SymbolicBlock):
     def input_ports(self) -> tuple[Port, ...]:
         return controller_input_ports()
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return controller_feedthrough(self, rate_input=True)
+
     def output_ports(self) -> tuple[Port, ...]:
         return controller_output_ports(Port("U_model", 2, "N", "model compensation f + Psi"))
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         names = ("Lambda_tau", "Lambda_n", "K_D_tau", "K_D_n", "K_tau", "K_n", "boundary_width", "l1", "l2",
                  "singularity_threshold", *(f"a{i}" for i in range(1, 10)), "xi", "Ke", "friction_width")
         p = {name: sp.Symbol(name, real=True) for name in names}

@@ -2,23 +2,28 @@
 
 from __future__ import annotations
 
-import sympy as sp
-from sympy.codegen.cfunctions import log1p
+from typing import TYPE_CHECKING
 
 from blocks.base import Port
 from blocks.parameters import Parameter, ParameterError
 from blocks.symbolic import Equations, SymbolicBlock, element_symbols
+
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
 
 __all__ = ["SigmoidForceProfile", "SigmoidMotionProfile"]
 
 
 def _sigmoid(z: sp.Expr) -> sp.Expr:
     """S(z) = 1 / (1 + exp(-z)) = (1 + tanh(z / 2)) / 2: no overflow, no branch."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     return (1 + sp.tanh(z / 2)) / 2
 
 
 def _log_sigmoid(z: sp.Expr) -> sp.Expr:
     """ln S(z) = -softplus(-z) = -(max(-z, 0) + log1p(exp(-|z|))): exact for large |z|."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
+    from sympy.codegen.cfunctions import log1p  # lazy: as the line above
     return -(sp.Max(-z, 0) + log1p(sp.exp(-sp.Abs(z))))
 
 
@@ -51,6 +56,9 @@ class SigmoidMotionProfile(SymbolicBlock):
     def setup(self) -> None:
         self._segments = _rows(self.params.segments, 4, "segments")
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.none_on_any()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (
             Port("c_d", 1, "m", "desired tangential position"),
@@ -59,6 +67,7 @@ class SigmoidMotionProfile(SymbolicBlock):
         )
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         t = sp.Symbol("t", real=True)
         p = {name: sp.Symbol(name, real=True) for name in ("c0", "v_max", "w")}
         times = element_symbols("segments", (len(self._segments), 4))
@@ -100,6 +109,9 @@ class SigmoidForceProfile(SymbolicBlock):
     def setup(self) -> None:
         self._windows = _rows(self.params.windows, 2, "windows")
 
+    def declared_feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.none_on_any()
+
     def output_ports(self) -> tuple[Port, ...]:
         return (
             Port("F_d", 1, "N", "desired normal force"),
@@ -108,6 +120,7 @@ class SigmoidForceProfile(SymbolicBlock):
         )
 
     def equations(self) -> Equations:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         t = sp.Symbol("t", real=True)
         p = {name: sp.Symbol(name, real=True) for name in ("F_max", "w")}
         times = element_symbols("windows", (len(self._windows), 2))

@@ -6,15 +6,17 @@ in task coordinates (eqs. (4)-(5) in the closed forms (26)-(33)) for a controlle
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import sympy as sp
+from typing import TYPE_CHECKING
 
 from blocks.base import Port
 from blocks.symbolic import smooth_sign
 
-__all__ = ["CONTROLLER_INPUTS", "TaskSpaceError", "TaskSpaceModel", "control_law", "controller_input_ports",
-           "controller_output_ports", "joint_torques", "robust_term", "singularity_guard", "task_space_error",
-           "task_space_model"]
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
+
+__all__ = ["CONTROLLER_INPUTS", "TaskSpaceError", "TaskSpaceModel", "control_law", "controller_feedthrough",
+           "controller_input_ports", "controller_output_ports", "joint_torques", "robust_term", "singularity_guard",
+           "task_space_error", "task_space_model"]
 
 #: (name, size, unit, description) of the inputs both controllers read
 CONTROLLER_INPUTS = (
@@ -60,6 +62,24 @@ class TaskSpaceError:
     dv: list[sp.Expr]
 
 
+def controller_feedthrough(block, rate_input: bool = True) -> dict[str, tuple[str, ...]]:
+    """The inputs each output of a task-space controller (``controller_output_ports``) reads
+    directly, in input order, said without its equations (``SymbolicBlock.declared_feedthrough``):
+    the sliding variable s and the terms made of it read the tracking signals; the compensation
+    also q, dq and the desired accelerations; U and u everything. ``rate_input``: s reads the dF_n
+    input (false: a controller that differentiates F_n itself)."""
+    inputs = [p.name for p in block.input_ports()]
+    tracking = {"c", "dc", "F_n", "dF_n", "c_d", "dc_d", "F_d", "dF_d"}
+    reads = {"u": set(inputs), "U": set(inputs), "U_pd": tracking, "U_robust": tracking, "s": tracking,
+             "U_lambda": {"lam"}, "e": {"c", "F_n", "c_d", "F_d"}, "singularity_margin": {"q"}, "W_norm": set()}
+    compensation = set(inputs) - {"lam"}
+    out = {}
+    for port in block.output_ports():
+        used = reads.get(port.name, compensation) - (set() if rate_input else {"dF_n"})
+        out[port.name] = tuple(name for name in inputs if name in used)
+    return out
+
+
 def task_space_error(inputs: dict[str, list[sp.Symbol]], Lambda: tuple[sp.Expr, sp.Expr],
                      dF_n: sp.Expr) -> TaskSpaceError:
     """The errors of eqs. (10)-(12), (37) from the controller's input symbols; ``dF_n`` is the
@@ -76,6 +96,7 @@ def task_space_error(inputs: dict[str, list[sp.Symbol]], Lambda: tuple[sp.Expr, 
 
 def robust_term(s: list[sp.Expr], gains: tuple[sp.Expr, sp.Expr], law: str, width: sp.Expr) -> list[sp.Expr]:
     """r of eq. (38): -K sgn(s) (``sign``), or -K sat(s / width) (``boundary_layer``)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     if law == "boundary_layer":
         return [-gains[i] * sp.Max(-1, sp.Min(1, s[i] / width)) for i in range(2)]
     return [-gains[i] * sp.sign(s[i]) for i in range(2)]  # eq. (38)
@@ -85,6 +106,7 @@ def control_law(inputs: dict[str, list[sp.Symbol]], error: TaskSpaceError, compe
                 p: dict[str, sp.Symbol], robust: str) -> dict[str, list[sp.Expr]]:
     """U = K_D s + compensation - lam - r (eq. (15)), u = J^T U, and their parts, by the names of
     ``controller_output_ports``; ``compensation`` is (port name, its two expressions)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     name, f = compensation
     s, lam, (q1, q2) = error.s, inputs["lam"], inputs["q"]
     r = robust_term(s, (p["K_tau"], p["K_n"]), robust, p["boundary_width"])
@@ -99,12 +121,14 @@ def control_law(inputs: dict[str, list[sp.Symbol]], error: TaskSpaceError, compe
 
 def singularity_guard(q: list[sp.Symbol], threshold: sp.Expr) -> list[tuple[sp.Expr, str]]:
     """Stop where J(q) is nearly singular: |sin(q2 - q1)| < threshold."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     q1, q2 = q
     return [(sp.Abs(sp.sin(q2 - q1)) - threshold, "near the kinematic singularity")]
 
 
 def joint_torques(q: list[sp.Symbol], U: list[sp.Expr], l1: sp.Expr, l2: sp.Expr) -> list[sp.Expr]:
     """u = J(q)^T U (U = J^-T u, eq. (5))."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     q1, q2 = q
     return [-l1 * sp.sin(q1) * U[0] + l1 * sp.cos(q1) * U[1],
             -l2 * sp.sin(q2) * U[0] + l2 * sp.cos(q2) * U[1]]
@@ -127,6 +151,7 @@ def task_space_model(q: list[sp.Symbol], dq: list[sp.Symbol], a: list[sp.Expr], 
     -sin(q1 + q2) cos(q2 - q1) / (l1 l2) (printed with a factor 2), and B is J^-T (F(dq) + G(q))
     (printed with a6 cos(q1), a7 cos(q2) for a6 sgn(dq1) + a8 cos(q1), a7 sgn(dq2) + a9 cos(q2)).
     ``a`` is [a1, ..., a9]; sgn(dq) is tanh(dq / friction_width) for a width > 0."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     q1, q2 = q
     d1, d2 = dq
     a1, a2, a3, a4, a5, a6, a7, a8, a9 = a

@@ -14,9 +14,6 @@ import io
 from dataclasses import dataclass
 from pathlib import Path
 
-from grandalf.graphs import Edge, Graph, Vertex
-from grandalf.layouts import SugiyamaLayout
-
 from blocks.base import Block
 from cosim.analysis.plotting import pyplot
 from cosim.core.diagram import BlockDiagram
@@ -123,6 +120,8 @@ def _feedback(diagram: BlockDiagram) -> set[tuple[str, str]]:
 
 def _layout(diagram: BlockDiagram, boxes: dict[str, _Box], back: set[tuple[str, str]]) -> None:
     """Centres of the boxes, left to right (grandalf lays out top to bottom: axes swapped)."""
+    from grandalf.graphs import Edge, Graph, Vertex  # lazy: grandalf only where a diagram is drawn
+    from grandalf.layouts import SugiyamaLayout  # lazy: grandalf only where a diagram is drawn
 
     class View:
         def __init__(self, box: _Box) -> None:

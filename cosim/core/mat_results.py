@@ -18,7 +18,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import scipy.io
 
 __all__ = ["MatResults", "read_mat", "write_mat"]
 
@@ -43,6 +42,7 @@ def write_mat(path: str | Path, time: np.ndarray, columns: list[str], data: np.n
               descriptions: list[str], constants: dict[str, tuple[float, str]] | None = None) -> None:
     """``data`` (samples x columns) against ``time`` [s]; ``constants``: name -> (value,
     description) of values that do not change over the run (the parameters)."""
+    import scipy.io  # lazy: scipy.io (0.3 s) only where a .mat file is written or read
     constants = constants or {}
     time = np.asarray(time, dtype=float)
     data = np.asarray(data, dtype=float).reshape(len(time), len(columns))
@@ -77,6 +77,7 @@ class MatResults:
 
 def read_mat(path: str | Path) -> MatResults:
     """Read a Dymola/OpenModelica result file (ours or another tool's)."""
+    import scipy.io  # lazy: scipy.io (0.3 s) only where a .mat file is written or read
     matrices = scipy.io.loadmat(str(path), chars_as_strings=False)
     missing = [k for k in ("name", "dataInfo", "data_2") if k not in matrices]
     if missing:

@@ -13,15 +13,13 @@ from __future__ import annotations
 import io
 import re
 from pathlib import Path
-
-from ruamel.yaml import YAML
-from ruamel.yaml.comments import CommentedMap, CommentedSeq
-from ruamel.yaml.error import MarkedYAMLError, YAMLError
-from ruamel.yaml.scalarfloat import ScalarFloat
-from ruamel.yaml.scalarstring import DoubleQuotedScalarString
+from typing import TYPE_CHECKING
 
 from cosim.errors import DiagramError
 from cosim.load.spelling import quote_old_spellings
+
+if TYPE_CHECKING:  # annotations only
+    from ruamel.yaml import YAML
 
 __all__ = ["format_file", "format_text"]
 
@@ -32,6 +30,7 @@ _SEXAGESIMAL = re.compile(r"^[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?$")
 
 
 def _round_trip() -> YAML:
+    from ruamel.yaml import YAML  # lazy: ruamel.yaml (0.1 s) only where a diagram is formatted
     yaml = YAML(typ="rt")  # YAML 1.2, comments and order kept, safe: no Python tags
     yaml.preserve_quotes = True
     yaml.width = 4096  # never re-wrap a line
@@ -41,6 +40,12 @@ def _round_trip() -> YAML:
 
 def _portable(value):
     """``value`` with the scalars YAML 1.1 and 1.2 readers read differently made unambiguous."""
+    from ruamel.yaml.comments import (  # lazy: ruamel.yaml (0.1 s) only where a diagram is formatted
+        CommentedMap,
+        CommentedSeq,
+    )
+    from ruamel.yaml.scalarfloat import ScalarFloat  # lazy: ruamel.yaml (0.1 s) only where a diagram is formatted
+    from ruamel.yaml.scalarstring import DoubleQuotedScalarString  # lazy: as the line above
     if isinstance(value, CommentedMap):
         for key in list(value):
             item = _portable(value[key])
@@ -64,6 +69,10 @@ def _portable(value):
 
 def format_text(text: str, source: str = "<string>") -> str:
     """The canonical standard spelling of the YAML ``text`` (a diagram or a sweep file)."""
+    from ruamel.yaml.error import (  # lazy: ruamel.yaml (0.1 s) only where a diagram is formatted
+        MarkedYAMLError,
+        YAMLError,
+    )
     yaml = _round_trip()
     try:
         data = yaml.load(quote_old_spellings(text))

@@ -4,14 +4,15 @@
 from __future__ import annotations
 
 import difflib
-from typing import Any
-
-import jsonschema
+from typing import TYPE_CHECKING, Any
 
 from cosim.core.result import RESULT_FILES
 from cosim.core.settings import LOOP_SOLVERS, SOLVERS
 from cosim.errors import DiagramError
 from cosim.load.yaml_source import Locations
+
+if TYPE_CHECKING:  # annotations only
+    import jsonschema
 
 __all__ = ["IDENTIFIER", "LOOP_SOLVERS", "RESERVED_NAMES", "SOLVERS", "diagram_schema", "validate_structure"]
 
@@ -185,6 +186,7 @@ def _params_rule(name: str, cls: type) -> dict[str, Any]:
 
 def validate_structure(data: Any, where: Locations) -> None:
     """Check the document's shape; raise DiagramError at the first offending position."""
+    import jsonschema  # lazy: jsonschema (0.1 s) only where a document is validated
     validator = jsonschema.Draft202012Validator(diagram_schema())
     errors = list(validator.iter_errors(data))
     if not errors:

@@ -6,10 +6,12 @@ from __future__ import annotations
 
 from functools import cache
 from pathlib import Path
-
-from lxml import etree
+from typing import TYPE_CHECKING
 
 from cosim.ssp.archive import SspError
+
+if TYPE_CHECKING:  # annotations only
+    from lxml import etree
 
 __all__ = ["NS", "parse_document", "schema_errors", "validate_document"]
 
@@ -33,17 +35,20 @@ _ROOTS = {  # root element -> schema file
 
 @cache
 def _schema(version: str, filename: str) -> etree.XMLSchema:
+    from lxml import etree  # lazy: lxml only where an SSP is written or read
     return etree.XMLSchema(etree.parse(str(_SCHEMAS / version / filename)))
 
 
 def _parser() -> etree.XMLParser:
     # no DTDs, no entities, no network: a document cannot make us read anything else
+    from lxml import etree  # lazy: lxml only where an SSP is written or read
     return etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False,
                            remove_comments=True)
 
 
 def parse_document(path: Path, label: str) -> etree._Element:
     """The root element of the XML file ``path`` (``label`` names it in errors)."""
+    from lxml import etree  # lazy: lxml only where an SSP is written or read
     try:
         return etree.parse(str(path), _parser()).getroot()
     except etree.XMLSyntaxError as exc:
@@ -60,6 +65,7 @@ def _version(root: etree._Element) -> str:
 
 def schema_errors(root: etree._Element, label: str) -> list[str]:
     """What the SSP schema for ``root``'s kind and version says is wrong, as ``file:line: text``."""
+    from lxml import etree  # lazy: lxml only where an SSP is written or read
     schema_file = _ROOTS.get(root.tag)
     if schema_file is None:
         return [f"{label}:{root.sourceline}: root element {etree.QName(root).localname} "

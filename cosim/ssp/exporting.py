@@ -12,8 +12,7 @@ import re
 import tempfile
 import zipfile
 from pathlib import Path
-
-from lxml import etree
+from typing import TYPE_CHECKING
 
 from cosim.core.diagram import BlockDiagram
 from cosim.core.units import UnitError, parse_unit
@@ -26,6 +25,9 @@ from fmu.importing.archive import ZippedFmu
 from fmu.importing.block import FmuBlock
 from fmu.importing.interface import _INTEGER_TYPES, FmuInterface, read_interface
 
+if TYPE_CHECKING:  # annotations only
+    from lxml import etree
+
 __all__ = ["export_ssp"]
 
 COSIM_NS = "https://github.com/robot-cosim/ssp"  # our annotation (the step and solver of the diagram)
@@ -37,6 +39,7 @@ IMPLEMENTATIONS = {"any": "any", "me": "ModelExchange", "cs": "CoSimulation"}
 
 
 def _e(prefix: str, local: str, parent: etree._Element, **attributes: str) -> etree._Element:
+    from lxml import etree  # lazy: lxml only where an SSP is written or read
     element = etree.SubElement(parent, f"{{{NS.get(prefix, prefix)}}}{local}")
     for key, value in attributes.items():
         element.set(key, value)
@@ -122,6 +125,7 @@ def _units(components: list[_Component]) -> dict[str, tuple[float, tuple[int, ..
 
 def _ssd(diagram: BlockDiagram, components: list[_Component], version: str,
          oms_max_step: float | None) -> etree._Element:
+    from lxml import etree  # lazy: lxml only where an SSP is written or read
     root = etree.Element(f"{{{NS['ssd']}}}SystemStructureDescription",
                          nsmap={"ssd": NS["ssd"], "ssc": NS["ssc"], "ssv": NS["ssv"], "cosim": COSIM_NS,
                                 "osp": OSP_NS, "oms": OMS_NS})
@@ -210,6 +214,7 @@ def _oms_system_annotation(system: etree._Element, components: list[_Component],
 
 
 def _ssv(components: list[_Component], version: str) -> etree._Element:
+    from lxml import etree  # lazy: lxml only where an SSP is written or read
     root = etree.Element(f"{{{NS['ssv']}}}ParameterSet", nsmap={"ssv": NS["ssv"]})
     root.set("version", version)
     root.set("name", "parameters")
@@ -247,6 +252,7 @@ def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[st
     ``oms_max_step`` [s]: the maximum step OMSimulator's annotation gives a model-exchange
     system, which is also the step at which OMSimulator passes values between FMUs (default a
     tenth of the diagram's step). Raises SspError naming the block that cannot be exported."""
+    from lxml import etree  # lazy: lxml only where an SSP is written or read
     if oms_max_step is not None and not (oms_max_step > 0 and math.isfinite(oms_max_step)):
         raise SspError(f"oms_max_step={oms_max_step}: expected a step > 0 [s]")
     if implementation is not None and implementation not in IMPLEMENTATIONS:

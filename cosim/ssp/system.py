@@ -10,12 +10,13 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
-
-from lxml import etree
+from typing import TYPE_CHECKING, Any
 
 from cosim.ssp.archive import DEFAULT_SSD, SspArchive, SspError
 from cosim.ssp.documents import NS, parse_document, validate_document
+
+if TYPE_CHECKING:  # annotations only
+    from lxml import etree
 
 __all__ = ["Component", "Link", "Quantity", "SystemStructure", "read_system"]
 
@@ -94,6 +95,7 @@ def _q(prefix: str, name: str) -> str:
 
 
 def _local(element: etree._Element) -> str:
+    from lxml import etree  # lazy: lxml only where an SSP is written or read
     return etree.QName(element).localname
 
 
@@ -174,6 +176,7 @@ class _Reader:
         return values
 
     def _connectors(self, element: etree._Element) -> dict[str, Connector]:
+        from lxml import etree  # lazy: lxml only where an SSP is written or read
         found = {}
         for c in element.iterfind("ssd:Connectors/ssd:Connector", NS):
             typed = next((t for t in c if etree.QName(t).namespace == NS["ssc"]), None)
@@ -350,6 +353,7 @@ class _Reader:
         return root, label
 
     def _values(self, parameter_set: etree._Element, label: str) -> dict[str, tuple[Any, str]]:
+        from lxml import etree  # lazy: lxml only where an SSP is written or read
         values = {}
         for p in parameter_set.iterfind("ssv:Parameters/ssv:Parameter", NS):
             typed = next((t for t in p if etree.QName(t).namespace == NS["ssv"]), None)

@@ -13,8 +13,7 @@ import collections
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import sympy as sp
+from typing import TYPE_CHECKING
 
 from blocks.symbolic import equations_of, parameter_value
 from cosim.core.diagram import BlockDiagram
@@ -26,6 +25,9 @@ from fmu.exporting.loops import Tear, loop_defines, torn_inputs
 from fmu.exporting.program import Links, c_assignments, c_names, model_check_c
 from fmu.exporting.sampled import refuse_model_exchange, sampled_period, sampled_spec
 from fmu.exporting.time_events import TimeModes, is_timed_source, time_event_code
+
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
 
 __all__ = ["ExportError", "export_fmu", "fmu_ports", "plant_spec"]
 
@@ -89,6 +91,7 @@ def fmu_ports(diagram: BlockDiagram, names: list[str]) -> dict[tuple[str, str], 
 
 
 def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     selected = [n for n in diagram.order if n in names]
     for name in names:
         if name not in diagram.blocks:
@@ -274,6 +277,7 @@ static int unit_apply_{b}(ModelInstance *M, const double *mn) {{
 def plant_spec(diagram: BlockDiagram, names: list[str], model_name: str | None = None,
                solver_step: float | None = None) -> FmuSpec:
     """The FmuSpec of the selected blocks (see the module docstring)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     c = _compose(diagram, names)
     if c.period is not None:
         return sampled_spec(c, diagram, names, model_name or f"{diagram.name}_{'_'.join(names)}")

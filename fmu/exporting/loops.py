@@ -13,12 +13,14 @@ with dx/dk = (I - dg/dx)^-1 dg/dk (``tear_jacobian``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import sympy as sp
+from typing import TYPE_CHECKING
 
 from cosim.core.diagram import BlockDiagram, Connection
 from cosim.core.schedule import ScheduleError, schedule
 from cosim.errors import CosimError
+
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
 
 __all__ = ["Tear", "loop_defines", "torn_inputs"]
 

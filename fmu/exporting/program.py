@@ -13,21 +13,24 @@ expressions was, and linear in the number of links.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Sequence
-
-import sympy as sp
-from sympy.printing.c import C99CodePrinter
+from typing import TYPE_CHECKING
 
 from cosim.errors import CosimError
 
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
+
 __all__ = ["Links", "c_assignments", "c_names", "c_string", "model_check_c"]
 
-Definition = tuple[sp.Symbol, sp.Expr]
+Definition = tuple  # (sp.Symbol, sp.Expr)
 
 
 def _in_order(definitions: Sequence[Definition], roots: Iterable[sp.Expr], what: str) -> list[Definition]:
     """The definitions the roots need (transitively), each after the ones it uses; a cycle among
     them is an algebraic loop (``what`` says where, for the error)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     by_symbol = dict(definitions)
     rank = {s: k for k, (s, _) in enumerate(definitions)}
     done: set[sp.Symbol] = set()
@@ -57,8 +60,12 @@ def _in_order(definitions: Sequence[Definition], roots: Iterable[sp.Expr], what:
     return order
 
 
-# one printer: building one per statement costs more than printing
-_PRINTER = C99CodePrinter({"user_functions": {"_Weighted": "cr_weighted"}})
+@functools.cache
+def _printer():
+    """One printer: building one per statement costs more than printing."""
+    from sympy.printing.c import C99CodePrinter  # lazy: sympy (0.4-0.8 s) only where code is generated
+
+    return C99CodePrinter({"user_functions": {"_Weighted": "cr_weighted"}})
 
 
 def c_assignments(targets: list[str], exprs: list[sp.Expr], names: dict[sp.Symbol, sp.Expr],
@@ -67,6 +74,7 @@ def c_assignments(targets: list[str], exprs: list[sp.Expr], names: dict[sp.Symbo
     first, the ``definitions`` (symbol, expression) the expressions use, as local constants in
     evaluation order; ``share``: common subexpressions shared as local constants too (not needed
     where the definitions are single operations already); ``empty`` stands in for no statement."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     exprs = [sp.sympify(e) for e in exprs]
     needed = _in_order(definitions, exprs, "C code")
     locals_ = {s: sp.Symbol(f"lk{k}") for k, (s, _) in enumerate(needed)}
@@ -76,13 +84,14 @@ def c_assignments(targets: list[str], exprs: list[sp.Expr], names: dict[sp.Symbo
     # the shared subexpressions and the locals, each after what it uses
     statements = list(common) + [(locals_[s], e) for (s, _), e in zip(needed, reduced)]
     ordered = _in_order(statements, [s for s, _ in statements], "C code")
-    lines = [f"    const double {s} = {_PRINTER.doprint(e)};" for s, e in ordered]
-    lines += [f"    {target} = {_PRINTER.doprint(e)};" for target, e in zip(targets, reduced[len(needed):])]
+    lines = [f"    const double {s} = {_printer().doprint(e)};" for s, e in ordered]
+    lines += [f"    {target} = {_printer().doprint(e)};" for target, e in zip(targets, reduced[len(needed):])]
     return "\n".join(lines) if lines else empty
 
 
 def _smooth_part(derivative: sp.Expr) -> sp.Expr:
     """sgn' = 0, as ``blocks.symbolic.symbolic_jacobian`` (dry friction linearised away from zero velocity)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     return derivative.replace(sp.DiracDelta, lambda *args: sp.S.Zero)
 
 
@@ -93,17 +102,23 @@ def _product(weight: sp.Expr, partial: sp.Expr) -> sp.Expr:
     0 there and must stay 0, as 0 * inf would not."""
     if weight.is_Number or partial.is_Number:
         return weight * partial
-    return _Weighted(weight, partial)
+    return _weighted_class()(weight, partial)
 
 
-class _Weighted(sp.Function):
-    """w * p that is 0 where w is 0 (``_product``; C: ``cr_weighted`` in c/runtime_common.c)."""
+@functools.cache
+def _weighted_class() -> type:
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where code is generated
 
-    @classmethod
-    def eval(cls, weight, partial):  # numbers (a check, sympy's own evaluation): the product, 0 where w is
-        if weight.is_Number and partial.is_Number:
-            return sp.S.Zero if weight == 0 else weight * partial
-        return None
+    class _Weighted(sp.Function):
+        """w * p that is 0 where w is 0 (``_product``; C: ``cr_weighted`` in c/runtime_common.c)."""
+
+        @classmethod
+        def eval(cls, weight, partial):  # numbers (a check, sympy's own evaluation): the product, 0 where w is
+            if weight.is_Number and partial.is_Number:
+                return sp.S.Zero if weight == 0 else weight * partial
+            return None
+
+    return _Weighted
 
 
 class _Tape:
@@ -112,6 +127,7 @@ class _Tape:
     tree once per variable, this differentiates each small operation once."""
 
     def __init__(self) -> None:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         self.nodes: list[Definition] = []
         self.adjoints: list[Definition] = []
         self._node_of: dict[sp.Expr, sp.Symbol] = {}
@@ -122,6 +138,7 @@ class _Tape:
 
     def record(self, expr: sp.Expr) -> sp.Expr:
         """``expr`` as an atom or a node symbol (recording what it needs)."""
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         if expr.is_Atom:
             return expr
         if expr in self._node_of:
@@ -145,6 +162,7 @@ class _Tape:
 
     def gradient(self, expr: sp.Expr, wrt: set[sp.Symbol]) -> dict[sp.Symbol, sp.Expr]:
         """d expr / d s for the symbols s of ``wrt`` it depends on (non-zero ones)."""
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         top = self.record(expr)
         if top not in self._position:
             return {top: sp.S.One} if top in wrt else {}
@@ -192,6 +210,7 @@ class Links:
 
     def closure(self, expr: sp.Expr) -> frozenset[sp.Symbol]:
         """The free symbols of ``expr`` with every link replaced by what it depends on."""
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         out: set[sp.Symbol] = set()
         for s in sp.sympify(expr).free_symbols:
             out |= self._uses[s] if s in self._uses else {s}
@@ -201,6 +220,7 @@ class Links:
         """d rows / d knowns (row-major) through the links by the chain rule, sgn' = 0 as
         ``symbolic_jacobian``; and the definitions it uses: the links and, for each link, its
         derivative by each known it depends on (``d.<link>.<k>``)."""
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         column = {s: k for k, s in enumerate(knowns)}
         derivative: dict[sp.Symbol, dict[int, sp.Expr]] = {}  # link -> {known index: its symbol}
         extra: list[Definition] = []
@@ -234,6 +254,7 @@ class Links:
 
 def c_names(symbol_to_slot: dict[sp.Symbol, int]) -> dict[sp.Symbol, sp.Symbol]:
     """Each symbol's C lvalue: the instance's Real of that value reference."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     return {s: sp.Symbol(f"M->v.r[{slot}]") for s, slot in symbol_to_slot.items()}
 
 

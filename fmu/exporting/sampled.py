@@ -14,8 +14,6 @@ states, so no model-exchange interface: it is refused.
 
 from __future__ import annotations
 
-import sympy as sp
-
 from cosim.core.diagram import BlockDiagram
 from fmu.exporting.build import FmuSpec, FmuVariable, VariableTable
 from fmu.exporting.errors import ExportError
@@ -44,6 +42,7 @@ def sampled_period(diagram: BlockDiagram, names: list[str]) -> float | None:
 
 def sampled_spec(c, diagram: BlockDiagram, names: list[str], model_name: str) -> FmuSpec:
     """The FmuSpec of a composed selection of sampled blocks (``export._Composed`` with a period)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     period = c.period
     table = VariableTable()
     variables, slot, add = table.variables, table.slot, table.add

@@ -4,10 +4,13 @@ at its time event, and the FMU states the next one (``model_time_events`` for th
 
 from __future__ import annotations
 
-import sympy as sp
+from typing import TYPE_CHECKING
 
 from fmu.exporting.errors import ExportError
 from fmu.exporting.program import Links, c_assignments
+
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
 
 __all__ = ["TimeModes", "is_timed_source", "time_event_code"]
 
@@ -33,6 +36,7 @@ class TimeModes:
     def held(self, expr: sp.Expr) -> sp.Expr:
         """``expr`` with each relation of time replaced by its mode; ExportError where time
         enters otherwise (a ramp, a sine: those are continuous blocks)."""
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         for relation in sorted(expr.atoms(sp.core.relational.Relational), key=sp.default_sort_key):
             if self.time in relation.free_symbols:
                 expr = expr.xreplace({relation: sp.Gt(self._mode(relation), sp.Rational(1, 2))})
@@ -42,6 +46,7 @@ class TimeModes:
         return expr
 
     def _mode(self, relation: sp.Expr) -> sp.Symbol:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         for _, symbol, known in self.modes:
             if known == relation:
                 return symbol

@@ -6,9 +6,6 @@ import os
 from ctypes import byref
 from typing import Any
 
-from fmpy import fmi2, fmi3
-from fmpy.logging import addLoggerProxy
-
 from fmu.importing.logs import FmuLog, fmu_logging_on, route
 
 __all__ = ["new_instance"]
@@ -20,6 +17,8 @@ def new_instance(interface: Any, folder: str, identifier: str, instance_name: st
     ``folder``, and the FMI 2.0 callbacks to keep alive while it lives (None for 3.0). The
     working directory is as it was after, also where loading the binary fails (fmpy enters the
     binary's folder to load it and stays there when the load raises)."""
+    from fmpy import fmi2, fmi3  # lazy: fmpy only where an FMU is read or instantiated
+    from fmpy.logging import addLoggerProxy  # lazy: fmpy only where an FMU is read or instantiated
     cwd = os.getcwd()
     try:
         md = interface.description

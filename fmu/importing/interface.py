@@ -24,9 +24,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import fmpy
-from fmpy.model_description import read_model_description
-
 from blocks.base import ModelError
 from fmu.importing.archive import ExtractedFmu, FmuError, ZippedFmu
 
@@ -241,6 +238,8 @@ def _fmi_version(fmu: ExtractedFmu | ZippedFmu) -> str:
 
 def read_interface(fmu: ExtractedFmu | ZippedFmu) -> FmuInterface:
     """Read and check an FMU's model description (extracted, or read in place)."""
+    import fmpy  # lazy: fmpy only where an FMU is read or instantiated
+    from fmpy.model_description import read_model_description  # lazy: fmpy only where an FMU is read or instantiated
     path = fmu.path
     version = _fmi_version(fmu)
     if not (version.startswith("2.") or version.startswith("3.")):

@@ -7,17 +7,20 @@ term order as ``SymbolicBlock`` lambdifies them, so all engines round alike.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import sympy as sp
-from sympy.printing.c import C99CodePrinter
 
-from blocks.printing import PythonPrinter, square_as_product
+from blocks.printing import python_printer_class, square_as_product
 from blocks.symbolic import equations_of, feedthrough_derivatives, rates_with_outputs, structurally_zero
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import SignalLayout, signal_layout
 from cosim.engines.step import LoopPlan, StepPlan, Timing, held_signals, plan_step
+
+if TYPE_CHECKING:  # annotations only
+    import sympy as sp
 
 __all__ = ["BlockEvents", "CPrinter", "LoweredBlock", "NamedPythonPrinter", "always", "c_reference", "lower",
            "print_assignments", "print_branched"]
@@ -45,6 +48,7 @@ class Assignments:
 
     @classmethod
     def of(cls, exprs: list, first: int) -> Assignments:
+        import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
         if not exprs:
             return cls([], [], first)
         common, reduced = sp.cse(exprs, list=False)
@@ -339,22 +343,34 @@ def print_assignments(assignments: Assignments, printer_class: type, render: dic
     return lines + [assign.format(where(k), printer.doprint(expr)) for k, expr in enumerate(assignments.reduced)]
 
 
-class CPrinter(C99CodePrinter):
+@functools.cache
+def _c_printer_class() -> type:
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where code is generated
+    from sympy.printing.c import C99CodePrinter  # lazy: as sympy, the line above
+
+    class CPrinter(C99CodePrinter):
+        """C99, the symbols spelled as ``names`` says, b**2 as b*b (as the Python printer)."""
+
+        def __init__(self, names: dict) -> None:
+            super().__init__()
+            self.names = names
+
+        def _print_Symbol(self, symbol):  # noqa: N802 - sympy's printer protocol
+            return self.names[symbol] if symbol in self.names else super()._print_Symbol(symbol)
+
+        def _print_Pow(self, expr):  # noqa: N802
+            base, exponent = expr.args
+            if exponent in (3, 4) and isinstance(base, sp.Symbol) and self.names.get(base, "").startswith("m["):
+                # a mode (-1, 0, +1) to an integer power: exact as a product, as it is in pow(); pow costs more
+                return "*".join([f"{self.names[base]}"] * int(exponent))
+            return square_as_product(self, expr) or super()._print_Pow(expr)
+
+    return CPrinter
+
+
+def CPrinter(names: dict):  # noqa: N802 - it stands for the class it builds (sympy's, so built on first use)
     """C99, the symbols spelled as ``names`` says, b**2 as b*b (as the Python printer)."""
-
-    def __init__(self, names: dict) -> None:
-        super().__init__()
-        self.names = names
-
-    def _print_Symbol(self, symbol):  # noqa: N802 - sympy's printer protocol
-        return self.names[symbol] if symbol in self.names else super()._print_Symbol(symbol)
-
-    def _print_Pow(self, expr):  # noqa: N802
-        base, exponent = expr.args
-        if exponent in (3, 4) and isinstance(base, sp.Symbol) and self.names.get(base, "").startswith("m["):
-            # a mode (-1, 0, +1) to an integer power: exact as a product, as it is in pow(); pow costs more
-            return "*".join([f"{self.names[base]}"] * int(exponent))
-        return square_as_product(self, expr) or super()._print_Pow(expr)
+    return _c_printer_class()(names)
 
 
 def print_branched(assignments: Assignments, printer_class: type, render: dict, temporary: str,
@@ -364,6 +380,7 @@ def print_branched(assignments: Assignments, printer_class: type, render: dict, 
     indicator that is a velocity while sliding, an expensive holding force while stuck). The
     temporaries and expressions are those of the one cse, so every value is computed by the same
     operations as where it is shared (and as in the Python that lambdify prints)."""
+    import sympy as sp  # lazy: sympy (0.4-0.8 s) only where equations are built or code generated
     names = {symbol: temporary.format(k) for k, (symbol, _) in enumerate(assignments.common)}
     local = {**render, **names}
     printer = printer_class(local)
@@ -418,13 +435,23 @@ def print_branched(assignments: Assignments, printer_class: type, render: dict, 
     return lines
 
 
-class NamedPythonPrinter(PythonPrinter):
+@functools.cache
+def _named_python_printer_class() -> type:
+    class NamedPythonPrinter(python_printer_class()):
+        """Python exactly as ``SymbolicBlock`` lambdifies (its printer and settings), the symbols
+        spelled as ``names`` says."""
+
+        def __init__(self, names: dict) -> None:
+            super().__init__()
+            self.names = names
+
+        def _print_Symbol(self, symbol):  # noqa: N802
+            return self.names[symbol] if symbol in self.names else super()._print_Symbol(symbol)
+
+    return NamedPythonPrinter
+
+
+def NamedPythonPrinter(names: dict):  # noqa: N802 - it stands for the class it builds (sympy's, built on first use)
     """Python exactly as ``SymbolicBlock`` lambdifies (its printer and settings), the symbols
     spelled as ``names`` says."""
-
-    def __init__(self, names: dict) -> None:
-        super().__init__()
-        self.names = names
-
-    def _print_Symbol(self, symbol):  # noqa: N802
-        return self.names[symbol] if symbol in self.names else super()._print_Symbol(symbol)
+    return _named_python_printer_class()(names)
