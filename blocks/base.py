@@ -206,6 +206,15 @@ class Block:
         inputs = tuple(p.name for p in self.input_ports())
         return {p.name: inputs for p in self.output_ports()}
 
+    def none_on_any(self) -> dict[str, tuple[str, ...]]:
+        """A feedthrough where no output depends directly on an input (a source, a state)."""
+        return {p.name: () for p in self.output_ports()}
+
+    def all_on_all(self) -> dict[str, tuple[str, ...]]:
+        """A feedthrough where every output depends directly on every input."""
+        inputs = tuple(p.name for p in self.input_ports())
+        return {p.name: inputs for p in self.output_ports()}
+
     def default_sample_time(self) -> SampleTime:
         return CONTINUOUS if "continuous" in self.sample_times else CONSTANT
 

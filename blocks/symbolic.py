@@ -280,18 +280,8 @@ class SymbolicBlock(Block):
         Where a block says it, ``check_equations`` holds it to the derived one (the same dict)."""
         return None
 
-    def none_on_any(self) -> dict[str, tuple[str, ...]]:
-        """A ``declared_feedthrough``: no output depends directly on an input (a source, a state)."""
-        return {p.name: () for p in self.output_ports()}
-
-    def all_on_all(self) -> dict[str, tuple[str, ...]]:
-        """A ``declared_feedthrough``: every output depends directly on every input."""
-        inputs = tuple(p.name for p in self.input_ports())
-        return {p.name: inputs for p in self.output_ports()}
-
     def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        """Declared (``declared_feedthrough``), else derived from the expressions: an output
-        depends directly on the inputs it contains."""
+        """Declared, else derived from the expressions: an output reads the inputs it contains."""
         declared = self.declared_feedthrough()
         if declared is not None:
             return declared
