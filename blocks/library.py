@@ -6,7 +6,6 @@ from __future__ import annotations
 import importlib
 import re
 import sys
-from importlib.metadata import entry_points
 from pathlib import Path
 
 from blocks.arithmetic import Gain, LinearTransformation, Product, Saturation, Sum
@@ -53,6 +52,8 @@ class UnknownBlockType(LookupError):
 
 
 def _plugins() -> dict[str, object]:
+    from importlib.metadata import entry_points  # lazy: importlib.metadata costs 40 ms at every start
+
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 

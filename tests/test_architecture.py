@@ -145,18 +145,50 @@ def test_every_module_of_the_lower_packages_imports_on_its_own():
     assert done.stdout.strip() == "", done.stdout
 
 
-#: imported where they are used, not by ``import cosim`` (each import says why where it stands):
-#: python-control and scipy.signal (linearisation, a TransferFunction block: 2 s together),
-#: matplotlib (figures), Dask (sweeps), pandas, libcosimpy. sympy, fmpy and lxml still load with
-#: the block library and the FMU and SSP readers.
-DEFERRED = ("control", "scipy.signal", "matplotlib", "dask", "distributed", "pandas", "libcosimpy")
+#: imported where they are used, not by ``import cosim`` nor by the command line's start (each
+#: import says why where it stands; issue #29: every command paid for all of them, 2.5 s)
+DEFERRED = {
+    "control": "python-control: linearisation's bridge (cosim.to_control, loop_transfer), 1 s",
+    "scipy.signal": "a TransferFunction block's realisation and linearisation, 1 s with python-control",
+    "scipy.io": "writing or reading a .mat results file, 0.3 s",
+    "sympy": "building block equations, generating code, exporting an FMU, 0.4-0.8 s; loading and "
+             "checking a diagram and a cached compiled run need none (declared_feedthrough)",
+    "matplotlib": "figures and plots, 0.5 s",
+    "dask": "parallel sweeps", "distributed": "parallel sweeps",
+    "pandas": "sweep tables and data frames",
+    "libcosimpy": "the libcosim peer master",
+    "fmpy": "reading, instantiating or checking an FMU",
+    "lxml": "reading or writing an SSP",
+    "jsonschema": "validating a diagram or sweep document (cosim check and load need it; --help does not)",
+    "ruamel": "cosim format (a diagram rewritten with its comments kept)",
+    "grandalf": "cosim draw (the diagram's layout)",
+    "importlib.metadata": "plug-in blocks' entry points and the cache key's sympy version, 40 ms",
+    "urllib.request": "via xml.sax.saxutils: the exporter's quoted XML attributes, 30 ms",
+}
 
 
-def test_import_cosim_leaves_the_heavy_libraries_unloaded():
+def _loaded_after(code: str) -> list[str]:
     import subprocess
     import sys
 
-    script = f"import sys, cosim\nprint(sorted(m for m in {DEFERRED!r} if m in sys.modules))"
+    script = f"import sys\n{code}\nprint(sorted(m for m in {sorted(DEFERRED)!r} if m in sys.modules))"
     done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert done.stdout.strip() == "[]"
+    return eval(done.stdout.strip().splitlines()[-1])
+
+
+def test_import_cosim_leaves_the_heavy_libraries_unloaded():
+    assert _loaded_after("import cosim") == []
+
+
+def test_the_command_line_starts_without_the_heavy_libraries():
+    """``cosim.cli`` imports every command's module: none may import a heavy library at its top."""
+    assert _loaded_after("import cosim.cli") == []
+
+
+def test_cosim_check_needs_no_sympy():
+    """Loading and checking a diagram (ports, parameters, wiring, the schedule) needs the block
+    library's declarations, not its equations."""
+    code = ("import contextlib, io, cosim.cli\nwith contextlib.redirect_stdout(io.StringIO()):\n"
+            "    assert cosim.cli.main(['check', 'diagrams/gierlak2019.yaml']) == 0")
+    assert set(_loaded_after(code)) <= {"jsonschema"}

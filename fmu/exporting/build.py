@@ -12,7 +12,6 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-from xml.sax.saxutils import quoteattr
 
 from cosim.core.solvers import SOLVER_TABLEAUS, Tableau
 from cosim.core.units import UnitError, parse_unit
@@ -89,6 +88,12 @@ class FmuSpec:
 
     def variable(self, name: str) -> FmuVariable:
         return next(v for v in self.variables if v.name == name)
+
+
+def quoteattr(text: str) -> str:
+    """``xml.sax.saxutils.quoteattr``: the attribute value quoted and escaped."""
+    from xml.sax.saxutils import quoteattr as quote  # lazy: it imports urllib.request (30 ms at every start)
+    return quote(text)
 
 
 def _sampled_annotation(spec: FmuSpec) -> str:

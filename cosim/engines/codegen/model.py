@@ -18,7 +18,6 @@ import os
 import time as clock
 from dataclasses import dataclass
 from functools import cache
-from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +109,8 @@ def _generator_digest() -> str:
     engines = Path(__file__).resolve().parents[1]
     files = sorted([*engines.rglob("*.py"), *engines.rglob("*.c"), *engines.rglob("*.h"),
                     *(engines.parent / "core").rglob("*.py"), engines.parents[1] / "blocks" / "symbolic.py"])
+    from importlib.metadata import version  # lazy: importlib.metadata costs 40 ms at every start
+
     digest = hashlib.sha256(f"{GENERATOR} sympy {version('sympy')}".encode())
     for source in files:
         digest.update(source.name.encode())
