@@ -160,6 +160,7 @@ DEFERRED = {
     "fmpy": "reading, instantiating or checking an FMU",
     "lxml": "reading or writing an SSP",
     "jsonschema": "validating a diagram or sweep document (cosim check and load need it; --help does not)",
+    "yaml": "reading a diagram or a sweep (cosim check and load need it; --help does not), 15 ms",
     "ruamel": "cosim format (a diagram rewritten with its comments kept)",
     "grandalf": "cosim draw (the diagram's layout)",
     "importlib.metadata": "plug-in blocks' entry points and the cache key's sympy version, 40 ms",
@@ -191,4 +192,4 @@ def test_cosim_check_needs_no_sympy():
     library's declarations, not its equations."""
     code = ("import contextlib, io, cosim.cli\nwith contextlib.redirect_stdout(io.StringIO()):\n"
             "    assert cosim.cli.main(['check', 'diagrams/gierlak2019.yaml']) == 0")
-    assert set(_loaded_after(code)) <= {"jsonschema"}
+    assert set(_loaded_after(code)) <= {"jsonschema", "yaml"}

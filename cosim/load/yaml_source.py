@@ -11,11 +11,10 @@ no tags that construct Python objects. Duplicate keys are rejected, which PyYAML
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass, field
 from typing import Any
-
-import yaml
 
 from cosim.errors import DiagramError
 from cosim.load.spelling import first_old_spelling
@@ -53,36 +52,42 @@ class Locations:
         self.overridden[tuple(path)] = argument
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader reading floats and booleans as YAML 1.2 does: ``1e-3`` is a number (YAML 1.1,
-    and so plain PyYAML, reads it as a string, a trap for every ``step: 1e-3``), and only
-    true/false are booleans (YAML 1.1 also turns ``on``, ``off``, ``yes``, ``no`` into booleans,
-    a trap for a block named ``on``)."""
+@functools.cache
+def _loader_class() -> type:
+    import yaml  # lazy: PyYAML (15 ms) only where a document is read, not at every start (cosim --help)
 
+    class _Loader(yaml.SafeLoader):
+        """SafeLoader reading floats and booleans as YAML 1.2 does: ``1e-3`` is a number (YAML 1.1,
+        and so plain PyYAML, reads it as a string, a trap for every ``step: 1e-3``), and only
+        true/false are booleans (YAML 1.1 also turns ``on``, ``off``, ``yes``, ``no`` into booleans,
+        a trap for a block named ``on``)."""
 
-_Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-for _first in list(_Loader.yaml_implicit_resolvers):
-    _Loader.yaml_implicit_resolvers[_first] = [
-        (tag, regexp) for tag, regexp in _Loader.yaml_implicit_resolvers[_first]
-        if tag not in ("tag:yaml.org,2002:float", "tag:yaml.org,2002:bool")
-    ]
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
-)
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-                   |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-                   |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-                   |[-+]?\.(?:inf|Inf|INF)
-                   |\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."),
-)
+    _Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    for first in list(_Loader.yaml_implicit_resolvers):
+        _Loader.yaml_implicit_resolvers[first] = [
+            (tag, regexp) for tag, regexp in _Loader.yaml_implicit_resolvers[first]
+            if tag not in ("tag:yaml.org,2002:float", "tag:yaml.org,2002:bool")
+        ]
+    _Loader.add_implicit_resolver(
+        "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+    )
+    _Loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                       |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                       |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                       |[-+]?\.(?:inf|Inf|INF)
+                       |\.(?:nan|NaN|NAN))$""", re.X),
+        list("-+0123456789."),
+    )
+    return _Loader
 
 
 def read_yaml(text: str, source: str) -> tuple[Any, Locations]:
     """Parse ``text``; return the data and the positions. Raise DiagramError on bad YAML."""
-    loader = _Loader(text)
+    import yaml  # lazy: as in _loader_class
+
+    loader = _loader_class()(text)
     try:
         node = loader.get_single_node()
         values: dict[Path, tuple[int, int]] = {}
@@ -110,6 +115,7 @@ def read_yaml(text: str, source: str) -> tuple[Any, Locations]:
 
 
 def _convert(loader, node, path, values, keys, source) -> Any:
+    import yaml  # lazy: as in _loader_class
     values[path] = (node.start_mark.line, node.start_mark.column)
     if isinstance(node, yaml.MappingNode):
         loader.flatten_mapping(node)  # resolves YAML merge keys (<<) the safe way

@@ -12,8 +12,6 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from cosim.core.units import UnitError, parse_unit
 from cosim.ssp.archive import DEFAULT_SSD, SspArchive, SspError
 from cosim.ssp.system import Component, Quantity, SystemStructure, read_system
@@ -164,6 +162,7 @@ def import_ssp(ssp: str | Path, out: str | Path, ssd: str = DEFAULT_SSD, require
     returns ``out``. An SSP that gives no communication step is an error unless ``require_step``
     is false (the diagram then has no ``simulation.step``). Raises SspError naming the file inside
     the archive and the line."""
+    import yaml  # lazy: PyYAML (15 ms) only where a document is read or written
     out = Path(out)
     with SspArchive(ssp) as archive:
         system = read_system(archive, ssd)
