@@ -8,7 +8,9 @@ it: ``import cosim``, ``cosim --help``, ``cosim check`` of the paper and ``cosim
 (50 s simulated, the compiled engine from its cache), beside ``import fmpy`` for scale.
 ``cosim run`` is timed with ``-v``: the time it says it spent writing the results (results.csv,
 run.json) and the figures is reported on its own line, and the run's target is met by the rest
-(start-up, loading, the cached engine and the simulation); the whole wall time is printed too.
+(start-up, loading, the cached engine and the simulation); the whole wall time is printed too,
+and beside each wall time the processes' median CPU time (user + system), which another
+program's work on a shared machine inflates less.
 
 The processes write and read byte-code (``.pyc``) as Python does by default, in a folder of
 their own (``PYTHONPYCACHEPREFIX``, so that no ``__pycache__`` lands in the tree), also where
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -60,12 +63,18 @@ def _environment(pycache: str | None) -> dict[str, str]:
     return env
 
 
-def wall_times(command: list[str], repeat: int, env: dict[str, str] | None = None) -> tuple[list[float], list[str]]:
-    """Wall seconds and standard output of ``repeat`` fresh processes of ``command`` after one
-    uncounted run."""
-    times, outputs = [], []
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def wall_times(command: list[str], repeat: int, env: dict[str, str] | None = None
+               ) -> tuple[list[float], list[str], list[float]]:
+    """Wall seconds, standard output and CPU seconds (user + system) of ``repeat`` fresh
+    processes of ``command`` after one uncounted run."""
+    times, outputs, cpu = [], [], []
     for k in range(repeat + 1):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), _children_cpu()
         done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, env=env)
         elapsed = time.perf_counter() - start
         if done.returncode != 0:
@@ -73,11 +82,15 @@ def wall_times(command: list[str], repeat: int, env: dict[str, str] | None = Non
         if k:
             times.append(elapsed)
             outputs.append(done.stdout)
-    return times, outputs
+            cpu.append(_children_cpu() - start_cpu)
+    return times, outputs, cpu
 
 
-def _figure(times: list[float]) -> dict[str, float]:
-    return {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times)}
+def _figure(times: list[float], cpu: list[float] | None = None) -> dict[str, float]:
+    figure = {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times)}
+    if cpu:  # less sensitive than wall time to a shared machine's other work (not to its caches)
+        figure["median_cpu_s"] = statistics.median(cpu)
+    return figure
 
 
 def startup(repeat: int = 5, bytecode_cache: bool = True) -> dict[str, dict[str, float]]:
@@ -88,8 +101,8 @@ def startup(repeat: int = 5, bytecode_cache: bool = True) -> dict[str, dict[str,
         env = _environment(str(Path(folder) / "pycache") if bytecode_cache else None)
         figures = {}
         for name, command in _commands(str(Path(folder) / "r")).items():
-            times, outputs = wall_times(command, repeat, env)
-            figures[name] = _figure(times)
+            times, outputs, cpu = wall_times(command, repeat, env)
+            figures[name] = _figure(times, cpu)
             if name == RUN:
                 writing = [sum(float(v) for v in _WRITING.search(out).groups()) for out in outputs]
                 figures[f"{RUN} writing results and figures"] = _figure(writing)
@@ -106,8 +119,9 @@ def report(figures: dict[str, dict[str, float]]) -> list[str]:
     for name, figure in figures.items():
         target = TARGETS.get(name)
         verdict = "" if target is None else f"target {target:g} s: {'PASS' if figure['median_s'] <= target else 'FAIL'}"
-        lines.append(f"  {name:58} {figure['median_s']:6.2f} s (min {figure['min_s']:.2f}, max {figure['max_s']:.2f})"
-                     f"  {verdict}")
+        cpu = f", cpu {figure['median_cpu_s']:.2f}" if "median_cpu_s" in figure else ""
+        spread = f"min {figure['min_s']:.2f}, max {figure['max_s']:.2f}{cpu}"
+        lines.append(f"  {name:58} {figure['median_s']:6.2f} s ({spread})  {verdict}")
     return lines
 
 
