@@ -159,7 +159,7 @@ DEFERRED = {
     "libcosimpy": "the libcosim peer master",
     "fmpy": "reading, instantiating or checking an FMU",
     "lxml": "reading or writing an SSP",
-    "jsonschema": "validating a diagram or sweep document (cosim check and load need it; --help does not)",
+    "jsonschema": "wording a diagram's schema errors (a valid one passes cosim.load.conforms), a sweep's, 80 ms",
     "yaml": "reading a diagram or a sweep (cosim check and load need it; --help does not), 15 ms",
     "ruamel": "cosim format (a diagram rewritten with its comments kept)",
     "grandalf": "cosim draw (the diagram's layout)",
@@ -187,9 +187,9 @@ def test_the_command_line_starts_without_the_heavy_libraries():
     assert _loaded_after("import cosim.cli") == []
 
 
-def test_cosim_check_needs_no_sympy():
-    """Loading and checking a diagram (ports, parameters, wiring, the schedule) needs the block
-    library's declarations, not its equations."""
+def test_cosim_check_needs_no_sympy_nor_jsonschema():
+    """Loading and checking a valid diagram (ports, parameters, wiring, the schedule) needs the
+    block library's declarations, not its equations, and the quick schema check."""
     code = ("import contextlib, io, cosim.cli\nwith contextlib.redirect_stdout(io.StringIO()):\n"
             "    assert cosim.cli.main(['check', 'diagrams/gierlak2019.yaml']) == 0")
-    assert set(_loaded_after(code)) <= {"jsonschema", "yaml"}
+    assert _loaded_after(code) == ["yaml"]

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 from cosim.core.result import RESULT_FILES
 from cosim.core.settings import LOOP_SOLVERS, SOLVERS
 from cosim.errors import DiagramError
+from cosim.load.conforms import conforms
 from cosim.load.yaml_source import Locations
 
 if TYPE_CHECKING:  # annotations only
@@ -186,8 +187,11 @@ def _params_rule(name: str, cls: type) -> dict[str, Any]:
 
 def validate_structure(data: Any, where: Locations) -> None:
     """Check the document's shape; raise DiagramError at the first offending position."""
-    import jsonschema  # lazy: jsonschema (0.1 s) only where a document is validated
-    validator = jsonschema.Draft202012Validator(diagram_schema())
+    schema = diagram_schema()
+    if conforms(data, schema) is True:  # no error to find: jsonschema not needed (cosim.load.conforms)
+        return
+    import jsonschema  # lazy: jsonschema (80 ms) only where a document may not conform, to word the error
+    validator = jsonschema.Draft202012Validator(schema)
     errors = list(validator.iter_errors(data))
     if not errors:
         return
