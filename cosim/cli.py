@@ -27,7 +27,7 @@ from cosim.load.format import format_file
 from cosim.load.loader import _closest, load
 from cosim.load.schema import diagram_schema
 from cosim.output_folder import claim
-from cosim.run import run_info, simulate_and_write
+from cosim.running import run_info, simulate_and_write
 from cosim.ssp.exporting import export_ssp
 from cosim.ssp.importing import import_ssp
 from cosim.sweeps.runner import sweep

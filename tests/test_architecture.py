@@ -21,7 +21,7 @@ LAYERS = [
     ("cosim.analysis", "fmu.exporting", "cosim.ssp"),
     ("cosim.diagram",),
     ("cosim.load",),
-    ("cosim.sweeps", "cosim.run", "cosim.output_folder", "cosim.block_help"),
+    ("cosim.sweeps", "cosim.running", "cosim.output_folder", "cosim.block_help"),
     ("cosim.cli",),
     ("cosim",),
 ]
@@ -180,6 +180,25 @@ def _loaded_after(code: str) -> list[str]:
 
 def test_import_cosim_leaves_the_heavy_libraries_unloaded():
     assert _loaded_after("import cosim") == []
+
+
+def test_import_cosim_imports_its_names_on_first_use():
+    """``cosim``'s names come from their modules when first used (PEP 562): ``import cosim``
+    alone imports neither numpy nor the block library; ``cosim.load`` and ``cosim.run`` stay the
+    functions, whatever imported their modules first."""
+    import subprocess
+    import sys
+
+    def output(script: str) -> str:
+        done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout.strip()
+
+    projects = ("cosim", "blocks", "fmu", "numpy")
+    assert output(f"import sys, cosim\nprint(sorted(m for m in sys.modules if m.split('.')[0] in {projects}))") \
+        == str(["cosim", "cosim.load", "cosim.version"])
+    assert output("import cosim.cli, cosim.load.loader, cosim\nprint(cosim.load.__module__, cosim.run.__module__)") \
+        == "cosim.load.loader cosim.running"
 
 
 def test_the_command_line_starts_without_the_heavy_libraries():

@@ -30,7 +30,7 @@ from cosim.core.diagram import Endpoint
 from cosim.engines.step import progress_bar
 from cosim.errors import CosimError
 from cosim.load.loader import load
-from cosim.run import run_info
+from cosim.running import run_info
 from cosim.sweeps.spec import Case, SweepSpec
 
 __all__ = ["SweepResult", "case_row", "run_case", "sweep"]

@@ -1,4 +1,5 @@
-"""``cosim.run``: load, simulate and write results, as ``cosim run`` does."""
+"""``cosim.run``: load, simulate and write results, as ``cosim run`` does (the module is ``cosim.running``:
+a module ``cosim.run`` would take the function's name on ``cosim`` when first imported)."""
 
 from __future__ import annotations
 
