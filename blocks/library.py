@@ -51,9 +51,14 @@ class UnknownBlockType(LookupError):
         self.hint = hint
 
 
-def _plugins() -> dict[str, object]:
-    from importlib.metadata import entry_points  # lazy: importlib.metadata costs 40 ms at every start
+def entry_points(group: str):
+    """``importlib.metadata.entry_points(group=group)``."""
+    from importlib.metadata import entry_points as installed  # lazy: importlib.metadata costs 40 ms at every start
 
+    return installed(group=group)
+
+
+def _plugins() -> dict[str, object]:
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 

@@ -13,7 +13,7 @@ from blocks.symbolic import EquationsError, SymbolicBlock, derived_feedthrough, 
 DECLARING = sorted(name for name, cls in BUILTIN_BLOCKS.items()
                    if cls.declared_feedthrough is not SymbolicBlock.declared_feedthrough)
 #: numbers that change a block's structure (not only a symbol's value)
-STRUCTURAL_NUMBERS = {"FlexibleSurface": {"friction_width": (0.0, 0.01)}}
+STRUCTURAL_NUMBERS = {name: {"friction_width": (0.0, 0.01)} for name in ("FlexibleSurface", "TwoLinkPlanarArm")}
 #: more choices than a full product is worth building: one at a time
 ONE_AT_A_TIME = {"NeuralForcePositionController", "ModelBasedForcePositionController"}
 
