@@ -247,7 +247,7 @@ class Master:
         ``start``: go on from that snapshot's communication point; ``keep_state``: the result's
         ``state`` is the snapshot at the last point (``cosim.core.snapshot``)."""
         if self.sim.step_control is not None:  # (cosim.engines.step_control)
-            return run_controlled(self, resumed=start is not None or keep_state or keep_started)
+            return run_controlled(self, resumed=start is not None or keep_state or keep_started, progress=progress)
         plan = dataclasses.replace(self.plan, steps=self.steps)  # callers may run to another point
         S, X, Xs, h = self.S, self.X, self.Xs, self.h
         first = 0 if start is None else start.k

@@ -32,7 +32,7 @@ import numpy as np
 
 from blocks.base import ModelError
 from cosim.core.result import Result
-from cosim.engines.step import failed_message, interrupted_message, stop_started
+from cosim.engines.step import failed_message, interrupted_message, progress_bar, stop_started
 from cosim.errors import CosimError
 from fmu.importing.block import FmuBlock
 from fmu.importing.state import can_serialize
@@ -115,9 +115,10 @@ def refuse_sampled(diagram) -> None:
                          f"sampled (its hits need fixed steps)")
 
 
-def run_controlled(master, resumed: bool = False) -> Result:
+def run_controlled(master, resumed: bool = False, progress: bool = False) -> Result:
     """Run ``master``'s diagram with its simulation's step control (the module docstring);
-    ``resumed``: asked to start from, keep or leave behind a snapshot, which it does not yet."""
+    ``resumed``: asked to start from, keep or leave behind a snapshot, which it does not yet;
+    ``progress``: a bar over the output points on a terminal."""
     if resumed:
         raise ValueError("a step-controlled run neither starts from nor keeps a snapshot yet")
     control = master.sim.step_control
@@ -125,7 +126,7 @@ def run_controlled(master, resumed: bool = False) -> Result:
     cannot = _blocks_that_cannot_save(master)
     if cannot or not master.updates:
         master.sim = dataclasses.replace(master.sim, step_control=None)
-        result = master.run()
+        result = master.run(progress=progress)
         why = (f"FMU block(s) {', '.join(cannot)} cannot save their state (canSerializeFMUstate false)"
                if cannot else "no co-simulation unit to couple")
         result.info["step_control"] = {"off": f"fixed steps of {master.h:g} s: {why}"}
@@ -146,6 +147,7 @@ def run_controlled(master, resumed: bool = False) -> Result:
     t = 0.0
     started_at = clock.perf_counter()
     started = []
+    bar = progress_bar(n_out, progress, unit="point")
     try:
         for block, x0 in master.starts:
             master.where[:] = [block.name, 0.0]
@@ -193,6 +195,8 @@ def run_controlled(master, resumed: bool = False) -> Result:
                 t = t_next if step == t_next - t else t + step
                 if t == t_next:
                     k += 1
+                    if bar is not None:
+                        bar.update()
                     if master.plan.recorded(k):
                         rows[row], times[row], row = S[master.record_index], t, row + 1
                 h = min(control.max_step, max(control.min_step, step * grow))
@@ -212,6 +216,8 @@ def run_controlled(master, resumed: bool = False) -> Result:
         status, message, error = "failed", failed_message(master.where[0], master.where[1], str(exc)), exc
     finally:
         status, message, error = stop_started(started, status, message, error)
+        if bar is not None:
+            bar.close()
     info = {"step_control": {"tolerance": control.tolerance, "accepted": accepted, "rejected": rejected,
                              "discontinuous": discontinuous, "at_min_step_over_tolerance": forced,
                              "smallest_step": smallest if accepted else None, "largest_step": largest}}

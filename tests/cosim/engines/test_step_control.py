@@ -217,3 +217,28 @@ def test_a_diagram_without_co_simulation_units_runs_fixed_steps_on_every_engine_
         fixed = diagram.simulate(engine="interpreted")
     for engine, result in runs.items():
         assert np.array_equal(result.data, fixed.data), engine
+
+
+def test_a_step_controlled_run_shows_its_progress_over_the_output_points(plant_fmu, monkeypatch):
+    class Bar:
+        def __init__(self):
+            self.done, self.closed = 0, False
+
+        def update(self, n=1):
+            self.done += n
+
+        def close(self):
+            self.closed = True
+
+    bars = []
+
+    def progress_bar(total, wanted, **_):
+        bars.append((total, wanted, Bar()))
+        return bars[-1][2] if wanted else None
+
+    monkeypatch.setattr(step_control, "progress_bar", progress_bar)
+    coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}")
+    with cosim.load_text(coupled, overrides=["simulation.step_control.tolerance=1e-5"]) as diagram:
+        assert diagram.simulate(progress=True).status == "completed"
+    (total, wanted, bar), = bars
+    assert wanted and total == 200 and bar.done == 200 and bar.closed
