@@ -2,24 +2,26 @@
 block by block (interpreted) or around the compiled kernel of the native blocks (hybrid).
 
 Each macro step H from t is taken twice from the same saved state: once whole, once as two
-halves; the coupling signals (every input of the co-simulation units the master steps and
-every output of theirs that a block reads) at t + H differ by the estimate
-e = max |y_H - y_H/2| / (1 + |y_H/2|). Within the
-tolerance, the two halves are kept; otherwise every signal, state, block (an FMU's serialised
-state: ``getFMUstate``/``setFMUstate``) and the event locator are restored as the snapshot of
-``Master._snapshot`` took them, and the step is retried smaller. The next step is
-H * clamp(0.9 (tol / e)^(1/2), 0.2, 2) (the held inputs' error is first order: e ~ H^2), within
-[min_step, max_step] and shortened to land on every output point, where the results are
-recorded (``simulation.step`` is then the output interval). A signal that jumps inside the step
-(a contact closing, friction sticking) differs between the two runs however small H is: when a
-retry's difference in a signal has not fallen at least in proportion to the step, that signal is
-taken as discontinuous at this step and left out of its estimate (counted in ``discontinuous``),
-so the step is not driven down to ``min_step``; it stays out while it is over the tolerance (a
-controller's sign term chatters for a while), and comes back once it agrees again. The native
-blocks' continuous states are in the estimate too (the master integrates them with the units'
-outputs held). A rejected step leaves no trace: the
-run goes on as a run started from the state at that step's start. FMUs that cannot save their
-state run the whole diagram at fixed steps, and ``run.json`` says which.
+halves. The coupling signals (every input of the co-simulation units the master steps, every
+output of theirs that a block reads, the native blocks' continuous states, which the master
+integrates with the units' outputs held) at t + H differ by the estimate
+e = max |y_H - y_H/2| / (1 + |y_H/2|). Within the tolerance the two halves are kept; otherwise
+every signal, state, block (an FMU's serialised state: ``getFMUstate``/``setFMUstate``), the
+event locator, the kernel and the extrapolated inputs' past are restored as ``_saved`` took
+them, and the step is retried smaller. The next step is H * clamp(0.9 (tol / e)^(1/2), 0.2, 2)
+(the held inputs' error is first order: e ~ H^2), within [min_step, max_step], fitted to land on
+every output point (stretched by less than min_step where that is nearer), where the results
+are recorded (``simulation.step`` is then the output interval). A step at min_step is taken
+even over the tolerance (counted).
+
+A signal that jumps inside the step (a contact closing, friction sticking) differs between the
+two runs however small H is: when a retry's difference in a signal has not fallen at least in
+proportion to the step, that signal is taken as discontinuous at this step and left out of the
+estimate (counted), so the step is not driven down to min_step; it stays out while it is over
+the tolerance (a controller's sign term chatters for a while) and comes back once it agrees
+again. A rejected step leaves no trace: the run goes on as a run started from the state at that
+step's start. FMUs that cannot save their state run the whole diagram at fixed steps, and
+``run.json`` says which.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import time as clock
 import numpy as np
 
 from blocks.base import ModelError
+from cosim.core.diagram import BlockDiagram
 from cosim.core.result import Result
 from cosim.engines.step import failed_message, interrupted_message, progress_bar, stop_started
 from cosim.errors import CosimError
@@ -107,7 +110,7 @@ def _outputs(master, t: float, k: int) -> None:
         raise ModelError(failure[2])
 
 
-def refuse_sampled(diagram) -> None:
+def refuse_sampled(diagram: BlockDiagram) -> None:
     """A step control cannot vary the step of a diagram with sampled blocks (their hits need fixed steps)."""
     sampled = [name for name, block in diagram.blocks.items() if block.sample_time.kind == "discrete"]
     if sampled:
