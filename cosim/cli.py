@@ -311,6 +311,19 @@ def _run(args: argparse.Namespace) -> int:
               + (f" and {len(figures)} figure(s)" if figures else "")
               + (f"; {result.info['events']} located events" if "events" in result.info else "")
               + (f"; state at t = {t_stop:.6g} s in {args.save_state}" if result.state is not None else ""))
+    control = result.info.get("step_control")
+    if control and not args.quiet:
+        if "off" in control:
+            print(f"  step control off: {control['off']}")
+        elif control["at_min_step_over_tolerance"]:
+            print(f"  step control: {control['at_min_step_over_tolerance']} step(s) at min_step "
+                  f"{control['min_step']:g} s over the tolerance {control['tolerance']:g}, the first at t = "
+                  f"{control['first_at_min_step_over_tolerance']:.6g} s (a smaller simulation.step_control.min_step "
+                  f"meets it there, at a cost)")
+    if args.verbose and control and "off" not in control:
+        print(f"  step control: {control['accepted']} steps accepted, {control['rejected']} rejected, "
+              f"{control['discontinuous']} with a jump left out; steps {control['smallest_step']:.3g} .. "
+              f"{control['largest_step']:.3g} s")
     if args.verbose:
         times = result.info["timings"]
         print(f"  simulate {times['simulate']:.2f} s (of which stepping {result.wall_time:.2f} s), write "

@@ -144,6 +144,7 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
     status, message, error = "completed", "", None
     accepted = rejected = forced = discontinuous = 0
     tried = None  # (step, errors) of the attempt rejected at t
+    first_forced = None  # where a step at min_step first went over the tolerance
     jumping = np.zeros(slots.size + X.size, dtype=bool)  # left out until back within the tolerance
     smallest, largest = math.inf, 0.0
     h = control.max_step
@@ -193,6 +194,8 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
             if estimate <= 1.0 or h <= control.min_step * (1 + 1e-12):
                 accepted += 1
                 forced += estimate > 1.0
+                if estimate > 1.0 and first_forced is None:
+                    first_forced = t
                 discontinuous += bool(jumps.any())
                 smallest, largest = min(smallest, step), max(largest, step)
                 t = t_next if step == t_next - t else t + step
@@ -223,6 +226,7 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
             bar.close()
     info = {"step_control": {"tolerance": control.tolerance, "accepted": accepted, "rejected": rejected,
                              "discontinuous": discontinuous, "at_min_step_over_tolerance": forced,
+                             "first_at_min_step_over_tolerance": first_forced, "min_step": control.min_step,
                              "smallest_step": smallest if accepted else None, "largest_step": largest}}
     if master.events is not None:
         info.update(events=len(master.events.times), event_log=list(master.events.log))

@@ -242,3 +242,20 @@ def test_a_step_controlled_run_shows_its_progress_over_the_output_points(plant_f
         assert diagram.simulate(progress=True).status == "completed"
     (total, wanted, bar), = bars
     assert wanted and total == 200 and bar.done == 200 and bar.closed
+
+
+def test_the_command_line_says_where_the_tolerance_was_not_met_and_when_step_control_was_off(plant_fmu, tmp_path,
+                                                                                             capsys):
+    path = tmp_path / "coupled.yaml"
+    path.write_text(LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}"))
+    assert main(["run", str(path), "--out", str(tmp_path / "tight"), "--set", "simulation.t_end=0.1",
+                 "--set", "simulation.step_control.tolerance=1e-15", "--set", "simulation.step_control.min_step=0.0034",
+                 "-v"]) == 0
+    out = capsys.readouterr().out
+    assert "step control: 20 step(s) at min_step 0.0034 s over the tolerance 1e-15, the first at t = 0 s" in out
+    assert "20 steps accepted" in out
+    native = tmp_path / "native.yaml"
+    native.write_text(LOOP.replace("PLANT", NATIVE))
+    assert main(["run", str(native), "--out", str(tmp_path / "native"),
+                 "--set", "simulation.step_control.tolerance=1e-6"]) == 0
+    assert "step control off: fixed steps of 0.01 s: no co-simulation unit to couple" in capsys.readouterr().out
