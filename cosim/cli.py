@@ -22,6 +22,7 @@ from cosim.block_help import FMU_BLOCK, describe_block
 from cosim.core.result import RESULT_FILES, read_results, results_file
 from cosim.engines.batch import parse_batch_values
 from cosim.engines.choose import ENGINES
+from cosim.engines.step_control import step_control_report
 from cosim.errors import CosimError, DiagramError
 from cosim.load.format import format_file
 from cosim.load.loader import _closest, load
@@ -311,19 +312,8 @@ def _run(args: argparse.Namespace) -> int:
               + (f" and {len(figures)} figure(s)" if figures else "")
               + (f"; {result.info['events']} located events" if "events" in result.info else "")
               + (f"; state at t = {t_stop:.6g} s in {args.save_state}" if result.state is not None else ""))
-    control = result.info.get("step_control")
-    if control and not args.quiet:
-        if "off" in control:
-            print(f"  step control off: {control['off']}")
-        elif control["at_min_step_over_tolerance"]:
-            print(f"  step control: {control['at_min_step_over_tolerance']} step(s) at min_step "
-                  f"{control['min_step']:g} s over the tolerance {control['tolerance']:g}, the first at t = "
-                  f"{control['first_at_min_step_over_tolerance']:.6g} s (a smaller simulation.step_control.min_step "
-                  f"meets it there, at a cost)")
-    if args.verbose and control and "off" not in control:
-        print(f"  step control: {control['accepted']} steps accepted, {control['rejected']} rejected, "
-              f"{control['discontinuous']} with a jump left out; steps {control['smallest_step']:.3g} .. "
-              f"{control['largest_step']:.3g} s")
+    for line in [] if args.quiet else step_control_report(result.info.get("step_control"), args.verbose):
+        print(line)
     if args.verbose:
         times = result.info["timings"]
         print(f"  simulate {times['simulate']:.2f} s (of which stepping {result.wall_time:.2f} s), write "

@@ -40,7 +40,7 @@ from cosim.errors import CosimError
 from fmu.importing.block import FmuBlock
 from fmu.importing.state import can_serialize
 
-__all__ = ["refuse_sampled", "run_controlled"]
+__all__ = ["refuse_sampled", "run_controlled", "step_control_report"]
 
 
 class _Diverged(Exception):
@@ -232,3 +232,23 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
         info.update(events=len(master.events.times), event_log=list(master.events.log))
     return Result(times[:row], rows[:row], master.signal_infos, status=status, message=message,
                   wall_time=clock.perf_counter() - started_at, error=error, info=info)
+
+
+def step_control_report(control: dict | None, verbose: bool = False) -> list[str]:
+    """What a terminal says of a run's ``info["step_control"]``: that it was off and why, where a
+    step at min_step first went over the tolerance, and (``verbose``) the step counts."""
+    if not control:
+        return []
+    if "off" in control:
+        return [f"  step control off: {control['off']}"]
+    lines = []
+    if control["at_min_step_over_tolerance"]:
+        lines.append(f"  step control: {control['at_min_step_over_tolerance']} step(s) at min_step "
+                     f"{control['min_step']:g} s over the tolerance {control['tolerance']:g}, the first at t = "
+                     f"{control['first_at_min_step_over_tolerance']:.6g} s (a smaller "
+                     f"simulation.step_control.min_step meets it there, at a cost)")
+    if verbose:
+        lines.append(f"  step control: {control['accepted']} steps accepted, {control['rejected']} rejected, "
+                     f"{control['discontinuous']} with a jump left out; steps {control['smallest_step']:.3g} .. "
+                     f"{control['largest_step']:.3g} s")
+    return lines
