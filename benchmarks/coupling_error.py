@@ -86,7 +86,8 @@ def measure_step_control(fmu: Path, fixed: list[dict]) -> list[dict]:
               f"{control['discontinuous']})  wall {wall:6.1f} s", flush=True)
         if beside:
             print(f"    fastest fixed step as close: {beside['step'] * 1e3:g} ms order {beside['order']}, "
-                  f"{beside['steps']} steps, {beside['wall']:.2f} s wall (the controlled run: {wall / beside['wall']:.1f}x that wall time)")
+                  f"{beside['steps']} steps, {beside['wall']:.2f} s wall (the controlled run: "
+                  f"{wall / beside['wall']:.1f}x that wall time)")
         else:
             print("    no fixed step of the table comes as close")
     return rows

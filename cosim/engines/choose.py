@@ -70,6 +70,12 @@ def generated_model(diagram: BlockDiagram, engine: str) -> GeneratedModel:
     return diagram.artefacts[engine]
 
 
+def _why_not_hybrid(diagram: BlockDiagram, same_solver: bool, reason: str | None) -> str | None:
+    """Why the hybrid engine cannot run ``diagram`` when asked for (None: it can); ``reason``: why
+    the compiled one cannot, which stands where the solver is not the diagram's."""
+    return (why_not_hybrid(diagram) if same_solver else reason) or (None if has_c_compiler() else "no C compiler (gcc)")
+
+
 def _step_controlled(diagram: BlockDiagram, simulation: Simulation, engine: str, reason: str | None,
                      progress: bool, snapshot: dict) -> Result:
     """An error-controlled step (``cosim.engines.step_control``) varies the communication step,
@@ -88,9 +94,7 @@ def _step_controlled(diagram: BlockDiagram, simulation: Simulation, engine: str,
                                        "interpreted run it)")
     kernel, why = None, "engine=interpreted"
     if engine in ("auto", "hybrid"):
-        same_solver = simulation.solver == diagram.simulation.solver
-        why = (why_not_hybrid(diagram) if same_solver else reason) or (
-            None if has_c_compiler() else "no C compiler (gcc)")
+        why = _why_not_hybrid(diagram, simulation.solver == diagram.simulation.solver, reason)
         if why is None:
             kernel = generated_model(diagram, "hybrid")
             if any(integrated_by_the_loop(diagram.blocks[n]) for n in kernel.manifest["externals"]):
@@ -138,8 +142,7 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
             result.info["python_because"] = "engine=python" if engine == "python" else "no C compiler (gcc)"
         return result
     if engine == "hybrid":
-        not_hybrid = (why_not_hybrid(diagram) if same_solver else reason) or (
-            None if has_c_compiler() else "no C compiler (gcc)")
+        not_hybrid = _why_not_hybrid(diagram, same_solver, reason)
         if not_hybrid is not None:
             raise _cannot(engine, diagram, not_hybrid)
     else:

@@ -18,7 +18,7 @@ from blocks.base import Block, ModelError
 from cosim.core.diagram import BlockDiagram, Simulation
 from cosim.core.layout import signal_layout, view_range
 from cosim.core.result import Result
-from cosim.core.snapshot import SimulationState, StateError, structure_digest
+from cosim.core.snapshot import SimulationState
 from cosim.engines.events import EventLocator
 from cosim.engines.hybrid import Kernel
 from cosim.engines.input_rates import plan_input_rates
@@ -30,6 +30,7 @@ from cosim.engines.loops import (
     loop_statistics,
     with_loops,
 )
+from cosim.engines.master_state import master_restore, master_snapshot
 from cosim.engines.step import (
     failed_message,
     held_signals,
@@ -268,22 +269,10 @@ class Master:
         errstate = np.errstate(over="ignore", invalid="ignore", divide="ignore")  # divergence is checked
         errstate.__enter__()
         try:
-            for block, x0 in self.starts:
-                current = block.name
-                block.start(h)
-                started_blocks.append(block)
-                x0[:] = block.initial_state()
-            if start is not None:
-                self._restore(start)
-            Xs[:] = X
-            for e in self.constant_evals:
-                current = e.name
-                self.gather(e.gathers)
-                for view, value in zip(e.y, e.block.outputs(0.0, e.x, e.u)):
-                    view[:] = value
-            if kernel is not None and (failure := kernel.constants()) is not None:
-                current, now, text = failure
-                raise ModelError(text)
+            try:
+                self.start_blocks(started_blocks, start)
+            finally:
+                current, now = self.where
             for k in range(first, self.steps + 1):
                 t = now = k * h
                 Xs[:] = X
@@ -353,6 +342,28 @@ class Master:
         return Result(times[:done], rows[:done], self.signal_infos, status=status, message=message,
                       wall_time=wall, error=error, info=info, state=state)
 
+    def start_blocks(self, started: list[Block], start: SimulationState | None = None) -> None:
+        """Start the blocks (each appended to ``started``, to be stopped), go to ``start``'s point,
+        then the constant blocks' outputs, the compiled kernel's too; ``where`` names the block
+        and time for a stop's message."""
+        where = self.where
+        for block, x0 in self.starts:
+            where[:] = [block.name, 0.0]
+            block.start(self.h)
+            started.append(block)
+            x0[:] = block.initial_state()
+        if start is not None:
+            self._restore(start)
+        self.Xs[:] = self.X
+        for e in self.constant_evals:
+            where[:] = [e.name, 0.0]
+            self.gather(e.gathers)
+            for view, value in zip(e.y, e.block.outputs(0.0, e.x, e.u)):
+                view[:] = value
+        if self.kernel is not None and (failure := self.kernel.constants()) is not None:
+            where[:] = failure[:2]
+            raise ModelError(failure[2])
+
     def _advance(self, t: float, h: float, t_next: float, k: int) -> None:
         """3. the updates due at point k (their inputs' rates given where extrapolated), 4. the
         states from t over h to t_next (in the kernel, between located events, or one Runge-Kutta
@@ -392,41 +403,8 @@ class Master:
         inside = self.kernel.names if self.kernel is not None else set()
         return [(name, block) for name, block in self.diagram.blocks.items() if name not in inside]
 
-    def _snapshot(self, k: int) -> SimulationState:
-        """The run's state at communication point k (its last), blocks still started."""
-        state = SimulationState("interpreted", structure_digest(self.diagram), self.diagram.name, k, self.h,
-                                {"S": self.S.copy(), "X": self.X.copy(), "D": self.D.copy()})
-        for name, block in self._blocks_outside_kernel():
-            self.where[:] = [name, k * self.h]
-            saved = block.snapshot()
-            if saved is not None:
-                state.blocks[name] = saved
-        if self.events is not None:
-            state.extra["events"] = self.events.state()
-        if self.kernel is not None:
-            state.engine = "hybrid"
-            events = self.kernel.events
-            state.arrays.update({"kernel_m": events.m.copy(), "kernel_r": self.kernel.r.copy(),
-                                 **{f"kernel_{k}": v for k, v in events.state().items()}})
-        return state
-
-    def _restore(self, state: SimulationState) -> None:
-        """Signals, states, blocks, locator and kernel as ``_snapshot`` took them (blocks started)."""
-        if "X" not in state.arrays or (self.kernel is not None) != ("kernel_m" in state.arrays):
-            raise StateError("the state was taken by the compiled loop, not by the master that runs this diagram")
-        self.S[:], self.X[:], self.D[:] = state.arrays["S"], state.arrays["X"], state.arrays["D"]
-        for name, block in self._blocks_outside_kernel():
-            if name in state.blocks:
-                self.where[:] = [name, state.time]
-                block.restore(state.blocks[name])
-        if self.events is not None:
-            self.events.restore(state.extra["events"])
-        if self.kernel is not None:
-            events = self.kernel.events
-            events.m[:] = state.arrays["kernel_m"]
-            self.kernel.r[:] = state.arrays.get("kernel_r", self.kernel.r)
-            events.restore({k[len("kernel_"):]: v for k, v in state.arrays.items() if k.startswith("kernel_events_")})
-            self.kernel._located()
+    _snapshot = master_snapshot  # the run's state at a point, and back to it (cosim.engines.master_state)
+    _restore = master_restore
 
     def stage_outputs(self, t: float) -> None:
         """The outputs of the blocks evaluated at stages, at t from the state X."""

@@ -153,18 +153,7 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
     started = []
     bar = progress_bar(n_out, progress, unit="point")
     try:
-        for block, x0 in master.starts:
-            master.where[:] = [block.name, 0.0]
-            block.start(h)
-            started.append(block)
-            x0[:] = block.initial_state()
-        for e in master.constant_evals:
-            master.gather(e.gathers)
-            for view, value in zip(e.y, e.block.outputs(0.0, e.x, e.u)):
-                view[:] = value
-        if master.kernel is not None and (failure := master.kernel.constants()) is not None:
-            master.where[:] = failure[:2]
-            raise ModelError(failure[2])
+        master.start_blocks(started)
         master.Xs[:] = X
         _outputs(master, 0.0, 0)
         if master.events is not None and master.events.initialize(0.0):
