@@ -20,6 +20,7 @@ from cosim.ssp.archive import DEFAULT_SSD, SspError
 from cosim.ssp.documents import NS, schema_errors
 from cosim.version import __version__
 from fmu.exporting.export import ExportError, export_fmu, fmu_ports
+from fmu.exporting.latched import sampled_readers
 from fmu.exporting.sampled import sampled_period
 from fmu.importing.archive import ZippedFmu
 from fmu.importing.block import FmuBlock
@@ -281,6 +282,7 @@ def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[st
     if implementation == "me" and sampled:
         raise SspError(f"component{'s' * (len(sampled) > 1)} {', '.join(sampled)} run{'s' * (len(sampled) == 1)} "
                        "sampled (co-simulation FMUs only): export with implementation cs (--implementation cs)")
+    sampled_blocks = {b for b, block in diagram.blocks.items() if block.sample_time.kind == "discrete"}
     out = Path(out)
     with tempfile.TemporaryDirectory(prefix="cosim-ssp-export-") as folder:
         resources = Path(folder) / "resources"
@@ -296,12 +298,17 @@ def export_ssp(diagram: BlockDiagram, out: str | Path, groups: dict[str, list[st
             else:
                 names = groups.get(key, [key])
                 fmu = resources / f"{key}.fmu"
+                # what a sampled block reads that feeds through from its output: latched (co-simulation)
+                latched = [] if key in sampled or not sampled_blocks else \
+                    sampled_readers(diagram, names, sampled_blocks)
                 try:
-                    export_fmu(diagram, names, fmu, fmi_version=fmi_version)
+                    export_fmu(diagram, names, fmu, fmi_version=fmi_version, latched_outputs=latched)
                 except ExportError as exc:
                     raise SspError(f"component '{key}' (blocks {', '.join(names)}): {exc}") from None
-                c = _Component(key, fmu, IMPLEMENTATIONS["cs" if key in sampled else implementation], names)
-                _read_fmu(c, _exported_interface(fmu), fmu_ports(diagram, names), None)
+                interface = _exported_interface(fmu)
+                cs_only = key in sampled or interface.description.modelExchange is None
+                c = _Component(key, fmu, IMPLEMENTATIONS["cs" if cs_only else implementation], names)
+                _read_fmu(c, interface, fmu_ports(diagram, names), None)
             components.append(c)
         ssd, ssv = _ssd(diagram, components, ssp_version, oms_max_step), _ssv(components, ssp_version)
         for root, name in ((ssd, DEFAULT_SSD), (ssv, "resources/parameters.ssv")):

@@ -85,6 +85,8 @@ class FmuSpec:
     #: s: the period of a sampled model (``fmu.exporting.sampled``: no continuous states, its C
     #: defines model_sample(M), one hit); its DefaultExperiment's step. None: a continuous model
     sample_period: float | None = None
+    #: co-simulation: outputs latched as a step ends (``fmu.exporting.latched``)
+    latched_outputs: list[str] = field(default_factory=list)
 
     def variable(self, name: str) -> FmuVariable:
         return next(v for v in self.variables if v.name == name)
@@ -364,6 +366,7 @@ def _runtime_defines(spec: FmuSpec, n_reals: int) -> list[str]:
     """The sizes, tables and constants the C runtime (cosim_runtime.c) reads: the event units, the
     inputs held over a step, the tableau."""
     inputs = [v.vr for v in spec.variables if v.causality == "input" and v.type == "Real"]
+    latched = [spec.variable(name).vr for name in spec.latched_outputs]
     generated = spec.units is not None
     units = spec.units or [{"name": "model", "first_mode": 0, "n_modes": 0, "first_indicator": 0, "first_state": 0,
                             "n_states": len(spec.states)}]
@@ -380,6 +383,7 @@ def _runtime_defines(spec: FmuSpec, n_reals: int) -> list[str]:
             f"#define EVENT_TOLERANCE {float(spec.event_tolerance)!r}", f"#define CR_NTE {spec.n_time_events}",
             "#define CR_NX N_STATES", "#define CR_NZ N_EVENT_INDICATORS",
             f"#define CR_NH {len(inputs)}", f"#define CR_HELD_VRS {table(inputs or [0])}",
+            f"#define CR_NL {len(latched)}", f"#define CR_LATCHED_VRS {table(latched or [0])}",
             f"#define CR_NS {0 if generated else n_reals}", f"#define CR_NM {max(1, sum(n_modes))}",
             f"#define CR_NB {len(units)}", f"#define CR_MAXM {max([1, *n_modes])}",
             f"#define CR_LOGW {3 + 2 * max([1, *n_modes])}", "#define CR_FMU_LOG_ROWS 64", f"#define CR_NSTAGES {n}",

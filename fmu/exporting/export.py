@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import collections
 import re
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -21,6 +22,7 @@ from cosim.core.solvers import SOLVER_TABLEAUS
 from cosim.errors import CosimError
 from fmu.exporting.build import FmuSpec, FmuVariable, VariableTable, build_fmu
 from fmu.exporting.errors import ExportError
+from fmu.exporting.latched import latch
 from fmu.exporting.loops import Tear, loop_defines, torn_inputs
 from fmu.exporting.program import Links, c_assignments, c_names, model_check_c
 from fmu.exporting.sampled import refuse_model_exchange, sampled_period, sampled_spec
@@ -399,10 +401,13 @@ static void model_derivatives(ModelInstance *M) {{
 
 
 def export_fmu(diagram: BlockDiagram, names: list[str], out: str | Path, fmi_version: int = 2,
-               interfaces: tuple[str, ...] | None = None, solver_step: float | None = None) -> Path:
+               interfaces: tuple[str, ...] | None = None, solver_step: float | None = None,
+               latched_outputs: Collection[str] | Callable[[FmuSpec], Collection[str]] = ()) -> Path:
     """Write ``out`` (.fmu): the selected blocks as one FMU, compiled for this platform, with
     its C sources inside; ``interfaces`` default: cs and me, cs alone for sampled blocks
-    (``fmu.exporting.sampled``). Raises ExportError naming the block that cannot be exported."""
+    (``fmu.exporting.sampled``) and where outputs are latched: ``latched_outputs``, FMU output
+    names or a function of the FMU's spec giving them (``fmu.exporting.latched``). Raises
+    ExportError naming the block that cannot be exported."""
     if not names:
         raise ExportError("no blocks selected (--blocks a,b)")
     for interface in interfaces or ():
@@ -413,5 +418,9 @@ def export_fmu(diagram: BlockDiagram, names: list[str], out: str | Path, fmi_ver
     if spec.sample_period is not None:
         interfaces = interfaces or ("cs",)
         refuse_model_exchange(names, spec.sample_period, interfaces)
+    latched = latched_outputs(spec) if callable(latched_outputs) else latched_outputs
+    if latched:
+        interfaces = interfaces or ("cs",)
+        latch(spec, latched, interfaces)
     interfaces = interfaces or ("cs", "me")
     return build_fmu(spec, out, identifier=identifier, interfaces=tuple(interfaces), fmi_version=fmi_version)

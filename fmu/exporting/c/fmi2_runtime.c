@@ -54,6 +54,9 @@ typedef struct {
     /* co-simulation: the Real inputs followed over a step from their derivatives (input_ramp) */
     double in_base[DIM(CR_NH)], in_rate1[DIM(CR_NH)], in_rate2[DIM(CR_NH)], in_t0;
     int in_ramp;
+    /* co-simulation: the latched outputs (CR_LATCHED_VRS) as the last step or Initialization Mode ended */
+    double latched[DIM(CR_NL)];
+    int latched_set;
 } ModelValues;
 
 typedef struct {
@@ -171,6 +174,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     getter_outputs(M);
     if (M->v.loopFailed) return fmi2Error;
     if (N_STATES > 0) model_derivatives(M);
+    latched_outputs(M);
     for (k = 0; k < nvr; k++) value[k] = M->v.r[vr[k]];
     return fmi2OK;
 }
@@ -285,6 +289,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
             return fmi2Error;
         }
         dvUnknown[i] = 0.0;
+        if (is_latched((int)vUnknown_ref[i]) && !M->initializing) continue;  /* (held until the next step) */
         for (j = 0; j < nKnown; j++) {
             for (k = 0; k < N_JAC_COLS && cols[k] != (int)vKnown_ref[j]; k++) {}
             if (k == N_JAC_COLS) {

@@ -52,6 +52,9 @@ typedef struct {
     /* co-simulation: the Real inputs followed over a step from their derivatives (input_ramp) */
     double in_base[DIM(CR_NH)], in_rate1[DIM(CR_NH)], in_rate2[DIM(CR_NH)], in_t0;
     int in_ramp;
+    /* co-simulation: the latched outputs (CR_LATCHED_VRS) as the last step or Initialization Mode ended */
+    double latched[DIM(CR_NL)];
+    int latched_set;
 } ModelValues;
 
 typedef struct {
@@ -174,6 +177,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     getter_outputs(M);
     if (M->v.loopFailed) return fmi3Error;
     if (N_STATES > 0) model_derivatives(M);
+    latched_outputs(M);
     for (k = 0; k < nvr; k++) {
         if (vr[k] == TIME_VR) {
             if (n >= nValues) return fmi3Error;

@@ -58,6 +58,30 @@ static void schedule_next_event(ModelInstance *M) {
 #endif
 
 static const int held_vrs[CR_DIM(CR_NH)] = CR_HELD_VRS;
+static const int latched_vrs[CR_DIM(CR_NL)] = CR_LATCHED_VRS;
+
+/* co-simulation: outputs latched as a step ends (fmu.exporting.latched): what the getters give of
+   them until the next step is their value then, under the inputs held over it; inputs set at the
+   communication point act in the next step, not on them. In Initialization Mode they follow. */
+static void latch_outputs(ModelInstance *M) {
+    int k;
+    for (k = 0; k < CR_NL; k++) M->v.latched[k] = M->v.r[latched_vrs[k]];
+    M->v.latched_set = CR_NL > 0;
+}
+
+/* the latched values into the outputs (after a getter computed them from the inputs now) */
+static void latched_outputs(ModelInstance *M) {
+    int k;
+    if (M->initializing || !M->v.latched_set) return;
+    for (k = 0; k < CR_NL; k++) M->v.r[latched_vrs[k]] = M->v.latched[k];
+}
+
+static int is_latched(int vr) {
+    int k;
+    for (k = 0; k < CR_NL; k++)
+        if (latched_vrs[k] == vr) return 1;
+    return 0;
+}
 
 /* w * p, and 0 where w is 0: a derivative through an untaken branch (its weight 0) may be inf or NaN
    where that branch is (fmu.exporting.program._product) */
@@ -341,6 +365,7 @@ static fmi2Status common_initialize_events(ModelInstance *M) {
     }
     model_outputs(M);
     model_event_indicators(M, M->v.z);
+    latch_outputs(M);
 #ifdef CR_UNITS
     schedule_next_event(M);
 #endif
@@ -496,6 +521,7 @@ static fmi2Status common_do_step(ModelInstance *M, double t0, double step, int *
     }
     M->v.in_t0 = t0;
     status = step_substeps(M, t0, step, n, h, x, terminated);
+    if (status == fmi2OK) latch_outputs(M);
     M->v.in_ramp = 0;  /* (they hold for one step; the inputs stay where the polynomial ended) */
     for (k = 0; k < CR_NH; k++) M->v.in_rate1[k] = M->v.in_rate2[k] = 0.0;
     return status;

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import zipfile
 
 import fmpy
 import numpy as np
@@ -210,7 +211,17 @@ def sampled_ssp(tmp_path_factory):
 BLOCKS = ("plant", "motion", "force", "controller", "desired_depth")
 
 
-def test_the_sampled_paper_as_an_ssp_of_fmus_runs_here_as_the_native_sampled_diagram(sampled_ssp, paper_sampled):
+def test_the_sampled_paper_as_an_ssp_of_fmus_runs_here_as_the_native_sampled_diagram(sampled_ssp, paper_sampled,
+                                                                                     tmp_path):
+    # the contact force the controller samples feeds through from its torque: the plant FMU
+    # latches it (co-simulation only), the value at the hit under the torque held over the step
+    with zipfile.ZipFile(sampled_ssp) as archive:
+        (tmp_path / "plant.fmu").write_bytes(archive.read("resources/plant.fmu"))
+    assert validate_fmu(str(tmp_path / "plant.fmu")) == []
+    plant = fmpy.read_model_description(str(tmp_path / "plant.fmu"))
+    assert plant.modelExchange is None
+    assert [o.variable.name for o in plant.outputs if "latched" in o.variable.description] == ["lam[1]"]
+    assert [o.dependencies for o in plant.outputs if o.variable.name == "lam[1]"] == [[]]
     # the plant stepped under the torque the sampled controller holds: no coupling error left when
     # the FMUs keep their feedthrough (measured 1.7e-14 m over 3 s)
     with cosim.load(sampled_ssp, [f"{b}.direct_feedthrough=true" for b in BLOCKS]) as diagram:
@@ -241,21 +252,23 @@ def test_libcosim_runs_the_sampled_ssp_for_3_s_as_our_jacobi_run(sampled_ssp):
 
 
 @pytest.mark.skipif(not os.environ.get("OMSIMULATOR"), reason="OMSIMULATOR=path/to/OMSimulator is not set")
-def test_omsimulator_runs_the_sampled_ssp_as_here_while_its_loop_solver_keeps_up(sampled_ssp, tmp_path):
-    """OMSimulator's weakly coupled master solves the loop plant.lam -> controller -> plant.u at
-    each step with KINSOL (the controller declares that its torque reads the contact force);
-    measured: c within 3.2e-10 m over 0.5 s, 2.0e-9 m over 1 s, as for the continuous controller
-    exported as co-simulation; after 1.7 s KINSOL fails (flag -7) and goes on, and by 2.996 s the
-    run reaches the controller's singularity guard (ours completes 3 s)."""
+def test_omsimulator_runs_the_sampled_ssp_for_3_s_as_here(sampled_ssp, tmp_path):
+    """The contact force the sampled controller reads feeds through from its torque: the plant
+    FMU latches it (fmu.exporting.latched), so OMSimulator's weakly coupled master finds no loop
+    plant.lam -> controller -> plant.u to solve and passes what ours does: measured 5.1e-13 m over
+    3 s (solving the loop with KINSOL, as before: 3.2e-10 m over 0.5 s, then flag -7 in the stuck
+    phase from 1.706 s, where the loop is singular, 9e-3 m by 2 s; the guard stopped it at 2.996 s)."""
     from tests.cosim.ssp.test_omsimulator import _at, _read, _theirs
 
-    with cosim.load(sampled_ssp, ["simulation.t_end=0.5", *(f"{b}.direct_feedthrough=true" for b in BLOCKS)]) as d:
-        ours = d.simulate()
+    with cosim.load(sampled_ssp, [f"{b}.direct_feedthrough=true" for b in BLOCKS]) as diagram:
+        ours = diagram.simulate()
     result = tmp_path / "sampled_oms.csv"
-    done = subprocess.run([os.environ["OMSIMULATOR"], str(sampled_ssp), "--stopTime=0.5", f"--resultFile={result}"],
+    done = subprocess.run([os.environ["OMSIMULATOR"], str(sampled_ssp), "--stopTime=3", f"--resultFile={result}"],
                           capture_output=True, text=True, cwd=tmp_path, timeout=600)
-    assert done.returncode == 0, done.stdout[-2000:]
+    assert done.returncode == 0 and "error" not in done.stdout.lower(), done.stdout[-2000:]
     times, theirs = _read(result)
-    assert times[-1] == pytest.approx(0.5)
+    assert times[-1] == pytest.approx(3.0) and ours.status == "completed"
     c = _at(times, _theirs(theirs, "plant.c[0]"), ours.time)
-    assert np.max(np.abs(c - ours["plant.c"][:, 0])) < 1e-9
+    error = np.max(np.abs(c - ours["plant.c"][:, 0]))
+    print(f"OMSimulator - ours over 3 s: {error:.2g} m")
+    assert error < 1e-9
