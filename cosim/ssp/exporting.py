@@ -2,7 +2,10 @@
 blocks are exported, a group of them as one FMU, each other block as its own), every
 connection between components an SSD connection of scalar connectors with their units, the
 components' parameter values in ``resources/parameters.ssv`` bound at system level, and the
-default experiment (t_end; the step in the annotations libcosim and we read)."""
+default experiment (t_end; the step in the annotations libcosim and we read). An output that a
+sampled block reads and that feeds through from inputs that sampled blocks set is latched
+(``fmu.exporting.latched``), so that no importer solves a loop that our master breaks at the
+sampled block."""
 
 from __future__ import annotations
 

@@ -75,3 +75,35 @@ def test_latching_is_refused_for_model_exchange_sampled_models_and_unknown_outpu
     with cosim.load_text(LEAD.replace("params: {num", "sample_time: 0.01, params: {num")) as diagram:
         with pytest.raises(ExportError, match="hold between its hits"):
             export_fmu(diagram, ["lead"], tmp_path / "s.fmu", latched_outputs=["y"])
+
+
+def test_a_latched_output_of_an_fmi3_fmu_reads_as_the_step_ended(tmp_path):
+    from fmpy.fmi3 import FMU3Slave
+
+    with cosim.load_text(LEAD) as diagram:
+        fmus = [export_fmu(diagram, ["lead"], tmp_path / f"{name}3.fmu", fmi_version=3, interfaces=("cs",),
+                           latched_outputs=latched) for name, latched in (("plain", ()), ("latched", ["y"]))]
+    slaves = []
+    for fmu in fmus:
+        md = fmpy.read_model_description(str(fmu))
+        slave = FMU3Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(fmu), unzipdir=tmp_path / fmu.stem),
+                          modelIdentifier=md.coSimulation.modelIdentifier)
+        slave.instantiate()
+        slave.enterInitializationMode(startTime=0.0)
+        slave.exitInitializationMode()
+        slaves.append(slave)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    assert [o.dependencies for o in md.outputs if o.variable.name == "y"] == [[]]
+    a, b = slaves
+    before, after = [], []
+    for k in range(50):
+        before.append(a.getFloat64([vr["y"]])[0])
+        for slave in slaves:
+            slave.setFloat64([vr["u"]], [np.sin(0.3 * k)])
+        after.append(b.getFloat64([vr["y"]])[0])
+        for slave in slaves:
+            slave.doStep(k * 0.01, 0.01)
+    assert before == after and np.ptp(after) > 0.5
+    for slave in slaves:
+        slave.terminate()
+        slave.freeInstance()
