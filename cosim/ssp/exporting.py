@@ -21,9 +21,9 @@ from cosim.core.diagram import BlockDiagram
 from cosim.core.units import UnitError, parse_unit
 from cosim.ssp.archive import DEFAULT_SSD, SspError
 from cosim.ssp.documents import NS, schema_errors
+from cosim.ssp.latching import sampled_readers
 from cosim.version import __version__
 from fmu.exporting.export import ExportError, export_fmu, fmu_ports
-from fmu.exporting.latched import sampled_readers
 from fmu.exporting.sampled import sampled_period
 from fmu.importing.archive import ZippedFmu
 from fmu.importing.block import FmuBlock

@@ -31,7 +31,7 @@ from fmu.exporting.time_events import TimeModes, is_timed_source, time_event_cod
 if TYPE_CHECKING:  # annotations only
     import sympy as sp
 
-__all__ = ["ExportError", "export_fmu", "fmu_ports", "plant_spec"]
+__all__ = ["ExportError", "element_names", "export_fmu", "fmu_ports", "plant_spec"]
 
 
 @dataclass
@@ -75,7 +75,8 @@ def _input_size(diagram: BlockDiagram, block: str, port: str) -> int:
     return next(p.size for p in diagram.blocks[block].input_ports() if p.name == port)
 
 
-def _element_names(name: str, size: int) -> list[str]:
+def element_names(name: str, size: int) -> list[str]:
+    """The FMU variables of a port ``name`` of ``size`` elements: ``name``, or ``name[1]`` ... ``name[size]``."""
     return [name] if size == 1 else [f"{name}[{i + 1}]" for i in range(size)]
 
 
@@ -147,7 +148,7 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
         start = block.initial_state()
         k = 0
         for st in block.states():
-            for element in _element_names(f"{name}.{st.name}", st.size):
+            for element in element_names(f"{name}.{st.name}", st.size):
                 fresh = sp.Symbol(element, real=True)
                 subs[eq.states[k]] = fresh
                 composed.states.append((element, fresh, float(start[k]), st.unit))
@@ -167,13 +168,13 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
                     element = (source.source.block, source.source.port, i + (source.source.index or 0))
                     if (name, port.name) in torn:  # an unknown of a loop, solved in model_outputs
                         composed.tears.append(Tear(placeholder, element,
-                                                   _element_names(f"loop.{name}.{port.name}", port.size)[i]))
+                                                   element_names(f"loop.{name}.{port.name}", port.size)[i]))
                     else:
                         links[placeholder] = element
                 continue
             default = port.default if port.default is not None else 0.0
             defaults = list(default) if isinstance(default, (list, tuple)) else [default] * port.size
-            for element, symbol, value in zip(_element_names(fmu_name(name, port.name), port.size), symbols, defaults):
+            for element, symbol, value in zip(element_names(fmu_name(name, port.name), port.size), symbols, defaults):
                 fresh = sp.Symbol(f"in.{element}", real=True)
                 subs[symbol] = fresh
                 composed.inputs.append((element, fresh, port.unit, port.description, float(value)))
@@ -183,7 +184,7 @@ def _compose(diagram: BlockDiagram, names: list[str]) -> _Composed:
             if timed is not None:  # its switches at given times: modes set by time events (a Step)
                 exprs = [timed.held(e) for e in exprs]
             values[(name, port.name)] = exprs
-            for element, expr in zip(_element_names(fmu_name(name, port.name), port.size), exprs):
+            for element, expr in zip(element_names(fmu_name(name, port.name), port.size), exprs):
                 composed.outputs.append((element, expr, port.unit, port.description))
         if timed is not None and timed.modes:
             at = {symbol: value for _, symbol, value, *_ in composed.parameters}
