@@ -6,11 +6,16 @@ step, the contact force read as the last doStep left it), over 3 s, for communic
 of each run, side by side in one run.
 
     PYTHONPATH=. python benchmarks/coupling_error.py [--plot docs/coupling_error.png] [--step-control]
+        [--engine auto|python-master|both] [--no-fixed]
 
 ``--step-control`` adds the error-controlled step (``simulation.step_control``, output every
 1 ms) at tolerances 1e-4 and 1e-6, held and extrapolated, with its accepted and rejected macro
-steps, beside the fastest fixed step that reaches the same error (minutes: each run steps the
-FMU three times per accepted step from Python).
+steps, beside the fastest fixed step that reaches the same error (each run steps the FMU three
+times per accepted step). ``--engine``: who takes those macro steps: ``auto`` (the hybrid
+engine's compiled macro steps, FMU and compiled blocks in one C call each), ``python-master``
+(the Python master around the same compiled kernel, the FMU stepped from Python: minutes) or
+``both``, their walls side by side and whether they agree bit for bit. ``--no-fixed``: the
+step-controlled runs only (no fixed-step table to compare their errors with).
 
 The FMU is exported here (``cosim export-fmu diagrams/gierlak2019.yaml --blocks arm,surface``);
 it takes input derivatives (FMI 2.0 canInterpolateInputs), so orders 1 and 2 reach it as
@@ -27,6 +32,8 @@ from pathlib import Path
 import numpy as np
 
 import cosim
+from cosim.engines.choose import generated_model
+from cosim.engines.interpreted import Master
 from fmu.exporting.export import export_fmu
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -61,7 +68,20 @@ def measure(fmu: Path) -> list[dict]:
 CONTROLLED = ((1e-4, 0, None), (1e-4, 1, None), (1e-6, 1, None), (1e-6, 1, 2.5e-4))
 
 
-def measure_step_control(fmu: Path, fixed: list[dict]) -> list[dict]:
+def _controlled(overrides: list[str], engine: str) -> tuple[cosim.Result, float]:
+    """One step-controlled run and its wall time [s]: the macro steps compiled (``auto``) or on the
+    Python master around the same compiled kernel (``python-master``)."""
+    with cosim.load(ROOT / "diagrams" / "gierlak2019_fmu_plant.yaml", overrides) as diagram:
+        kernel = generated_model(diagram, "hybrid")  # (compiled, or read from the cache, outside the timing)
+        start = time.perf_counter()
+        if engine == "auto":
+            result = diagram.simulate()
+        else:
+            result = Master(diagram, diagram.simulation, kernel=kernel).run()
+        return result, time.perf_counter() - start
+
+
+def measure_step_control(fmu: Path, fixed: list[dict], engines: tuple[str, ...] = ("auto",)) -> list[dict]:
     common = [f"simulation.t_end={T_END}", "simulation.step=0.001"]
     with cosim.load(ROOT / "diagrams" / "gierlak2019.yaml", common) as diagram:
         native = diagram.simulate()
@@ -71,10 +91,8 @@ def measure_step_control(fmu: Path, fixed: list[dict]) -> list[dict]:
                      f"simulation.input_extrapolation={order}", f"simulation.step_control.tolerance={tolerance}"]
         if largest:
             overrides.append(f"simulation.step_control.max_step={largest}")
-        with cosim.load(ROOT / "diagrams" / "gierlak2019_fmu_plant.yaml", overrides) as diagram:
-            start = time.perf_counter()
-            result = diagram.simulate()
-            wall = time.perf_counter() - start
+        runs = {engine: _controlled(overrides, engine) for engine in engines}
+        result, wall = runs[engines[0]]
         control = result.info["step_control"]
         error = float(np.max(np.abs(result["plant.c"] - native["arm.c"])))
         rows.append({"tolerance": tolerance, "order": order, "error": error, "wall": wall, **control})
@@ -83,7 +101,12 @@ def measure_step_control(fmu: Path, fixed: list[dict]) -> list[dict]:
         print(f"step control tol {tolerance:g} order {order} max_step {(largest or 1e-3) * 1e3:g} ms  {result.status}"
               f"  max |c - c_native| {error:9.3e} m  accepted {control['accepted']}  rejected {control['rejected']}"
               f"  (at min_step over the tolerance {control['at_min_step_over_tolerance']}, with a jump "
-              f"{control['discontinuous']})  wall {wall:6.1f} s", flush=True)
+              f"{control['discontinuous']})", flush=True)
+        for engine, (other, other_wall) in runs.items():
+            same = other.info["step_control"] == control and np.array_equal(other.data, result.data)
+            print(f"    {engine:13s} macro steps by the {other.info.get('external_blocks_stepped_by')}: "
+                  f"wall {other_wall:6.1f} s" + ("" if engine == engines[0] else
+                                                 f"  (the same steps and numbers bit for bit: {same})"), flush=True)
         if beside:
             print(f"    fastest fixed step as close: {beside['step'] * 1e3:g} ms order {beside['order']}, "
                   f"{beside['steps']} steps, {beside['wall']:.2f} s wall (the controlled run: "
@@ -119,15 +142,21 @@ def plot(rows: list[dict], out: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--plot", type=Path, help="write the figure here")
-    parser.add_argument("--step-control", action="store_true", help="add the error-controlled step (minutes)")
+    parser.add_argument("--step-control", action="store_true", help="add the error-controlled step")
+    parser.add_argument("--engine", choices=("auto", "python-master", "both"), default="auto",
+                        help="who takes the step-controlled runs' macro steps (both: walls side by side)")
+    parser.add_argument("--no-fixed", action="store_true", help="the step-controlled runs only")
     args = parser.parse_args()
+    engines = ("auto", "python-master") if args.engine == "both" else (args.engine,)
     with tempfile.TemporaryDirectory() as folder:
         fmu = Path(folder) / "plant.fmu"
         with cosim.load(ROOT / "diagrams" / "gierlak2019.yaml") as diagram:
             export_fmu(diagram, ["arm", "surface"], fmu)
-        rows = measure(fmu)
+        rows = [] if args.no_fixed else measure(fmu)
         if args.step_control:
-            measure_step_control(fmu, rows)
+            measure_step_control(fmu, rows, engines)
+    if not rows:
+        return
     held = {r["step"]: r["error"] for r in rows if r["order"] == 0}
     for order in ORDERS[1:]:
         gains = [held[r["step"]] / r["error"] for r in rows if r["order"] == order and r["error"] > 0]

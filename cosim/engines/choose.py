@@ -78,9 +78,11 @@ def _why_not_hybrid(diagram: BlockDiagram, same_solver: bool, reason: str | None
 
 def _step_controlled(diagram: BlockDiagram, simulation: Simulation, engine: str, reason: str | None,
                      progress: bool, snapshot: dict) -> Result:
-    """An error-controlled step (``cosim.engines.step_control``) varies the communication step,
-    which the generated loops do not: the Python master runs it, around the compiled kernel of the
-    native blocks where the diagram allows (auto, hybrid), else block by block (interpreted)."""
+    """An error-controlled step (``cosim.engines.step_control``) varies the communication step: the
+    Python master drives it, around the compiled kernel of the native blocks where the diagram
+    allows (auto, hybrid; each macro step one call into it, the co-simulation FMUs stepped there
+    too where they allow), else block by block (interpreted). The generated loops alone (compiled,
+    python) run no co-simulation unit, so nothing to step-control."""
     refuse_sampled(diagram)
     if engine in ("auto", "compiled", "python") and reason is None and not any(snapshot.values()):
         # every block compiled: no co-simulation unit to couple, the fixed step the interpreted master takes then
@@ -88,10 +90,9 @@ def _step_controlled(diagram: BlockDiagram, simulation: Simulation, engine: str,
         result = generated_model(diagram, chosen).run(dataclasses.replace(simulation, step_control=None))
         result.info["step_control"] = {"off": f"fixed steps of {simulation.step:g} s: no co-simulation unit to couple"}
         return result
-    if engine in ("compiled", "python"):
-        raise _cannot(engine, diagram, "an error-controlled step (simulation.step_control) varies the "
-                                       "communication step, which the generated loops do not (hybrid and "
-                                       "interpreted run it)")
+    if engine in ("compiled", "python"):  # (as the Python master refuses it: run_controlled)
+        raise _cannot(engine, diagram, "a step-controlled run (simulation.step_control) neither starts from nor "
+                                       "keeps a snapshot yet")
     kernel, why = None, "engine=interpreted"
     if engine in ("auto", "hybrid"):
         why = _why_not_hybrid(diagram, simulation.solver == diagram.simulation.solver, reason)
@@ -102,10 +103,10 @@ def _step_controlled(diagram: BlockDiagram, simulation: Simulation, engine: str,
                 why = "a model-exchange FMU is integrated by the compiled loop, which steps at fixed points"
         if engine == "hybrid" and why is not None:
             raise _cannot(engine, diagram, why)
-    result = Master(diagram, simulation, kernel=kernel).run(progress=progress, **snapshot)
-    if kernel is not None:
+    result = Master(diagram, simulation, kernel=kernel, compiled_steps=True).run(progress=progress, **snapshot)
+    if kernel is not None:  # (the macro steps in compiled code where the FMUs allow: cosim.engines.compiled_steps)
         result.info.update(engine="hybrid", compiled_blocks=sorted(compiled_blocks(diagram)),
-                           external_blocks_stepped_by="Python master (simulation.step_control)")
+                           external_blocks_stepped_by=result.info.get("external_blocks_stepped_by", "Python master"))
     else:
         result.info.update(engine="interpreted", python_because=f"simulation.step_control: {why}")
     return result
@@ -123,6 +124,10 @@ def simulate(diagram: BlockDiagram, simulation: Simulation, progress: bool = Fal
         f"solver {simulation.solver} is not the diagram's {diagram.simulation.solver} (generated code has the "
         f"diagram's; set simulation.solver in the diagram, or --set simulation.solver={simulation.solver})")
     if engine in ("compiled", "python") and reason is not None:
+        if simulation.step_control is not None:  # (what a co-simulation unit's step control runs on instead)
+            reason += ("; the generated loop alone runs no co-simulation unit, so nothing to step-control: under "
+                       "simulation.step_control the hybrid engine takes each macro step of co-simulation FMUs and "
+                       "compiled blocks in one compiled call (auto, --engine hybrid)")
         raise _cannot(engine, diagram, reason)
     if batch is not None:
         if start is not None or keep_state:

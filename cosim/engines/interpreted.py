@@ -70,11 +70,14 @@ class _Stop(Exception):
 class Master:
     """Plans a diagram once, then runs it with ``run()``."""
 
-    def __init__(self, diagram: BlockDiagram, simulation: Simulation, kernel=None) -> None:
+    def __init__(self, diagram: BlockDiagram, simulation: Simulation, kernel=None,
+                 compiled_steps: bool = False) -> None:
         """``kernel``: a ``cosim.engines.codegen.c.CompiledModel`` built with ``hybrid=True``;
         the blocks it compiles then run in it (outputs and updates at t_k and whole RK steps),
-        in place on this master's signals and states, and the master steps only the others."""
-        self.diagram = diagram
+        in place on this master's signals and states, and the master steps only the others;
+        ``compiled_steps``: under step control, each macro step in one call into it, the FMUs too
+        where they allow (``cosim.engines.compiled_steps``)."""
+        self.diagram, self.compiled_steps = diagram, compiled_steps
         self.sim = simulation
         self.plan = plan_step(diagram, simulation)
         self.h = self.plan.h

@@ -1,5 +1,8 @@
-"""An error-controlled communication step (``simulation.step_control``), on the Python master:
-block by block (interpreted) or around the compiled kernel of the native blocks (hybrid).
+"""An error-controlled communication step (``simulation.step_control``), driven by the Python
+master: block by block (interpreted) or around the compiled kernel of the native blocks (hybrid),
+where each macro step is one call into the kernel, the co-simulation FMUs stepped there too
+(``cosim.engines.compiled_steps``, the same numbers bit for bit) where they allow, else from Python.
+The decisions below (estimate, acceptance, next step) are made here alone, for both.
 
 Each macro step H from t is taken twice from the same saved state: once whole, once as two
 halves. The coupling signals (every input of the co-simulation units the master steps, every
@@ -35,6 +38,7 @@ import numpy as np
 from blocks.base import ModelError
 from cosim.core.diagram import BlockDiagram
 from cosim.core.result import Result
+from cosim.engines.compiled_steps import CompiledSteps, why_not_compiled_steps
 from cosim.engines.step import failed_message, interrupted_message, progress_bar, stop_started
 from cosim.errors import CosimError
 from fmu.importing.block import FmuBlock
@@ -110,6 +114,42 @@ def _outputs(master, t: float, k: int) -> None:
         raise ModelError(failure[2])
 
 
+class _PythonSteps:
+    """The macro steps on the Python master (block by block, or around the compiled kernel): the
+    interface ``run_controlled`` drives (``cosim.engines.compiled_steps.CompiledSteps`` is the other)."""
+
+    stepped_by = "Python master"
+
+    def __init__(self, master) -> None:
+        self.master = master
+
+    def save(self, k: int) -> tuple:
+        """The run's state at point k."""
+        return _saved(self.master, k)
+
+    def restore(self, saved: tuple) -> None:
+        _restore(self.master, saved)
+
+    def release(self, saved: tuple) -> None:
+        """``saved`` is no longer needed (nothing to free here)."""
+
+    def step(self, t: float, h: float) -> None:
+        """One macro step of h from t [s], the outputs at t + h."""
+        _step(self.master, t, h)
+
+    def close(self) -> None:
+        """Nothing kept outside the blocks."""
+
+
+def _macro_steps(master):
+    """Who takes the macro steps: compiled code where the master asks for it and can (its blocks
+    started), else the Python master; and why not compiled code (None: it is)."""
+    if not master.compiled_steps:
+        return _PythonSteps(master), None
+    why = why_not_compiled_steps(master)
+    return (_PythonSteps(master), why) if why else (CompiledSteps(master), None)
+
+
 def refuse_sampled(diagram: BlockDiagram) -> None:
     """A step control cannot vary the step of a diagram with sampled blocks (their hits need fixed steps)."""
     sampled = [name for name, block in diagram.blocks.items() if block.sample_time.kind == "discrete"]
@@ -152,8 +192,10 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
     started_at = clock.perf_counter()
     started = []
     bar = progress_bar(n_out, progress, unit="point")
+    steps, why_python = None, None
     try:
         master.start_blocks(started)
+        steps, why_python = _macro_steps(master)
         master.Xs[:] = X
         _outputs(master, 0.0, 0)
         if master.events is not None and master.events.initialize(0.0):
@@ -167,12 +209,12 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
             if t_next - (t + step) < control.min_step:  # land on the output point
                 step = t_next - t
             if saved is None:  # (a retry starts from the state restored to this snapshot)
-                saved = _saved(master, k)
-            _step(master, t, step)
+                saved = steps.save(k)
+            steps.step(t, step)
             whole = np.concatenate((S[slots], X))
-            _restore(master, saved)
-            _step(master, t, step / 2)
-            _step(master, t + step / 2, step / 2)
+            steps.restore(saved)
+            steps.step(t, step / 2)
+            steps.step(t + step / 2, step / 2)
             halves = np.concatenate((S[slots], X))
             errors = np.abs(whole - halves) / (1.0 + np.abs(halves)) / control.tolerance
             if not np.all(np.isfinite(errors)):
@@ -197,10 +239,11 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
                 h = min(control.max_step, max(control.min_step, step * grow))
                 if tried is not None and jumps.any():  # (the jump is behind: back to the step it cut)
                     h = max(h, tried[0])
+                steps.release(saved)
                 saved, tried, jumping = None, None, jumps
             else:
                 rejected += 1
-                _restore(master, saved)
+                steps.restore(saved)
                 tried = (step, errors)
                 h = max(control.min_step, step * min(grow, 0.5))
     except _Diverged as stop:
@@ -210,6 +253,8 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
     except ModelError as exc:
         status, message, error = "failed", failed_message(master.where[0], master.where[1], str(exc)), exc
     finally:
+        if steps is not None:
+            steps.close()  # (its FMU states, before the FMUs stop)
         status, message, error = stop_started(started, status, message, error)
         if bar is not None:
             bar.close()
@@ -221,6 +266,9 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
         info.update(events=len(master.events.times), event_log=list(master.events.log))
     if master.start_info:
         info["initialization"] = master.start_info
+    if master.kernel is not None and steps is not None:
+        info["external_blocks_stepped_by"] = steps.stepped_by if why_python is None else \
+            f"{steps.stepped_by} (simulation.step_control: {why_python})"
     return Result(times[:row], rows[:row], master.signal_infos, status=status, message=message,
                   wall_time=clock.perf_counter() - started_at, error=error, info=info)
 

@@ -21,7 +21,17 @@ class Fmi2Slave(ctypes.Structure):
                 ("out_vr", ctypes.POINTER(ctypes.c_uint)), ("every", ctypes.c_long), ("interval", ctypes.c_double),
                 # FMI 3.0 (fmi3SetFloat64 / fmi3GetFloat64 / fmi3DoStep behind the same fields): its
                 # value references count apart from its values (an array variable has one for many)
-                ("version", ctypes.c_long), ("n_in_vr", ctypes.c_long), ("n_out_vr", ctypes.c_long)]
+                ("version", ctypes.c_long), ("n_in_vr", ctypes.c_long), ("n_out_vr", ctypes.c_long),
+                # a step-controlled run's macro steps (cosim.engines.compiled_steps): the FMU state got, set
+                # and freed around a rejected step; the inputs' derivatives (FMI 2.0) from ``rates`` (the
+                # first then the second derivatives, NULL: held)
+                ("get_state", ctypes.c_void_p), ("free_state", ctypes.c_void_p), ("set_state", ctypes.c_void_p),
+                ("set_derivatives", ctypes.c_void_p), ("rates", ctypes.POINTER(ctypes.c_double))]
+
+
+#: Fmi2Slave's FMU state entry points (get, free, set) by FMI version
+STATE_FUNCTIONS = {2: ("fmi2GetFMUstate", "fmi2FreeFMUstate", "fmi2SetFMUstate"),
+                   3: ("fmi3GetFMUState", "fmi3FreeFMUState", "fmi3SetFMUState")}
 
 
 #: Fmi2Model's entry points, in its field order
@@ -54,30 +64,41 @@ def _address(dll, name: str) -> int:
     return ctypes.cast(getattr(dll, name), ctypes.c_void_p).value
 
 
-def slave_handle(block) -> Fmi2Slave | None:
+def _optional(dll, name: str) -> int | None:
+    """An entry point the binary may lack (the FMU state and input derivative calls): None then."""
+    try:
+        return _address(dll, name)
+    except AttributeError:
+        return None
+
+
+def slave_handle(block, started_by_master: bool = False) -> Fmi2Slave | None:
     """``FmuBlock.fmi2_slave()``: once started, the co-simulation entry points (FMI 2.0
     fmi2SetReal/GetReal/DoStep or FMI 3.0 fmi3SetFloat64/GetFloat64/DoStep) and value references
     of the block's instance, for a compiled loop to call directly; None where that does not apply
     (model exchange, ports not all Real / Float64, feedthrough, and direct_feedthrough=False, whose
     outputs at t = 0 are computed from the connected inputs set in Initialization Mode: the Python
-    master's start does that, ``cosim.engines.start_point``)."""
+    master's start does that, ``cosim.engines.start_point``; ``started_by_master``: it did, the
+    handle is for the steps after it, ``cosim.engines.compiled_steps``)."""
     interface = block.fmu_interface
     v3 = interface.version.startswith("3")
     float64 = all(p.type == "Float64" for p in (*interface.inputs, *interface.outputs))
     if block._instance is None or (block._bulk is None and not (v3 and float64)) or block.kind != "cs" \
-            or block._feeds_through or not block.direct_feedthrough:
+            or block._feeds_through or not (block.direct_feedthrough or started_by_master):
         return None
     dll, bulk = block._instance.dll, block._bulk
     every = 1 if block.sample_time.kind != "discrete" else int(round(block.update_interval / block.communication_step))
+    states = [_optional(dll, f) for f in STATE_FUNCTIONS[3 if v3 else 2]]
     if not v3:
         return Fmi2Slave(block._instance.component, *(_address(dll, f) for f in ("fmi2SetReal", "fmi2GetReal",
                                                                                 "fmi2DoStep")),
-                         bulk[0], bulk[3], every, block.update_interval, 2, bulk[1], bulk[4])
+                         bulk[0], bulk[3], every, block.update_interval, 2, bulk[1], bulk[4], *states,
+                         _optional(dll, "fmi2SetRealInputDerivatives"))
     ins, outs = ([vr for p in ports for vr in p.value_references] for ports in (interface.inputs, interface.outputs))
     block._vr_arrays = ((ctypes.c_uint * max(1, len(ins)))(*ins), (ctypes.c_uint * max(1, len(outs)))(*outs))
     return Fmi2Slave(block._instance.component, *(_address(dll, f) for f in ("fmi3SetFloat64", "fmi3GetFloat64",
                                                                             "fmi3DoStep")),
-                     *block._vr_arrays, every, block.update_interval, 3, len(ins), len(outs))
+                     *block._vr_arrays, every, block.update_interval, 3, len(ins), len(outs), *states)
 
 
 def model_handle(block) -> Fmi2Model | None:

@@ -27,11 +27,12 @@ RUNTIME = Path(__file__).resolve().parents[1] / "runtime"
 #: the FMI calls of external blocks by FMI version, in the order of the codes the loop reports (c_externals)
 CALLS = {2: ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2SetTime", "fmi2SetContinuousStates",
              "fmi2GetDerivatives", "fmi2CompletedIntegratorStep", "fmi2EnterEventMode", "fmi2NewDiscreteStates",
-             "fmi2EnterContinuousTimeMode", "fmi2GetContinuousStates", "fmi2GetEventIndicators"),
+             "fmi2EnterContinuousTimeMode", "fmi2GetContinuousStates", "fmi2GetEventIndicators",
+             "fmi2SetRealInputDerivatives"),
          3: ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep", "fmi3SetTime", "fmi3SetContinuousStates",
              "fmi3GetContinuousStateDerivatives", "fmi3CompletedIntegratorStep", "fmi3EnterEventMode",
              "fmi3UpdateDiscreteStates", "fmi3EnterContinuousTimeMode", "fmi3GetContinuousStates",
-             "fmi3GetEventIndicators")}
+             "fmi3GetEventIndicators", "input derivatives (FMI 3.0 has none)")}
 
 
 class CompiledModel(GeneratedModel):
@@ -71,7 +72,11 @@ class CompiledModel(GeneratedModel):
         lib.cosim_outputs.argtypes = [long, double, *[address] * 8, events, double, long]
         lib.cosim_step.argtypes = [long, double, *[address] * 6, double, double, address, ctypes.POINTER(double),
                                    address, events, double, long]
-        for entry in (lib.cosim_run, lib.cosim_constants, lib.cosim_outputs, lib.cosim_step):
+        lib.cosim_macro_step.argtypes = [double, double, *[address] * 7, ctypes.POINTER(double), address, events,
+                                         double, long, ctypes.POINTER(Fmi2Slave), address]
+        lib.cosim_slave_states.argtypes = [ctypes.POINTER(Fmi2Slave), long, address, long]
+        for entry in (lib.cosim_run, lib.cosim_constants, lib.cosim_outputs, lib.cosim_step, lib.cosim_macro_step,
+                      lib.cosim_slave_states):
             entry.restype = long
 
     def _execute(self, values: Values, steps, h, record_every, record, rows, kept, slaves,

@@ -11,30 +11,45 @@ __all__ = ["model_functions", "slave_functions"]
 
 
 def slave_functions(e: int, block: ExternalBlock) -> str:
-    """Read the outputs of external block ``e``; set its inputs and step it (the call that
-    failed in ``*call``: 1 set, 2 step)."""
+    """Read the outputs of external block ``e``; set its inputs (their derivatives too where
+    ``rates`` gives them, as ``FmuBlock`` sets extrapolated inputs: first order, then second where
+    any is nonzero) and step it over h (the call that failed in ``*call``: 1 set, 2 step, 12 the
+    derivatives)."""
     n_in, n_out = len(block.inputs), block.n_outputs
     read = (f"return get_reals(s->version, s->get_real, s->component, s->out_vr, s->n_out_vr, "
             f"S + {block.first_output}, {n_out});") if n_out else "return 0;"
     lines = [f"/* external block {e}: {block.name}, {n_in} inputs, {n_out} outputs */",
              f"static int slave_outputs_{e}(const Slave *s, double *S) {{", "    (void)s; (void)S;", f"    {read}", "}",
-             f"static int slave_step_{e}(const Slave *s, const double *S, double t, int *call) {{",
-             f"    double u[DIM({n_in})];", "    (void)S; (void)u;"]
+             f"static int slave_step_{e}(const Slave *s, const double *S, double t, double h, const double *rates, "
+             "int *call) {",
+             f"    double u[DIM({n_in})];", "    (void)S; (void)u; (void)rates;"]
     lines += [f"    u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs)]
     if n_in:
         lines += ["    *call = 1;",
                   f"    {{ int status = set_reals(s->version, s->set_real, s->component, s->in_vr, s->n_in_vr, u, "
                   f"{n_in});",
-                  "      if (status > 1) return status; }"]
+                  "      if (status > 1) return status; }",
+                  "    if (rates != NULL) {",
+                  f"        int order[{n_in}], k, status, second = 0;",
+                  f"        for (k = 0; k < {n_in}; k++) {{ order[k] = 1; second |= rates[{n_in} + k] != 0.0; }}",
+                  "        *call = 12;",
+                  f"        status = s->set_derivatives(s->component, s->in_vr, {n_in}, order, rates);",
+                  "        if (status > 1) return status;",
+                  "        if (second) {",
+                  f"            for (k = 0; k < {n_in}; k++) order[k] = 2;",
+                  f"            status = s->set_derivatives(s->component, s->in_vr, {n_in}, order, rates + {n_in});",
+                  "            if (status > 1) return status;",
+                  "        }",
+                  "    }"]
     lines += ["    *call = 2;",
               "    if (s->version == 3) {  /* an FMU that asks to terminate fails the step, as FmuBlock.update */",
               "        _Bool event = 0, terminate = 0, early = 0;",
               "        double last = t;",
-              "        int status = ((fmi3_do_step)s->do_step)(s->component, t, s->interval, 1, &event, &terminate, "
+              "        int status = ((fmi3_do_step)s->do_step)(s->component, t, h, 1, &event, &terminate, "
               "&early, &last);",
               "        return status <= 1 && terminate ? 3 : status;",
               "    }",
-              "    return s->do_step(s->component, t, s->interval, 1);", "}", ""]
+              "    return s->do_step(s->component, t, h, 1);", "}", ""]
     return "\n".join(lines)
 
 

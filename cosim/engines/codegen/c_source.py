@@ -114,15 +114,18 @@ def _sequence(lowered: Lowered, sequence: tuple[Timing, ...], loops, held: list[
 
 
 def _slave_hooks(externals: list[ExternalBlock]) -> str:
-    """engine_slave_outputs, engine_slave_steps and engine_completed: the co-simulation slaves read
+    """engine_slave_outputs, engine_slave_steps (engine_slave_macro_steps: every one over h, a
+    step-controlled run's macro step) and engine_completed: the co-simulation slaves read
     and stepped at their hits, the model-exchange FMUs' completed steps (nothing without them)."""
     fail = ("{{ M->slave_failure[0] = {e}; M->slave_failure[1] = call; M->slave_failure[2] = status; return 1; }}")
     held = [e for e, block in enumerate(externals) if not block.continuous]
     outputs = "".join(f"\n    call = 0;\n    if (n % M->slaves[{e}].every == 0 && "
                       f"(status = slave_outputs_{e}(&M->slaves[{e}], M->S)) > 1) " + fail.format(e=e) for e in held)
-    steps = "".join(f"\n    if (n % M->slaves[{e}].every == 0 && "
-                    f"(status = slave_step_{e}(&M->slaves[{e}], M->S, t, &call)) > 1) " + fail.format(e=e)
-                    for e in held)
+    steps = "".join(f"\n    if (n % M->slaves[{e}].every == 0 && (status = slave_step_{e}(&M->slaves[{e}], M->S, t, "
+                    f"M->slaves[{e}].interval, NULL, &call)) > 1) " + fail.format(e=e) for e in held)
+    # a step-controlled run's macro step: every slave over h, its inputs' derivatives where given
+    macro = "".join(f"\n    if ((status = slave_step_{e}(&M->slaves[{e}], M->S, t, h, M->slaves[{e}].rates, "
+                    f"&call)) > 1) " + fail.format(e=e) for e in held)
     completed = "".join(f"\n    me_completed_{e}(t, M->x);" for e, block in enumerate(externals) if block.continuous)
     return f"""
 static int engine_slave_outputs(Engine *M, long n) {{
@@ -133,6 +136,11 @@ static int engine_slave_outputs(Engine *M, long n) {{
 static int engine_slave_steps(Engine *M, long n, double t) {{
     int status = 0, call = 0;
     (void)M; (void)n; (void)t; (void)status; (void)call;{steps}
+    return 0;
+}}
+static int engine_slave_macro_steps(Engine *M, double t, double h) {{
+    int status = 0, call = 0;
+    (void)M; (void)t; (void)h; (void)status; (void)call;{macro}
     return 0;
 }}
 static void engine_completed(Engine *M, double t) {{

@@ -9,6 +9,7 @@
  *   int  engine_slave_outputs(Engine *M, long n)       co-simulation slaves' outputs at their hits
  *   int  engine_slave_steps(Engine *M, long n, double t)   ... and their doStep (nonzero: a call
  *                                               failed, M->slave_failure says which)
+ *   int  engine_slave_macro_steps(Engine *M, double t, double h)   every slave's doStep over h
  *   void engine_completed(Engine *M, double t)         model-exchange FMUs' completed steps
  *   long engine_failed(const Engine *M)         the first guard below zero, or CR_OK
  * Each returns CR_OK, a guard's index, or a failure code.
@@ -160,4 +161,47 @@ long cosim_step(long n, double t, double *x, double *d, const double *p, double 
     failure = engine_step(&M, t, h, t_next);
     *t_failure = M.t_failure;
     return failure;
+}
+
+/* One macro step of a step-controlled run (cosim.engines.compiled_steps) from t over h, the outputs at t
+   evaluated: every co-simulation slave's inputs set (their derivatives where its handle gives rates) and
+   doStep(t, h), the compiled blocks' updates and states to t + h, then the slaves' and the
+   compiled blocks' outputs at t + h: the Python master's macro step (cosim.engines.step_control._step,
+   Kernel.step and Kernel.outputs at point 1 around the FMU blocks' update and outputs) in one call. CR_OK,
+   a failed guard or a failure code (t_failure: where); a slave's failed call: CR_OK with slave_failure set. */
+long cosim_macro_step(double t, double h, double *x, double *d, const double *p, double *r, double *S,
+                      const long *ev, double *kept, double *t_failure, double *m, CrEvents *E, double loop_tolerance,
+                      long loop_max_iterations, const Slave *slaves, long *slave_failure) {
+    Engine M;
+    double g[CR_DIM(NG)];
+    long f;
+    engine_bind(&M, x, d, p, ev, r, S, g, kept, m, E, slaves, NULL, slave_failure);
+    M.n = 1;  /* (every unit is due at every point: no sampled block under step control) */
+    M.loop_tolerance = loop_tolerance;
+    M.loop_max_iterations = loop_max_iterations;
+    *t_failure = t;
+    if (engine_slave_macro_steps(&M, t, h)) return CR_OK;  /* (the master's order: the units, then the kernel) */
+    engine_updates(&M, 1, t);
+    if ((f = engine_step(&M, t, h, t + h)) != CR_OK) { *t_failure = M.t_failure; return f; }
+    M.current = 0;  /* (the kernel's outputs are evaluated anew, as cosim_outputs does) */
+    *t_failure = t + h;
+    if (engine_slave_outputs(&M, 1)) return CR_OK;
+    if ((f = engine_outputs(&M, 1, t + h)) != CR_OK) { engine_keep(&M, x); return f; }
+    if ((f = engine_failed(&M)) != CR_OK) engine_keep(&M, x);
+    return f;
+}
+
+/* The slaves' FMU states (fmi2GetFMUstate / SetFMUstate / FreeFMUstate, FMI 3.0 alike) into or from
+   states[0..n-1] (what: 0 save, reusing a state saved there before; 1 restore; 2 free): a step-controlled
+   run's snapshot, without serialising. The slave whose call failed, or -1. */
+long cosim_slave_states(const Slave *slaves, long n, void **states, long what) {
+    long i;
+    for (i = 0; i < n; i++) {
+        const Slave *s = &slaves[i];
+        int status = what == 0 ? s->get_state(s->component, &states[i])
+                   : what == 1 ? s->set_state(s->component, states[i])
+                   : states[i] != NULL ? s->free_state(s->component, &states[i]) : 0;
+        if (status > 1) return i;
+    }
+    return -1;
 }

@@ -12,6 +12,9 @@
 typedef int (*fmi2_set_real)(void *, const unsigned int *, size_t, const double *);
 typedef int (*fmi2_get_real)(void *, const unsigned int *, size_t, double *);
 typedef int (*fmi2_do_step)(void *, double, double, int);
+typedef int (*fmi2_get_state)(void *, void **);  /* fmi2GetFMUstate, fmi2FreeFMUstate (FMI 3.0 alike) */
+typedef int (*fmi2_set_state)(void *, void *);
+typedef int (*fmi2_set_derivatives)(void *, const unsigned int *, size_t, const int *, const double *);
 typedef struct {
     void *component;
     fmi2_set_real set_real;
@@ -21,6 +24,13 @@ typedef struct {
     long every;
     double interval;
     long version, n_in_vr, n_out_vr;  /* FMI 3.0: fmi3SetFloat64 / fmi3GetFloat64 / fmi3DoStep behind the fields */
+    /* a step-controlled run's macro steps (cosim_macro_step): the FMU state saved and restored around a
+       rejected step, and the inputs' derivatives where they are extrapolated (rates: the first, then the
+       second derivatives of the inputs for the next step; NULL: held) */
+    fmi2_get_state get_state, free_state;
+    fmi2_set_state set_state;
+    fmi2_set_derivatives set_derivatives;
+    const double *rates;
 } Slave;
 typedef int (*fmi3_set_float64)(void *, const unsigned int *, size_t, const double *, size_t);
 typedef int (*fmi3_get_float64)(void *, const unsigned int *, size_t, double *, size_t);

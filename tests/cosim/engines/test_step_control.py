@@ -13,6 +13,8 @@ import pytest
 import cosim
 import cosim.engines.step_control as step_control
 from cosim.cli import main
+from cosim.engines.choose import generated_model
+from cosim.engines.interpreted import Master
 from cosim.errors import CosimError
 from fmu.exporting.export import export_fmu
 
@@ -43,6 +45,13 @@ def _run(text: str, *overrides: str) -> cosim.Result:
         return diagram.simulate()
 
 
+def _on_the_python_master(text: str, *overrides: str) -> cosim.Result:
+    """The run with its macro steps on the Python master around the compiled kernel (auto takes
+    them in compiled code, the same bits: tests/cosim/engines/test_compiled_steps.py)."""
+    with cosim.load_text(text, overrides=list(overrides)) as diagram:
+        return Master(diagram, diagram.simulation, kernel=generated_model(diagram, "hybrid")).run()
+
+
 def test_a_tighter_tolerance_takes_more_steps_and_comes_closer_to_the_native_loop(plant_fmu):
     native = _run(LOOP.replace("PLANT", NATIVE), "simulation.step=0.0001")
     coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}")
@@ -66,7 +75,7 @@ def test_a_rejected_step_leaves_no_trace(plant_fmu, monkeypatch):
     the run is the same, bit for bit, as without them."""
     coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}")
     settings = ("simulation.step_control.tolerance=1e-6", "simulation.t_end=1.0")
-    clean = _run(coupled, *settings)
+    clean = _on_the_python_master(coupled, *settings)
     step = step_control._step
 
     def with_trials(master, t, h):
@@ -77,7 +86,7 @@ def test_a_rejected_step_leaves_no_trace(plant_fmu, monkeypatch):
         step(master, t, h)
 
     monkeypatch.setattr(step_control, "_step", with_trials)
-    tried = _run(coupled, *settings)
+    tried = _on_the_python_master(coupled, *settings)
     assert clean.status == tried.status == "completed" and clean.info["step_control"]["rejected"] > 0
     assert np.array_equal(clean.data, tried.data) and np.array_equal(clean.time, tried.time)
 
@@ -140,7 +149,7 @@ def test_a_rejected_step_leaves_no_trace_in_the_extrapolated_inputs_either(plant
     inputs' past (they set the next rates)."""
     coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}")
     settings = ("simulation.step_control.tolerance=1e-6", "simulation.t_end=1.0", "simulation.input_extrapolation=2")
-    clean = _run(coupled, *settings)
+    clean = _on_the_python_master(coupled, *settings)
     step = step_control._step
 
     def with_trials(master, t, h):
@@ -151,7 +160,7 @@ def test_a_rejected_step_leaves_no_trace_in_the_extrapolated_inputs_either(plant
         step(master, t, h)
 
     monkeypatch.setattr(step_control, "_step", with_trials)
-    tried = _run(coupled, *settings)
+    tried = _on_the_python_master(coupled, *settings)
     assert clean.status == tried.status == "completed" and clean.info["step_control"]["rejected"] > 0
     assert np.array_equal(clean.data, tried.data)
 
