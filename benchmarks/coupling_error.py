@@ -111,7 +111,7 @@ def measure_step_control(fmu: Path, fixed: list[dict], engines: tuple[str, ...] 
             print(f"    fastest fixed step as close: {beside['step'] * 1e3:g} ms order {beside['order']}, "
                   f"{beside['steps']} steps, {beside['wall']:.2f} s wall (the controlled run: "
                   f"{wall / beside['wall']:.1f}x that wall time)")
-        else:
+        elif fixed:
             print("    no fixed step of the table comes as close")
     return rows
 
