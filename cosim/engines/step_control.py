@@ -192,10 +192,10 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
     started_at = clock.perf_counter()
     started = []
     bar = progress_bar(n_out, progress, unit="point")
-    steps, why_python = None, None
+    macro, why_python = None, None
     try:
         master.start_blocks(started)
-        steps, why_python = _macro_steps(master)
+        macro, why_python = _macro_steps(master)
         master.Xs[:] = X
         _outputs(master, 0.0, 0)
         if master.events is not None and master.events.initialize(0.0):
@@ -209,12 +209,12 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
             if t_next - (t + step) < control.min_step:  # land on the output point
                 step = t_next - t
             if saved is None:  # (a retry starts from the state restored to this snapshot)
-                saved = steps.save(k)
-            steps.step(t, step)
+                saved = macro.save(k)
+            macro.step(t, step)
             whole = np.concatenate((S[slots], X))
-            steps.restore(saved)
-            steps.step(t, step / 2)
-            steps.step(t + step / 2, step / 2)
+            macro.restore(saved)
+            macro.step(t, step / 2)
+            macro.step(t + step / 2, step / 2)
             halves = np.concatenate((S[slots], X))
             errors = np.abs(whole - halves) / (1.0 + np.abs(halves)) / control.tolerance
             if not np.all(np.isfinite(errors)):
@@ -239,11 +239,11 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
                 h = min(control.max_step, max(control.min_step, step * grow))
                 if tried is not None and jumps.any():  # (the jump is behind: back to the step it cut)
                     h = max(h, tried[0])
-                steps.release(saved)
+                macro.release(saved)
                 saved, tried, jumping = None, None, jumps
             else:
                 rejected += 1
-                steps.restore(saved)
+                macro.restore(saved)
                 tried = (step, errors)
                 h = max(control.min_step, step * min(grow, 0.5))
     except _Diverged as stop:
@@ -253,8 +253,8 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
     except ModelError as exc:
         status, message, error = "failed", failed_message(master.where[0], master.where[1], str(exc)), exc
     finally:
-        if steps is not None:
-            steps.close()  # (its FMU states, before the FMUs stop)
+        if macro is not None:
+            macro.close()  # (its FMU states, before the FMUs stop)
         status, message, error = stop_started(started, status, message, error)
         if bar is not None:
             bar.close()
@@ -266,9 +266,9 @@ def run_controlled(master, resumed: bool = False, progress: bool = False) -> Res
         info.update(events=len(master.events.times), event_log=list(master.events.log))
     if master.start_info:
         info["initialization"] = master.start_info
-    if master.kernel is not None and steps is not None:
-        info["external_blocks_stepped_by"] = steps.stepped_by if why_python is None else \
-            f"{steps.stepped_by} (simulation.step_control: {why_python})"
+    if master.kernel is not None and macro is not None:
+        info["external_blocks_stepped_by"] = macro.stepped_by if why_python is None else \
+            f"{macro.stepped_by} (simulation.step_control: {why_python})"
     return Result(times[:row], rows[:row], master.signal_infos, status=status, message=message,
                   wall_time=clock.perf_counter() - started_at, error=error, info=info)
 
