@@ -1,7 +1,8 @@
 """The macro steps of a step-controlled hybrid run in compiled code (``cosim.engines.step_control``
 drives them): each macro step is one call into the diagram's library (``cosim_macro_step``), which
 steps the co-simulation FMUs through their handles (fmi2SetReal, fmi2SetRealInputDerivatives
-where the inputs are extrapolated, fmi2DoStep, fmi2GetReal) and the compiled blocks (updates, the
+where the inputs are extrapolated and the FMU takes them, else the inputs' mean over the step,
+fmi2DoStep, fmi2GetReal) and the compiled blocks (updates, the
 states over the step, outputs) on the Python master's own arrays, in the order the master's macro
 step makes the same calls: the same numbers, bit for bit, and the same step decisions.
 
@@ -32,8 +33,7 @@ def why_not_compiled_steps(master) -> str | None:
     """None when the compiled macro steps can run ``master``'s step-controlled run (its blocks
     started), else why the Python master steps the units: every unit must be a co-simulation FMU
     the compiled loop can call once the master started it (``fmi2_slave()``), with its FMU state
-    calls, and where its inputs are extrapolated it must take input derivatives (else the master
-    sets their mean over the step)."""
+    calls."""
     kernel = master.kernel
     if kernel is None:
         return "no compiled kernel (engine=interpreted)"
@@ -50,9 +50,8 @@ def why_not_compiled_steps(master) -> str | None:
                    "Real / Float64 ports and no direct feedthrough)"
         if not (handle.get_state and handle.set_state and handle.free_state):
             return f"FMU block '{name}' has no FMU state calls (fmi2GetFMUstate / fmi2SetFMUstate)"
-        if name in master.input_rates and not (interpolates_inputs(block) and handle.set_derivatives):
-            return f"FMU block '{name}' takes no input derivatives (canInterpolateInputs false): the Python " \
-                   "master sets its extrapolated inputs' mean over each step"
+        if name in master.input_rates and interpolates_inputs(block) and not handle.set_derivatives:
+            return f"FMU block '{name}' says it takes input derivatives but has no fmi2SetRealInputDerivatives"
     return None
 
 
@@ -89,6 +88,8 @@ class CompiledSteps:
                 n_in = int(handle.n_in_vr)
                 into = np.zeros(2 * max(1, n_in))
                 handle.rates = into.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+                if not interpolates_inputs(master.diagram.blocks[name]):
+                    handle.set_derivatives = None  # (its inputs set to their mean over the step instead)
                 self._rates.append((master.input_rates[name], *views[name], into, n_in))
         self.slaves = (Fmi2Slave * max(1, len(handles)))(*handles)
         self.failed = np.full(3, -1, dtype=np.int64)  # which slave, which call, the status

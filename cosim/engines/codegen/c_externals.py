@@ -11,10 +11,11 @@ __all__ = ["model_functions", "slave_functions"]
 
 
 def slave_functions(e: int, block: ExternalBlock) -> str:
-    """Read the outputs of external block ``e``; set its inputs (their derivatives too where
-    ``rates`` gives them, as ``FmuBlock`` sets extrapolated inputs: first order, then second where
-    any is nonzero) and step it over h (the call that failed in ``*call``: 1 set, 2 step, 12 the
-    derivatives)."""
+    """Read the outputs of external block ``e``; set its inputs and step it over h (the call that
+    failed in ``*call``: 1 set, 2 step, 12 the derivatives). Where ``rates`` gives the inputs'
+    first and second derivatives (extrapolated), as ``FmuBlock`` sets them: as input derivatives
+    where the handle has the call (first order, then second where any is nonzero), else the inputs
+    set to the extrapolating polynomial's mean over the step, u + h/2 r1 + h^2/6 r2."""
     n_in, n_out = len(block.inputs), block.n_outputs
     read = (f"return get_reals(s->version, s->get_real, s->component, s->out_vr, s->n_out_vr, "
             f"S + {block.first_output}, {n_out});") if n_out else "return 0;"
@@ -24,12 +25,15 @@ def slave_functions(e: int, block: ExternalBlock) -> str:
              "int *call) {",
              f"    double u[DIM({n_in})];", "    (void)S; (void)u; (void)rates;"]
     lines += [f"    u[{k}] = {c_reference(ref)};" for k, ref in enumerate(block.inputs)]
-    if n_in:
+    if n_in:  # (without input derivatives: the polynomial's mean over the step, as FmuBlock words it)
+        lines += ["    if (rates != NULL && s->set_derivatives == NULL) {", "        int k;",
+                  f"        for (k = 0; k < {n_in}; k++)",
+                  f"            u[k] = u[k] + h / 2 * rates[k] + h * h / 6 * rates[{n_in} + k];", "    }"]
         lines += ["    *call = 1;",
                   f"    {{ int status = set_reals(s->version, s->set_real, s->component, s->in_vr, s->n_in_vr, u, "
                   f"{n_in});",
                   "      if (status > 1) return status; }",
-                  "    if (rates != NULL) {",
+                  "    if (rates != NULL && s->set_derivatives != NULL) {",
                   f"        int order[{n_in}], k, status, second = 0;",
                   f"        for (k = 0; k < {n_in}; k++) {{ order[k] = 1; second |= rates[{n_in} + k] != 0.0; }}",
                   "        *call = 12;",

@@ -115,9 +115,10 @@ def test_a_rejected_compiled_step_leaves_no_trace(plant_fmu, monkeypatch, order)
     assert np.array_equal(clean.data, tried.data) and np.array_equal(clean.time, tried.time)
 
 
-def test_an_fmu_without_input_derivatives_is_stepped_by_the_python_master_which_says_why(plant_fmu, tmp_path):
-    """Extrapolated inputs of an FMU that does not interpolate them are set to their mean over the
-    step, which the Python master does; without extrapolation the compiled steps take it."""
+@pytest.mark.parametrize("order", [1, 2])
+def test_an_fmu_without_input_derivatives_takes_the_mean_of_its_extrapolated_inputs_alike(plant_fmu, tmp_path, order):
+    """Extrapolated inputs of an FMU that does not interpolate them (canInterpolateInputs false) are
+    set to the polynomial's mean over the step, in compiled code as on the Python master."""
     held = tmp_path / "held.fmu"
     with zipfile.ZipFile(plant_fmu) as source, zipfile.ZipFile(held, "w") as target:
         for item in source.infolist():
@@ -125,12 +126,21 @@ def test_an_fmu_without_input_derivatives_is_stepped_by_the_python_master_which_
             if item.filename == "modelDescription.xml":
                 data = data.replace(b'canInterpolateInputs="true"', b'canInterpolateInputs="false"')
             target.writestr(item, data)
-    settings = ["simulation.step_control.tolerance=1e-5", "simulation.t_end=0.5"]
-    with cosim.load_text(_coupled(held), overrides=[*settings, "simulation.input_extrapolation=1"]) as diagram:
-        result = diagram.simulate()
-    assert result.status == "completed" and result.info["engine"] == "hybrid"
-    assert result.info["external_blocks_stepped_by"] == (
-        "Python master (simulation.step_control: FMU block 'plant' takes no input derivatives (canInterpolateInputs "
-        "false): the Python master sets its extrapolated inputs' mean over each step)")
-    with cosim.load_text(_coupled(held), overrides=settings) as diagram:
-        assert diagram.simulate().info["external_blocks_stepped_by"] == "compiled loop"
+    settings = ["simulation.step_control.tolerance=1e-6", f"simulation.input_extrapolation={order}"]
+    runs = _on_both(lambda extra: cosim.load_text(_coupled(held), overrides=extra), settings)
+    _same(runs)
+    interpolated = _on_both(lambda extra: cosim.load_text(_coupled(plant_fmu), overrides=extra), settings)
+    assert not np.array_equal(runs["compiled"].data, interpolated["compiled"].data)  # (the mean, not derivatives)
+
+
+@pytest.mark.parametrize("order", [0, 1])
+def test_an_fmi3_plant_takes_the_same_compiled_steps(tmp_path, order):
+    """FMI 3.0 (fmi3GetFMUState / SetFMUState; no input derivatives: extrapolated inputs as their
+    mean over the step)."""
+    fmu = tmp_path / "plant3.fmu"
+    with cosim.load_text(LOOP.replace("PLANT", NATIVE)) as diagram:
+        export_fmu(diagram, ["plant"], fmu, fmi_version=3, interfaces=("cs",), solver_step=1e-4)
+    runs = _on_both(lambda extra: cosim.load_text(_coupled(fmu), overrides=extra),
+                    ["simulation.step_control.tolerance=1e-6", f"simulation.input_extrapolation={order}"])
+    _same(runs)
+    assert runs["compiled"].info["step_control"]["rejected"] > 0
