@@ -14,6 +14,7 @@ from cosim.engines.choose import generated_model
 from cosim.engines.compiled_steps import CompiledSteps
 from cosim.engines.interpreted import Master
 from fmu.exporting.export import export_fmu
+from fmu.importing.block import FmuBlock
 from tests.conftest import DIAGRAMS
 from tests.cosim.engines.test_step_control import LOOP, NATIVE
 
@@ -144,3 +145,13 @@ def test_an_fmi3_plant_takes_the_same_compiled_steps(tmp_path, order):
                     ["simulation.step_control.tolerance=1e-6", f"simulation.input_extrapolation={order}"])
     _same(runs)
     assert runs["compiled"].info["step_control"]["rejected"] > 0
+
+
+def test_units_the_compiled_loop_cannot_call_are_stepped_by_the_python_master_which_says_why(plant_fmu, monkeypatch):
+    monkeypatch.setattr(FmuBlock, "fmi2_slave", lambda self, started_by_master=False: None)
+    with cosim.load_text(_coupled(plant_fmu), overrides=["simulation.step_control.tolerance=1e-5"]) as diagram:
+        result = diagram.simulate()
+    assert result.status == "completed" and result.info["engine"] == "hybrid"
+    assert result.info["external_blocks_stepped_by"] == (
+        "Python master (simulation.step_control: block 'plant' cannot be called from the compiled loop (not a "
+        "co-simulation FMU with Real / Float64 ports and no direct feedthrough))")
