@@ -9,7 +9,8 @@ step's start (Illinois' regula falsi on the sub-step length, to
 Sub-steps use the plan's Runge-Kutta stages with the step they need; stage outputs, held values
 and derivatives are the master's own (``Master.substep``). At an event every block's
 ``on_event`` runs, the stage outputs are re-evaluated, and while a block's modes changed this is
-repeated (event iteration, at most ``MAX_ITERATIONS`` times). The modes of symbolic blocks are
+repeated (event iteration, at most ``MAX_ITERATIONS`` times); modes under which an algebraic loop
+has no unique solution are not taken (the block keeps its last). The modes of symbolic blocks are
 settled the same way once at t = 0 (``initialize``). A zero indicator just after an event takes
 the sign it moves to (the ball on the ground, just bounced); where a block with modes has one
 that leaves zero (a joint released from sticking, the end point starting to slide), its modes
@@ -47,6 +48,7 @@ from cosim.engines.constants import (
     ZENO_EVENTS,
     ZENO_WIDE,
 )
+from cosim.engines.loops import LoopSingular
 
 __all__ = ["LEAVE", "MAX_EVENTS", "MAX_ITERATIONS", "ZENO", "ZENO_EVENTS", "EventLocator"]
 
@@ -156,16 +158,28 @@ class EventLocator:
                     continue
                 if new is not None:  # its states reset (a joint left at rest): evaluated again
                     x[:] = new
+                if (new is not None and block.modes.size) or block.modes_changed:
+                    # the next block decides from what these new modes give (Gauss-Seidel): two blocks
+                    # whose modes depend on each other (a joint and the end point both at rest) never
+                    # each decide from the other's old modes
+                    try:
+                        master.stage_outputs(t)
+                    except LoopSingular:
+                        if not block.modes_changed:
+                            raise
+                        # modes under which an algebraic loop has no unique solution are not taken: the
+                        # constraint force they need is not determined (a stuck end point's holding
+                        # force where a controller cancels lam); the block keeps its last ones
+                        block.modes[:] = old
+                        x[:] = before
+                        master.stage_outputs(t)
+                        continue
+                if new is not None:
                     changed = True
                 if block.modes_changed:
                     changed = True
                     history.append(block.modes.copy())
                     self.log.append((t, name, cause, tuple(old.tolist()), tuple(block.modes.tolist())))
-                if (new is not None and block.modes.size) or block.modes_changed:
-                    # the next block decides from what these new modes give (Gauss-Seidel): two blocks
-                    # whose modes depend on each other (a joint and the end point both at rest) never
-                    # each decide from the other's old modes
-                    master.stage_outputs(t)
                 changed = changed or block.event_pending
             if not changed and not opaque:  # nothing switched: the stage outputs are those already evaluated
                 break

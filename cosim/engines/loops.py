@@ -30,13 +30,17 @@ import numpy as np
 
 from blocks.base import Block, ModelError
 
-__all__ = ["LoopError", "LoopSolver", "LoopStep", "feedthrough_jacobian", "feedthrough_open", "loop_statistics",
-           "lu_solve",
-           "with_loops"]
+__all__ = ["LoopError", "LoopSingular", "LoopSolver", "LoopStep", "feedthrough_jacobian", "feedthrough_open",
+           "loop_statistics", "lu_solve", "with_loops"]
 
 
 class LoopError(ModelError):
     """An algebraic loop that did not converge (or has no unique solution) at a point."""
+
+
+class LoopSingular(LoopError):
+    """An algebraic loop whose Newton matrix is singular: no unique solution (the event iteration
+    takes no modes that give one, ``EventLocator.handle``)."""
 
 
 @dataclass
@@ -120,7 +124,7 @@ class LoopSolver:
             a = [[(1.0 if i == j else 0.0) - gain[i][j] for j in range(n)] for i in range(n)]
             dx = lu_solve(a, r)
             if dx is None:
-                raise LoopError(f"algebraic loop {self.name} has no unique solution at t = {t:.12g} s (its Newton "
+                raise LoopSingular(f"algebraic loop {self.name} has no unique solution at t = {t:.12g} s (its Newton "
                                 f"matrix is singular; residual {max(map(abs, r)):.3g})")
             x = [xi + di for xi, di in zip(x, dx)]
             for i, xi in zip(slots, x):

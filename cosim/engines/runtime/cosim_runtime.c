@@ -209,6 +209,16 @@ static int cr_event_pass(CrModel *M, CrEvents *E, CrHistory *H, double t, int wh
             for (k = 0; k < CR_UNIT_NX[b]; k++) x[CR_UNIT_X[b] + k] = before[k];
             continue;
         }
+        /* the next unit decides from what these new modes give (Gauss-Seidel): two units whose modes
+           depend on each other (a joint and the end point both at rest) never each decide from the
+           other's old modes. (A failure here shows again where the caller evaluates them.) Modes whose
+           loop has no unique solution need a force nothing determines: the unit keeps its last ones */
+        if (cr_model_stage_outputs(M, t, x) == CR_FAIL_LOOP_SINGULAR) {
+            for (k = 0; k < CR_UNIT_NM[b]; k++) m[CR_UNIT_M[b] + k] = old[k];
+            for (k = 0; k < CR_UNIT_NX[b]; k++) x[CR_UNIT_X[b] + k] = before[k];
+            (void)cr_model_stage_outputs(M, t, x);
+            continue;
+        }
         changed = 1;
         if (!H->switched) H->first_switched = b;
         H->switched = 1;
@@ -218,10 +228,6 @@ static int cr_event_pass(CrModel *M, CrEvents *E, CrHistory *H, double t, int wh
         }
         cr_log_row(E, (long)E->rows, t, b, cause, H->seen[b][H->n_seen[b] - 2], H->seen[b][H->n_seen[b] - 1]);
         if (b == who) H->logged_who = 1;
-        /* the next unit decides from what these new modes give (Gauss-Seidel): two units whose modes
-           depend on each other (a joint and the end point both at rest) never each decide from the
-           other's old modes. (A failure here shows again where the caller evaluates them.) */
-        (void)cr_model_stage_outputs(M, t, x);
     }
     return changed;
 }

@@ -11,6 +11,8 @@ import pytest
 
 import cosim
 from cosim.cli import main
+from cosim.engines.events import EventLocator
+from cosim.engines.loops import LoopSingular
 from fmu.exporting.export import export_fmu
 
 #: e = u - k e through a Gain: e = u / (1 + k); a sine and a step, so that it is solved at t_k and
@@ -135,3 +137,44 @@ simulation: {{t_end: 2.0, step: 0.001}}
     u = 2.0 * np.sin(2 * np.pi * 0.7 * result.time)
     assert np.max(np.abs(result["error.y"].ravel() - u / 3)) <= 1e-9
     assert result.info["loops"][0]["solves"] >= 2001
+
+
+class _Switch:
+    """A block with one mode that an event sets to 1 (the event iteration's view of a block)."""
+
+    def __init__(self) -> None:
+        self.modes, self.modes_changed, self.event_pending = np.zeros(1), False, False
+
+    def on_event(self, t, x, inputs):
+        self.modes_changed = self.modes[0] != 1.0
+        self.modes[0] = 1.0
+
+
+class _Master:
+    """Stage outputs whose loop has no unique solution where the switch is in mode 1 (``singular``)."""
+
+    def __init__(self, switch: _Switch, singular: bool) -> None:
+        self.switch, self.singular, self.where, self.evaluated = switch, singular, ["", 0.0], []
+
+    def gather(self, gathers) -> None:
+        pass
+
+    def stage_outputs(self, t: float) -> None:
+        self.evaluated.append(self.switch.modes[0])
+        if self.singular and self.switch.modes[0] == 1.0:
+            raise LoopSingular("algebraic loop a -> b has no unique solution")
+
+
+@pytest.mark.parametrize("singular", [True, False])
+def test_the_event_iteration_takes_no_modes_under_which_a_loop_has_no_unique_solution(singular):
+    """(A stuck end point where the controller cancels lam: its holding force is not determined.)
+    The block keeps its last modes, evaluated again; the C runtime's cr_event_pass does the same
+    (the controller study's cases that stopped so complete on the compiled engine:
+    tests/diagrams/test_controller_study.py)."""
+    switch = _Switch()
+    master = _Master(switch, singular)
+    locator = EventLocator(master, [("switch", switch, np.zeros(0), np.zeros(0), (), ())], 1e-10)
+    locator.handle(1.0, "switch", "indicator 0")
+    assert switch.modes.tolist() == ([0.0] if singular else [1.0])
+    assert master.evaluated[-1] == switch.modes[0]  # the stage outputs are those of the modes kept
+    assert [row[3:] for row in locator.log] == ([((0.0,), (0.0,))] if singular else [((0.0,), (1.0,))])
