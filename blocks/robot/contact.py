@@ -41,10 +41,13 @@ class FlexibleSurface(SymbolicBlock):
     H = -(ddc_free_tau + W_tn lam_n) / W_tt; both inputs follow ``dc`` (``Port.follows``): wired
     from the block that feeds ``dc`` without being written in the diagram. The state machine
     (docs/howto/events.md "Friction and contact as events") has m_tau in {+1, -1} (sliding), 0 (stuck,
-    lam_tau = H) and m_start: 1 for a sliding direction chosen at this event, kept only if the
+    lam_tau = H) and m_start: 1 for a sliding direction chosen at a release, kept only if the
     acceleration it gives agrees with it; 2 for an end point at rest that holds nothing
     (lam_tau = 0) because the arm cannot move it (both joints stuck, W_tt = 0) or at the start,
-    which tries the direction of its acceleration as soon as it can move. A sliding end point
+    which tries the direction of its acceleration as soon as it can move (m_start = 6: kept as 1,
+    and one whose velocity leaves the dead band the other way, its acceleration disagreeing,
+    slides that way: the direction was chosen where a joint was released, its net torque zero,
+    so from a rounding residue, and a moving end point's friction opposes its velocity). A sliding end point
     whose velocity reaches zero tries the other direction (m_start = 3), then, if that one
     decelerates it (by more than ``stick_margin`` of W_tt mu abs(F_n)), the way it slid (m_start = 4:
     its velocity may have met zero at a joint's event, not by decelerating); a reversal's direction
@@ -52,7 +55,8 @@ class FlexibleSurface(SymbolicBlock):
     way to the other one alike. If that one decelerates it as well, it sticks. So it sticks exactly
     where neither sliding direction is consistent: with abs(H) < mu abs(F_n) when nothing feeds lam
     back, never where a controller cancels lam (there the acceleration does not depend on
-    lam_tau: docs/howto/events.md). A stuck end point slides (m_start = 1, direction -sgn(H)) once
+    lam_tau: docs/howto/events.md; the master takes no modes under which a loop has no unique
+    solution, such as the stuck mode there). A stuck end point slides (m_start = 1, direction -sgn(H)) once
     abs(H) > mu abs(F_n) (indicator mu abs(F_n) - abs(H)). Its velocity, located to the event tolerance where
     it stuck, decays with ``stick_relaxation`` (lam_tau = H - dc_tau / (W_tt tau): Baumgarte's
     stabilisation of the constraint dc_tau = 0, so that no residual creep is left).
@@ -176,6 +180,13 @@ class FlexibleSurface(SymbolicBlock):
             # moving the way it slides: a residual velocity of a stuck phase or of rounding (which
             # differs between implementations of the same equations) decides nothing
             moving = dc_tau * friction > p["reversal_velocity"]
+            # m_start 6: a direction chosen from rest (W_tt was 0: both joints stuck) where a joint is
+            # released, its net torque zero there: the acceleration that chose it may be a rounding
+            # residue. Its velocity starts at zero exactly, so one that leaves the dead band the other
+            # way, not driven back, is motion that way: it slides that way (eq. (34): a moving end
+            # point's friction opposes its velocity)
+            from_rest = sp.Eq(started, 6)
+            backwards = sp.And(dc_tau * friction < -p["reversal_velocity"], sp.Not(agrees))
             released = sp.Abs(hold) > limit
             mobile = w_tt > 0
             stuck = sp.Piecewise((0, mobile), (2, True))
@@ -186,11 +197,13 @@ class FlexibleSurface(SymbolicBlock):
                 # a reversal (3) or its agreed direction (5) that disagrees: back the way it slid (4)
                 # before it sticks (its velocity met zero at another block's event, not by decelerating)
                 (sp.Piecewise((friction, agrees), (-friction, True)), sp.Or(sp.Eq(started, 3), sp.Eq(started, 5))),
+                (sp.Piecewise((friction, moving), (-friction, backwards), (friction, agrees), (0, True)), from_rest),
                 (sp.Piecewise((friction, agrees), (0, True)), True))))
             modes.append(Mode(started, sp.Piecewise(
-                (sp.Piecewise((sp.Piecewise((1, sp.Ne(free, 0)), (2, True)), mobile), (2, True)), resting),
+                (sp.Piecewise((sp.Piecewise((6, sp.Ne(free, 0)), (2, True)), mobile), (2, True)), resting),
                 (sp.Piecewise((1, released), (0, True)), sp.Eq(friction, 0)),
                 (sp.Piecewise((0, moving), (3, True)), sp.Eq(started, 0)),
+                (sp.Piecewise((0, sp.Or(moving, backwards)), (6, agrees), (stuck, True)), from_rest),
                 (sp.Piecewise((sp.Piecewise((0, moving), (5, True)), agrees), (4, True)),
                  sp.Or(sp.Eq(started, 3), sp.Eq(started, 5))),
                 (sp.Piecewise((sp.Piecewise((0, moving), (5, True)), agrees), (stuck, True)), sp.Eq(started, 4)),
@@ -199,11 +212,14 @@ class FlexibleSurface(SymbolicBlock):
             # than the dead band (its velocity at release is a residue, not a direction)
             # at rest, free to move but not driven (a joint released where its net torque is zero):
             # free, left at zero, so that it is looked at again a little later, driven then
-            on_trial = sp.Or(*(sp.Eq(started, k) for k in (1, 3, 4, 5)))  # a direction, not yet moving
+            on_trial = sp.Or(*(sp.Eq(started, k) for k in (1, 3, 4, 5, 6)))  # a direction, not yet moving
             indicators.append(sp.Piecewise((dc_tau * friction - p["reversal_velocity"], on_trial),
                                            (dc_tau, sp.Ne(friction, 0)),
                                            (sp.Piecewise((free, mobile), (1, True)), resting),
                                            (limit - sp.Abs(hold), True)))
+            # (from rest, a second indicator: out of the dead band the other way, ``backwards``; the first
+            # is kept as it was, so that the events it locates do not move)
+            indicators.append(sp.Piecewise((dc_tau * friction + p["reversal_velocity"], from_rest), (1, True)))
         elif exact:
             modes.append(Mode(friction, sp.sign(dc_tau)))
             indicators.append(dc_tau)

@@ -71,6 +71,20 @@ def test_the_best_variant_runs_the_whole_study_where_a_joint_and_the_end_point_c
     assert (3.0, 4.0) in steps and (4.0, 5.0) in steps  # a reversal disagreed, back the way it slid agreed
 
 
+def test_where_the_controller_cancels_lam_the_end_point_from_rest_slides_the_way_it_moves_and_never_sticks():
+    """One of the 11 paper/best cases that stopped on cd543a6 at 144.901 s ("algebraic loop ...
+    has no unique solution"): the end point, at rest while both joints were stuck, took a direction
+    where a joint was released (its net torque zero: the acceleration a rounding residue), moved the
+    other way, and stuck at the next joint event, where the controller's -lam cancels any holding
+    force. Now a direction from rest that moves the other way slides that way (here at 144.9015 s)."""
+    best = next(c for c in study_module().CONTROLLERS if c.name == "best")
+    result = cosim.load(STUDY, [*best.overrides, "Ke=1333", "mu=0.04", "controller.seed=11"]).simulate()
+    assert result.status == "completed" and result.time[-1] == 145.0, result.message
+    surface = [row for row in result.info["event_log"] if row[1] == "surface"]
+    assert any(row[3][2] == 6.0 for row in surface)  # directions from rest were tried
+    assert not any(row[4][1:] == (0.0, 0.0) for row in surface)  # never stuck: its loop would be singular
+
+
 def test_the_study_sweeps_each_controller_over_its_cases():
     study = study_module()
     specs = {c.name: study.sweep_spec(c) for c in study.CONTROLLERS}

@@ -100,4 +100,41 @@ def test_an_end_point_the_arm_cannot_move_rests_holding_nothing_and_tries_when_i
     modes, lam = stiction(0.0, 0.0, [-1.0, 1.0, 1.0], W=(0.0, 0.0, 0.0, 0.0))
     assert modes == [-1.0, 0.0, 2.0] and lam[0] == 0.0
     modes, _ = stiction(0.0, 0.6, modes)  # its acceleration 0.6 + 0.1 (-4) > 0
-    assert modes == [-1.0, 1.0, 1.0]
+    assert modes == [-1.0, 1.0, 6.0]  # (6: a direction chosen from rest)
+
+
+_SURFACE = FlexibleSurface()
+# the velocity of an end point on trial from rest: zero, within the dead band (1e-12 m/s) either way,
+# beyond it either way
+FROM_REST_VELOCITIES = [0.0, 5e-13, -5e-13, 1e-9, -1e-9]
+
+
+@pytest.mark.parametrize("velocity", FROM_REST_VELOCITIES)
+@pytest.mark.parametrize("direction", [1.0, -1.0])
+@pytest.mark.parametrize("ddc_free_tau", [-2.0, 2.0, *CROSSINGS])
+def test_a_direction_from_rest_is_kept_while_it_agrees_and_slides_the_way_the_end_point_moves(
+        ddc_free_tau, direction, velocity):
+    """m_start 6, chosen where a joint was released (its net torque zero, so perhaps from a rounding
+    residue): moving its way it slides on; moving the other way beyond the dead band, its
+    acceleration disagreeing, it slides that way (a moving end point's friction opposes its velocity,
+    eq. (34)); within the dead band it is kept while it agrees, else it sticks (the other way
+    decelerates it by 2 W_tt mu |F_n| more). 29 accelerations x 2 directions x 5 velocities."""
+    W_tt, W_tn, lam_n, limit = 1.3, 0.1, 1333 * -0.003, 0.04 * 1333 * 0.003
+    acceleration = ddc_free_tau + W_tn * lam_n + W_tt * 0.04 * lam_n * direction  # eq. (34) in this direction
+    agrees = acceleration * direction > -1e-9 * W_tt * limit
+    surface = _SURFACE  # (one instance: its equations are built once)
+    inputs = (np.array([0.1, -0.003]), np.array([velocity, 0.0]), np.array([ddc_free_tau, 0.0]),
+              np.array([W_tt, W_tn, 0.1, 2.0]))
+    surface.modes[:] = [-1.0, direction, 6.0]
+    beyond = surface.event_indicators(0.0, np.zeros(0), inputs)[-1]  # the other way out of the dead band
+    assert (beyond < 0) == (velocity * direction < -1e-12)
+    surface.on_event(0.0, np.zeros(0), inputs)
+    modes, lam = surface.modes.tolist(), np.asarray(surface.outputs(0.0, np.zeros(0), inputs)[0], float)
+    if velocity * direction > 1e-12:
+        assert modes == [-1.0, direction, 0.0]
+    elif velocity * direction < -1e-12 and not agrees:
+        assert modes == [-1.0, -direction, 0.0] and lam[0] == pytest.approx(0.04 * lam_n * -direction)
+    elif agrees:
+        assert modes == [-1.0, direction, 6.0] and lam[0] == pytest.approx(0.04 * lam_n * direction)
+    else:
+        assert modes == [-1.0, 0.0, 0.0]
