@@ -19,11 +19,12 @@ def plant(force: str, t_end: float = 10.0):
     return cosim.load_text(PLANT_ALONE.replace("FORCE", force).replace("t_end: 5.0", f"t_end: {t_end}"))
 
 
-@pytest.mark.parametrize("force, indicators", [("literal", 6), ("reaction", 6)])
+@pytest.mark.parametrize("force, indicators", [("literal", 7), ("reaction", 7)])
 def test_the_plant_declares_the_joints_and_the_surface_switches(tmp_path, force, indicators):
     """dq1, dq2 (or the stuck joints' torques), each joint's velocity leaving the dead band after it
     slid on from rest, sgn F_n (the stick limit needs |F_n| with either
-    sign convention), the end point's tangential switch (velocity, holding force, ...)."""
+    sign convention), the end point's tangential switch (velocity, holding force, ...) and its
+    direction from rest leaving the dead band the other way."""
     fmu2 = export_fmu(plant(force), ["arm", "surface"], tmp_path / "plant2.fmu")
     fmu3 = export_fmu(plant(force), ["arm", "surface"], tmp_path / "plant3.fmu", fmi_version=3)
     md2, md3 = read_model_description(str(fmu2)), read_model_description(str(fmu3))
@@ -133,6 +134,6 @@ def test_the_reaction_plant_with_end_point_stiction_follows_the_profile_in_fmpy_
     log = native.info["event_log"]
     assert both_joints_reverse_and_stick(log) and any(row[4][-1] == 0 for row in log if row[1] == "surface")
     fmu = export_fmu(cosim.load_text(HELD_SINES_STICTION), ["arm", "surface"], tmp_path / "plant.fmu")
-    assert read_model_description(str(fmu)).numberOfEventIndicators == 6
+    assert read_model_description(str(fmu)).numberOfEventIndicators == 7
     me, cs = fmpy_errors_under_held_sines(fmu, native)
     assert me <= 1e-7 and cs <= 1e-9
