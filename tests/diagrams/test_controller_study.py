@@ -76,7 +76,9 @@ def test_where_the_controller_cancels_lam_the_end_point_from_rest_slides_the_way
     has no unique solution"): the end point, at rest while both joints were stuck, took a direction
     where a joint was released (its net torque zero: the acceleration a rounding residue), moved the
     other way, and stuck at the next joint event, where the controller's -lam cancels any holding
-    force. Now a direction from rest that moves the other way slides that way (here at 144.9015 s)."""
+    force. Now, at 144.9015 s, the master does not take the stuck mode (its loop singular; without
+    that rule, in the C runtime this runs, it stops there still) and the end point, moving the other
+    way, slides that way."""
     best = next(c for c in study_module().CONTROLLERS if c.name == "best")
     result = cosim.load(STUDY, [*best.overrides, "Ke=1333", "mu=0.04", "controller.seed=11"]).simulate()
     assert result.status == "completed" and result.time[-1] == 145.0, result.message
