@@ -2,7 +2,7 @@
 surface) as a co-simulation FMU, against the native run at the same step (continuous controller,
 the same equations, so what differs is the coupling: the torque held or extrapolated over each
 step, the contact force read as the last doStep left it), over 3 s, for communication steps of
-1, 0.5, 0.25 and 0.125 ms and input extrapolation orders 0 (held), 1 and 2; with the wall time
+1, 0.5, 0.25, 0.125 and 0.0625 ms and input extrapolation orders 0 (held), 1 and 2; with the wall time
 of each run, side by side in one run.
 
     PYTHONPATH=. python benchmarks/coupling_error.py [--plot docs/coupling_error.png] [--step-control]
@@ -38,7 +38,7 @@ from fmu.exporting.export import export_fmu
 
 ROOT = Path(__file__).resolve().parent.parent
 T_END = 3.0
-STEPS = (1e-3, 5e-4, 2.5e-4, 1.25e-4)
+STEPS = (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5)
 ORDERS = (0, 1, 2)
 
 
@@ -64,8 +64,11 @@ def measure(fmu: Path) -> list[dict]:
     return rows
 
 
-#: (tolerance, extrapolation order, max_step or None for the output interval)
-CONTROLLED = ((1e-4, 0, None), (1e-4, 1, None), (1e-6, 1, None), (1e-6, 1, 2.5e-4))
+#: (tolerance, extrapolation order, max_step, min_step; None: the defaults, the output interval and
+#: 1/64 of it); the last with the default min_step before issue #28's last change, 1/1024 of the
+#: output interval, at which the chattering stick phase takes about 48,000 steps
+CONTROLLED = ((1e-4, 0, None, None), (1e-4, 1, None, None), (1e-6, 1, None, None), (1e-6, 1, 2.5e-4, None),
+              (1e-6, 1, 2.5e-4, 1e-3 / 1024))
 
 
 def _controlled(overrides: list[str], engine: str) -> tuple[cosim.Result, float]:
@@ -86,11 +89,13 @@ def measure_step_control(fmu: Path, fixed: list[dict], engines: tuple[str, ...] 
     with cosim.load(ROOT / "diagrams" / "gierlak2019.yaml", common) as diagram:
         native = diagram.simulate()
     rows = []
-    for tolerance, order, largest in CONTROLLED:
+    for tolerance, order, largest, smallest in CONTROLLED:
         overrides = [f"plant.path={fmu}", "plant.interface=cs", "plant.solver_step=0.001", *common,
                      f"simulation.input_extrapolation={order}", f"simulation.step_control.tolerance={tolerance}"]
         if largest:
             overrides.append(f"simulation.step_control.max_step={largest}")
+        if smallest:
+            overrides.append(f"simulation.step_control.min_step={smallest}")
         runs = {engine: _controlled(overrides, engine) for engine in engines}
         result, wall = runs[engines[0]]
         control = result.info["step_control"]
@@ -98,7 +103,8 @@ def measure_step_control(fmu: Path, fixed: list[dict], engines: tuple[str, ...] 
         rows.append({"tolerance": tolerance, "order": order, "error": error, "wall": wall, **control})
         reached = [r for r in fixed if r["error"] <= error]
         beside = min(reached, key=lambda r: r["wall"]) if reached else None
-        print(f"step control tol {tolerance:g} order {order} max_step {(largest or 1e-3) * 1e3:g} ms  {result.status}"
+        print(f"step control tol {tolerance:g} order {order} max_step {(largest or 1e-3) * 1e3:g} ms min_step "
+              f"{(smallest or 1e-3 / 64) * 1e6:.3g} us  {result.status}"
               f"  max |c - c_native| {error:9.3e} m  accepted {control['accepted']}  rejected {control['rejected']}"
               f"  (at min_step over the tolerance {control['at_min_step_over_tolerance']}, with a jump "
               f"{control['discontinuous']})", flush=True)

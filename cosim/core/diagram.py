@@ -58,7 +58,7 @@ class StepControl:
     estimated by step doubling on the co-simulation units' coupling signals, kept where the
     estimate is within ``tolerance`` (relative to 1 + |value|), else repeated from the saved
     state with a smaller step, in [``min_step``, ``max_step``] s (default: the output interval
-    / 1024, the output interval, ``simulation.step``)."""
+    / 64 (at most max_step), the output interval, ``simulation.step``)."""
 
     tolerance: float = 1e-6
     min_step: float | None = None

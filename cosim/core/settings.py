@@ -86,7 +86,7 @@ def _checked_step_control(control: StepControl, step: float) -> StepControl:
     if not _number(tolerance) or not tolerance > 0 or not math.isfinite(tolerance):
         raise SettingError("step_control", f"simulation.step_control.tolerance must be a number > 0, got {tolerance!r}")
     largest = step if control.max_step is None else control.max_step
-    smallest = step / 1024 if control.min_step is None else control.min_step
+    smallest = min(step / 64, largest) if control.min_step is None else control.min_step
     for key, value in (("min_step", smallest), ("max_step", largest)):
         if not _number(value) or not value > 0 or not math.isfinite(value):
             raise SettingError("step_control", f"simulation.step_control.{key} must be a number > 0 in s, "

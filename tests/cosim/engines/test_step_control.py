@@ -65,7 +65,7 @@ def test_a_tighter_tolerance_takes_more_steps_and_comes_closer_to_the_native_loo
         steps.append(result.info["step_control"]["accepted"])
     held = np.max(np.abs(fixed["plant.y"] - native["plant.y"][::100]))
     # measured: held 6.1e-3; 1e-4: 3.0e-3 in 200 steps (the output interval's, as two halves);
-    # 1e-6: 7.0e-4 in 758 accepted steps (341 rejected), as a fixed step of 1 ms in 2,000
+    # 1e-6: 7.6e-4 in 717 accepted steps (314 rejected), as a fixed step of 1 ms in 2,000
     assert errors[1] < errors[0] / 3 and errors[0] < held, (errors, held)
     assert steps[1] > 3 * steps[0] >= 3 * 200, steps
 
@@ -128,6 +128,19 @@ def test_what_step_control_cannot_run_is_refused_with_the_reason(plant_fmu):
         _run(sampled, "simulation.step_control.tolerance=1e-5")
     with pytest.raises(CosimError, match="min_step .* <= max_step .* <= step"):
         cosim.load_text(coupled, overrides=["simulation.step_control.max_step=0.1"])
+
+
+def test_min_step_defaults_to_a_64th_of_the_output_interval_and_never_above_max_step():
+    """1/64: the chattering stick phase of the paper takes about 2,400 steps at 15.6 us there, not
+    48,000 at 1 us (1/1024) for the same error (docs/howto/master.md)."""
+    for overrides, smallest, largest in (([], 0.01 / 64, 0.01),
+                                         (["simulation.step_control.max_step=0.004"], 0.01 / 64, 0.004),
+                                         (["simulation.step_control.max_step=1e-4"], 1e-4, 1e-4),
+                                         (["simulation.step_control.min_step=1e-6"], 1e-6, 0.01)):
+        with cosim.load_text(LOOP.replace("PLANT", NATIVE),
+                             overrides=["simulation.step_control.tolerance=1e-5", *overrides]) as diagram:
+            control = diagram.simulation.step_control
+        assert (control.min_step, control.max_step) == (smallest, largest), overrides
 
 
 def test_extrapolated_inputs_under_step_control_come_closer_in_fewer_steps(plant_fmu):
