@@ -16,16 +16,7 @@ from cosim.engines.interpreted import Master
 from fmu.exporting.export import export_fmu
 from fmu.importing.block import FmuBlock
 from tests.conftest import DIAGRAMS
-from tests.cosim.engines.test_step_control import LOOP, NATIVE
-
-
-@pytest.fixture(scope="module")
-def plant_fmu(tmp_path_factory):
-    """test_step_control's lightly damped plant as a co-simulation FMU (in its loop with a gain)."""
-    out = tmp_path_factory.mktemp("plant") / "plant.fmu"
-    with cosim.load_text(LOOP.replace("PLANT", NATIVE)) as diagram:
-        export_fmu(diagram, ["plant"], out, interfaces=("cs",), solver_step=1e-4)
-    return out
+from tests.cosim.engines.conftest import LOOP, NATIVE
 
 
 def _coupled(fmu) -> str:

@@ -251,6 +251,23 @@ def test_libcosim_runs_the_sampled_ssp_for_3_s_as_our_jacobi_run(sampled_ssp):
     assert np.ptp(ours["plant.c"][:, 0]) > 1e-4
 
 
+def _omsimulator_against_ours(ssp, tmp_path) -> float:
+    """max |c_OMSimulator - c_ours| [m] over the SSP's 3 s (``OMSimulator ssp --stopTime=3``; ours
+    with the components' feedthrough kept), both runs checked to have completed."""
+    from tests.cosim.ssp.test_omsimulator import _at, _read, _theirs
+
+    with cosim.load(ssp, [f"{b}.direct_feedthrough=true" for b in BLOCKS]) as diagram:
+        ours = diagram.simulate()
+    result = tmp_path / "oms.csv"
+    done = subprocess.run([os.environ["OMSIMULATOR"], str(ssp), "--stopTime=3", f"--resultFile={result}"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert done.returncode == 0 and "error" not in done.stdout.lower(), done.stdout[-2000:]
+    times, theirs = _read(result)
+    assert times[-1] == pytest.approx(3.0) and ours.status == "completed", ours.message
+    return max(np.max(np.abs(_at(times, _theirs(theirs, f"plant.c[{i}]"), ours.time) - ours["plant.c"][:, i]))
+               for i in (0, 1))
+
+
 @pytest.mark.skipif(not os.environ.get("OMSIMULATOR"), reason="OMSIMULATOR=path/to/OMSimulator is not set")
 def test_omsimulator_runs_the_sampled_ssp_for_3_s_as_here(sampled_ssp, tmp_path):
     """The contact force the sampled controller reads feeds through from its torque: the plant
@@ -258,18 +275,7 @@ def test_omsimulator_runs_the_sampled_ssp_for_3_s_as_here(sampled_ssp, tmp_path)
     plant.lam -> controller -> plant.u to solve and passes what ours does: measured 5.1e-13 m over
     3 s (solving the loop with KINSOL, as before: 3.2e-10 m over 0.5 s, then flag -7 in the stuck
     phase from 1.706 s, where the loop is singular, 9e-3 m by 2 s; the guard stopped it at 2.996 s)."""
-    from tests.cosim.ssp.test_omsimulator import _at, _read, _theirs
-
-    with cosim.load(sampled_ssp, [f"{b}.direct_feedthrough=true" for b in BLOCKS]) as diagram:
-        ours = diagram.simulate()
-    result = tmp_path / "sampled_oms.csv"
-    done = subprocess.run([os.environ["OMSIMULATOR"], str(sampled_ssp), "--stopTime=3", f"--resultFile={result}"],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=600)
-    assert done.returncode == 0 and "error" not in done.stdout.lower(), done.stdout[-2000:]
-    times, theirs = _read(result)
-    assert times[-1] == pytest.approx(3.0) and ours.status == "completed"
-    c = _at(times, _theirs(theirs, "plant.c[0]"), ours.time)
-    error = np.max(np.abs(c - ours["plant.c"][:, 0]))
+    error = _omsimulator_against_ours(sampled_ssp, tmp_path)
     print(f"OMSimulator - ours over 3 s: {error:.2g} m")
     assert error < 1e-9
 
@@ -290,22 +296,11 @@ def _sweep_cases() -> list[tuple[float, float, float, int]]:
 def test_omsimulator_runs_the_sampled_ssp_as_here_across_periods_surfaces_and_draws(tmp_path, period, ke, mu, seed):
     """The exchange above is not one lucky point: each case exported and run 3 s in OMSimulator
     and here (measured on 4344e5b: 7 of 7 within 1e-9 m, c 5.0e-13 to 5.1e-13 m)."""
-    from tests.cosim.ssp.test_omsimulator import _at, _read, _theirs
-
     ssp = tmp_path / "sampled.ssp"
     settings = [f"controller.sample_time={period}", f"surface.Ke={ke}", f"surface.mu={mu}",
                 f"controller.seed={seed}", "simulation.t_end=3"]
     assert main(["export-ssp", str(PAPER), "--group", "plant=arm,surface", "-o", str(ssp),
                  *(f"--set={s}" for s in settings)]) == 0
-    with cosim.load(ssp, [f"{b}.direct_feedthrough=true" for b in BLOCKS]) as diagram:
-        ours = diagram.simulate()
-    result = tmp_path / "oms.csv"
-    done = subprocess.run([os.environ["OMSIMULATOR"], str(ssp), "--stopTime=3", f"--resultFile={result}"],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=600)
-    assert done.returncode == 0 and "error" not in done.stdout.lower(), done.stdout[-2000:]
-    times, theirs = _read(result)
-    assert times[-1] == pytest.approx(3.0) and ours.status == "completed", ours.message
-    error = max(np.max(np.abs(_at(times, _theirs(theirs, f"plant.c[{i}]"), ours.time) - ours["plant.c"][:, i]))
-                for i in (0, 1))
+    error = _omsimulator_against_ours(ssp, tmp_path)
     print(f"period {period} Ke {ke} mu {mu} seed {seed}: OMSimulator - ours over 3 s {error:.2g} m")
     assert error < 1e-9
