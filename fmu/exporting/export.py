@@ -232,9 +232,10 @@ def _tear_code(c: _Composed, names: dict[sp.Symbol, sp.Expr]) -> str:
 
 def _event_code(c: _Composed, names: dict[sp.Symbol, sp.Expr]) -> str:
     """model_event_indicators, model_mode_updates and model_unit_apply of the selection, the hooks
-    the C runtime's event iteration calls (``runtime/cosim_runtime.c``, as the engines): every
-    block's new modes from the values before a pass, then one block's applied and its states reset
-    where they changed."""
+    the C runtime's event iteration calls (``runtime/cosim_runtime.c``, as the engines): the new
+    modes from the values now (``runtime_common.c`` computes them for each block as its turn in a
+    pass comes, after the blocks before it changed: Gauss-Seidel), then one block's applied and its
+    states reset where they changed."""
     if not c.events:
         return ("static void model_event_indicators(ModelInstance *M, double *z) { (void)M; (void)z; }\n"
                 "static void model_mode_updates(ModelInstance *M, double *mn) { (void)M; (void)mn; }\n"

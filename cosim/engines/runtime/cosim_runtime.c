@@ -18,7 +18,7 @@
  *       `after` (INFINITY: none);
  *   void cr_model_failed_at(CrModel *M, double t, const double *x)   where a stop happened;
  *   void cr_model_pass_begin(CrModel *M, double t, const double *x)   before each pass of the
- *       event iteration (an FMU computes every unit's new modes there, from the values before it).
+ *       event iteration (nothing in the engines and an exported FMU: each unit decides in cr_model_event).
  */
 #include "cosim_runtime.h"
 

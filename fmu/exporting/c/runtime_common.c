@@ -192,14 +192,15 @@ static void cr_model_held(ModelInstance *M, double *h) {
 static void cr_model_failed_at(ModelInstance *M, double t, const double *x) { (void)M; (void)t; (void)x; }
 
 #ifdef CR_UNITS
-static void cr_model_pass_begin(ModelInstance *M, double t, const double *x) {
-    sync(M, t, x);
-    model_mode_updates(M, M->v.mn);  /* every unit's new modes from the values before the pass */
-}
+static void cr_model_pass_begin(ModelInstance *M, double t, const double *x) { (void)M; (void)t; (void)x; }
 
+/* the unit's new modes from the values now: after the units before it in this pass changed and the
+   stage outputs were evaluated again (Gauss-Seidel, as the engines' on_event: the end point decides
+   from what the joints' new modes give, not from their modes before the pass) */
 static int cr_model_event(ModelInstance *M, int unit, double t, double *x) {
     int changed;
     sync(M, t, x);
+    model_mode_updates(M, M->v.mn);
     changed = model_unit_apply(M, unit, M->v.mn);
     gather_states(M, x);  /* (its states reset where its modes changed) */
     return changed;

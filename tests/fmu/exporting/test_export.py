@@ -128,7 +128,7 @@ simulation: {{t_end: 5.0, step: 0.001}}
     with cosim.load_text(text) as diagram:
         result = diagram.simulate()
     assert result.status == "completed"
-    # the FMU handles its events itself (its modes all updated from the values before a pass, a look
+    # the FMU handles its events itself (its own event iteration and locator, a look
     # where a zero indicator goes as a time event): event times differ in the last bits, which the
     # literal plant (unstable, +24 1/s) amplifies: measured 1.3e-7 m (literal), 6.3e-12 m (reaction)
     # over 5 s; the native run's own error at this step is 4.6e-6 m (literal)
