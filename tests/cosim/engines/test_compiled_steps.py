@@ -11,7 +11,6 @@ import pytest
 
 import cosim
 from cosim.engines.choose import generated_model
-from cosim.engines.compiled_steps import CompiledSteps
 from cosim.engines.interpreted import Master
 from fmu.exporting.export import export_fmu
 from fmu.importing.block import FmuBlock
@@ -79,32 +78,6 @@ def test_the_paper_with_the_co_simulation_plant_fmu_takes_the_same_steps_to_the_
         runs = _on_both(lambda extra: cosim.load(DIAGRAMS / "gierlak2019_fmu_plant.yaml", extra), overrides)
         _same(runs)
         assert runs["compiled"].info["step_control"]["accepted"] > 300  # (measured: 611 held, 1,207 order 1)
-
-
-@pytest.mark.parametrize("order", [0, 2])
-def test_a_rejected_compiled_step_leaves_no_trace(plant_fmu, monkeypatch, order):
-    """Every compiled macro step first tried at two odd sizes and thrown away (saved, stepped,
-    restored: the FMU state, the kernel's arrays, the extrapolated inputs' past): the run is the
-    same, bit for bit, as without them."""
-    settings = ["simulation.step_control.tolerance=1e-6", "simulation.t_end=1.0",
-                f"simulation.input_extrapolation={order}"]
-    load = lambda extra: cosim.load_text(_coupled(plant_fmu), overrides=extra)  # noqa: E731
-    clean = _on_both(load, settings)["compiled"]
-    step = CompiledSteps.step
-
-    def with_trials(self, t, h):
-        saved = self.save(0)
-        step(self, t, 0.37 * h)
-        step(self, t + 0.37 * h, 0.41 * h)
-        self.restore(saved)
-        self.release(saved)
-        step(self, t, h)
-
-    monkeypatch.setattr(CompiledSteps, "step", with_trials)
-    tried = _on_both(load, settings)["compiled"]
-    assert clean.status == tried.status == "completed" and clean.info["step_control"]["rejected"] > 0
-    assert clean.info["step_control"] == tried.info["step_control"]
-    assert np.array_equal(clean.data, tried.data) and np.array_equal(clean.time, tried.time)
 
 
 @pytest.mark.parametrize("order", [1, 2])

@@ -14,6 +14,7 @@ import cosim
 import cosim.engines.step_control as step_control
 from cosim.cli import main
 from cosim.engines.choose import generated_model
+from cosim.engines.compiled_steps import CompiledSteps
 from cosim.engines.interpreted import Master
 from cosim.errors import CosimError
 from tests.cosim.engines.conftest import LOOP, NATIVE
@@ -49,24 +50,39 @@ def test_a_tighter_tolerance_takes_more_steps_and_comes_closer_to_the_native_loo
     assert steps[1] > 3 * steps[0] >= 3 * 200, steps
 
 
-def test_a_rejected_step_leaves_no_trace(plant_fmu, monkeypatch):
-    """Every step first tried at odd sizes and thrown away (the master's restore, as a rejection):
-    the run is the same, bit for bit, as without them."""
+@pytest.mark.parametrize("order", [0, 2])
+@pytest.mark.parametrize("compiled", [False, True], ids=["python-master", "compiled"])
+def test_a_rejected_step_leaves_no_trace(plant_fmu, monkeypatch, compiled, order):
+    """Every macro step first tried at two odd sizes and thrown away (saved, stepped, restored, as a
+    rejection: signals, states, the FMU's state, the kernel's arrays, the extrapolated inputs' past,
+    whose points set the next rates), by the Python master's macro steps and by the compiled ones
+    (cosim.engines.compiled_steps): the run is the same, bit for bit, as without them."""
     coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}")
-    settings = ("simulation.step_control.tolerance=1e-6", "simulation.t_end=1.0")
-    clean = _on_the_python_master(coupled, *settings)
-    step = step_control._step
+    settings = ["simulation.step_control.tolerance=1e-6", "simulation.t_end=1.0",
+                f"simulation.input_extrapolation={order}"]
 
-    def with_trials(master, t, h):
-        saved = master._snapshot(0)
-        step(master, t, 0.37 * h)
-        step(master, t + 0.37 * h, 0.41 * h)
-        master._restore(saved)
-        step(master, t, h)
+    def run() -> cosim.Result:
+        with cosim.load_text(coupled, overrides=settings) as diagram:
+            return Master(diagram, diagram.simulation, kernel=generated_model(diagram, "hybrid"),
+                          compiled_steps=compiled).run()
 
-    monkeypatch.setattr(step_control, "_step", with_trials)
-    tried = _on_the_python_master(coupled, *settings)
+    clean = run()
+    steps = CompiledSteps if compiled else step_control._PythonSteps
+    step = steps.step
+
+    def with_trials(self, t, h):
+        saved = self.save(0)
+        step(self, t, 0.37 * h)
+        step(self, t + 0.37 * h, 0.41 * h)
+        self.restore(saved)
+        self.release(saved)
+        step(self, t, h)
+
+    monkeypatch.setattr(steps, "step", with_trials)
+    tried = run()
     assert clean.status == tried.status == "completed" and clean.info["step_control"]["rejected"] > 0
+    assert tried.info["external_blocks_stepped_by"] == steps.stepped_by
+    assert clean.info["step_control"] == tried.info["step_control"]
     assert np.array_equal(clean.data, tried.data) and np.array_equal(clean.time, tried.time)
 
 
@@ -134,27 +150,6 @@ def test_extrapolated_inputs_under_step_control_come_closer_in_fewer_steps(plant
     assert all(r.status == "completed" for r in runs.values())
     assert errors[1] < errors[0] / 2 and errors[2] < errors[0] / 2, errors
     assert steps[1] < steps[0] and steps[2] < steps[0], steps
-
-
-def test_a_rejected_step_leaves_no_trace_in_the_extrapolated_inputs_either(plant_fmu, monkeypatch):
-    """As above with input_extrapolation 2: a thrown-away trial must not leave its points in the
-    inputs' past (they set the next rates)."""
-    coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {plant_fmu}, direct_feedthrough: false}}")
-    settings = ("simulation.step_control.tolerance=1e-6", "simulation.t_end=1.0", "simulation.input_extrapolation=2")
-    clean = _on_the_python_master(coupled, *settings)
-    step = step_control._step
-
-    def with_trials(master, t, h):
-        saved = step_control._saved(master, 0)
-        step(master, t, 0.37 * h)
-        step(master, t + 0.37 * h, 0.41 * h)
-        step_control._restore(master, saved)
-        step(master, t, h)
-
-    monkeypatch.setattr(step_control, "_step", with_trials)
-    tried = _on_the_python_master(coupled, *settings)
-    assert clean.status == tried.status == "completed" and clean.info["step_control"]["rejected"] > 0
-    assert np.array_equal(clean.data, tried.data)
 
 
 def test_a_signal_whose_difference_does_not_shrink_with_the_step_is_a_jump_not_an_error():
