@@ -3,6 +3,9 @@ co-simulation FMU, in a loop with a native gain."""
 
 from __future__ import annotations
 
+import zipfile
+from pathlib import Path
+
 import pytest
 
 import cosim
@@ -28,4 +31,16 @@ def plant_fmu(tmp_path_factory):
     out = tmp_path_factory.mktemp("plant") / "plant.fmu"
     with cosim.load_text(LOOP.replace("PLANT", NATIVE)) as diagram:
         export_fmu(diagram, ["plant"], out, interfaces=("cs",), solver_step=1e-4)
+    return out
+
+
+def with_capability_off(fmu: Path, out: Path, flag: str) -> Path:
+    """A copy of ``fmu`` at ``out`` whose modelDescription.xml says ``flag="false"`` (a capability
+    the binary still has: what a master does when an FMU declares it lacks it)."""
+    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(out, "w") as target:
+        for item in source.infolist():
+            data = source.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(f'{flag}="true"'.encode(), f'{flag}="false"'.encode())
+            target.writestr(item, data)
     return out

@@ -4,8 +4,6 @@ Python master's macro steps around the same compiled kernel."""
 
 from __future__ import annotations
 
-import zipfile
-
 import numpy as np
 import pytest
 
@@ -15,7 +13,7 @@ from cosim.engines.interpreted import Master
 from fmu.exporting.export import export_fmu
 from fmu.importing.block import FmuBlock
 from tests.conftest import DIAGRAMS
-from tests.cosim.engines.conftest import LOOP, NATIVE
+from tests.cosim.engines.conftest import LOOP, NATIVE, with_capability_off
 
 
 def _coupled(fmu) -> str:
@@ -84,13 +82,7 @@ def test_the_paper_with_the_co_simulation_plant_fmu_takes_the_same_steps_to_the_
 def test_an_fmu_without_input_derivatives_takes_the_mean_of_its_extrapolated_inputs_alike(plant_fmu, tmp_path, order):
     """Extrapolated inputs of an FMU that does not interpolate them (canInterpolateInputs false) are
     set to the polynomial's mean over the step, in compiled code as on the Python master."""
-    held = tmp_path / "held.fmu"
-    with zipfile.ZipFile(plant_fmu) as source, zipfile.ZipFile(held, "w") as target:
-        for item in source.infolist():
-            data = source.read(item)
-            if item.filename == "modelDescription.xml":
-                data = data.replace(b'canInterpolateInputs="true"', b'canInterpolateInputs="false"')
-            target.writestr(item, data)
+    held = with_capability_off(plant_fmu, tmp_path / "held.fmu", "canInterpolateInputs")
     settings = ["simulation.step_control.tolerance=1e-6", f"simulation.input_extrapolation={order}"]
     runs = _on_both(lambda extra: cosim.load_text(_coupled(held), overrides=extra), settings)
     _same(runs)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import signal
-import zipfile
 
 import numpy as np
 import pytest
@@ -17,7 +16,7 @@ from cosim.engines.choose import generated_model
 from cosim.engines.compiled_steps import CompiledSteps
 from cosim.engines.interpreted import Master
 from cosim.errors import CosimError
-from tests.cosim.engines.conftest import LOOP, NATIVE
+from tests.cosim.engines.conftest import LOOP, NATIVE, with_capability_off
 
 
 def _run(text: str, *overrides: str) -> cosim.Result:
@@ -97,13 +96,7 @@ def test_run_json_records_the_accepted_and_rejected_steps(plant_fmu, tmp_path, c
 
 
 def test_an_fmu_that_cannot_save_its_state_forces_fixed_steps_and_is_named(plant_fmu, tmp_path):
-    frozen = tmp_path / "frozen.fmu"
-    with zipfile.ZipFile(plant_fmu) as source, zipfile.ZipFile(frozen, "w") as target:
-        for item in source.infolist():
-            data = source.read(item)
-            if item.filename == "modelDescription.xml":
-                data = data.replace(b'canSerializeFMUstate="true"', b'canSerializeFMUstate="false"')
-            target.writestr(item, data)
+    frozen = with_capability_off(plant_fmu, tmp_path / "frozen.fmu", "canSerializeFMUstate")
     coupled = LOOP.replace("PLANT", f"{{type: fmu, path: {frozen}, direct_feedthrough: false}}")
     result = _run(coupled, "simulation.step_control.tolerance=1e-5")
     fixed = _run(coupled)
